@@ -1,0 +1,34 @@
+"""fdi-gym: Gymnasium benchmark suite for fault detection and isolation.
+
+Importing the package registers its envs (idempotently)::
+
+    import gymnasium as gym
+    import fdi_gym  # noqa: F401
+
+    env = gym.make("TwoTanks-Fault-v0")
+"""
+
+from __future__ import annotations
+
+from gymnasium.envs.registration import register, registry
+
+__version__ = "0.1.0"
+
+#: Every env of the suite: id -> (entry point, episode steps).
+ENV_SPECS: dict[str, tuple[str, int]] = {
+    "TwoTanks-Fault-v0": ("fdi_gym.envs.two_tanks:TwoTanksFaultEnv", 5000),
+}
+
+
+def _register_envs() -> None:
+    for env_id, (entry_point, episode_steps) in ENV_SPECS.items():
+        # Re-importing (e.g. in a subprocess vector env, or via "fdi_gym:ENV_ID") must not
+        # re-register: Gymnasium warns on overriding an existing id.
+        if env_id in registry:
+            continue
+        register(id=env_id, entry_point=entry_point, max_episode_steps=episode_steps)
+
+
+_register_envs()
+
+__all__ = ["ENV_SPECS", "__version__"]

@@ -1,0 +1,6 @@
+"""The Gymnasium envs: one shared contract (``base``), one module per plant."""
+
+from fdi_gym.envs.base import INFO_KEYS, FaultDetectionEnv
+from fdi_gym.envs.two_tanks import TwoTanksFaultEnv
+
+__all__ = ["INFO_KEYS", "FaultDetectionEnv", "TwoTanksFaultEnv"]

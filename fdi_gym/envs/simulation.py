@@ -1,0 +1,112 @@
+"""Batched episode simulation: a plant, its fault program and its exogenous inputs for B rows.
+
+This is the one place where episodes advance. The single env drives it with ``B = 1``; a
+vectorized env (or the leaderboard's lockstep evaluator) with ``B = n_envs``. Every row owns a
+random generator; everything random about an episode (the scenario drawn at reset, the noise
+and disturbance sequences) comes from that row's generator, drawn in blocks of a fixed length
+:data:`EXOGENOUS_BLOCK_STEPS`, so a row of a batch reproduces the single env with the same
+seed bit for bit whatever the batch size.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from fdi_gym.faults.catalogue import FaultCatalogue, Scenario
+from fdi_gym.faults.injector import FaultInjector
+from fdi_gym.plants.base import Plant
+
+#: Exogenous inputs are drawn per row in blocks of this many steps.
+EXOGENOUS_BLOCK_STEPS = 500
+
+
+class BatchSimulation:
+    """``batch`` episodes of ``plant`` under the scenarios of ``catalogue``, in lockstep."""
+
+    def __init__(self, plant: Plant, catalogue: FaultCatalogue, batch: int) -> None:
+        if batch < 1:
+            raise ValueError(f"batch must be >= 1, got {batch}")
+        self.plant = plant
+        self.catalogue = catalogue
+        self.batch = batch
+        self.injector = FaultInjector(
+            plant.sensor_names, plant.actuator_names, plant.parameter_names, batch
+        )
+        self.state = plant.initial_state(batch)
+        self.step_index = np.zeros(batch, dtype=np.int64)
+        self.scenarios: list[Scenario] = [catalogue.scenario("nominal")] * batch
+        self.fault_class = np.zeros(batch, dtype=np.int64)
+        self.onset_step = np.full(batch, -1, dtype=np.int64)
+        self._rngs: list[np.random.Generator | None] = [None] * batch
+        self._exo: dict[str, np.ndarray] = {}
+        self._exo_carry: list[dict[str, Any] | None] = [None] * batch
+        self._exo_position = np.zeros(batch, dtype=np.int64)
+        self._rows = np.arange(batch)
+
+    # -- ground truth -----------------------------------------------------------------------
+    @property
+    def observed_step(self) -> np.ndarray:
+        """Step index of the observation each row produced last (int64, ``(B,)``)."""
+        return self.step_index - 1
+
+    def active_class(self) -> np.ndarray:
+        """True class of every row at :attr:`observed_step`, 0 before the onset."""
+        return np.where(
+            (self.fault_class > 0) & (self.observed_step >= self.onset_step), self.fault_class, 0
+        )
+
+    # -- episode control ---------------------------------------------------------------------
+    def reset_rows(
+        self,
+        rows: Sequence[int] | np.ndarray,
+        rngs: Sequence[np.random.Generator],
+        scenarios: Sequence[Scenario],
+        options: Mapping[str, Any] | None = None,
+    ) -> None:
+        """Start new episodes in ``rows``; the next :meth:`tick` produces their step 0.
+        Row ``rows[i]`` draws from ``rngs[i]`` from now on."""
+        rows = np.asarray(rows, dtype=np.int64)
+        fresh = self.plant.initial_state(len(rows), options)
+        for key, value in fresh.items():
+            self.state[key][rows] = value
+        for row, rng, scenario in zip(rows, rngs, scenarios, strict=True):
+            self.catalogue.program(self.injector, int(row), scenario)
+            self.scenarios[row] = scenario
+            self._rngs[row] = rng
+            self._exo_carry[row] = None
+            self._refill(int(row))
+        self.fault_class[rows] = [s.fault_class for s in scenarios]
+        self.onset_step[rows] = [s.onset_step for s in scenarios]
+        self.step_index[rows] = 0
+
+    def tick(self) -> np.ndarray:
+        """Observation of every row at its current step ``(B, n_obs)``; then every row's plant
+        advances to the next step."""
+        position = self._exo_position
+        for row in np.flatnonzero(position >= EXOGENOUS_BLOCK_STEPS):
+            self._refill(int(row))
+        exogenous = {key: value[self._rows, position] for key, value in self._exo.items()}
+        observation = self.plant.tick(self.state, exogenous, self.injector, self.step_index)
+        self._exo_position += 1
+        self.step_index += 1
+        return observation
+
+    # -- internals --------------------------------------------------------------------------
+    def _refill(self, row: int) -> None:
+        rng = self._rngs[row]
+        if rng is None:
+            raise RuntimeError(f"row {row} stepped before it was reset")
+        block, self._exo_carry[row] = self.plant.draw_exogenous(
+            rng, self._exo_carry[row], EXOGENOUS_BLOCK_STEPS
+        )
+        if not self._exo:
+            self._exo = {
+                key: np.zeros((self.batch, *value.shape), dtype=value.dtype)
+                for key, value in block.items()
+            }
+        for key, value in block.items():
+            self._exo[key][row] = value
+        self._exo_position[row] = 0

@@ -1,0 +1,6 @@
+"""Plant physics: batched closed-loop simulators, one module per plant."""
+
+from fdi_gym.plants.base import Plant
+from fdi_gym.plants.two_tanks import TwoTanksParameters, TwoTanksPlant
+
+__all__ = ["Plant", "TwoTanksParameters", "TwoTanksPlant"]

@@ -1,0 +1,309 @@
+"""Two-tank hybrid hydraulic system (messai2005 §IV, benchmark AS193 of the CNRS / GDR MACS).
+
+Two cylindrical tanks R1, R2, joined at the bottom by pipe C1 (valve V3) and at
+``upper_pipe_height_m`` by pipe C2 (valve V4), fed by on/off pumps P1, P2 and drained by on/off
+valves V1, V2. Torricelli model, eqs. (2)-(7)::
+
+    Q_P1 = D P1                Q_P2 = D P2
+    Q_1  = A sqrt(2 g h1) V1   Q_2  = A sqrt(2 g h2) V2
+    Q_3  = A sgn(h1 - h2) sqrt(2 g |h1 - h2|) V3
+    Q_4  = A sgn(a - b) sqrt(2 g |a - b|) V4,   a = max(h1, 0.5), b = max(h2, 0.5)
+    S dh1/dt = Q_P1 - Q_1 - Q_3 - Q_4 - Q_leak1
+    S dh2/dt = Q_P2 + Q_3 + Q_4 - Q_2 - Q_leak2
+
+``Q_leak_i = A_leak_i sqrt(2 g h_i)`` is an orifice of section ``A_leak_i`` at the bottom of tank
+i, zero in a healthy plant; the leak fault opens it. The tanks are ``tank_height_m`` tall and
+open at the top: a tank that reaches its rim overflows, so its level stays at the rim and the
+excess inflow is lost. Levels are kept in ``[0, tank_height_m]``, never negative, never NaN.
+
+P1, V1, V3, V4 are driven by the supervisory controller of messai2005 Table 1 (see
+:data:`CONTROL_TABLE`); P2 and V2 are uncontrolled disturbances switched by PRBS.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from fdi_gym.faults.injector import FaultInjector
+from fdi_gym.plants.base import ExogenousBlock, Plant, PlantState
+from fdi_gym.plants.prbs import prbs_block
+
+HOLD = -1
+"""Controller table entry meaning "keep the previous command"."""
+
+#: messai2005 Table 1, indexed ``[row, column, actuator]`` with actuators ``(P1, V1, V3, V4)``.
+#: Rows by the tank-2 level of the previous sample ``h2(k-1)``: 0 = ``h2 >= M2``,
+#: 1 = ``M2 > h2 > m2``, 2 = ``m2 >= h2``. Columns by the current tank-1 level ``h1(k)``:
+#: 0 = ``h1 >= M1``, 1 = ``M1 > h1 > m1``, 2 = ``m1 >= h1``.
+#:
+#: The middle row's two outer cells are SWAPPED with respect to the extracted paper text, which
+#: reads "h1 >= M1: P1=1 V1=hold V3=0 V4=0" and "m1 >= h1: P1=hold V1=1 V3=1 V4=1" -- that
+#: would fill a full tank 1 and drain an empty one. Swapped, the controller does what the paper
+#: says it does (keeps both levels in their bands). This is a reading of a garbled table, not a
+#: fact from the paper (see ../shared/papers/READING-NOTES.md).
+CONTROL_TABLE = np.array(
+    [
+        # h1 >= M1              M1 > h1 > m1            m1 >= h1
+        [[0, 1, 1, 1],          [HOLD, HOLD, 1, 1],     [0, 0, 1, 1]],  # h2 >= M2
+        [[HOLD, 1, 1, 1],       [HOLD, HOLD, HOLD, HOLD], [1, HOLD, 0, 0]],  # M2 > h2 > m2
+        [[0, 0, 1, 1],          [HOLD, HOLD, 1, 1],     [1, 0, 1, 1]],  # m2 >= h2
+    ],
+    dtype=np.int8,
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class TwoTanksParameters:
+    """Physical, control and simulation constants of the two-tank plant (SI units).
+
+    ``pipe_section_m2`` (the effective section ``A`` of the outlets and pipes) is not given in
+    messai2005; 2.3e-5 m^2 is the AMIRA DTS200 three-tank rig's 0.5 cm^2 pipe times its
+    outflow coefficient of about 0.46 (the rig shares S and D with this benchmark).
+    """
+
+    tank_section_m2: float = 0.0154
+    tank_height_m: float = 1.0
+    pump_flow_m3_s: float = 1e-4
+    pipe_section_m2: float = 2.3e-5
+    upper_pipe_height_m: float = 0.5
+    gravity_m_s2: float = 9.81
+    #: Control bands of messai2005 eqs. (8)-(9): m1 <= h1 <= M1, m2 <= h2 <= M2.
+    band_tank1_m: tuple[float, float] = (0.4, 0.6)
+    band_tank2_m: tuple[float, float] = (0.2, 0.75)
+    #: PRBS run lengths of the disturbances P2 and V2, in samples (= seconds).
+    run_length_p2: tuple[int, int] = (10, 30)
+    run_length_v2: tuple[int, int] = (30, 50)
+    #: Level-sensor noise: Gaussian, 1 % of the 1 m span.
+    level_noise_std_m: float = 0.01
+    #: Span of the level transducers; readings are clipped to it (room for noise and bias
+    #: around the physical 0..1 m).
+    sensor_range_m: tuple[float, float] = (-0.2, 1.2)
+    #: Initial levels of both tanks (messai2005 fault runs start from 0.5 m).
+    initial_level_m: tuple[float, float] = (0.5, 0.5)
+    sample_period_s: float = 1.0
+    #: RK4 sub-steps per sample (tests/test_two_tanks_plant.py shows the convergence).
+    n_substeps: int = 4
+
+    def __post_init__(self) -> None:
+        positive = (
+            "tank_section_m2", "tank_height_m", "pump_flow_m3_s", "pipe_section_m2",
+            "gravity_m_s2", "sample_period_s",
+        )  # fmt: skip
+        for name in positive:
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        if not 0 <= self.upper_pipe_height_m <= self.tank_height_m:
+            raise ValueError(
+                f"upper_pipe_height_m must lie in [0, tank_height_m={self.tank_height_m}], "
+                f"got {self.upper_pipe_height_m!r}"
+            )
+        if not (isinstance(self.n_substeps, int) and self.n_substeps >= 1):
+            raise ValueError(f"n_substeps must be an int >= 1, got {self.n_substeps!r}")
+        if not self.level_noise_std_m >= 0:
+            raise ValueError(f"level_noise_std_m must be >= 0, got {self.level_noise_std_m!r}")
+        for name in ("band_tank1_m", "band_tank2_m", "sensor_range_m", "initial_level_m"):
+            low, high = getattr(self, name)
+            if name == "initial_level_m":
+                ok = 0 <= low <= self.tank_height_m and 0 <= high <= self.tank_height_m
+            else:
+                ok = low < high
+            if not ok:
+                raise ValueError(f"{name} is not a valid pair of levels: {(low, high)!r}")
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+
+#: Index of each actuator in the observation's actuator block.
+ACTUATORS = ("P1", "P2", "V1", "V2", "V3", "V4")
+_P1, _P2, _V1, _V2, _V3, _V4 = range(6)
+
+
+class TwoTanksPlant(Plant):
+    """Batched two-tank plant in closed loop with the Table 1 supervisory controller.
+
+    Step ``k`` (every ``sample_period_s``):
+
+    1. the level sensors read ``h(k)`` plus Gaussian noise; sensor faults act; the readings are
+       clipped to ``sensor_range_m``;
+    2. the controller sets P1, V1, V3, V4 from the reported ``h1(k)`` and ``h2(k-1)`` (Table 1;
+       ``h2(-1)`` is the initial level); P2, V2 take their PRBS values;
+    3. the observation is the two readings and the six *commanded* actuator signals;
+    4. actuator and process faults act, and the levels are integrated to ``h(k+1)`` by RK4.
+    """
+
+    sensor_names = ("level1_m", "level2_m")
+    actuator_names = ACTUATORS
+    parameter_names = (
+        "pump_flow_m3_s",
+        "pipe_section_m2",
+        "leak_section_tank1_m2",
+        "leak_section_tank2_m2",
+    )
+
+    def __init__(self, parameters: TwoTanksParameters | None = None) -> None:
+        self.parameters = parameters or TwoTanksParameters()
+        p = self.parameters
+        self.sample_period_s = p.sample_period_s
+        self.sensor_noise_std = (p.level_noise_std_m, p.level_noise_std_m)
+        self._nominal = np.array([self.nominal_parameters()[n] for n in self.parameter_names])
+        self._low = np.array([p.sensor_range_m[0]] * 2 + [0.0] * 6)
+        self._high = np.array([p.sensor_range_m[1]] * 2 + [1.0] * 6)
+        # Thresholds in table order (row by h2, column by h1) for the vectorized lookup.
+        self._band1 = np.array(p.band_tank1_m)
+        self._band2 = np.array(p.band_tank2_m)
+
+    def __repr__(self) -> str:
+        return f"TwoTanksPlant({self.parameters!r})"
+
+    @property
+    def observation_low(self) -> np.ndarray:
+        return self._low
+
+    @property
+    def observation_high(self) -> np.ndarray:
+        return self._high
+
+    def nominal_parameters(self) -> dict[str, float]:
+        p = self.parameters
+        return {
+            "pump_flow_m3_s": p.pump_flow_m3_s,
+            "pipe_section_m2": p.pipe_section_m2,
+            "leak_section_tank1_m2": 0.0,
+            "leak_section_tank2_m2": 0.0,
+        }
+
+    # -- state and exogenous inputs ---------------------------------------------------------
+    def initial_state(self, batch: int, options: Mapping[str, Any] | None = None) -> PlantState:
+        """Reads ``options["initial_level_m"]`` (a pair of levels in metres) if present."""
+        p = self.parameters
+        initial = p.initial_level_m
+        if options is not None and options.get("initial_level_m") is not None:
+            initial = tuple(options["initial_level_m"])
+            if len(initial) != 2 or not all(0 <= h <= p.tank_height_m for h in initial):
+                raise ValueError(
+                    f"options['initial_level_m'] must be two levels in [0, {p.tank_height_m}] m,"
+                    f" got {options['initial_level_m']!r}"
+                )
+        level = np.tile(np.asarray(initial, dtype=np.float64), (batch, 1))
+        return {
+            "level_m": level,
+            # Commands (P1, V1, V3, V4) of the previous sample: all off/closed at start.
+            "command": np.zeros((batch, 4), dtype=np.float64),
+            "level2_reported_prev_m": level[:, 1].copy(),
+        }
+
+    def draw_exogenous(
+        self, rng: np.random.Generator, carry: dict[str, Any] | None, n_steps: int
+    ) -> tuple[ExogenousBlock, dict[str, Any]]:
+        p = self.parameters
+        carry = carry or {"P2": None, "V2": None}
+        noise = rng.normal(0.0, 1.0, size=(n_steps, 2)) * p.level_noise_std_m
+        p2, carry_p2 = prbs_block(rng, carry["P2"], n_steps, p.run_length_p2)
+        v2, carry_v2 = prbs_block(rng, carry["V2"], n_steps, p.run_length_v2)
+        return {"noise_m": noise, "P2": p2, "V2": v2}, {"P2": carry_p2, "V2": carry_v2}
+
+    # -- physics ----------------------------------------------------------------------------
+    def level_rate(
+        self, level_m: np.ndarray, actuators: np.ndarray, physical: np.ndarray
+    ) -> np.ndarray:
+        """dh/dt in m/s, shape ``(B, 2)``, from levels ``(B, 2)``, applied actuator signals
+        ``(B, 6)`` (order :data:`ACTUATORS`) and parameters ``(B, 4)`` (order
+        :attr:`parameter_names`). Eqs. (2)-(7) plus the leak orifices."""
+        p = self.parameters
+        two_g = 2.0 * p.gravity_m_s2
+        # Guard the square roots: RK4 stages may probe slightly below zero.
+        level = np.maximum(level_m, 0.0)
+        h1, h2 = level[:, 0], level[:, 1]
+        pump_flow = physical[:, 0]
+        section = physical[:, 1]
+        inflow1 = pump_flow * actuators[:, _P1]
+        inflow2 = pump_flow * actuators[:, _P2]
+        root = np.sqrt(two_g * level)
+        out1 = section * root[:, 0] * actuators[:, _V1]
+        out2 = section * root[:, 1] * actuators[:, _V2]
+        head_low = h1 - h2
+        q_low = section * np.sign(head_low) * np.sqrt(two_g * np.abs(head_low)) * actuators[:, _V3]
+        c2 = p.upper_pipe_height_m
+        head_up = np.maximum(h1, c2) - np.maximum(h2, c2)
+        q_up = section * np.sign(head_up) * np.sqrt(two_g * np.abs(head_up)) * actuators[:, _V4]
+        leak1 = physical[:, 2] * root[:, 0]
+        leak2 = physical[:, 3] * root[:, 1]
+        rate = np.empty_like(level)
+        rate[:, 0] = inflow1 - out1 - q_low - q_up - leak1
+        rate[:, 1] = inflow2 + q_low + q_up - out2 - leak2
+        rate /= p.tank_section_m2
+        return rate
+
+    def integrate(
+        self,
+        level_m: np.ndarray,
+        actuators: np.ndarray,
+        physical: np.ndarray,
+        duration_s: float | None = None,
+        n_substeps: int | None = None,
+    ) -> np.ndarray:
+        """Levels after ``duration_s`` (default one sample) with constant actuators and
+        parameters: classical RK4 in ``n_substeps`` sub-steps, each result clipped to
+        ``[0, tank_height_m]`` (a dry tank stays dry, a full one overflows)."""
+        p = self.parameters
+        duration_s = p.sample_period_s if duration_s is None else duration_s
+        n_substeps = p.n_substeps if n_substeps is None else n_substeps
+        h = duration_s / n_substeps
+        level = level_m
+        for _ in range(n_substeps):
+            k1 = self.level_rate(level, actuators, physical)
+            k2 = self.level_rate(level + 0.5 * h * k1, actuators, physical)
+            k3 = self.level_rate(level + 0.5 * h * k2, actuators, physical)
+            k4 = self.level_rate(level + h * k3, actuators, physical)
+            level = level + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            np.clip(level, 0.0, p.tank_height_m, out=level)
+        return level
+
+    # -- control ----------------------------------------------------------------------------
+    def control(
+        self, level1_m: np.ndarray, level2_prev_m: np.ndarray, previous: np.ndarray
+    ) -> np.ndarray:
+        """Table 1: commands (P1, V1, V3, V4), shape ``(B, 4)``, from the reported ``h1(k)``,
+        ``h2(k-1)`` and the previous commands."""
+        m1, big_m1 = self._band1
+        m2, big_m2 = self._band2
+        column = np.where(level1_m >= big_m1, 0, np.where(level1_m <= m1, 2, 1))
+        row = np.where(level2_prev_m >= big_m2, 0, np.where(level2_prev_m <= m2, 2, 1))
+        entry = CONTROL_TABLE[row, column]
+        return np.where(entry == HOLD, previous, entry).astype(np.float64)
+
+    def tick(
+        self,
+        state: PlantState,
+        exogenous: ExogenousBlock,
+        injector: FaultInjector,
+        step: np.ndarray,
+    ) -> np.ndarray:
+        p = self.parameters
+        level = state["level_m"]
+        reading = injector.sensors(level + exogenous["noise_m"], step)
+        reading = np.clip(reading, p.sensor_range_m[0], p.sensor_range_m[1])
+        command = self.control(reading[:, 0], state["level2_reported_prev_m"], state["command"])
+        actuators = np.empty((level.shape[0], 6))
+        actuators[:, [_P1, _V1, _V3, _V4]] = command
+        actuators[:, _P2] = exogenous["P2"]
+        actuators[:, _V2] = exogenous["V2"]
+        observation = np.concatenate([reading, actuators], axis=1)
+
+        applied = injector.actuators(actuators, step)
+        physical = injector.parameters(self._nominal, step)
+        state["level_m"] = self.integrate(level, applied, physical)
+        state["command"] = command
+        state["level2_reported_prev_m"] = reading[:, 1].copy()
+        return observation
+
+    def describe(self) -> dict[str, Any]:
+        """Plain-JSON description of the parameters, for dataset and run metadata."""
+        return asdict(self.parameters)

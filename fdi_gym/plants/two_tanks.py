@@ -28,7 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from fdi_gym.faults.injector import FaultInjector
+from fdi_gym._jit import jit
+from fdi_gym.faults.injector import FaultInjector, actuate_row, parameters_row, report_row
 from fdi_gym.plants.base import ExogenousBlock, Plant, PlantState
 from fdi_gym.plants.prbs import prbs_block
 
@@ -155,9 +156,6 @@ class TwoTanksPlant(Plant):
         self._nominal = np.array([self.nominal_parameters()[n] for n in self.parameter_names])
         self._low = np.array([p.sensor_range_m[0]] * 2 + [0.0] * 6)
         self._high = np.array([p.sensor_range_m[1]] * 2 + [1.0] * 6)
-        # Thresholds in table order (row by h2, column by h1) for the vectorized lookup.
-        self._band1 = np.array(p.band_tank1_m)
-        self._band2 = np.array(p.band_tank2_m)
 
     def __repr__(self) -> str:
         return f"TwoTanksPlant({self.parameters!r})"
@@ -210,35 +208,18 @@ class TwoTanksPlant(Plant):
         return {"noise_m": noise, "P2": p2, "V2": v2}, {"P2": carry_p2, "V2": carry_v2}
 
     # -- physics ----------------------------------------------------------------------------
+    # The physics, controller and fault hooks run in compiled per-row functions (module level,
+    # below); the methods here are their batched entry points. A single env (B = 1) and a
+    # vector env (B = 8192) run the same code, which is what makes them agree bit for bit.
     def level_rate(
         self, level_m: np.ndarray, actuators: np.ndarray, physical: np.ndarray
     ) -> np.ndarray:
         """dh/dt in m/s, shape ``(B, 2)``, from levels ``(B, 2)``, applied actuator signals
         ``(B, 6)`` (order :data:`ACTUATORS`) and parameters ``(B, 4)`` (order
         :attr:`parameter_names`). Eqs. (2)-(7) plus the leak orifices."""
-        p = self.parameters
-        two_g = 2.0 * p.gravity_m_s2
-        # Guard the square roots: RK4 stages may probe slightly below zero.
-        level = np.maximum(level_m, 0.0)
-        h1, h2 = level[:, 0], level[:, 1]
-        pump_flow = physical[:, 0]
-        section = physical[:, 1]
-        inflow1 = pump_flow * actuators[:, _P1]
-        inflow2 = pump_flow * actuators[:, _P2]
-        root = np.sqrt(two_g * level)
-        out1 = section * root[:, 0] * actuators[:, _V1]
-        out2 = section * root[:, 1] * actuators[:, _V2]
-        head_low = h1 - h2
-        q_low = section * np.sign(head_low) * np.sqrt(two_g * np.abs(head_low)) * actuators[:, _V3]
-        c2 = p.upper_pipe_height_m
-        head_up = np.maximum(h1, c2) - np.maximum(h2, c2)
-        q_up = section * np.sign(head_up) * np.sqrt(two_g * np.abs(head_up)) * actuators[:, _V4]
-        leak1 = physical[:, 2] * root[:, 0]
-        leak2 = physical[:, 3] * root[:, 1]
-        rate = np.empty_like(level)
-        rate[:, 0] = inflow1 - out1 - q_low - q_up - leak1
-        rate[:, 1] = inflow2 + q_low + q_up - out2 - leak2
-        rate /= p.tank_section_m2
+        level_m, actuators, physical = _batch_arrays(level_m, actuators, physical)
+        rate = np.empty_like(level_m)
+        _level_rate_kernel(rate, level_m, actuators, physical, *self._physics_constants())
         return rate
 
     def integrate(
@@ -253,18 +234,25 @@ class TwoTanksPlant(Plant):
         parameters: classical RK4 in ``n_substeps`` sub-steps, each result clipped to
         ``[0, tank_height_m]`` (a dry tank stays dry, a full one overflows)."""
         p = self.parameters
-        duration_s = p.sample_period_s if duration_s is None else duration_s
-        n_substeps = p.n_substeps if n_substeps is None else n_substeps
-        h = duration_s / n_substeps
-        level = level_m
-        for _ in range(n_substeps):
-            k1 = self.level_rate(level, actuators, physical)
-            k2 = self.level_rate(level + 0.5 * h * k1, actuators, physical)
-            k3 = self.level_rate(level + 0.5 * h * k2, actuators, physical)
-            k4 = self.level_rate(level + h * k3, actuators, physical)
-            level = level + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            np.clip(level, 0.0, p.tank_height_m, out=level)
+        duration_s = p.sample_period_s if duration_s is None else float(duration_s)
+        n_substeps = p.n_substeps if n_substeps is None else int(n_substeps)
+        if n_substeps < 1:
+            raise ValueError(f"n_substeps must be >= 1, got {n_substeps}")
+        level_m, actuators, physical = _batch_arrays(level_m, actuators, physical)
+        level = level_m.copy()
+        _integrate_kernel(
+            level, actuators, physical, duration_s, n_substeps, *self._physics_constants()
+        )
         return level
+
+    def _physics_constants(self) -> tuple[float, float, float, float]:
+        p = self.parameters
+        return (
+            2.0 * p.gravity_m_s2,
+            p.upper_pipe_height_m,
+            p.tank_section_m2,
+            p.tank_height_m,
+        )
 
     # -- control ----------------------------------------------------------------------------
     def control(
@@ -272,12 +260,18 @@ class TwoTanksPlant(Plant):
     ) -> np.ndarray:
         """Table 1: commands (P1, V1, V3, V4), shape ``(B, 4)``, from the reported ``h1(k)``,
         ``h2(k-1)`` and the previous commands."""
-        m1, big_m1 = self._band1
-        m2, big_m2 = self._band2
-        column = np.where(level1_m >= big_m1, 0, np.where(level1_m <= m1, 2, 1))
-        row = np.where(level2_prev_m >= big_m2, 0, np.where(level2_prev_m <= m2, 2, 1))
-        entry = CONTROL_TABLE[row, column]
-        return np.where(entry == HOLD, previous, entry).astype(np.float64)
+        command = np.array(previous, dtype=np.float64, order="C")
+        if command.ndim != 2 or command.shape[1] != 4:
+            raise ValueError(f"previous commands must have shape (B, 4), got {command.shape}")
+        level1 = np.broadcast_to(np.asarray(level1_m, dtype=np.float64), command.shape[:1])
+        level2 = np.broadcast_to(np.asarray(level2_prev_m, dtype=np.float64), command.shape[:1])
+        _control_kernel(command, level1, level2, *self._control_constants())
+        return command
+
+    def _control_constants(self) -> tuple[np.ndarray, float, float, float, float]:
+        m1, big_m1 = self.parameters.band_tank1_m
+        m2, big_m2 = self.parameters.band_tank2_m
+        return (CONTROL_TABLE, float(m1), float(big_m1), float(m2), float(big_m2))
 
     def tick(
         self,
@@ -304,6 +298,209 @@ class TwoTanksPlant(Plant):
         state["level2_reported_prev_m"] = reading[:, 1].copy()
         return observation
 
+    def tick_blocks(
+        self,
+        state: PlantState,
+        blocks: ExogenousBlock,
+        position: np.ndarray,
+        injector: FaultInjector,
+        step: np.ndarray,
+    ) -> np.ndarray:
+        """:meth:`tick` in one compiled call, for :class:`~fdi_gym.envs.simulation.BatchSimulation`.
+
+        ``blocks`` are the rows' exogenous blocks (leading dims ``(B, block_steps)``);
+        row ``i`` uses entry ``position[i]``. Same numbers as ``tick(state, {key:
+        blocks[key][rows, position]}, injector, step)``; additionally advances ``position`` and
+        ``step`` by one in place (saving two numpy calls per step at B = 1). Updates ``state``
+        in place; ``state`` and ``injector`` must be the float64/int64 C arrays that
+        :meth:`initial_state` and :class:`FaultInjector` create.
+        """
+        p = self.parameters
+        observation = np.empty((position.shape[0], 8))
+        _tick_kernel(
+            observation, state["level_m"], state["command"], state["level2_reported_prev_m"],
+            blocks["noise_m"], blocks["P2"], blocks["V2"], position, step,
+            injector.onset_step, *injector.sensor_program(), *injector.actuator_program(),
+            *injector.parameter_program(), self._nominal,
+            float(p.sensor_range_m[0]), float(p.sensor_range_m[1]),
+            *self._control_constants(), float(p.sample_period_s), int(p.n_substeps),
+            *self._physics_constants(),
+        )  # fmt: skip
+        return observation
+
     def describe(self) -> dict[str, Any]:
         """Plain-JSON description of the parameters, for dataset and run metadata."""
         return asdict(self.parameters)
+
+
+# -- compiled per-row physics (the one implementation) ----------------------------------------
+def _batch_arrays(
+    level_m: np.ndarray, actuators: np.ndarray, physical: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Float64 arrays of shapes ``(B, 2)``, ``(B, 6)``, ``(B, 4)`` (row vectors broadcast)."""
+    level_m = np.asarray(level_m, dtype=np.float64)
+    if level_m.ndim != 2 or level_m.shape[1] != 2:
+        raise ValueError(f"level_m must have shape (B, 2), got {level_m.shape}")
+    batch = level_m.shape[0]
+    try:
+        actuators = np.broadcast_to(np.asarray(actuators, dtype=np.float64), (batch, 6))
+        physical = np.broadcast_to(np.asarray(physical, dtype=np.float64), (batch, 4))
+    except ValueError:
+        raise ValueError(
+            f"actuators must have shape (B, 6) and physical (B, 4) with B = {batch}, got "
+            f"{np.shape(actuators)} and {np.shape(physical)}"
+        ) from None
+    return level_m, actuators, physical
+
+
+@jit
+def _signed_root(two_g, head):
+    """``sign(head) * sqrt(2 g |head|)`` with numpy's ``sign`` (0 at 0)."""
+    root = np.sqrt(two_g * abs(head))
+    if head > 0.0:
+        return root
+    if head < 0.0:
+        return -root
+    return 0.0 * root
+
+
+@jit
+def _rate_row(h1, h2, actuators, physical, two_g, upper_pipe_m, tank_section_m2):
+    """dh/dt of one row, eqs. (2)-(7) plus the leak orifices, in m/s."""
+    # Guard the square roots: RK4 stages may probe slightly below zero.
+    if not h1 >= 0.0:
+        h1 = 0.0
+    if not h2 >= 0.0:
+        h2 = 0.0
+    pump_flow = physical[0]
+    section = physical[1]
+    root1 = np.sqrt(two_g * h1)
+    root2 = np.sqrt(two_g * h2)
+    inflow1 = pump_flow * actuators[_P1]
+    inflow2 = pump_flow * actuators[_P2]
+    out1 = section * root1 * actuators[_V1]
+    out2 = section * root2 * actuators[_V2]
+    q_low = section * _signed_root(two_g, h1 - h2) * actuators[_V3]
+    head_up = max(h1, upper_pipe_m) - max(h2, upper_pipe_m)
+    q_up = section * _signed_root(two_g, head_up) * actuators[_V4]
+    leak1 = physical[2] * root1
+    leak2 = physical[3] * root2
+    rate1 = (inflow1 - out1 - q_low - q_up - leak1) / tank_section_m2
+    rate2 = (inflow2 + q_low + q_up - out2 - leak2) / tank_section_m2
+    return rate1, rate2
+
+
+@jit
+def _integrate_row(
+    level, actuators, physical, duration_s, n_substeps, two_g, upper_pipe_m, tank_section_m2,
+    tank_height_m,
+):  # fmt: skip
+    """In place: one row's levels ``(2,)`` after ``duration_s``, RK4 in ``n_substeps``."""
+    h = duration_s / n_substeps
+    half = 0.5 * h
+    sixth = h / 6.0
+    h1, h2 = level[0], level[1]
+    for _ in range(n_substeps):
+        a1, a2 = _rate_row(h1, h2, actuators, physical, two_g, upper_pipe_m, tank_section_m2)
+        b1, b2 = _rate_row(
+            h1 + half * a1, h2 + half * a2, actuators, physical, two_g, upper_pipe_m,
+            tank_section_m2,
+        )  # fmt: skip
+        c1, c2 = _rate_row(
+            h1 + half * b1, h2 + half * b2, actuators, physical, two_g, upper_pipe_m,
+            tank_section_m2,
+        )  # fmt: skip
+        d1, d2 = _rate_row(
+            h1 + h * c1, h2 + h * c2, actuators, physical, two_g, upper_pipe_m, tank_section_m2
+        )
+        h1 = min(max(h1 + sixth * (a1 + 2.0 * b1 + 2.0 * c1 + d1), 0.0), tank_height_m)
+        h2 = min(max(h2 + sixth * (a2 + 2.0 * b2 + 2.0 * c2 + d2), 0.0), tank_height_m)
+    level[0] = h1
+    level[1] = h2
+
+
+@jit
+def _control_row(command, level1_m, level2_prev_m, table, m1, big_m1, m2, big_m2):
+    """In place: one row's previous commands ``(4,)`` -> Table 1's commands."""
+    column = 0 if level1_m >= big_m1 else (2 if level1_m <= m1 else 1)
+    row = 0 if level2_prev_m >= big_m2 else (2 if level2_prev_m <= m2 else 1)
+    for a in range(4):
+        entry = table[row, column, a]
+        if entry != HOLD:
+            command[a] = float(entry)
+
+
+@jit
+def _level_rate_kernel(rate, level, actuators, physical, two_g, upper_pipe_m, tank_section_m2):
+    for i in range(level.shape[0]):
+        rate[i, 0], rate[i, 1] = _rate_row(
+            level[i, 0], level[i, 1], actuators[i], physical[i], two_g, upper_pipe_m,
+            tank_section_m2,
+        )  # fmt: skip
+
+
+@jit
+def _integrate_kernel(
+    level, actuators, physical, duration_s, n_substeps, two_g, upper_pipe_m, tank_section_m2,
+    tank_height_m,
+):  # fmt: skip
+    for i in range(level.shape[0]):
+        _integrate_row(
+            level[i], actuators[i], physical[i], duration_s, n_substeps, two_g, upper_pipe_m,
+            tank_section_m2, tank_height_m,
+        )  # fmt: skip
+
+
+@jit
+def _control_kernel(command, level1_m, level2_prev_m, table, m1, big_m1, m2, big_m2):
+    for i in range(command.shape[0]):
+        _control_row(command[i], level1_m[i], level2_prev_m[i], table, m1, big_m1, m2, big_m2)
+
+
+@jit
+def _tick_kernel(
+    observation, level, command, level2_prev, noise, p2, v2, position, step, onset,
+    gain, offset, offset_rate, freeze, dropout_period, dropout_duration, dropout_value,
+    last_reported, stuck, stuck_value, factor, factor_rate, p_offset, p_offset_rate, nominal,
+    sensor_low, sensor_high, table, m1, big_m1, m2, big_m2, sample_period_s, n_substeps,
+    two_g, upper_pipe_m, tank_section_m2, tank_height_m,
+):  # fmt: skip
+    """TwoTanksPlant.tick for every row, reading the exogenous blocks at ``position``."""
+    batch = observation.shape[0]
+    applied = np.empty((batch, 6))
+    physical = np.empty((batch, nominal.shape[0]))
+    for i in range(batch):
+        k = position[i]
+        obs = observation[i]
+        # 1. noisy readings -> sensor faults -> transducer span
+        obs[0] = level[i, 0] + noise[i, k, 0]
+        obs[1] = level[i, 1] + noise[i, k, 1]
+        report_row(
+            obs[:2], step[i], onset[i], gain[i], offset[i], offset_rate[i], freeze[i],
+            dropout_period[i], dropout_duration[i], dropout_value[i], last_reported[i],
+        )  # fmt: skip
+        for j in range(2):
+            obs[j] = min(max(obs[j], sensor_low), sensor_high)
+        # 2. Table 1 on the reported h1(k), h2(k-1); disturbances from the PRBS blocks
+        _control_row(command[i], obs[0], level2_prev[i], table, m1, big_m1, m2, big_m2)
+        obs[2 + _P1] = command[i, 0]
+        obs[2 + _P2] = p2[i, k]
+        obs[2 + _V1] = command[i, 1]
+        obs[2 + _V2] = v2[i, k]
+        obs[2 + _V3] = command[i, 2]
+        obs[2 + _V4] = command[i, 3]
+        # 3. actuator and process faults, then the physics to k + 1
+        for j in range(6):
+            applied[i, j] = obs[2 + j]
+        actuate_row(applied[i], step[i], onset[i], stuck[i], stuck_value[i])
+        parameters_row(
+            physical[i], nominal, step[i], onset[i], factor[i], factor_rate[i], p_offset[i],
+            p_offset_rate[i],
+        )  # fmt: skip
+        _integrate_row(
+            level[i], applied[i], physical[i], sample_period_s, n_substeps, two_g,
+            upper_pipe_m, tank_section_m2, tank_height_m,
+        )  # fmt: skip
+        level2_prev[i] = obs[1]
+        position[i] += 1
+        step[i] += 1

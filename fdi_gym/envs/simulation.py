@@ -45,6 +45,12 @@ class BatchSimulation:
         self._exo_carry: list[dict[str, Any] | None] = [None] * batch
         self._exo_position = np.zeros(batch, dtype=np.int64)
         self._rows = np.arange(batch)
+        # Ticks left before some row's exogenous block runs out: saves scanning the positions
+        # on every tick (0 = scan on the next tick).
+        self._ticks_before_refill = 0
+        # Plants may offer a one-call tick that reads the blocks directly (see
+        # TwoTanksPlant.tick_blocks); the generic path gathers this step's inputs and calls tick.
+        self._tick_blocks = getattr(plant, "tick_blocks", None)
 
     # -- ground truth -----------------------------------------------------------------------
     @property
@@ -85,9 +91,20 @@ class BatchSimulation:
     def tick(self) -> np.ndarray:
         """Observation of every row at its current step ``(B, n_obs)``; then every row's plant
         advances to the next step."""
+        if not self._exo:
+            raise RuntimeError("tick() before any reset_rows(): no row has an episode yet")
         position = self._exo_position
-        for row in np.flatnonzero(position >= EXOGENOUS_BLOCK_STEPS):
-            self._refill(int(row))
+        if self._ticks_before_refill <= 0:
+            for row in np.flatnonzero(position >= EXOGENOUS_BLOCK_STEPS):
+                self._refill(int(row))
+            # Rows reset later restart at position 0, so this bound stays valid until then.
+            self._ticks_before_refill = EXOGENOUS_BLOCK_STEPS - int(position.max())
+        self._ticks_before_refill -= 1
+        if self._tick_blocks is not None:
+            # Advances position and step_index in place.
+            return self._tick_blocks(
+                self.state, self._exo, position, self.injector, self.step_index
+            )
         exogenous = {key: value[self._rows, position] for key, value in self._exo.items()}
         observation = self.plant.tick(self.state, exogenous, self.injector, self.step_index)
         self._exo_position += 1

@@ -22,6 +22,7 @@ P1, V1, V3, V4 are driven by the supervisory controller of messai2005 Table 1 (s
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from typing import Any
@@ -219,7 +220,7 @@ class TwoTanksPlant(Plant):
         :attr:`parameter_names`). Eqs. (2)-(7) plus the leak orifices."""
         level_m, actuators, physical = _batch_arrays(level_m, actuators, physical)
         rate = np.empty_like(level_m)
-        _level_rate_kernel(rate, level_m, actuators, physical, *self._physics_constants())
+        _level_rate_kernel(rate, level_m, actuators, physical, *self._physics_constants()[:3])
         return rate
 
     def integrate(
@@ -231,17 +232,23 @@ class TwoTanksPlant(Plant):
         n_substeps: int | None = None,
     ) -> np.ndarray:
         """Levels after ``duration_s`` (default one sample) with constant actuators and
-        parameters: classical RK4 in ``n_substeps`` sub-steps, each result clipped to
+        parameters: classical RK4 with a fixed sub-step of ``sample_period_s / n_substeps``
+        (``n_substeps`` defaults to the parameters'; a duration that is not a whole number of
+        sub-steps gets the next whole number, evenly spaced), each result clipped to
         ``[0, tank_height_m]`` (a dry tank stays dry, a full one overflows)."""
         p = self.parameters
         duration_s = p.sample_period_s if duration_s is None else float(duration_s)
         n_substeps = p.n_substeps if n_substeps is None else int(n_substeps)
         if n_substeps < 1:
-            raise ValueError(f"n_substeps must be >= 1, got {n_substeps}")
+            raise ValueError(f"n_substeps must be >= 1 (per sample period), got {n_substeps}")
+        if not (np.isfinite(duration_s) and duration_s >= 0):
+            raise ValueError(f"duration_s must be a finite number >= 0, got {duration_s!r}")
+        # Rounded first so that e.g. 3 x 0.1 s at 10 sub-steps/s gives 3, not 4, sub-steps.
+        total_substeps = max(1, math.ceil(round(duration_s / p.sample_period_s * n_substeps, 9)))
         level_m, actuators, physical = _batch_arrays(level_m, actuators, physical)
         level = level_m.copy()
         _integrate_kernel(
-            level, actuators, physical, duration_s, n_substeps, *self._physics_constants()
+            level, actuators, physical, duration_s, total_substeps, *self._physics_constants()
         )
         return level
 

@@ -111,6 +111,15 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
         n_obs = len(plant.observation_names)
         self._stack = np.zeros((self.history, n_obs), dtype=np.float32)
         self._started = False
+        # reward_of tabulated once, indexed [true class, action]: one lookup per step instead
+        # of a few numpy calls on 1-element arrays.
+        classes = np.arange(int(self.action_space.n))
+        self._reward_table = reward_of(classes[None, :], classes[:, None])
+        # Per-episode ground truth, as Python scalars (see _info).
+        self._episode_info: dict[str, Any] = {}
+        self._fault_class = 0
+        self._onset_step = -1
+        self._step = 0
 
     # -- Gymnasium API ----------------------------------------------------------------------
     def reset(
@@ -123,6 +132,10 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
         super().reset(seed=seed)
         scenario = self._choose_scenario(options)
         self._sim.reset_rows([0], [self.np_random], [scenario], options)
+        self._episode_info = episode_info(self.catalogue, scenario)
+        self._fault_class = self._episode_info["fault_class"]
+        self._onset_step = self._episode_info["onset_step"]
+        self._step = 0
         observation = self._sim.tick()[0].astype(np.float32)
         self._stack[:] = observation
         self._started = True
@@ -132,20 +145,31 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         decision = self._check_action(action)
-        reward = float(reward_of(np.array([decision]), self._sim.active_class())[0])
+        reward = float(self._reward_table[self._active_class(), decision])
         observation = self._sim.tick()[0].astype(np.float32)
-        self._stack[:-1] = self._stack[1:]
-        self._stack[-1] = observation
+        self._step += 1
+        if self.history == 1:
+            # The fresh float32 row is the observation: no stack to shift or copy.
+            self._stack[0] = observation
+        else:
+            self._stack[:-1] = self._stack[1:]
+            self._stack[-1] = observation
+            observation = self._observation()
         # The plant has no terminal state: episodes end by the TimeLimit only.
-        return self._observation(), reward, False, False, self._info()
+        return observation, reward, False, False, self._info()
 
     # -- helpers ----------------------------------------------------------------------------
     def _observation(self) -> np.ndarray:
         return self._stack.reshape(-1).copy()
 
     def _check_action(self, action: Any) -> int:
-        value = np.asarray(action)
         n = int(self.action_space.n)
+        # Fast path for the common case (a Python or numpy integer in range).
+        if type(action) is int or isinstance(action, np.integer):
+            decision = int(action)
+            if 0 <= decision < n:
+                return decision
+        value = np.asarray(action)
         if value.shape not in ((), (1,)) or not np.issubdtype(value.dtype, np.integer):
             raise ValueError(
                 f"action must be one integer in 0..{n - 1} (0 = no fault, k = alarm with fault "
@@ -179,15 +203,29 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
         if scenario.fault_class and scenario.onset_step < 0:
             raise ValueError(f"a faulty Scenario needs onset_step >= 0, got {scenario!r}")
 
+    def _active_class(self) -> int:
+        """True class at the step of the last returned observation (BatchSimulation.active_class
+        for the one row, on Python scalars)."""
+        if self._fault_class and self._step >= self._onset_step:
+            return self._fault_class
+        return 0
+
     def _info(self) -> dict[str, Any]:
-        sim = self._sim
-        scenario = sim.scenarios[0]
-        return {
-            "scenario": scenario.name,
-            "fault_class": int(scenario.fault_class),
-            "fault_name": self.catalogue.class_names[scenario.fault_class],
-            "onset_step": int(scenario.onset_step) if scenario.fault_class else -1,
-            "magnitude": float(scenario.magnitude),
-            "step": int(sim.observed_step[0]),
-            "active_fault_class": int(sim.active_class()[0]),
-        }
+        info = self._episode_info.copy()
+        info["step"] = self._step
+        info["active_fault_class"] = self._active_class()
+        return info
+
+
+def episode_info(catalogue: FaultCatalogue, scenario: Scenario) -> dict[str, Any]:
+    """The ``info`` of an episode of ``scenario`` with its per-step keys at step 0 (see
+    :data:`INFO_KEYS`; ``step`` and ``active_fault_class`` change as the episode runs)."""
+    return {
+        "scenario": scenario.name,
+        "fault_class": int(scenario.fault_class),
+        "fault_name": catalogue.class_names[scenario.fault_class],
+        "onset_step": int(scenario.onset_step) if scenario.fault_class else -1,
+        "magnitude": float(scenario.magnitude),
+        "step": 0,
+        "active_fault_class": 0,
+    }

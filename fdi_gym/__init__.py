@@ -19,6 +19,12 @@ ENV_SPECS: dict[str, tuple[str, int]] = {
     "TwoTanks-Fault-v0": ("fdi_gym.envs.two_tanks:TwoTanksFaultEnv", 5000),
 }
 
+#: Native vector envs (``gymnasium.make_vec(id, n, vectorization_mode="vector_entry_point")``,
+#: also make_vec's default mode): id -> vector entry point.
+VECTOR_ENTRY_POINTS: dict[str, str] = {
+    "TwoTanks-Fault-v0": "fdi_gym.envs.vector:TwoTanksFaultVectorEnv",
+}
+
 
 def _register_envs() -> None:
     for env_id, (entry_point, episode_steps) in ENV_SPECS.items():
@@ -26,9 +32,14 @@ def _register_envs() -> None:
         # re-register: Gymnasium warns on overriding an existing id.
         if env_id in registry:
             continue
-        register(id=env_id, entry_point=entry_point, max_episode_steps=episode_steps)
+        register(
+            id=env_id,
+            entry_point=entry_point,
+            vector_entry_point=VECTOR_ENTRY_POINTS.get(env_id),
+            max_episode_steps=episode_steps,
+        )
 
 
 _register_envs()
 
-__all__ = ["ENV_SPECS", "__version__"]
+__all__ = ["ENV_SPECS", "VECTOR_ENTRY_POINTS", "__version__"]

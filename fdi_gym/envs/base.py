@@ -185,23 +185,7 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
 
     def _choose_scenario(self, options: Mapping[str, Any] | None) -> Scenario:
         requested = None if options is None else options.get("scenario")
-        if requested is None:
-            return self.catalogue.draw(self.np_random, self.nominal_probability)
-        if isinstance(requested, Scenario):
-            self._check_scenario(requested)
-            return requested
-        if isinstance(requested, str):
-            return self.catalogue.scenario(requested)
-        raise ValueError(
-            f"options['scenario'] must be a scenario name or a Scenario, got {requested!r}"
-        )
-
-    def _check_scenario(self, scenario: Scenario) -> None:
-        n = self.catalogue.n_classes
-        if not 0 <= scenario.fault_class <= n:
-            raise ValueError(f"Scenario.fault_class must be in 0..{n}, got {scenario!r}")
-        if scenario.fault_class and scenario.onset_step < 0:
-            raise ValueError(f"a faulty Scenario needs onset_step >= 0, got {scenario!r}")
+        return choose_scenario(self.catalogue, requested, self.np_random, self.nominal_probability)
 
     def _active_class(self) -> int:
         """True class at the step of the last returned observation (BatchSimulation.active_class
@@ -215,6 +199,30 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
         info["step"] = self._step
         info["active_fault_class"] = self._active_class()
         return info
+
+
+def choose_scenario(
+    catalogue: FaultCatalogue,
+    requested: Scenario | str | None,
+    rng: np.random.Generator,
+    nominal_probability: float,
+) -> Scenario:
+    """The scenario of a new episode: ``requested`` (a scenario name or a checked
+    :class:`~fdi_gym.faults.Scenario`), or when ``None`` one drawn from ``rng``."""
+    if requested is None:
+        return catalogue.draw(rng, nominal_probability)
+    if isinstance(requested, Scenario):
+        n = catalogue.n_classes
+        if not 0 <= requested.fault_class <= n:
+            raise ValueError(f"Scenario.fault_class must be in 0..{n}, got {requested!r}")
+        if requested.fault_class and requested.onset_step < 0:
+            raise ValueError(f"a faulty Scenario needs onset_step >= 0, got {requested!r}")
+        return requested
+    if isinstance(requested, str):
+        return catalogue.scenario(requested)
+    raise ValueError(
+        f"options['scenario'] must be a scenario name or a Scenario, got {requested!r}"
+    )
 
 
 def episode_info(catalogue: FaultCatalogue, scenario: Scenario) -> dict[str, Any]:

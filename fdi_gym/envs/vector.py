@@ -1,0 +1,276 @@
+"""Native vectorized fdi-gym envs: all sub-envs advance in one array operation per step.
+
+``gymnasium.make_vec(id, num_envs, vectorization_mode="vector_entry_point")`` builds a
+:class:`FaultDetectionVectorEnv` over one :class:`~fdi_gym.envs.simulation.BatchSimulation` of
+``B = num_envs`` rows. Row ``i`` runs exactly the code of a single env (the same compiled
+per-row kernels), so sub-env ``i`` reproduces ``gym.make(id)`` reset with ``seed + i`` bit for
+bit, across autoresets -- the same contract as ``SyncVectorEnv``, without its per-env Python
+loop.
+
+Differences from ``make_vec(..., vectorization_mode="sync")`` worth knowing:
+
+* ``options["scenario"]`` may also be a sequence of ``num_envs`` names / scenarios, one per
+  sub-env (a single name or ``Scenario`` applies to every sub-env being reset). Other option
+  keys go to the plant, as in the single env. Autoresets draw a scenario from the sub-env's
+  generator, like ``SyncVectorEnv``'s ``env.reset()`` without options.
+* Actions are validated for every sub-env, also those whose action is ignored because they
+  autoreset this step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from fdi_gym.envs.base import FaultDetectionEnv, choose_scenario, episode_info
+from fdi_gym.envs.simulation import BatchSimulation
+from fdi_gym.envs.two_tanks import TwoTanksFaultEnv
+from fdi_gym.faults.catalogue import Scenario
+
+
+class FaultDetectionVectorEnv(VectorEnv):
+    """``num_envs`` episodes of a :class:`FaultDetectionEnv` subclass, stepped together.
+
+    Args:
+        env_class: the single env whose sub-envs this runs (its constructor validates
+            ``env_kwargs``, and its plant and fault catalogue are used).
+        num_envs: number of sub-envs ``B >= 1``.
+        max_episode_steps: truncation after this many steps of an episode (what ``TimeLimit``
+            does for the single env); ``None`` = the env class's ``episode_steps``.
+        **env_kwargs: the single env's keyword arguments (``history``,
+            ``nominal_probability``, plant parameters).
+
+    Autoreset mode ``NEXT_STEP`` (``metadata["autoreset_mode"]``): the step after a sub-env is
+    truncated returns its reset observation and info, reward 0 and no termination/truncation,
+    and ignores its action. ``infos`` is a dict of arrays with ``_key`` masks, as
+    ``SyncVectorEnv`` builds it from the single env's info keys
+    (:data:`~fdi_gym.envs.base.INFO_KEYS`).
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+        "render_modes": [],
+    }
+
+    def __init__(
+        self,
+        env_class: type[FaultDetectionEnv],
+        num_envs: int,
+        max_episode_steps: int | None = None,
+        **env_kwargs: Any,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+            raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
+        if max_episode_steps is None:
+            max_episode_steps = env_class.episode_steps
+        if isinstance(max_episode_steps, bool) or not isinstance(
+            max_episode_steps, (int, np.integer)
+        ) or max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps must be an int >= 1, got {max_episode_steps!r}")
+        # One single env validates the kwargs and provides plant, catalogue and spaces.
+        template = env_class(**env_kwargs)
+        self.env_class = env_class
+        self.num_envs = int(num_envs)
+        self.max_episode_steps = int(max_episode_steps)
+        self.plant = template.plant
+        self.catalogue = template.catalogue
+        self.history = template.history
+        self.nominal_probability = template.nominal_probability
+        self.observation_names = template.observation_names
+        self.benchmark_zone = template.benchmark_zone
+        self.render_mode = None
+        self.single_observation_space = template.observation_space
+        self.single_action_space = template.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._n_actions = int(self.single_action_space.n)
+        self._reward_table = template._reward_table
+
+        batch = self.num_envs
+        self._sim = BatchSimulation(self.plant, self.catalogue, batch)
+        n_obs = len(self.plant.observation_names)
+        self._stack = np.zeros((batch, self.history, n_obs), dtype=np.float32)
+        self._rngs: list[np.random.Generator | None] = [None] * batch
+        self._elapsed = np.zeros(batch, dtype=np.int64)
+        self._autoreset = np.zeros(batch, dtype=bool)
+        self._started = False
+        # Per-episode info columns (the per-step ones come from the simulation).
+        self._scenario_name = np.full(batch, None, dtype=object)
+        self._fault_name = np.full(batch, None, dtype=object)
+        self._fault_class = np.zeros(batch, dtype=np.int64)
+        self._onset_step = np.full(batch, -1, dtype=np.int64)
+        self._magnitude = np.zeros(batch, dtype=np.float64)
+
+    # -- Gymnasium VectorEnv API ------------------------------------------------------------
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every sub-env. ``seed``: ``None`` (keep each sub-env's generator, or seed it
+        from entropy on first use), an int (sub-env ``i`` gets ``seed + i``) or one seed per
+        sub-env. ``options["scenario"]``: one name / ``Scenario`` for every sub-env, or a
+        sequence of ``num_envs`` of them (``None`` entries draw).
+
+        ``options["reset_mask"]`` (a partial reset) is refused: the sub-envs advance in
+        lockstep, so a partial reset would have to advance the others too; sub-envs restart
+        by autoreset instead."""
+        batch = self.num_envs
+        options = dict(options) if options else {}
+        if "reset_mask" in options:
+            raise ValueError(
+                "options['reset_mask'] is not supported by this vector env: its sub-envs advance "
+                "in lockstep and restart by autoreset (NEXT_STEP); reset all of them instead"
+            )
+        rows = np.arange(batch)
+        seeds = self._seeds(seed)
+        for row in rows:
+            if seeds[row] is not None or self._rngs[row] is None:
+                self._rngs[row] = seeding.np_random(seeds[row])[0]
+        requested = self._requested_scenarios(options.get("scenario"))
+        self._reset_rows(rows, requested, options)
+        observation = self._sim.tick().astype(np.float32)
+        self._stack[:] = observation[:, None, :]
+        self._elapsed[:] = 0
+        self._autoreset[:] = False
+        self._started = True
+        return self._observation(), self._infos()
+
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if not self._started:
+            raise gym.error.ResetNeeded("call reset() before step()")
+        decisions = self._check_actions(actions)
+        rewards = self._reward_table[self._sim.active_class(), decisions]
+        restarting = self._autoreset
+        any_restart = bool(restarting.any())
+        if any_restart:
+            rows = np.flatnonzero(restarting)
+            rewards[rows] = 0.0
+            self._reset_rows(rows, [None] * self.num_envs, {})
+        observation = self._sim.tick().astype(np.float32)
+        if self.history == 1:
+            self._stack[:, 0] = observation
+        else:
+            self._stack[:, :-1] = self._stack[:, 1:]
+            self._stack[:, -1] = observation
+        self._elapsed += 1
+        if any_restart:
+            self._stack[rows] = observation[rows, None, :]
+            self._elapsed[rows] = 0
+        # The plants have no terminal state: episodes end by truncation only.
+        terminations = np.zeros(self.num_envs, dtype=bool)
+        truncations = self._elapsed >= self.max_episode_steps
+        self._autoreset = truncations.copy()
+        return self._observation(), rewards, terminations, truncations, self._infos()
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Nothing to release: no subprocesses, no renderer."""
+
+    # -- helpers ----------------------------------------------------------------------------
+    def _seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
+        batch = self.num_envs
+        if seed is None:
+            return [None] * batch
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            return [int(seed) + i for i in range(batch)]
+        seeds = list(seed)
+        if len(seeds) != batch:
+            raise ValueError(
+                f"seed must be None, an int or a sequence of num_envs={batch} seeds, got "
+                f"{len(seeds)} seeds"
+            )
+        return seeds
+
+    def _requested_scenarios(self, requested: Any) -> list[Scenario | str | None]:
+        batch = self.num_envs
+        if requested is None or isinstance(requested, (str, Scenario)):
+            return [requested] * batch
+        if isinstance(requested, (Sequence, np.ndarray)):
+            requested = list(requested)
+            if len(requested) == batch:
+                return requested
+        raise ValueError(
+            f"options['scenario'] must be a scenario name, a Scenario, or a sequence of "
+            f"num_envs={batch} of them, got {requested!r}"
+        )
+
+    def _reset_rows(
+        self,
+        rows: np.ndarray,
+        requested: Sequence[Scenario | str | None],
+        options: dict[str, Any],
+    ) -> None:
+        rngs, scenarios = [], []
+        for row in rows:
+            rng = self._rngs[row]
+            # Same draw order as FaultDetectionEnv.reset: the scenario, then the episode.
+            scenario = choose_scenario(
+                self.catalogue, requested[row], rng, self.nominal_probability
+            )
+            info = episode_info(self.catalogue, scenario)
+            self._scenario_name[row] = info["scenario"]
+            self._fault_name[row] = info["fault_name"]
+            self._fault_class[row] = info["fault_class"]
+            self._onset_step[row] = info["onset_step"]
+            self._magnitude[row] = info["magnitude"]
+            rngs.append(rng)
+            scenarios.append(scenario)
+        self._sim.reset_rows(rows, rngs, scenarios, options)
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        value = np.asarray(actions)
+        n = self._n_actions
+        if value.shape != (self.num_envs,) or not np.issubdtype(value.dtype, np.integer):
+            raise ValueError(
+                f"actions must be an integer array of shape ({self.num_envs},) with values in "
+                f"0..{n - 1} (0 = no fault, k = alarm with fault class k), got shape "
+                f"{value.shape} and dtype {value.dtype}"
+            )
+        if value.size and (value.min() < 0 or value.max() >= n):
+            bad = value[(value < 0) | (value >= n)]
+            raise ValueError(
+                f"actions {bad.tolist()[:5]} are out of range: allowed are 0..{n - 1} "
+                f"(classes {list(self.catalogue.class_names)})"
+            )
+        return value
+
+    def _observation(self) -> np.ndarray:
+        return self._stack.reshape(self.num_envs, -1).copy()
+
+    def _infos(self) -> dict[str, Any]:
+        """Gymnasium's vector info format: every key of the single env's info, as an array
+        over the sub-envs, with its ``_key`` mask (all True: every sub-env reports every key)."""
+        columns = {
+            "scenario": self._scenario_name,
+            "fault_class": self._fault_class,
+            "fault_name": self._fault_name,
+            "onset_step": self._onset_step,
+            "magnitude": self._magnitude,
+            "step": self._sim.observed_step,
+            "active_fault_class": self._sim.active_class(),
+        }
+        infos: dict[str, Any] = {}
+        for key, column in columns.items():
+            infos[key] = column.copy()
+            infos[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
+        return infos
+
+
+class TwoTanksFaultVectorEnv(FaultDetectionVectorEnv):
+    """Vector entry point of ``TwoTanks-Fault-v0`` (see :class:`FaultDetectionVectorEnv`)."""
+
+    def __init__(
+        self, num_envs: int = 1, max_episode_steps: int | None = None, **env_kwargs: Any
+    ) -> None:
+        super().__init__(TwoTanksFaultEnv, num_envs, max_episode_steps, **env_kwargs)

@@ -1,0 +1,178 @@
+"""The native vector env: sub-env i is the single env seeded seed + i, bit for bit."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import fdi_gym  # noqa: F401  (registers the envs)
+from fdi_gym.envs.base import INFO_KEYS
+from fdi_gym.envs.vector import FaultDetectionVectorEnv, TwoTanksFaultVectorEnv
+
+ENV_ID = "TwoTanks-Fault-v0"
+
+
+def rollout(env, seed, actions, options=None):
+    """(observations, rewards, terminations, truncations, infos) of every step, reset included
+    (reward 0, not done) so that the lists line up."""
+    obs, info = env.reset(seed=seed, options=options)
+    n = env.num_envs
+    out = [(obs, np.zeros(n), np.zeros(n, bool), np.zeros(n, bool), info)]
+    for action in actions:
+        out.append(env.step(action))
+    return out
+
+
+def assert_same_rollout(expected, actual):
+    for k, (want, got) in enumerate(zip(expected, actual, strict=True)):
+        for name, w, g in zip(("obs", "reward", "terminated", "truncated"), want[:4], got[:4],
+                              strict=True):
+            assert w.dtype == g.dtype, (k, name, w.dtype, g.dtype)
+            np.testing.assert_array_equal(g, w, err_msg=f"step {k}: {name}")
+        want_info, got_info = want[4], got[4]
+        assert set(got_info) == set(want_info), k
+        for key, w in want_info.items():
+            g = got_info[key]
+            assert g.dtype == w.dtype, (k, key, w.dtype, g.dtype)
+            np.testing.assert_array_equal(g, w, err_msg=f"step {k}: info[{key!r}]")
+
+
+def random_actions(n_steps, num_envs, seed, n_actions=16):
+    rng = np.random.default_rng(seed)
+    # Mostly "no alarm" with some alarms, so every reward case occurs.
+    actions = rng.integers(0, n_actions, size=(n_steps, num_envs))
+    actions[rng.random((n_steps, num_envs)) < 0.7] = 0
+    return actions
+
+
+@pytest.mark.parametrize("history", [1, 3])
+def test_equals_sync_vector_env_across_autoresets(history):
+    num_envs, max_steps, n_steps = 3, 40, 130  # three autoresets per sub-env
+    actions = random_actions(n_steps, num_envs, seed=history)
+    sync = gym.make_vec(ENV_ID, num_envs, vectorization_mode="sync",
+                        max_episode_steps=max_steps, history=history)
+    native = gym.make_vec(ENV_ID, num_envs, vectorization_mode="vector_entry_point",
+                          max_episode_steps=max_steps, history=history)
+    assert isinstance(native.unwrapped, FaultDetectionVectorEnv)
+    expected = rollout(sync, 11, actions)
+    actual = rollout(native, 11, actions)
+    assert_same_rollout(expected, actual)
+    # The run did cross autoresets, with reward 0 on the restarting step.
+    truncated = np.array([step[3] for step in actual])
+    assert truncated.sum() == num_envs * (n_steps // (max_steps + 1))
+    # ... and a second seeded reset starts over identically.
+    assert_same_rollout(rollout(sync, 5, actions[:50]), rollout(native, 5, actions[:50]))
+
+
+def test_sub_env_i_is_the_single_env_seeded_seed_plus_i_across_blocks_and_resets():
+    # 1100 steps: crosses the 500-step exogenous blocks and one autoreset at 600 steps.
+    num_envs, seed, max_steps, n_steps = 4, 100, 600, 1100
+    names = ["V3_stuck_at_1_t300", None, "level1_frozen_t1000", "tank1_leak_0.3A_t1000"]
+    vector = TwoTanksFaultVectorEnv(num_envs, max_episode_steps=max_steps)
+    obs, _ = vector.reset(seed=seed, options={"scenario": names})
+    observations, rewards = [obs], []
+    for _ in range(n_steps):
+        obs, reward, _, _, _ = vector.step(np.zeros(num_envs, dtype=np.int64))
+        observations.append(obs)
+        rewards.append(reward)
+    observations, rewards = np.array(observations), np.array(rewards)
+    for i in range(num_envs):
+        single = gym.make(ENV_ID, max_episode_steps=max_steps)
+        options = None if names[i] is None else {"scenario": names[i]}
+        obs, _ = single.reset(seed=seed + i, options=options)
+        mine = [obs]
+        mine_rewards = []
+        for _ in range(n_steps):
+            obs, reward, terminated, truncated, _ = single.step(0)
+            mine.append(obs)
+            mine_rewards.append(reward)
+            if terminated or truncated:  # NEXT_STEP: the reset takes the next step's slot
+                obs, _ = single.reset()
+                mine.append(obs)
+                mine_rewards.append(0.0)
+        np.testing.assert_array_equal(observations[:, i], np.array(mine)[: n_steps + 1])
+        np.testing.assert_array_equal(rewards[:, i], np.array(mine_rewards)[:n_steps])
+
+
+def test_metadata_spaces_and_default_make_vec_mode():
+    env = gym.make_vec(ENV_ID, 5)  # the vector entry point is make_vec's default
+    assert isinstance(env.unwrapped, TwoTanksFaultVectorEnv)
+    assert env.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
+    assert env.unwrapped.max_episode_steps == 5000
+    assert env.observation_space.shape == (5, 8)
+    assert env.single_action_space == gym.spaces.Discrete(16)
+    obs, info = env.reset(seed=0)
+    assert obs.dtype == np.float32 and obs.shape == (5, 8)
+    assert set(info) == set(INFO_KEYS) | {f"_{key}" for key in INFO_KEYS}
+    assert all(info[f"_{key}"].all() for key in INFO_KEYS)
+    assert env.observation_space.contains(obs)
+
+
+def test_truncation_at_the_official_episode_length():
+    env = TwoTanksFaultVectorEnv(2)
+    env.reset(seed=0)
+    zeros = np.zeros(2, dtype=np.int64)
+    for _ in range(4999):
+        _, _, terminated, truncated, _ = env.step(zeros)
+        assert not truncated.any() and not terminated.any()
+    _, _, _, truncated, info = env.step(zeros)
+    assert truncated.all()
+    np.testing.assert_array_equal(info["step"], [5000, 5000])
+    _, reward, _, truncated, info = env.step(np.ones(2, dtype=np.int64))
+    np.testing.assert_array_equal(info["step"], [0, 0])
+    np.testing.assert_array_equal(reward, [0.0, 0.0])
+    assert not truncated.any()
+
+
+def test_scenario_options_one_for_all_or_one_per_sub_env():
+    env = TwoTanksFaultVectorEnv(3)
+    _, info = env.reset(seed=1, options={"scenario": "P1_stuck_at_0_t300"})
+    assert list(info["scenario"]) == ["P1_stuck_at_0_t300"] * 3
+    names = ["nominal", "V1_stuck_at_1_t500", None]
+    _, info = env.reset(seed=1, options={"scenario": names})
+    assert list(info["scenario"][:2]) == names[:2]
+    assert info["scenario"][2] is not None  # drawn from sub-env 2's generator
+    with pytest.raises(ValueError, match="num_envs=3"):
+        env.reset(options={"scenario": ["nominal"] * 2})
+    with pytest.raises(ValueError, match="unknown scenario"):
+        env.reset(options={"scenario": "no_such_scenario"})
+    with pytest.raises(ValueError, match="reset_mask"):
+        env.reset(options={"reset_mask": np.ones(3, dtype=bool)})
+
+
+def test_bad_arguments_get_clear_errors():
+    with pytest.raises(ValueError, match="num_envs"):
+        TwoTanksFaultVectorEnv(0)
+    with pytest.raises(ValueError, match="max_episode_steps"):
+        TwoTanksFaultVectorEnv(2, max_episode_steps=0)
+    with pytest.raises(TypeError, match="unknown keyword"):
+        TwoTanksFaultVectorEnv(2, no_such_parameter=1)
+    env = TwoTanksFaultVectorEnv(2)
+    with pytest.raises(gym.error.ResetNeeded):
+        env.step(np.zeros(2, dtype=np.int64))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(2,\)"):
+        env.step(np.zeros(3, dtype=np.int64))
+    with pytest.raises(ValueError, match="out of range"):
+        env.step(np.array([0, 16]))
+    with pytest.raises(ValueError, match="integer"):
+        env.step(np.array([0.0, 1.0]))
+    with pytest.raises(ValueError, match="seeds"):
+        env.reset(seed=[1, 2, 3])
+
+
+def test_same_seed_same_run_and_one_sub_env_equals_the_single_env():
+    actions = random_actions(300, 1, seed=3)
+    first = rollout(TwoTanksFaultVectorEnv(1), 42, actions)
+    second = rollout(TwoTanksFaultVectorEnv(1), 42, actions)
+    assert_same_rollout(first, second)
+    single = gym.make(ENV_ID)
+    obs, _ = single.reset(seed=42)
+    np.testing.assert_array_equal(first[0][0][0], obs)
+    for k, action in enumerate(actions[:, 0], start=1):
+        obs, reward, _, _, info = single.step(int(action))
+        np.testing.assert_array_equal(first[k][0][0], obs)
+        assert first[k][1][0] == reward
+        assert first[k][4]["active_fault_class"][0] == info["active_fault_class"]

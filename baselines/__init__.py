@@ -1,0 +1,1 @@
+"""Reference FDI baselines (reimplementations of published detectors) for fdi-gym."""

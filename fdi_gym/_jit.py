@@ -27,8 +27,19 @@ except ImportError:  # pragma: no cover - exercised only where numba is missing
     HAVE_NUMBA = False
 
 
-def jit(function: F) -> F:
-    """Compile ``function`` in nopython mode (cached on disk) if numba is available."""
-    if numba is None:  # pragma: no cover
-        return function
-    return numba.njit(cache=True, nogil=True)(function)
+def jit(function: F | None = None, *, inline: bool = False) -> Any:
+    """Compile ``function`` in nopython mode (cached on disk) if numba is available.
+
+    ``@jit(inline=True)`` inlines a small function into its compiled callers at numba's level,
+    which LLVM needs to vectorise a loop that calls it.
+    """
+
+    def decorate(target: F) -> F:
+        if numba is None:  # pragma: no cover
+            return target
+        options: dict[str, Any] = {"cache": True, "nogil": True}
+        if inline:
+            options["inline"] = "always"
+        return numba.njit(**options)(target)
+
+    return decorate if function is None else decorate(function)

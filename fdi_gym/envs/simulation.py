@@ -105,7 +105,7 @@ class BatchSimulation:
             return self._tick_blocks(
                 self.state, self._exo, position, self.injector, self.step_index
             )
-        exogenous = {key: value[self._rows, position] for key, value in self._exo.items()}
+        exogenous = {key: value[position, self._rows] for key, value in self._exo.items()}
         observation = self.plant.tick(self.state, exogenous, self.injector, self.step_index)
         self._exo_position += 1
         self.step_index += 1
@@ -120,10 +120,12 @@ class BatchSimulation:
             rng, self._exo_carry[row], EXOGENOUS_BLOCK_STEPS
         )
         if not self._exo:
+            # Step-major (block_steps, B, ...): in lockstep all rows read one contiguous slice
+            # per step, instead of one cache line (and page) per row.
             self._exo = {
-                key: np.zeros((self.batch, *value.shape), dtype=value.dtype)
+                key: np.zeros((value.shape[0], self.batch, *value.shape[1:]), dtype=value.dtype)
                 for key, value in block.items()
             }
         for key, value in block.items():
-            self._exo[key][row] = value
+            self._exo[key][:, row] = value
         self._exo_position[row] = 0

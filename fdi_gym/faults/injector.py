@@ -98,7 +98,7 @@ class FaultInjector:
         return step
 
     # -- the three hooks --------------------------------------------------------------------
-    # Each hook loops over rows in a compiled kernel (see fdi_gym._jit); the per-row functions
+    # Each hook loops over rows in a compiled kernel (see fdi_gym._jit); the element functions
     # below are the single implementation, also called by compiled plant ticks.
     def sensors(self, reading: np.ndarray, step: np.ndarray) -> np.ndarray:
         """Sensor readings ``(B, n_sensors)`` at ``step`` -> readings as the sensors report them."""
@@ -129,7 +129,7 @@ class FaultInjector:
 
     # -- the program arrays in the order the per-row functions take them --------------------
     def sensor_program(self) -> tuple[np.ndarray, ...]:
-        """Arguments of :func:`report_row` after ``onset``, for all rows."""
+        """Arguments of :func:`reported_value` after ``onset``."""
         return (
             self.sensor_gain,
             self.sensor_offset,
@@ -142,11 +142,11 @@ class FaultInjector:
         )
 
     def actuator_program(self) -> tuple[np.ndarray, ...]:
-        """Arguments of :func:`actuate_row` after ``onset``, for all rows."""
+        """Arguments of :func:`actuated_value` after ``onset``."""
         return (self.actuator_stuck, self.actuator_stuck_value)
 
     def parameter_program(self) -> tuple[np.ndarray, ...]:
-        """Arguments of :func:`parameters_row` after ``onset``, for all rows."""
+        """Arguments of :func:`parameter_value` after ``onset``."""
         return (
             self.parameter_factor,
             self.parameter_factor_rate,
@@ -155,51 +155,42 @@ class FaultInjector:
         )
 
 
-# -- per-row fault effects (compiled; the one implementation of what the effects mean) ---------
-@jit
-def report_row(
-    reading, step, onset, gain, offset, offset_rate, freeze, dropout_period, dropout_duration,
-    dropout_value, last_reported,
+# -- fault effects per entry (compiled; the one implementation of what the effects mean) -------
+# Scalar functions of one (row, column) entry: the callers load the program entries. Passing
+# arrays (or row views) into helpers inside a compiled loop costs reference counting per call,
+# which dominated the per-row cost. ``elapsed`` is the row's steps since its onset, negative
+# before the onset (fault-free rows have onset NEVER).
+@jit(inline=True)
+def reported_value(
+    value, elapsed, gain, offset, offset_rate, freeze, last_reported, dropout_period,
+    dropout_duration, dropout_value,
 ):  # fmt: skip
-    """In place: one row's sensor readings ``(n_sensors,)`` -> as reported at ``step``.
-
-    ``onset`` is the row's onset step; the other arrays are the row's program (1-D views).
-    Also records the reported values in ``last_reported`` (what a frozen sensor repeats).
-    """
-    if step >= onset:
-        elapsed = step - onset
-        for j in range(reading.shape[0]):
-            value = reading[j] * gain[j] + offset[j] + offset_rate[j] * float(elapsed)
-            if freeze[j]:
-                value = last_reported[j]
-            period = dropout_period[j]
-            if period > 0 and elapsed % period < dropout_duration[j]:
-                value = dropout_value[j]
-            reading[j] = value
-    for j in range(reading.shape[0]):
-        last_reported[j] = reading[j]
+    """What a sensor reading ``value`` is reported as (``last_reported``: its previous
+    report, which a frozen sensor repeats)."""
+    if elapsed >= 0:
+        value = value * gain + offset + offset_rate * float(elapsed)
+        if freeze:
+            value = last_reported
+        if dropout_period > 0 and elapsed % dropout_period < dropout_duration:
+            value = dropout_value
+    return value
 
 
-@jit
-def actuate_row(command, step, onset, stuck, stuck_value):
-    """In place: one row's commanded actuator signals -> what the actuators do at ``step``."""
-    if step >= onset:
-        for j in range(command.shape[0]):
-            if stuck[j]:
-                command[j] = stuck_value[j]
+@jit(inline=True)
+def actuated_value(command, elapsed, stuck, stuck_value):
+    """What an actuator commanded ``command`` does."""
+    if elapsed >= 0 and stuck:
+        return stuck_value
+    return command
 
 
-@jit
-def parameters_row(out, nominal, step, onset, factor, factor_rate, offset, offset_rate):
-    """One row's physical parameters at ``step`` into ``out`` ``(n_parameters,)``."""
-    if step >= onset:
-        elapsed = float(step - onset)
-        for j in range(nominal.shape[0]):
-            scale = 1.0 + factor[j] + factor_rate[j] * elapsed
-            out[j] = nominal[j] * scale + (offset[j] + offset_rate[j] * elapsed)
-    else:
-        for j in range(nominal.shape[0]):
-            out[j] = nominal[j]
+@jit(inline=True)
+def parameter_value(nominal, elapsed, factor, factor_rate, offset, offset_rate):
+    """A physical parameter whose fault-free value is ``nominal``."""
+    if elapsed >= 0:
+        since = float(elapsed)
+        return nominal * (1.0 + factor + factor_rate * since) + (offset + offset_rate * since)
+    return nominal
 
 
 @jit
@@ -208,22 +199,31 @@ def _sensors_kernel(
     dropout_value, last_reported,
 ):  # fmt: skip
     for i in range(reading.shape[0]):
-        report_row(
-            reading[i], step[i], onset[i], gain[i], offset[i], offset_rate[i], freeze[i],
-            dropout_period[i], dropout_duration[i], dropout_value[i], last_reported[i],
-        )  # fmt: skip
+        elapsed = step[i] - onset[i]
+        for j in range(reading.shape[1]):
+            value = reported_value(
+                reading[i, j], elapsed, gain[i, j], offset[i, j], offset_rate[i, j],
+                freeze[i, j], last_reported[i, j], dropout_period[i, j],
+                dropout_duration[i, j], dropout_value[i, j],
+            )  # fmt: skip
+            reading[i, j] = value
+            last_reported[i, j] = value
 
 
 @jit
 def _actuators_kernel(command, step, onset, stuck, stuck_value):
     for i in range(command.shape[0]):
-        actuate_row(command[i], step[i], onset[i], stuck[i], stuck_value[i])
+        elapsed = step[i] - onset[i]
+        for j in range(command.shape[1]):
+            command[i, j] = actuated_value(command[i, j], elapsed, stuck[i, j], stuck_value[i, j])
 
 
 @jit
 def _parameters_kernel(out, nominal, step, onset, factor, factor_rate, offset, offset_rate):
     for i in range(out.shape[0]):
-        parameters_row(
-            out[i], nominal, step[i], onset[i], factor[i], factor_rate[i], offset[i],
-            offset_rate[i],
-        )  # fmt: skip
+        elapsed = step[i] - onset[i]
+        for j in range(out.shape[1]):
+            out[i, j] = parameter_value(
+                nominal[j], elapsed, factor[i, j], factor_rate[i, j], offset[i, j],
+                offset_rate[i, j],
+            )  # fmt: skip

@@ -30,7 +30,12 @@ from typing import Any
 import numpy as np
 
 from fdi_gym._jit import jit
-from fdi_gym.faults.injector import FaultInjector, actuate_row, parameters_row, report_row
+from fdi_gym.faults.injector import (
+    FaultInjector,
+    actuated_value,
+    parameter_value,
+    reported_value,
+)
 from fdi_gym.plants.base import ExogenousBlock, Plant, PlantState
 from fdi_gym.plants.prbs import prbs_block
 
@@ -315,9 +320,9 @@ class TwoTanksPlant(Plant):
     ) -> np.ndarray:
         """:meth:`tick` in one compiled call, for :class:`~fdi_gym.envs.simulation.BatchSimulation`.
 
-        ``blocks`` are the rows' exogenous blocks (leading dims ``(B, block_steps)``);
-        row ``i`` uses entry ``position[i]``. Same numbers as ``tick(state, {key:
-        blocks[key][rows, position]}, injector, step)``; additionally advances ``position`` and
+        ``blocks`` are the rows' exogenous blocks, step-major (leading dims ``(block_steps,
+        B)``); row ``i`` uses step ``position[i]``. Same numbers as ``tick(state, {key:
+        blocks[key][position, rows]}, injector, step)``; additionally advances ``position`` and
         ``step`` by one in place (saving two numpy calls per step at B = 1). Updates ``state``
         in place; ``state`` and ``injector`` must be the float64/int64 C arrays that
         :meth:`initial_state` and :class:`FaultInjector` create.
@@ -360,89 +365,102 @@ def _batch_arrays(
     return level_m, actuators, physical
 
 
-@jit
-def _signed_root(two_g, head):
-    """``sign(head) * sqrt(2 g |head|)`` with numpy's ``sign`` (0 at 0)."""
-    root = np.sqrt(two_g * abs(head))
-    if head > 0.0:
-        return root
-    if head < 0.0:
-        return -root
-    return 0.0 * root
+@jit(inline=True)
+def _rate(
+    h1, h2, p1, p2, v1, v2, v3, v4, pump_flow, section, leak1, leak2, two_g, upper_pipe_m,
+    tank_section_m2,
+):  # fmt: skip
+    """dh/dt of one row in m/s, eqs. (2)-(7) plus the leak orifices, from the levels, the six
+    applied actuator signals and the four parameters (orders of ACTUATORS, parameter_names).
 
-
-@jit
-def _rate_row(h1, h2, actuators, physical, two_g, upper_pipe_m, tank_section_m2):
-    """dh/dt of one row, eqs. (2)-(7) plus the leak orifices, in m/s."""
+    Branch-free (max, copysign) so that LLVM vectorises the loops over rows that inline it;
+    the numbers are numpy's ``maximum``/``sign`` formulation's, except that a zero head may
+    give a flow of -0.0 instead of 0.0.
+    """
     # Guard the square roots: RK4 stages may probe slightly below zero.
-    if not h1 >= 0.0:
-        h1 = 0.0
-    if not h2 >= 0.0:
-        h2 = 0.0
-    pump_flow = physical[0]
-    section = physical[1]
+    h1 = max(h1, 0.0)
+    h2 = max(h2, 0.0)
     root1 = np.sqrt(two_g * h1)
     root2 = np.sqrt(two_g * h2)
-    inflow1 = pump_flow * actuators[_P1]
-    inflow2 = pump_flow * actuators[_P2]
-    out1 = section * root1 * actuators[_V1]
-    out2 = section * root2 * actuators[_V2]
-    q_low = section * _signed_root(two_g, h1 - h2) * actuators[_V3]
+    head_low = h1 - h2
+    q_low = section * math.copysign(np.sqrt(two_g * abs(head_low)), head_low) * v3
     head_up = max(h1, upper_pipe_m) - max(h2, upper_pipe_m)
-    q_up = section * _signed_root(two_g, head_up) * actuators[_V4]
-    leak1 = physical[2] * root1
-    leak2 = physical[3] * root2
-    rate1 = (inflow1 - out1 - q_low - q_up - leak1) / tank_section_m2
-    rate2 = (inflow2 + q_low + q_up - out2 - leak2) / tank_section_m2
+    q_up = section * math.copysign(np.sqrt(two_g * abs(head_up)), head_up) * v4
+    inflow1 = pump_flow * p1
+    inflow2 = pump_flow * p2
+    out1 = section * root1 * v1
+    out2 = section * root2 * v2
+    rate1 = (inflow1 - out1 - q_low - q_up - leak1 * root1) / tank_section_m2
+    rate2 = (inflow2 + q_low + q_up - out2 - leak2 * root2) / tank_section_m2
     return rate1, rate2
 
 
-@jit
-def _integrate_row(
-    level, actuators, physical, duration_s, n_substeps, two_g, upper_pipe_m, tank_section_m2,
-    tank_height_m,
+@jit(inline=True)
+def _rk4_substep(
+    h1, h2, p1, p2, v1, v2, v3, v4, pump_flow, section, leak1, leak2, h, two_g, upper_pipe_m,
+    tank_section_m2, tank_height_m,
 ):  # fmt: skip
-    """In place: one row's levels ``(2,)`` after ``duration_s``, RK4 in ``n_substeps``."""
-    h = duration_s / n_substeps
+    """One classical RK4 sub-step of length ``h`` for one row, clipped to the tank."""
     half = 0.5 * h
     sixth = h / 6.0
-    h1, h2 = level[0], level[1]
-    for _ in range(n_substeps):
-        a1, a2 = _rate_row(h1, h2, actuators, physical, two_g, upper_pipe_m, tank_section_m2)
-        b1, b2 = _rate_row(
-            h1 + half * a1, h2 + half * a2, actuators, physical, two_g, upper_pipe_m,
-            tank_section_m2,
-        )  # fmt: skip
-        c1, c2 = _rate_row(
-            h1 + half * b1, h2 + half * b2, actuators, physical, two_g, upper_pipe_m,
-            tank_section_m2,
-        )  # fmt: skip
-        d1, d2 = _rate_row(
-            h1 + h * c1, h2 + h * c2, actuators, physical, two_g, upper_pipe_m, tank_section_m2
-        )
-        h1 = min(max(h1 + sixth * (a1 + 2.0 * b1 + 2.0 * c1 + d1), 0.0), tank_height_m)
-        h2 = min(max(h2 + sixth * (a2 + 2.0 * b2 + 2.0 * c2 + d2), 0.0), tank_height_m)
-    level[0] = h1
-    level[1] = h2
+    a1, a2 = _rate(
+        h1, h2, p1, p2, v1, v2, v3, v4, pump_flow, section, leak1, leak2, two_g, upper_pipe_m,
+        tank_section_m2,
+    )  # fmt: skip
+    b1, b2 = _rate(
+        h1 + half * a1, h2 + half * a2, p1, p2, v1, v2, v3, v4, pump_flow, section, leak1,
+        leak2, two_g, upper_pipe_m, tank_section_m2,
+    )  # fmt: skip
+    c1, c2 = _rate(
+        h1 + half * b1, h2 + half * b2, p1, p2, v1, v2, v3, v4, pump_flow, section, leak1,
+        leak2, two_g, upper_pipe_m, tank_section_m2,
+    )  # fmt: skip
+    d1, d2 = _rate(
+        h1 + h * c1, h2 + h * c2, p1, p2, v1, v2, v3, v4, pump_flow, section, leak1, leak2,
+        two_g, upper_pipe_m, tank_section_m2,
+    )  # fmt: skip
+    new1 = min(max(h1 + sixth * (a1 + 2.0 * b1 + 2.0 * c1 + d1), 0.0), tank_height_m)
+    new2 = min(max(h2 + sixth * (a2 + 2.0 * b2 + 2.0 * c2 + d2), 0.0), tank_height_m)
+    return new1, new2
 
 
 @jit
-def _control_row(command, level1_m, level2_prev_m, table, m1, big_m1, m2, big_m2):
-    """In place: one row's previous commands ``(4,)`` -> Table 1's commands."""
+def _integrate_columns(
+    level1, level2, signals, physical, duration_s, n_substeps, two_g, upper_pipe_m,
+    tank_section_m2, tank_height_m,
+):  # fmt: skip
+    """In place: levels ``level1, level2`` ``(B,)`` after ``duration_s`` in ``n_substeps``
+    RK4 sub-steps, with actuator signals ``(6, B)`` and parameters ``(4, B)`` (one column per
+    row: the inner loop over rows is what LLVM vectorises)."""
+    h = duration_s / n_substeps
+    for _ in range(n_substeps):
+        for i in range(level1.shape[0]):
+            level1[i], level2[i] = _rk4_substep(
+                level1[i], level2[i], signals[0, i], signals[1, i], signals[2, i],
+                signals[3, i], signals[4, i], signals[5, i], physical[0, i], physical[1, i],
+                physical[2, i], physical[3, i], h, two_g, upper_pipe_m, tank_section_m2,
+                tank_height_m,
+            )  # fmt: skip
+
+
+@jit(inline=True)
+def _control_row(command, i, level1_m, level2_prev_m, table, m1, big_m1, m2, big_m2):
+    """In place: row ``i`` of the previous commands ``(B, 4)`` -> Table 1's commands."""
     column = 0 if level1_m >= big_m1 else (2 if level1_m <= m1 else 1)
     row = 0 if level2_prev_m >= big_m2 else (2 if level2_prev_m <= m2 else 1)
     for a in range(4):
         entry = table[row, column, a]
         if entry != HOLD:
-            command[a] = float(entry)
+            command[i, a] = float(entry)
 
 
 @jit
 def _level_rate_kernel(rate, level, actuators, physical, two_g, upper_pipe_m, tank_section_m2):
     for i in range(level.shape[0]):
-        rate[i, 0], rate[i, 1] = _rate_row(
-            level[i, 0], level[i, 1], actuators[i], physical[i], two_g, upper_pipe_m,
-            tank_section_m2,
+        a, q = actuators[i], physical[i]
+        rate[i, 0], rate[i, 1] = _rate(
+            level[i, 0], level[i, 1], a[0], a[1], a[2], a[3], a[4], a[5], q[0], q[1], q[2],
+            q[3], two_g, upper_pipe_m, tank_section_m2,
         )  # fmt: skip
 
 
@@ -451,17 +469,21 @@ def _integrate_kernel(
     level, actuators, physical, duration_s, n_substeps, two_g, upper_pipe_m, tank_section_m2,
     tank_height_m,
 ):  # fmt: skip
-    for i in range(level.shape[0]):
-        _integrate_row(
-            level[i], actuators[i], physical[i], duration_s, n_substeps, two_g, upper_pipe_m,
-            tank_section_m2, tank_height_m,
-        )  # fmt: skip
+    """In place: ``level`` ``(B, 2)`` after ``duration_s`` (row-major in, columns inside)."""
+    level1 = level[:, 0].copy()
+    level2 = level[:, 1].copy()
+    _integrate_columns(
+        level1, level2, actuators.T.copy(), physical.T.copy(), duration_s, n_substeps, two_g,
+        upper_pipe_m, tank_section_m2, tank_height_m,
+    )  # fmt: skip
+    level[:, 0] = level1
+    level[:, 1] = level2
 
 
 @jit
 def _control_kernel(command, level1_m, level2_prev_m, table, m1, big_m1, m2, big_m2):
     for i in range(command.shape[0]):
-        _control_row(command[i], level1_m[i], level2_prev_m[i], table, m1, big_m1, m2, big_m2)
+        _control_row(command, i, level1_m[i], level2_prev_m[i], table, m1, big_m1, m2, big_m2)
 
 
 @jit
@@ -474,40 +496,55 @@ def _tick_kernel(
 ):  # fmt: skip
     """TwoTanksPlant.tick for every row, reading the exogenous blocks at ``position``."""
     batch = observation.shape[0]
-    applied = np.empty((batch, 6))
-    physical = np.empty((batch, nominal.shape[0]))
+    # Columns for the vectorised integration (C-contiguous along the rows: separate arrays,
+    # not slices of one, so that numba types them as contiguous and LLVM vectorises).
+    level1 = np.empty(batch)
+    level2 = np.empty(batch)
+    signals = np.empty((6, batch))
+    physical = np.empty((4, batch))
+    n_sensors = gain.shape[1]
     for i in range(batch):
         k = position[i]
-        obs = observation[i]
+        step_i = step[i]
+        elapsed = step_i - onset[i]
         # 1. noisy readings -> sensor faults -> transducer span
-        obs[0] = level[i, 0] + noise[i, k, 0]
-        obs[1] = level[i, 1] + noise[i, k, 1]
-        report_row(
-            obs[:2], step[i], onset[i], gain[i], offset[i], offset_rate[i], freeze[i],
-            dropout_period[i], dropout_duration[i], dropout_value[i], last_reported[i],
-        )  # fmt: skip
-        for j in range(2):
-            obs[j] = min(max(obs[j], sensor_low), sensor_high)
+        for j in range(n_sensors):
+            value = reported_value(
+                level[i, j] + noise[k, i, j], elapsed, gain[i, j], offset[i, j],
+                offset_rate[i, j], freeze[i, j], last_reported[i, j], dropout_period[i, j],
+                dropout_duration[i, j], dropout_value[i, j],
+            )  # fmt: skip
+            last_reported[i, j] = value
+            observation[i, j] = min(max(value, sensor_low), sensor_high)
         # 2. Table 1 on the reported h1(k), h2(k-1); disturbances from the PRBS blocks
-        _control_row(command[i], obs[0], level2_prev[i], table, m1, big_m1, m2, big_m2)
-        obs[2 + _P1] = command[i, 0]
-        obs[2 + _P2] = p2[i, k]
-        obs[2 + _V1] = command[i, 1]
-        obs[2 + _V2] = v2[i, k]
-        obs[2 + _V3] = command[i, 2]
-        obs[2 + _V4] = command[i, 3]
-        # 3. actuator and process faults, then the physics to k + 1
+        _control_row(command, i, observation[i, 0], level2_prev[i], table, m1, big_m1, m2,
+                     big_m2)  # fmt: skip
+        observation[i, 2 + _P1] = command[i, 0]
+        observation[i, 2 + _P2] = p2[k, i]
+        observation[i, 2 + _V1] = command[i, 1]
+        observation[i, 2 + _V2] = v2[k, i]
+        observation[i, 2 + _V3] = command[i, 2]
+        observation[i, 2 + _V4] = command[i, 3]
+        level2_prev[i] = observation[i, 1]
+        # 3. actuator and process faults
+        level1[i] = level[i, 0]
+        level2[i] = level[i, 1]
         for j in range(6):
-            applied[i, j] = obs[2 + j]
-        actuate_row(applied[i], step[i], onset[i], stuck[i], stuck_value[i])
-        parameters_row(
-            physical[i], nominal, step[i], onset[i], factor[i], factor_rate[i], p_offset[i],
-            p_offset_rate[i],
-        )  # fmt: skip
-        _integrate_row(
-            level[i], applied[i], physical[i], sample_period_s, n_substeps, two_g,
-            upper_pipe_m, tank_section_m2, tank_height_m,
-        )  # fmt: skip
-        level2_prev[i] = obs[1]
-        position[i] += 1
-        step[i] += 1
+            signals[j, i] = actuated_value(
+                observation[i, 2 + j], elapsed, stuck[i, j], stuck_value[i, j]
+            )
+        for j in range(nominal.shape[0]):
+            physical[j, i] = parameter_value(
+                nominal[j], elapsed, factor[i, j], factor_rate[i, j], p_offset[i, j],
+                p_offset_rate[i, j],
+            )  # fmt: skip
+        position[i] = k + 1
+        step[i] = step_i + 1
+    # 4. the physics to k + 1, all rows at once
+    _integrate_columns(
+        level1, level2, signals, physical, sample_period_s, n_substeps, two_g,
+        upper_pipe_m, tank_section_m2, tank_height_m,
+    )  # fmt: skip
+    for i in range(batch):
+        level[i, 0] = level1[i]
+        level[i, 1] = level2[i]

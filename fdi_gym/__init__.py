@@ -17,6 +17,7 @@ __version__ = "0.1.0"
 #: Every env of the suite: id -> (entry point, episode steps).
 ENV_SPECS: dict[str, tuple[str, int]] = {
     "TwoTanks-Fault-v0": ("fdi_gym.envs.two_tanks:TwoTanksFaultEnv", 5000),
+    "DCMotor-Fault-v0": ("fdi_gym.envs.dc_motor:DCMotorFaultEnv", 5000),
 }
 
 #: Native vector envs (``gymnasium.make_vec(id, n, vectorization_mode="vector_entry_point")``,

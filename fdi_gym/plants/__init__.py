@@ -4,3 +4,7 @@ from fdi_gym.plants.base import Plant
 from fdi_gym.plants.two_tanks import TwoTanksParameters, TwoTanksPlant
 
 __all__ = ["Plant", "TwoTanksParameters", "TwoTanksPlant"]
+
+from fdi_gym.plants.dc_motor import DCMotorParameters, DCMotorPlant
+
+__all__ += ["DCMotorParameters", "DCMotorPlant"]

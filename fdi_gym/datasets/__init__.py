@@ -1,0 +1,79 @@
+"""Training datasets for the fdi-gym plants: seeded, versioned, byte-reproducible.
+
+The papers train their models on data this package regenerates from the simulators:
+
+| dataset | what | source |
+|---------|------|--------|
+| `two_tanks_identification` | fault-free, 5000 s from h1 = h2 = 0 m | messai2005 §IV |
+| `two_tanks_validation` | fault-free, 5000 s from h1 = h2 = 1 m | messai2005 §IV |
+| `two_tanks_faults` | every named TwoTanks scenario, 5000 s each | messai2005 T. 2-7 |
+| `dc_motor_open_loop` | eq. (27): steps 0-999 learning, 1000-1999 testing | patan2007 §6.1 |
+| `dc_motor_closed_loop` | fault-free PI loop at 2000 rpm, 20 x 5000 steps | patan2007 §6 |
+| `dc_motor_faults` | every named DCMotor scenario, 5000 steps each | patan2007 T. 2 |
+
+The two-tank sets carry the plant's level noise (sigma = 0.01 m, messai2005); the fault sets run
+every named scenario of the env's catalogue, ``nominal`` first (the DC motor's f11-f24 start at
+step 2000).
+
+Command line (``python -m fdi_gym.datasets --help``)::
+
+    python -m fdi_gym.datasets list
+    python -m fdi_gym.datasets make dc_motor_faults --seed 0 --out data/
+    python -m fdi_gym.datasets make two_tanks_faults --episodes-per-scenario 5 --out data/
+
+or from Python: ``save(generate("dc_motor_open_loop", seed=0), "data/")``, ``load(path)``.
+
+Format (``FORMAT_VERSION = 1``). ``<name>-v<version>.npz`` holds
+
+* ``observations`` float64 ``(n_episodes, n_steps, n_signals)``: the env's observation
+  stream with ``history=1`` (sensors as reported, actuators as commanded), in float64;
+* ``active_fault_class`` int64 ``(n_episodes, n_steps)``: the true class at each step;
+* ``fault_class``, ``onset_step`` (-1 if nominal), ``magnitude``, ``episode_seed``: one per
+  episode;
+
+and ``<name>-v<version>.json`` holds the metadata: recipe name and version, description and
+paper source, the generating command, package versions, the base seed, the env id and the plant
+class with every parameter, sample period, reset options, named step ``splits``, the signals
+with units, the class names, each episode's scenario name, array shapes/dtypes and the npz's
+``sha256``. The npz is written with fixed zip timestamps, so the same command gives the same
+bytes (``tests/test_datasets.py``). Episode ``e`` is exactly the env episode
+``env.reset(seed=episode_seed[e], options={"scenario": scenario[e], **reset_options})``
+(float32 in the env). The version in the file name is the recipe's: it changes when what a
+recipe generates changes.
+
+Why not Minari. Minari (Farama's offline-RL dataset standard) was evaluated (0.5.4) and not
+adopted: (1) its ``DataCollector`` records episodes of an *agent acting in an env*; the
+papers' data sets have no agent -- identification runs are the plant's own closed loop or the
+eq. (27) input, and a Minari "action" column would hold an arbitrary placeholder; (2) it needs
+Python >= 3.11 (fdi-gym supports 3.10) and a storage backend (``pyarrow`` or ``h5py``) on top
+of the package's numpy-only core dependencies; (3) its datasets live in a local registry
+(``~/.minari``) keyed by id, while these are plain files meant to be regenerated from a
+command. A Minari export of agent episodes (a detector acting in ``*-Fault-v0``) remains
+possible later; nothing here prevents it.
+"""
+
+from fdi_gym.datasets.generate import (
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    Dataset,
+    command_line,
+    generate,
+    load,
+    recipe,
+    save,
+)
+from fdi_gym.datasets.recipes import PLANTS, RECIPES, Recipe
+
+__all__ = [
+    "FORMAT_NAME",
+    "FORMAT_VERSION",
+    "PLANTS",
+    "RECIPES",
+    "Dataset",
+    "Recipe",
+    "command_line",
+    "generate",
+    "load",
+    "recipe",
+    "save",
+]

@@ -1,0 +1,62 @@
+"""Command line: ``python -m fdi_gym.datasets {list, make}``; see :mod:`fdi_gym.datasets`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from fdi_gym.datasets.generate import generate, save
+from fdi_gym.datasets.recipes import RECIPES
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m fdi_gym.datasets",
+        description="Generate the fdi-gym training datasets (seeded, byte-reproducible).",
+    )
+    commands = parser.add_subparsers(dest="command", required=True)
+    commands.add_parser("list", help="list the datasets")
+    make = commands.add_parser("make", help="generate one dataset (.npz + .json sidecar)")
+    make.add_argument("name", choices=sorted(RECIPES), help="dataset name")
+    make.add_argument("--seed", type=int, default=0, help="base seed, int >= 0 (default 0)")
+    make.add_argument("--out", default="datasets", help="output directory (default: datasets)")
+    make.add_argument(
+        "--episodes-per-scenario",
+        type=int,
+        default=None,
+        help="episodes of each scenario (the *_faults datasets; default: the recipe's)",
+    )
+    make.add_argument(
+        "--n-steps", type=int, default=None, help="episode length (default: the recipe's)"
+    )
+    make.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "list":
+        for name, spec in RECIPES.items():
+            print(f"{name} (v{spec.version}, {spec.plant}): {spec.description}")
+        return 0
+    try:
+        dataset = generate(
+            args.name,
+            args.seed,
+            episodes_per_scenario=args.episodes_per_scenario,
+            n_steps=args.n_steps,
+            progress=not args.no_progress,
+        )
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    npz_path, json_path = save(dataset, args.out)
+    shape = dataset.arrays["observations"].shape
+    print(f"wrote {npz_path} ({shape[0]} episodes x {shape[1]} steps x {shape[2]} signals)")
+    print(f"wrote {json_path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

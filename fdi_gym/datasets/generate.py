@@ -1,0 +1,187 @@
+"""Generate, save and load the datasets of :mod:`fdi_gym.datasets.recipes`."""
+
+from __future__ import annotations
+
+import json
+import platform
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from tqdm import tqdm
+
+import fdi_gym
+from fdi_gym.datasets.recipes import PLANTS, RECIPES, Recipe
+from fdi_gym.datasets.storage import read_npz, sha256_of, write_json, write_npz
+from fdi_gym.envs.simulation import BatchSimulation
+from fdi_gym.faults.catalogue import NOMINAL
+
+#: Version of the storage layout (array names, metadata keys), independent of the recipes'.
+FORMAT_VERSION = 1
+FORMAT_NAME = "fdi-gym-npz"
+
+
+@dataclass
+class Dataset:
+    """A generated dataset: its arrays (see the package docstring) and its metadata."""
+
+    arrays: dict[str, np.ndarray]
+    metadata: dict[str, Any]
+
+    @property
+    def file_stem(self) -> str:
+        return f"{self.metadata['name']}-v{self.metadata['version']}"
+
+
+def recipe(name: str) -> Recipe:
+    """The recipe called ``name``; an unknown name raises an error listing the valid ones."""
+    try:
+        return RECIPES[name]
+    except KeyError:
+        raise ValueError(
+            f"unknown dataset {name!r}; valid datasets are: {sorted(RECIPES)}"
+        ) from None
+
+
+def command_line(
+    name: str, seed: int, episodes_per_scenario: int | None, n_steps: int | None
+) -> str:
+    """The canonical CLI command that generates this dataset (recorded in the metadata)."""
+    parts = ["python -m fdi_gym.datasets make", name, f"--seed {seed}"]
+    if episodes_per_scenario is not None:
+        parts.append(f"--episodes-per-scenario {episodes_per_scenario}")
+    if n_steps is not None:
+        parts.append(f"--n-steps {n_steps}")
+    return " ".join(parts)
+
+
+def _check_count(name: str, value: int | None) -> None:
+    if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+        raise ValueError(f"{name} must be an int >= 1 or None (the recipe's value), got {value!r}")
+
+
+def generate(
+    name: str,
+    seed: int = 0,
+    *,
+    episodes_per_scenario: int | None = None,
+    n_steps: int | None = None,
+    progress: bool = True,
+) -> Dataset:
+    """Simulate dataset ``name``.
+
+    Args:
+        name: a key of :data:`~fdi_gym.datasets.recipes.RECIPES`.
+        seed: base seed (int >= 0). Episode ``e`` uses the env seed ``episode_seed[e]``, drawn
+            from ``numpy.random.SeedSequence(seed)``: ``env.reset(seed=episode_seed[e],
+            options={"scenario": scenario[e], **reset_options})`` reproduces it bit for bit.
+        episodes_per_scenario: overrides the recipe's count (recipes over scenarios only).
+        n_steps: overrides the recipe's episode length (e.g. for a quick look).
+        progress: show a tqdm progress bar on stderr.
+    """
+    spec = recipe(name)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be an int >= 0, got {seed!r}")
+    _check_count("episodes_per_scenario", episodes_per_scenario)
+    _check_count("n_steps", n_steps)
+    if episodes_per_scenario is not None and not spec.per_scenario:
+        raise ValueError(
+            f"dataset {name!r} has a fixed episode count; episodes_per_scenario applies to "
+            f"{sorted(r.name for r in RECIPES.values() if r.per_scenario)}"
+        )
+    steps = spec.n_steps if n_steps is None else n_steps
+    repeats = spec.episodes_per_scenario if episodes_per_scenario is None else episodes_per_scenario
+
+    entry = PLANTS[spec.plant]
+    plant = entry.make_plant()
+    catalogue = entry.make_catalogue(plant)
+    names = list(catalogue.scenarios) if spec.scenarios is None else list(spec.scenarios)
+    # nominal first, then the catalogue's order (stable: it is the catalogue's definition).
+    names.sort(key=lambda scenario: scenario != NOMINAL)
+    episode_scenarios = [scenario for scenario in names for _ in range(repeats)]
+    scenarios = [catalogue.scenario(scenario) for scenario in episode_scenarios]
+    n_episodes = len(scenarios)
+    episode_seed = np.random.SeedSequence(int(seed)).generate_state(n_episodes, dtype=np.uint32)
+    rngs = [seeding.np_random(int(s))[0] for s in episode_seed]
+
+    sim = BatchSimulation(plant, catalogue, batch=n_episodes)
+    sim.reset_rows(np.arange(n_episodes), rngs, scenarios, spec.options)
+    observations = np.empty((n_episodes, steps, len(plant.observation_names)))
+    for step in tqdm(range(steps), desc=name, unit="step", disable=not progress, leave=False):
+        observations[:, step] = sim.tick()
+
+    fault_class = np.array([s.fault_class for s in scenarios], dtype=np.int64)
+    onset_step = np.array(
+        [s.onset_step if s.fault_class else -1 for s in scenarios], dtype=np.int64
+    )
+    step_index = np.arange(steps)
+    active = (fault_class[:, None] > 0) & (step_index[None, :] >= onset_step[:, None])
+    arrays = {
+        "observations": observations,
+        "active_fault_class": np.where(active, fault_class[:, None], 0).astype(np.int64),
+        "fault_class": fault_class,
+        "onset_step": onset_step,
+        "magnitude": np.array([s.magnitude for s in scenarios], dtype=np.float64),
+        "episode_seed": episode_seed.astype(np.int64),
+    }
+    signals = [
+        {"name": signal, "unit": entry.signals[signal][0], "description": entry.signals[signal][1]}
+        for signal in plant.observation_names
+    ]
+    metadata: dict[str, Any] = {
+        "format": FORMAT_NAME,
+        "format_version": FORMAT_VERSION,
+        "name": spec.name,
+        "version": spec.version,
+        "description": spec.description,
+        "source": spec.source,
+        "generator": {
+            "command": command_line(name, int(seed), episodes_per_scenario, n_steps),
+            "fdi_gym_version": fdi_gym.__version__,
+            "numpy_version": np.__version__,
+            "python_version": platform.python_version(),
+        },
+        "seed": int(seed),
+        "env_id": entry.env_id,
+        "plant": {"class": type(plant).__name__, "parameters": plant.describe()},
+        "sample_period_s": plant.sample_period_s,
+        "n_episodes": n_episodes,
+        "n_steps": steps,
+        "reset_options": json.loads(json.dumps(spec.options)),
+        "splits": {key: list(value) for key, value in spec.splits.items()},
+        "signals": signals,
+        "class_names": list(catalogue.class_names),
+        "scenario": episode_scenarios,
+        "arrays": {
+            key: {"shape": list(value.shape), "dtype": str(value.dtype)}
+            for key, value in arrays.items()
+        },
+    }
+    return Dataset(arrays, metadata)
+
+
+def save(dataset: Dataset, out_dir: str | Path) -> tuple[Path, Path]:
+    """Write ``<out_dir>/<name>-v<version>.npz`` and its ``.json`` sidecar (with the npz's
+    sha256); return both paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    npz_path = out / f"{dataset.file_stem}.npz"
+    json_path = out / f"{dataset.file_stem}.json"
+    metadata = dict(dataset.metadata)
+    metadata["sha256"] = write_npz(npz_path, dataset.arrays)
+    write_json(json_path, metadata)
+    return npz_path, json_path
+
+
+def load(path: str | Path, *, verify: bool = True) -> Dataset:
+    """Load a dataset from its ``.npz`` or ``.json`` path; with ``verify`` check the sha256."""
+    path = Path(path)
+    npz_path, json_path = path.with_suffix(".npz"), path.with_suffix(".json")
+    metadata = json.loads(json_path.read_text(encoding="utf-8"))
+    if metadata.get("format") != FORMAT_NAME:
+        raise ValueError(f"{json_path} is not an {FORMAT_NAME} sidecar")
+    if verify and sha256_of(npz_path) != metadata["sha256"]:
+        raise ValueError(f"{npz_path}: sha256 does not match its sidecar {json_path}")
+    return Dataset(read_npz(npz_path), metadata)

@@ -1,0 +1,153 @@
+"""The datasets the papers train on, as recipes: which plant, scenarios, reset options, length.
+
+Each recipe is versioned: a change to what a recipe generates (not to how it is stored) bumps
+its ``version``, which is part of the file name (``<name>-v<version>.npz``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from fdi_gym.faults.catalogue import NOMINAL, FaultCatalogue
+from fdi_gym.faults.dc_motor import dc_motor_catalogue
+from fdi_gym.faults.two_tanks import two_tanks_catalogue
+from fdi_gym.plants.base import Plant
+from fdi_gym.plants.dc_motor import DCMotorPlant
+from fdi_gym.plants.two_tanks import TwoTanksPlant
+
+
+@dataclass(frozen=True)
+class PlantEntry:
+    """How to build a plant and its catalogue, and what its observation entries mean."""
+
+    env_id: str
+    make_plant: Callable[[], Plant]
+    make_catalogue: Callable[[Any], FaultCatalogue]
+    #: Observation name -> (unit, description), in observation order.
+    signals: dict[str, tuple[str, str]]
+
+
+PLANTS: dict[str, PlantEntry] = {
+    "two_tanks": PlantEntry(
+        "TwoTanks-Fault-v0",
+        TwoTanksPlant,
+        two_tanks_catalogue,
+        {
+            "level1_m": ("m", "tank-1 level as reported by its sensor"),
+            "level2_m": ("m", "tank-2 level as reported by its sensor"),
+            "P1": ("0/1", "pump P1 as commanded"),
+            "P2": ("0/1", "pump P2 (PRBS disturbance)"),
+            "V1": ("0/1", "valve V1 as commanded"),
+            "V2": ("0/1", "valve V2 (PRBS disturbance)"),
+            "V3": ("0/1", "valve V3 as commanded"),
+            "V4": ("0/1", "valve V4 as commanded"),
+        },
+    ),
+    "dc_motor": PlantEntry(
+        "DCMotor-Fault-v0",
+        DCMotorPlant,
+        dc_motor_catalogue,
+        {
+            "motor_current_A": ("A", "armature current I_m of the motor M1"),
+            "generator_current_A": ("A", "armature current I_g of the generator M2"),
+            "tachometer_V": ("V", "tachometer signal T (5 mV/rpm) as reported"),
+            "speed_reference_rpm": ("rpm", "noisy speed reference (0 in open loop)"),
+            "control_signal_V": ("V", "control signal C_m (armature voltage) as commanded"),
+        },
+    ),
+}
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """One dataset: ``n_episodes`` episodes of ``n_steps`` steps of one plant.
+
+    ``scenarios`` lists the scenario names, each run ``episodes_per_scenario`` times (the CLI
+    may change that count for the recipes marked ``per_scenario``); ``None`` means every
+    scenario of the plant's catalogue, ``nominal`` first. ``options`` are the reset options
+    of every episode. ``splits`` name step ranges ``[start, stop)`` of every episode.
+    """
+
+    name: str
+    version: int
+    plant: str
+    description: str
+    source: str
+    n_steps: int
+    scenarios: tuple[str, ...] | None = (NOMINAL,)
+    episodes_per_scenario: int = 1
+    per_scenario: bool = False
+    options: dict[str, Any] = field(default_factory=dict)
+    splits: dict[str, tuple[int, int]] = field(default_factory=dict)
+
+
+RECIPES: dict[str, Recipe] = {
+    recipe.name: recipe
+    for recipe in (
+        Recipe(
+            "two_tanks_identification",
+            1,
+            "two_tanks",
+            "fault-free identification set: one closed-loop run from h1 = h2 = 0 m, level "
+            "noise sigma = 0.01 m",
+            "messai2005 §IV (N = 5000 samples, sampling period 1 s)",
+            5000,
+            options={"initial_level_m": (0.0, 0.0)},
+        ),
+        Recipe(
+            "two_tanks_validation",
+            1,
+            "two_tanks",
+            "fault-free validation set: one closed-loop run from h1 = h2 = 1 m, level noise "
+            "sigma = 0.01 m",
+            "messai2005 §IV (N = 5000 samples, sampling period 1 s)",
+            5000,
+            options={"initial_level_m": (1.0, 1.0)},
+        ),
+        Recipe(
+            "two_tanks_faults",
+            1,
+            "two_tanks",
+            "labeled fault set: every named scenario of TwoTanks-Fault-v0 (nominal, the 40 "
+            "cells of messai2005 Tables 2-7, ours), from h1 = h2 = 0.5 m",
+            "messai2005 Tables 2-7; fdi_gym.faults.two_tanks",
+            5000,
+            scenarios=None,
+            per_scenario=True,
+        ),
+        Recipe(
+            "dc_motor_open_loop",
+            1,
+            "dc_motor",
+            "open-loop identification set: input eq. (27) from rest, 2000 samples; the first "
+            "1000 are the learning set, the next 1000 the testing set",
+            "patan2007 §6.1 (eq. 27, 1000 learning + 1000 testing samples)",
+            2000,
+            options={"mode": "open_loop"},
+            splits={"learning": (0, 1000), "testing": (1000, 2000)},
+        ),
+        Recipe(
+            "dc_motor_closed_loop",
+            1,
+            "dc_motor",
+            "fault-free closed-loop set: 20 runs of 5000 samples (100000 samples, the length "
+            "of the paper's density-shaping training), PI control at 2000 rpm",
+            "patan2007 §6 and §6.2 (closed loop, 100000 training steps)",
+            5000,
+            episodes_per_scenario=20,
+        ),
+        Recipe(
+            "dc_motor_faults",
+            1,
+            "dc_motor",
+            "labeled fault set: every named scenario of DCMotor-Fault-v0 (nominal, f11-f24 "
+            "with onset 2000, ours), closed loop",
+            "patan2007 §6.2-6.3, Table 2; fdi_gym.faults.dc_motor",
+            5000,
+            scenarios=None,
+            per_scenario=True,
+        ),
+    )
+}

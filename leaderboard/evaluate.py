@@ -1,0 +1,543 @@
+"""The evaluator: it owns the envs, seeds and ground truth, steps episodes in lockstep and asks a
+sandboxed detector process for one decision per episode and step.
+
+Episodes run in fixed chunks of :data:`CHUNK_EPISODES` (one batch per chunk, one detector
+process per chunk). The chunking does not depend on the number of parallel jobs, so a parallel
+run computes exactly what a serial run computes (each chunk is the same batch either way).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import contextlib
+import dataclasses
+import datetime
+import importlib.metadata
+import json
+import math
+import multiprocessing
+import os
+import shutil
+import signal
+import struct
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils.seeding import np_random
+
+import fdi_gym
+from fdi_gym.envs.simulation import BatchSimulation
+from fdi_gym.metrics import BenchmarkZone, aggregate, episode_indices
+from leaderboard import protocol
+from leaderboard.sandbox import TIERS, Limits, child_environment, strongest_tier, tier_command
+from leaderboard.specs import SubmissionSpec, resolve_spec
+from leaderboard.splits import SplitPlan, plan_split, secret_paths
+
+#: Episodes per batch (and per detector process).
+CHUNK_EPISODES = 32
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+class EvaluationError(ValueError):
+    """Bad evaluation request (unknown env, episodes too short, ...)."""
+
+
+@dataclass(frozen=True)
+class EvalOptions:
+    """How to evaluate.
+
+    Attributes:
+        split: ``"dev"`` or ``"test"``.
+        suite: ``"drawn"`` (official), ``"named"`` or ``"paper"``.
+        n_episodes: episodes to run (``None``: the split's official count).
+        episode_steps: NOT OFFICIAL, for tests and quick looks: shorter episodes (onsets are
+            then drawn in ``[first onset, episode_steps - 1]``). ``None``: the env's length.
+        jobs: parallel chunks (``None``: the number of CPU cores).
+        limits: resource limits of each detector process.
+        tier: isolation tier (``None``: the strongest available).
+        public_test: allow the test split without a secret (rows marked public).
+        progress: show a progress bar on stderr.
+        store_path: the store, hidden from the detector process.
+        chunk_episodes: episodes per batch (and per detector process). Results do not depend
+            on ``jobs``; they depend on this only for detectors whose decision for one episode
+            depends on the other episodes of the batch (the protocol forbids that).
+    """
+
+    split: str = "dev"
+    suite: str = "drawn"
+    n_episodes: int | None = None
+    episode_steps: int | None = None
+    jobs: int | None = None
+    limits: Limits = field(default_factory=Limits)
+    tier: str | None = None
+    public_test: bool = False
+    progress: bool = True
+    store_path: str | None = None
+    chunk_episodes: int = CHUNK_EPISODES
+
+
+def official_env_ids() -> list[str]:
+    """Every env of the suite (``fdi_gym.ENV_SPECS``)."""
+    return list(fdi_gym.ENV_SPECS)
+
+
+def _make_env(env_id: str) -> Any:
+    if env_id not in fdi_gym.ENV_SPECS:
+        raise EvaluationError(f"unknown env {env_id!r}; official envs: {official_env_ids()}")
+    return gym.make(env_id).unwrapped
+
+
+# -- the one place where the evaluator advances episodes ------------------------------------------
+def start_episodes(sim: BatchSimulation, episodes: list[tuple[int, int, Any]]) -> None:
+    """Reset every row of ``sim`` to its episode: noise from ``np_random(seed)``, exactly as
+    ``env.reset(seed=seed, options={"scenario": scenario})``."""
+    rows = np.arange(len(episodes))
+    sim.reset_rows(rows, [np_random(seed)[0] for _, seed, _ in episodes],
+                   [scenario for _, _, scenario in episodes])
+
+
+def next_observations(sim: BatchSimulation) -> np.ndarray:
+    """Observations of the current step of every episode, ``(B, obs_dim)`` float32, as the env
+    returns them (a switch to a native vector env only changes these two functions)."""
+    return sim.tick().astype(np.float32)
+
+
+# -- one chunk, in a worker -------------------------------------------------------------------
+def _kill(process: subprocess.Popen) -> None:
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.killpg(process.pid, signal.SIGKILL)  # its own session: the group id is its pid
+    with contextlib.suppress(ProcessLookupError):
+        process.kill()
+    process.wait()
+
+
+def _stderr_tail(path: Path, limit: int = 1500) -> str:
+    try:
+        with open(path, "rb") as handle:
+            handle.seek(0, os.SEEK_END)
+            size = handle.tell()
+            handle.seek(max(0, size - limit))
+            text = handle.read().decode("utf-8", "replace").strip()
+    except OSError:
+        return ""
+    return f"\n--- detector stderr (last {limit} bytes) ---\n{text}" if text else ""
+
+
+def run_chunk(task: dict[str, Any], report: Callable[[int], None] | Any = None) -> dict[str, Any]:
+    """Run one chunk of episodes against a fresh detector process.
+
+    Returns ``{"actions": int16 (n, steps) or None, "error": str or None, "timing": {...}}``.
+    """
+    env = _make_env(task["env_id"])
+    steps = task["episode_steps"]
+    episodes = task["episodes"]
+    batch = len(episodes)
+    sim = BatchSimulation(env.plant, env.catalogue, batch)
+    n_actions = int(env.action_space.n)
+    obs_dim = int(np.prod(env.observation_space.shape))
+    limits = Limits(**task["limits"])
+    config = {
+        "env_id": task["env_id"], "kind": task["kind"], "spec": task["spec_text"],
+        "module": task["module"], "factory": task["factory"], "source_name": "submission.py",
+        "observation_space": {"low": env.observation_space.low.tolist(),
+                              "high": env.observation_space.high.tolist()},
+        "action_space": {"n": n_actions}, "batch": batch, "obs_dim": obs_dim,
+        "tier": task["tier"], "hide": task["hide"], "limits": limits.as_dict(),
+    }
+    workdir = Path(tempfile.mkdtemp(prefix="fdi-detector-"))
+    stderr_path = workdir / "stderr.log"
+    actions = np.zeros((batch, steps), dtype=np.int16)
+    timing = {"detector_s": 0.0, "simulation_s": 0.0, "load_s": 0.0, "steps": 0}
+    process = None
+    step = -1
+    try:
+        with open(stderr_path, "wb") as stderr:
+            command = [*tier_command(task["tier"]), *child_command()]
+            process = subprocess.Popen(
+                command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=stderr,
+                cwd=workdir, env=child_environment(str(workdir)), start_new_session=True,
+                close_fds=True,
+            )
+        to_child, from_child = process.stdin.fileno(), process.stdout.fileno()
+        started = time.monotonic()
+        blob = task["blob"]
+        try:
+            protocol.write_all(to_child, protocol.encode_init(config)
+                               + struct.pack("<Q", len(blob)) + blob)
+            status = protocol.read_exact(from_child, 1, started + limits.load_timeout_s)[0]
+            if status != protocol.STATUS_OK:
+                # Re-read the error through the common reply path for one message format.
+                (length,) = struct.unpack("<I", protocol.read_exact(
+                    from_child, 4, started + limits.load_timeout_s))
+                text = protocol.read_exact(from_child, min(length, protocol.MAX_ERROR_BYTES),
+                                           started + limits.load_timeout_s)
+                raise protocol.DetectorError(text.decode("utf-8", "replace"))
+        except protocol.DetectorTimeoutError:
+            raise protocol.DetectorTimeoutError(
+                f"the detector did not load within load_timeout_s={limits.load_timeout_s}"
+            ) from None
+        timing["load_s"] = time.monotonic() - started
+
+        episode_start = np.ones(batch, dtype=np.uint8)
+        not_start = np.zeros(batch, dtype=np.uint8)
+        t0 = time.perf_counter()
+        start_episodes(sim, [tuple(e) for e in episodes])
+        for step in range(steps):
+            observation = next_observations(sim)
+            t1 = time.perf_counter()
+            timing["simulation_s"] += t1 - t0
+            protocol.write_all(to_child, protocol.encode_step(
+                observation, episode_start if step == 0 else not_start))
+            budget = min(limits.step_timeout_s, limits.run_timeout_s - timing["detector_s"])
+            try:
+                decision = protocol.read_reply(from_child, batch, time.monotonic() + budget)
+            except protocol.DetectorTimeoutError:
+                which = ("step_timeout_s" if budget == limits.step_timeout_s
+                         else "run_timeout_s")
+                raise protocol.DetectorTimeoutError(
+                    f"the detector exceeded {which}={getattr(limits, which)} at step {step}"
+                ) from None
+            t0 = time.perf_counter()
+            timing["detector_s"] += t0 - t1
+            bad = (decision < 0) | (decision >= n_actions)
+            if bad.any():
+                raise protocol.ProtocolError(
+                    f"action {decision[bad][0]} out of range at step {step}: allowed are "
+                    f"0..{n_actions - 1}")
+            actions[:, step] = decision
+            timing["steps"] = step + 1
+            if report is not None and (step + 1) % 250 == 0:
+                report(250 * batch)
+        protocol.write_all(to_child, protocol.STOP_MAGIC)
+        return {"actions": actions, "error": None, "timing": timing}
+    except (protocol.ProtocolError, protocol.DetectorError, OSError) as exc:
+        if isinstance(exc, protocol.DetectorError):
+            message = str(exc)
+        elif isinstance(exc, BrokenPipeError) or (
+            isinstance(exc, protocol.ProtocolError) and "pipe closed" in str(exc)
+        ):
+            code = process.poll() if process is not None else None
+            if code is None and process is not None:
+                try:
+                    code = process.wait(timeout=2)
+                except subprocess.TimeoutExpired:
+                    code = None
+            how = (f"killed by signal {-code}" if code is not None and code < 0
+                   else f"exit code {code}")
+            message = f"the detector process died at step {max(step, 0)} ({how})"
+        else:
+            message = str(exc)
+        message += _stderr_tail(stderr_path) if process is not None else ""
+        return {"actions": None, "error": message, "timing": timing}
+    finally:
+        if process is not None:
+            if process.poll() is None:
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    process.wait(timeout=2)
+            _kill(process)
+            for pipe in (process.stdin, process.stdout):
+                with contextlib.suppress(OSError):
+                    pipe.close()
+        shutil.rmtree(workdir, ignore_errors=True)
+
+
+def child_command() -> list[str]:
+    """The detector process: isolated mode (no PYTHONPATH, no cwd on sys.path), importing this
+    very copy of the leaderboard (and the fdi_gym next to it)."""
+    root = str(Path(__file__).resolve().parent.parent)
+    return [sys.executable, "-I", "-c",
+            f"import sys; sys.path.insert(0, {root!r}); "
+            "from leaderboard.child import main; main()"]
+
+
+def _run_chunk_in_worker(task: dict[str, Any], queue: Any) -> dict[str, Any]:
+    return run_chunk(task, queue.put if queue is not None else None)
+
+
+# -- metadata ---------------------------------------------------------------------------------
+def package_versions() -> dict[str, str]:
+    versions = {"python": sys.version.split()[0]}
+    for name in ("fdi-gym", "numpy", "gymnasium", "torch", "stable-baselines3"):
+        with contextlib.suppress(importlib.metadata.PackageNotFoundError):
+            versions[name] = importlib.metadata.version(name)
+    return versions
+
+
+def git_commit() -> str:
+    try:
+        head = subprocess.run(["git", "-C", str(REPO_ROOT), "rev-parse", "HEAD"],
+                              capture_output=True, text=True, timeout=10, check=True)
+        dirty = subprocess.run(["git", "-C", str(REPO_ROOT), "status", "--porcelain",
+                                "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10, check=True)
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def _finite(value: float) -> float | None:
+    return None if value is None or (isinstance(value, float) and math.isnan(value)) \
+        else float(value)
+
+
+# -- the run ----------------------------------------------------------------------------------
+def episode_records(plan: SplitPlan, actions: np.ndarray, indices: dict[str, np.ndarray],
+                    class_names: tuple[str, ...]) -> list[dict[str, Any]]:
+    """One JSON record per episode (steps count decisions from 0; None where undefined)."""
+    records = []
+    alarm = actions != 0
+    for row, episode in enumerate(plan.episodes):
+        fault = int(episode.scenario.fault_class)
+        first = int(np.argmax(alarm[row])) if alarm[row].any() else None
+        records.append({
+            "index": episode.index,
+            "seed": episode.seed if plan.public else None,
+            "scenario": episode.scenario.name,
+            "fault_class": fault,
+            "fault_name": class_names[fault],
+            "onset_step": int(episode.scenario.onset_step) if fault else None,
+            "magnitude": float(episode.scenario.magnitude),
+            "first_alarm_step": first,
+            "detected": bool(indices["detected"][row]),
+            "t_dt": _finite(indices["t_dt"][row]),
+            "first_alarm": _finite(indices["first_alarm"][row]),
+            "r_fd": _finite(indices["r_fd"][row]),
+            "r_td": _finite(indices["r_td"][row]),
+            "isolation_accuracy": _finite(indices["isolation_accuracy"][row]),
+            "r_ti": _finite(indices["r_ti"][row]),
+        })
+    return records
+
+
+def default_name(submission: SubmissionSpec) -> str:
+    """Row name when none is given: the factory name, or the model file's stem."""
+    return submission.factory or Path(submission.source).stem
+
+
+def _env_and_plan(env_id: str, options: EvalOptions) -> tuple[Any, SplitPlan, int, BenchmarkZone]:
+    env = _make_env(env_id)
+    catalogue = env.catalogue
+    official_steps = int(fdi_gym.ENV_SPECS[env_id][1])
+    steps = official_steps if options.episode_steps is None else int(options.episode_steps)
+    zone = env.benchmark_zone
+    if steps != official_steps:
+        first, last = catalogue.onset_range
+        if not first < steps:
+            raise EvaluationError(
+                f"episode_steps={steps} is too short for {env_id}: onsets start at step {first}")
+        catalogue = dataclasses.replace(catalogue, onset_range=(first, min(last, steps - 1)))
+        zone = BenchmarkZone(t_on=min(zone.t_on, first), t_hor=steps - 1)
+    plan = plan_split(env_id, type(env).__module__, catalogue, options.split, options.suite,
+                      options.n_episodes, options.public_test)
+    for episode in plan.episodes:
+        scenario = episode.scenario
+        if scenario.fault_class and not zone.t_on <= scenario.onset_step <= zone.t_hor:
+            raise EvaluationError(
+                f"scenario {scenario.name!r} has its onset outside the scored zone "
+                f"[{zone.t_on}, {zone.t_hor}] of {steps}-step episodes")
+    if steps != official_steps:
+        plan = dataclasses.replace(plan, official=False)
+    return env, plan, steps, zone
+
+
+@dataclass(frozen=True)
+class PreparedRun:
+    """Everything a run needs, before any detector process starts."""
+
+    submission: SubmissionSpec
+    env_id: str
+    env: Any
+    plan: SplitPlan
+    steps: int
+    zone: BenchmarkZone
+    tier: str
+    tier_note: str
+    tasks: list[dict[str, Any]]
+
+
+def prepare(spec: str | SubmissionSpec, env_id: str, options: EvalOptions) -> PreparedRun:
+    """Resolve the spec, plan the split and cut it into chunk tasks for :func:`run_chunk`."""
+    submission = spec if isinstance(spec, SubmissionSpec) else resolve_spec(spec)
+    env, plan, steps, zone = _env_and_plan(env_id, options)
+    if options.tier is None:
+        tier, tier_note = strongest_tier()
+    elif options.tier in TIERS:
+        tier, tier_note = options.tier, "requested"
+    else:
+        raise EvaluationError(f"unknown isolation tier {options.tier!r}; allowed: {TIERS}")
+    hide = list(secret_paths())
+    if options.store_path:
+        base = str(Path(options.store_path).resolve())
+        hide += [base + suffix for suffix in ("", "-journal", "-wal", "-shm")]
+    base_task = {
+        "env_id": env_id, "episode_steps": steps, "kind": submission.kind,
+        "spec_text": submission.text, "module": submission.module,
+        "factory": submission.factory, "blob": submission.blob, "tier": tier, "hide": hide,
+        "limits": options.limits.as_dict(),
+    }
+    episodes = [(e.index, e.seed, e.scenario) for e in plan.episodes]
+    size = int(options.chunk_episodes)
+    if size < 1:
+        raise EvaluationError(f"chunk_episodes must be >= 1, got {options.chunk_episodes!r}")
+    tasks = [dict(base_task, episodes=episodes[i:i + size])
+             for i in range(0, len(episodes), size)]
+    return PreparedRun(submission, env_id, env, plan, steps, zone, tier, tier_note, tasks)
+
+
+def evaluate(spec: str | SubmissionSpec, env_id: str, options: EvalOptions | None = None,
+             name: str | None = None) -> dict[str, Any]:
+    """Evaluate ``spec`` on ``env_id``; returns the run record (JSON-serialisable).
+
+    A failing detector gives ``status == "failed"`` and a ``message``; the metrics are then
+    absent. Bad requests (unknown env, bad spec, test split without secret) raise.
+    """
+    options = options or EvalOptions()
+    prepared = prepare(spec, env_id, options)
+    submission, env, plan, steps, zone = (prepared.submission, prepared.env, prepared.plan,
+                                          prepared.steps, prepared.zone)
+    tier, tier_note, tasks = prepared.tier, prepared.tier_note, prepared.tasks
+    size = int(options.chunk_episodes)
+    episodes = tasks and [e for task in tasks for e in task["episodes"]]
+    jobs = max(1, min(options.jobs or os.cpu_count() or 1, len(tasks)))
+    started_at = _now()
+    wall = time.perf_counter()
+    results = _run_tasks(tasks, jobs, options.progress, len(episodes) * steps,
+                         f"{name or submission.text} on {env_id}/{plan.split}")
+    wall = time.perf_counter() - wall
+    run: dict[str, Any] = {
+        "env_id": env_id,
+        "env_version": env_id.rsplit("-", 1)[-1],
+        "split": plan.split,
+        "suite": plan.suite,
+        "detector": submission.text,
+        "name": name or default_name(submission),
+        "submission_kind": submission.kind,
+        "submission_sha256": submission.sha256,
+        "n_episodes": len(plan.episodes),
+        "episode_steps": steps,
+        "benchmark_zone": [zone.t_on, zone.t_hor],
+        "official": plan.official,
+        "public": plan.public,
+        "seed_commitment": plan.commitment,
+        "isolation_tier": tier,
+        "isolation_note": tier_note,
+        "limits": options.limits.as_dict(),
+        "versions": package_versions(),
+        "git_commit": git_commit(),
+        "started_at": started_at,
+        "finished_at": _now(),
+        "jobs": jobs,
+        "chunk_episodes": size,
+        "timing": {
+            "wall_s": wall,
+            "detector_s": sum(r["timing"]["detector_s"] for r in results),
+            "simulation_s": sum(r["timing"]["simulation_s"] for r in results),
+            "load_s": sum(r["timing"]["load_s"] for r in results),
+            "batch_steps": sum(r["timing"]["steps"] for r in results),
+        },
+    }
+    errors = [(i, r["error"]) for i, r in enumerate(results) if r["error"] is not None]
+    if errors:
+        i, message = errors[0]
+        first, last = tasks[i]["episodes"][0][0], tasks[i]["episodes"][-1][0]
+        run.update(status="failed", episodes=[], aggregate=None,
+                   message=f"episodes {first}..{last}: {message}")
+        return run
+    actions = np.concatenate([r["actions"] for r in results], axis=0)
+    fault_class = np.array([e.scenario.fault_class for e in plan.episodes], dtype=np.int64)
+    onset = np.array([e.scenario.onset_step if e.scenario.fault_class else -1
+                      for e in plan.episodes], dtype=np.int64)
+    indices = episode_indices(actions, fault_class, onset, zone)
+    run.update(status="ok", message="",
+               episodes=episode_records(plan, actions, indices, env.catalogue.class_names),
+               aggregate=aggregate(indices))
+    return run
+
+
+def _run_tasks(tasks: list[dict[str, Any]], jobs: int, progress: bool, total: int,
+               label: str) -> list[dict[str, Any]]:
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, desc=label, unit="ep-step", unit_scale=True, leave=False,
+                   file=sys.stderr)
+    try:
+        if jobs == 1:
+            return [run_chunk(task, bar.update if bar is not None else None) for task in tasks]
+        context = multiprocessing.get_context("spawn")
+        if bar is None:
+            with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context) as pool:
+                futures = [pool.submit(_run_chunk_in_worker, task, None) for task in tasks]
+                return [f.result() for f in futures]
+        with context.Manager() as manager:
+            queue = manager.Queue()
+            stop = threading.Event()
+
+            def pump() -> None:
+                while not stop.is_set():
+                    try:
+                        bar.update(queue.get(timeout=0.2))
+                    except Exception:  # queue.Empty, re-raised through the manager proxy
+                        continue
+
+            pumper = threading.Thread(target=pump, daemon=True)
+            pumper.start()
+            try:
+                with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context) as pool:
+                    futures = [pool.submit(_run_chunk_in_worker, task, queue) for task in tasks]
+                    return [f.result() for f in futures]
+            finally:
+                stop.set()
+                pumper.join()
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def summary(run: dict[str, Any]) -> str:
+    """A one-screen text summary of a run."""
+    lines = [f"{run['name']} ({run['detector']}) on {run['env_id']} / {run['split']}"
+             f" [{run['suite']}], {run['n_episodes']} episodes x {run['episode_steps']} steps,"
+             f" isolation tier: {run['isolation_tier']}"
+             + ("" if run["official"] else "  (NOT OFFICIAL)")
+             + ("  (public seeds)" if run["split"] == "test" and run["public"] else "")]
+    if run["status"] != "ok":
+        lines.append(f"FAILED: {run['message']}")
+        return "\n".join(lines)
+    macro = run["aggregate"]["macro"]
+
+    def fmt(value: Any, spec: str = ".3f") -> str:
+        return "-" if value is None else format(value, spec)
+
+    lines.append(f"isolation score {fmt(macro['isolation_score'])}   detection score "
+                 f"{fmt(macro['detection_score'])}   r_fd {fmt(macro['r_fd'])}   detected "
+                 f"{fmt(macro['detected_share'])}   median t_dt {fmt(macro['t_dt_median'], '.0f')}"
+                 f" steps   wall {run['timing']['wall_s']:.1f} s")
+    lines.append(f"{'class':<22}{'n':>4}{'r_td':>7}{'r_fd':>7}{'det':>6}{'t_dt':>7}"
+                 f"{'iso_acc':>8}{'r_ti':>7}")
+    names = {r["fault_class"]: r["fault_name"] for r in run["episodes"]}
+    for key, entry in run["aggregate"]["per_class"].items():
+        lines.append(
+            f"{key + ' ' + names.get(int(key), ''):<22.22}{entry['n_episodes']:>4}"
+            f"{fmt(entry['r_td'], '.2f'):>7}{fmt(entry['r_fd'], '.2f'):>7}"
+            f"{fmt(entry['detected_share'], '.2f'):>6}{fmt(entry['t_dt_median'], '.0f'):>7}"
+            f"{fmt(entry['isolation_accuracy'], '.2f'):>8}{fmt(entry['r_ti'], '.2f'):>7}")
+    return "\n".join(lines)
+
+
+def to_json(run: dict[str, Any]) -> str:
+    return json.dumps(run, indent=1, sort_keys=False, allow_nan=False)

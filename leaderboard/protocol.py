@@ -1,0 +1,124 @@
+"""The wire format between the evaluator and the detector process: raw bytes, fixed layout.
+
+Nothing that comes from the detector side is unpickled or parsed as code: the evaluator reads a
+fixed number of bytes, checks a one-byte status and interprets the payload as little-endian int64
+actions (or as a UTF-8 error text of bounded length).
+
+Evaluator -> detector::
+
+    init   b"FDI1" | u32 n | n bytes of JSON (env id, spaces, batch size, spec)
+    step   b"STEP" | float32[batch * obs_dim] observations | uint8[batch] episode_start
+    stop   b"STOP"
+
+Detector -> evaluator::
+
+    ok     b"\\x00" | int64[batch] actions        (reply to a step; after init: no payload)
+    error  b"\\x01" | u32 n | n bytes of UTF-8 text (n <= MAX_ERROR_BYTES)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import select
+import struct
+import time
+from typing import Any
+
+import numpy as np
+
+INIT_MAGIC = b"FDI1"
+STEP_MAGIC = b"STEP"
+STOP_MAGIC = b"STOP"
+STATUS_OK = 0
+STATUS_ERROR = 1
+#: Longest error text the evaluator accepts from a detector process.
+MAX_ERROR_BYTES = 8192
+#: Longest init message (JSON) the detector process accepts.
+MAX_INIT_BYTES = 1 << 20
+
+
+class ProtocolError(RuntimeError):
+    """The other side broke the wire format, closed the pipe, or missed a deadline."""
+
+
+class DetectorTimeoutError(ProtocolError):
+    """The detector did not answer within its time limit."""
+
+
+def read_exact(fd: int, n: int, deadline: float | None = None) -> bytes:
+    """Read exactly ``n`` bytes from ``fd``; ``deadline`` is a ``time.monotonic()`` value."""
+    chunks: list[bytes] = []
+    remaining = n
+    while remaining:
+        if deadline is not None:
+            timeout = deadline - time.monotonic()
+            if timeout <= 0:
+                raise DetectorTimeoutError("time limit exceeded")
+            ready, _, _ = select.select([fd], [], [], timeout)
+            if not ready:
+                raise DetectorTimeoutError("time limit exceeded")
+        chunk = os.read(fd, min(remaining, 1 << 20))
+        if not chunk:
+            raise ProtocolError(f"pipe closed after {n - remaining} of {n} bytes")
+        chunks.append(chunk)
+        remaining -= len(chunk)
+    return b"".join(chunks)
+
+
+def write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        written = os.write(fd, view)
+        view = view[written:]
+
+
+# -- evaluator side ---------------------------------------------------------------------------
+def encode_init(config: dict[str, Any]) -> bytes:
+    body = json.dumps(config, sort_keys=True).encode()
+    return INIT_MAGIC + struct.pack("<I", len(body)) + body
+
+
+def encode_step(observations: np.ndarray, episode_start: np.ndarray) -> bytes:
+    return (
+        STEP_MAGIC
+        + np.ascontiguousarray(observations, dtype="<f4").tobytes()
+        + np.ascontiguousarray(episode_start, dtype=np.uint8).tobytes()
+    )
+
+
+def read_reply(fd: int, batch: int, deadline: float | None) -> np.ndarray:
+    """Read one reply: the actions (int64, ``(batch,)``), or raise with the detector's error."""
+    status = read_exact(fd, 1, deadline)[0]
+    if status == STATUS_OK:
+        return np.frombuffer(read_exact(fd, 8 * batch, deadline), dtype="<i8").astype(np.int64)
+    if status == STATUS_ERROR:
+        (length,) = struct.unpack("<I", read_exact(fd, 4, deadline))
+        if length > MAX_ERROR_BYTES:
+            raise ProtocolError(f"error message of {length} bytes exceeds {MAX_ERROR_BYTES}")
+        raise DetectorError(read_exact(fd, length, deadline).decode("utf-8", "replace"))
+    raise ProtocolError(f"unknown status byte {status} (allowed: 0 = ok, 1 = error)")
+
+
+class DetectorError(RuntimeError):
+    """The detector process reported an error (its message is the text)."""
+
+
+# -- detector side ----------------------------------------------------------------------------
+def read_init(fd: int) -> dict[str, Any]:
+    if read_exact(fd, 4) != INIT_MAGIC:
+        raise ProtocolError("expected init message")
+    (length,) = struct.unpack("<I", read_exact(fd, 4))
+    if length > MAX_INIT_BYTES:
+        raise ProtocolError(f"init message too long ({length} bytes)")
+    return json.loads(read_exact(fd, length))
+
+
+def encode_ok(actions: np.ndarray | None = None) -> bytes:
+    payload = b"" if actions is None else np.ascontiguousarray(actions, dtype="<i8").tobytes()
+    return bytes([STATUS_OK]) + payload
+
+
+def encode_error(message: str) -> bytes:
+    body = message.encode("utf-8", "replace")[:MAX_ERROR_BYTES]
+    return bytes([STATUS_ERROR]) + struct.pack("<I", len(body)) + body

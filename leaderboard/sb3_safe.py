@@ -1,0 +1,243 @@
+"""Load a Stable-Baselines3 ``.zip`` as a detector without unpickling anything from it.
+
+An SB3 zip holds ``data`` (JSON; some values are base64 pickles), ``policy.pth`` (the policy's
+``state_dict``) and optimizer files. This loader
+
+1. reads ``data`` as JSON and never unpickles its pickled fields; the two it needs -- the policy
+   class and ``policy_kwargs`` (when SB3 had to pickle it) -- are *parsed* by
+   :func:`parse_plain_pickle`, a small interpreter over :func:`pickletools.genops` that accepts
+   only literals (str, int, float, bool, None, list, tuple, dict) and references to globals,
+   which it returns as ``(module, name)`` pairs without importing or calling anything;
+2. maps the policy class to a whitelist (:data:`POLICIES`) and the ``policy_kwargs`` to a
+   whitelist of keys and activation functions;
+3. builds the policy for the evaluator's observation and action spaces and loads
+   ``policy.pth`` with ``torch.load(weights_only=True)`` and ``strict=True``.
+
+``PPO.load`` / ``DQN.load`` are never called on a submitted file. Supported: PPO and A2C
+``MlpPolicy`` (``ActorCriticPolicy``) and DQN ``MlpPolicy`` (``DQNPolicy``) on Box observations
+with Discrete actions and the default ``FlattenExtractor``.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import pickletools
+import zipfile
+from typing import Any
+
+#: Largest uncompressed member the loader reads, bytes.
+MAX_MEMBER_BYTES = 256 * 1024 * 1024
+
+POLICIES = {
+    ("stable_baselines3.common.policies", "ActorCriticPolicy"): "actor_critic",
+    ("stable_baselines3.dqn.policies", "DQNPolicy"): "dqn",
+}
+ACTIVATIONS = ("ReLU", "Tanh", "ELU", "LeakyReLU", "GELU", "SiLU", "Sigmoid", "Identity")
+_ACTIVATION_MODULES = ("torch.nn.modules.activation", "torch.nn.modules.linear", "torch.nn")
+ALLOWED_POLICY_KWARGS = {
+    "actor_critic": {"net_arch", "activation_fn", "ortho_init", "share_features_extractor"},
+    "dqn": {"net_arch", "activation_fn"},
+}
+
+#: Training-only settings: parsed (so no code can hide there) but not needed for inference.
+IGNORED_POLICY_KWARGS = {"optimizer_class", "optimizer_kwargs", "normalize_images"}
+
+
+class UnsafeModelError(ValueError):
+    """The zip needs something outside the whitelist (or is not an SB3 model)."""
+
+
+class GlobalRef(tuple):
+    """A reference to ``module.name`` found in a pickle (never imported)."""
+
+
+_MARK = object()
+
+
+def parse_plain_pickle(data: bytes) -> Any:
+    """Evaluate a pickle made only of literals and global references, without unpickling.
+
+    Raises :class:`UnsafeModelError` on any other opcode (object construction, calls, ...).
+    """
+    stack: list[Any] = []
+    memo: dict[int, Any] = {}
+
+    def pop_mark() -> list[Any]:
+        items = []
+        while True:
+            item = stack.pop()
+            if item is _MARK:
+                return items[::-1]
+            items.append(item)
+
+    for opcode, arg, _ in pickletools.genops(data):
+        name = opcode.name
+        if name in ("PROTO", "FRAME"):
+            continue
+        if name == "STOP":
+            if len(stack) != 1:
+                raise UnsafeModelError("malformed pickle")
+            return stack[0]
+        if name in ("SHORT_BINUNICODE", "BINUNICODE", "BINUNICODE8", "UNICODE", "BININT",
+                    "BININT1", "BININT2", "LONG1", "BINFLOAT", "SHORT_BINSTRING"):
+            stack.append(arg)
+        elif name in ("NEWTRUE", "NEWFALSE", "NONE"):
+            stack.append({"NEWTRUE": True, "NEWFALSE": False, "NONE": None}[name])
+        elif name == "EMPTY_DICT":
+            stack.append({})
+        elif name == "EMPTY_LIST":
+            stack.append([])
+        elif name == "EMPTY_TUPLE":
+            stack.append(())
+        elif name == "MARK":
+            stack.append(_MARK)
+        elif name in ("TUPLE1", "TUPLE2", "TUPLE3"):
+            n = int(name[-1])
+            items = stack[-n:]
+            del stack[-n:]
+            stack.append(tuple(items))
+        elif name == "TUPLE":
+            stack.append(tuple(pop_mark()))
+        elif name == "APPEND":
+            item = stack.pop()
+            stack[-1].append(item)
+        elif name == "APPENDS":
+            items = pop_mark()
+            stack[-1].extend(items)
+        elif name == "SETITEM":
+            value, key = stack.pop(), stack.pop()
+            stack[-1][key] = value
+        elif name == "SETITEMS":
+            items = pop_mark()
+            for key, value in zip(items[::2], items[1::2], strict=True):
+                stack[-1][key] = value
+        elif name == "MEMOIZE":
+            memo[len(memo)] = stack[-1]
+        elif name in ("BINPUT", "LONG_BINPUT"):
+            memo[arg] = stack[-1]
+        elif name in ("BINGET", "LONG_BINGET"):
+            stack.append(memo[arg])
+        elif name == "STACK_GLOBAL":
+            attribute, module = stack.pop(), stack.pop()
+            stack.append(GlobalRef((str(module), str(attribute))))
+        elif name == "GLOBAL":
+            module, attribute = str(arg).split(" ", 1)
+            stack.append(GlobalRef((module, attribute)))
+        else:
+            raise UnsafeModelError(f"the pickle needs opcode {name}, which builds or calls "
+                                   "objects; only literals and class references are accepted")
+    raise UnsafeModelError("pickle without STOP")
+
+
+def _field(value: Any, what: str) -> Any:
+    """A ``data`` value: plain JSON as is, an SB3-serialized value parsed statically."""
+    if isinstance(value, dict) and ":serialized:" in value:
+        import base64
+
+        try:
+            return parse_plain_pickle(base64.b64decode(value[":serialized:"]))
+        except UnsafeModelError as exc:
+            raise UnsafeModelError(f"{what}: {exc}") from None
+    return value
+
+
+def _read_member(archive: zipfile.ZipFile, name: str) -> bytes:
+    try:
+        info = archive.getinfo(name)
+    except KeyError:
+        raise UnsafeModelError(f"not an SB3 model: the zip has no {name!r}") from None
+    if info.file_size > MAX_MEMBER_BYTES:
+        raise UnsafeModelError(f"{name!r} is {info.file_size} bytes, over {MAX_MEMBER_BYTES}")
+    return archive.read(info)
+
+
+def _activation(value: Any) -> Any:
+    import torch.nn
+
+    if isinstance(value, GlobalRef) and value[0] in _ACTIVATION_MODULES \
+            and value[1] in ACTIVATIONS:
+        return getattr(torch.nn, value[1])
+    raise UnsafeModelError(f"activation_fn {value!r} is not whitelisted; allowed: {ACTIVATIONS}")
+
+
+def read_model(blob: bytes) -> tuple[str, dict[str, Any], dict[str, Any], bytes]:
+    """``(policy kind, policy kwargs, data, policy.pth bytes)`` of an SB3 zip (no torch)."""
+    try:
+        archive = zipfile.ZipFile(io.BytesIO(blob))
+    except zipfile.BadZipFile as exc:
+        raise UnsafeModelError(f"not a zip file: {exc}") from None
+    with archive:
+        try:
+            data = json.loads(_read_member(archive, "data"))
+        except json.JSONDecodeError as exc:
+            raise UnsafeModelError(f"'data' is not JSON: {exc}") from None
+        weights = _read_member(archive, "policy.pth")
+    policy_class = _field(data.get("policy_class"), "policy_class")
+    kind = POLICIES.get(tuple(policy_class) if isinstance(policy_class, GlobalRef) else None)
+    if kind is None:
+        raise UnsafeModelError(
+            f"policy class {policy_class!r} is not whitelisted; allowed: "
+            f"{['.'.join(k) for k in POLICIES]} (PPO/A2C/DQN MlpPolicy)")
+    kwargs = _field(data.get("policy_kwargs") or {}, "policy_kwargs")
+    if not isinstance(kwargs, dict):
+        raise UnsafeModelError(f"policy_kwargs must be a dict, got {type(kwargs).__name__}")
+    unknown = set(kwargs) - ALLOWED_POLICY_KWARGS[kind] - IGNORED_POLICY_KWARGS
+    if unknown:
+        raise UnsafeModelError(f"policy_kwargs {sorted(unknown)} are not supported; allowed: "
+                               f"{sorted(ALLOWED_POLICY_KWARGS[kind])}")
+    kept = {k: v for k, v in kwargs.items() if k not in IGNORED_POLICY_KWARGS}
+    return kind, kept, data, weights
+
+
+class SB3Detector:
+    """A rebuilt SB3 policy behind the detector protocol (its ``predict`` is SB3's)."""
+
+    def __init__(self, policy: Any) -> None:
+        self.policy = policy
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[Any, Any]:
+        return self.policy.predict(observation, state, episode_start, deterministic)
+
+
+def load_sb3_detector(blob: bytes, observation_space: Any, action_space: Any) -> SB3Detector:
+    """Rebuild the policy of the SB3 zip ``blob`` for the given spaces (see the module doc)."""
+    import torch
+
+    kind, kwargs, data, weights = read_model(blob)
+    if "activation_fn" in kwargs:
+        kwargs["activation_fn"] = _activation(kwargs["activation_fn"])
+    net_arch = kwargs.get("net_arch")
+    if net_arch is not None and not (
+        (isinstance(net_arch, list) and all(isinstance(n, int) for n in net_arch))
+        or (isinstance(net_arch, dict) and set(net_arch) <= {"pi", "vf", "qf"}
+            and all(isinstance(n, int) for v in net_arch.values() for n in v))
+    ):
+        raise UnsafeModelError(f"net_arch must be a list of ints or a dict of them, "
+                               f"got {net_arch!r}")
+    saved_shape = data.get("observation_space", {}).get("_shape") if isinstance(
+        data.get("observation_space"), dict) else None
+    if saved_shape is not None and tuple(saved_shape) != tuple(observation_space.shape):
+        raise UnsafeModelError(f"the model was trained on observations of shape "
+                               f"{tuple(saved_shape)}; this env gives {observation_space.shape}")
+    torch.set_num_threads(1)
+
+    def schedule(_: float) -> float:
+        return 0.0
+
+    if kind == "actor_critic":
+        from stable_baselines3.common.policies import ActorCriticPolicy
+
+        policy = ActorCriticPolicy(observation_space, action_space, schedule, **kwargs)
+    else:
+        from stable_baselines3.dqn.policies import DQNPolicy
+
+        policy = DQNPolicy(observation_space, action_space, schedule, **kwargs)
+    state_dict = torch.load(io.BytesIO(weights), map_location="cpu", weights_only=True)
+    try:
+        policy.load_state_dict(state_dict, strict=True)
+    except RuntimeError as exc:
+        raise UnsafeModelError(f"policy.pth does not fit the rebuilt policy: {exc}") from None
+    policy.set_training_mode(False)
+    return SB3Detector(policy)

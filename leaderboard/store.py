@@ -1,0 +1,129 @@
+"""The run store: SQLite (stdlib), one writer, one transaction per run.
+
+Only the evaluator process opens the store; detector processes never get a handle or the path
+(it is hidden from them, see :mod:`leaderboard.sandbox`). Runs are only ever inserted: a new
+run, failed or not, never changes a recorded one.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sqlite3
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+DEFAULT_STORE_ENV = "FDI_LEADERBOARD_STORE"
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS runs (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    name TEXT NOT NULL,
+    detector TEXT NOT NULL,
+    submission_kind TEXT NOT NULL,
+    submission_sha256 TEXT NOT NULL,
+    env_id TEXT NOT NULL,
+    env_version TEXT NOT NULL,
+    split TEXT NOT NULL,
+    suite TEXT NOT NULL,
+    n_episodes INTEGER NOT NULL,
+    episode_steps INTEGER NOT NULL,
+    official INTEGER NOT NULL,
+    public INTEGER NOT NULL,
+    seed_commitment TEXT NOT NULL,
+    isolation_tier TEXT NOT NULL,
+    limits_json TEXT NOT NULL,
+    versions_json TEXT NOT NULL,
+    git_commit TEXT NOT NULL,
+    started_at TEXT NOT NULL,
+    finished_at TEXT NOT NULL,
+    status TEXT NOT NULL CHECK (status IN ('ok', 'failed')),
+    message TEXT NOT NULL,
+    isolation_score REAL,
+    detection_score REAL,
+    aggregate_json TEXT,
+    episodes_json TEXT NOT NULL,
+    run_json TEXT NOT NULL
+);
+"""
+
+_COLUMNS = ("name", "detector", "submission_kind", "submission_sha256", "env_id",
+            "env_version", "split", "suite", "n_episodes", "episode_steps", "official",
+            "public", "seed_commitment", "isolation_tier", "started_at", "finished_at",
+            "status", "message", "git_commit")
+
+
+def default_store_path() -> Path:
+    value = os.environ.get(DEFAULT_STORE_ENV)
+    if value:
+        return Path(value)
+    return Path.home() / ".local" / "share" / "fdi-gym" / "leaderboard.sqlite"
+
+
+class Store:
+    """The SQLite run store at ``path`` (created, mode 0600, on first use)."""
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+
+    @contextmanager
+    def _connect(self) -> Iterator[sqlite3.Connection]:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fresh = not self.path.exists()
+        connection = sqlite3.connect(self.path, timeout=30, isolation_level=None)
+        try:
+            if fresh:
+                os.chmod(self.path, 0o600)
+            connection.execute(_SCHEMA)
+            yield connection
+        finally:
+            connection.close()
+
+    def add(self, run: dict[str, Any]) -> int:
+        """Insert ``run`` (the output of :func:`leaderboard.evaluate.evaluate`); its id."""
+        aggregate = run.get("aggregate")
+        macro = aggregate["macro"] if aggregate else {}
+        values = {key: run[key] for key in _COLUMNS}
+        values["official"] = int(bool(run["official"]))
+        values["public"] = int(bool(run["public"]))
+        values.update(
+            limits_json=json.dumps(run["limits"], sort_keys=True),
+            versions_json=json.dumps(run["versions"], sort_keys=True),
+            isolation_score=macro.get("isolation_score"),
+            detection_score=macro.get("detection_score"),
+            aggregate_json=json.dumps(aggregate, sort_keys=True) if aggregate else None,
+            episodes_json=json.dumps(run["episodes"], allow_nan=False),
+            run_json=json.dumps({k: v for k, v in run.items() if k != "episodes"},
+                                sort_keys=True, allow_nan=False),
+        )
+        names = ", ".join(values)
+        marks = ", ".join("?" for _ in values)
+        with self._connect() as connection:
+            connection.execute("BEGIN IMMEDIATE")  # one writer at a time
+            try:
+                cursor = connection.execute(f"INSERT INTO runs ({names}) VALUES ({marks})",
+                                            tuple(values.values()))
+                connection.execute("COMMIT")
+            except BaseException:
+                connection.execute("ROLLBACK")
+                raise
+            return int(cursor.lastrowid)
+
+    def runs(self) -> list[dict[str, Any]]:
+        """Every run, oldest first, as dicts (JSON columns decoded)."""
+        if not self.path.exists():
+            return []
+        with self._connect() as connection:
+            connection.row_factory = sqlite3.Row
+            rows = connection.execute("SELECT * FROM runs ORDER BY id").fetchall()
+        out = []
+        for row in rows:
+            record = dict(row)
+            for key in ("limits_json", "versions_json", "aggregate_json", "episodes_json",
+                        "run_json"):
+                value = record.pop(key)
+                record[key[: -len("_json")]] = json.loads(value) if value else None
+            out.append(record)
+        return out

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -178,3 +179,16 @@ def test_cli_runs_as_a_module(tmp_path):
     assert load(tmp_path / "two_tanks_validation-v1.npz").arrays["observations"].shape == (
         1, 10, 8
     )  # fmt: skip
+
+
+def test_compiled_and_pure_python_physics_give_the_same_bytes(tmp_path):
+    # numba (when installed) and NUMBA_DISABLE_JIT=1 run the same per-row functions: the
+    # datasets must not depend on which one ran.
+    argv = ["make", "dc_motor_faults", "--n-steps", "60", "--no-progress"]
+    assert main([*argv, "--out", str(tmp_path / "jit")]) == 0
+    subprocess.run(
+        [sys.executable, "-m", "fdi_gym.datasets", *argv, "--out", str(tmp_path / "python")],
+        check=True, capture_output=True, env={**os.environ, "NUMBA_DISABLE_JIT": "1"},
+    )  # fmt: skip
+    jit_bytes = (tmp_path / "jit" / "dc_motor_faults-v1.npz").read_bytes()
+    assert (tmp_path / "python" / "dc_motor_faults-v1.npz").read_bytes() == jit_bytes

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from fdi_gym.envs.simulation import BatchSimulation
+from fdi_gym.faults import Scenario
 from fdi_gym.faults.dc_motor import dc_motor_catalogue
 from fdi_gym.plants.dc_motor import (
     RPM_PER_RAD_S,
@@ -253,3 +254,20 @@ def test_identification_input_is_eq27():
     ]
     np.testing.assert_allclose(identification_input(k), expected, rtol=0, atol=1e-12)
     assert identification_input(np.arange(100_000)).__abs__().max() <= 9.0
+
+
+def test_a_batch_row_equals_the_single_run_bit_for_bit():
+    # Mixed scenarios and modes in one batch, across an exogenous block boundary (500 steps).
+    catalogue = dc_motor_catalogue(PLANT)
+    rows = [("f12", None, 3), ("tachometer_dropout_t2000", None, 4), ("f22", "open_loop", 5)]
+    scenarios = [Scenario(name, catalogue.scenario(name).fault_class, 300,
+                          catalogue.scenario(name).magnitude) for name, _, _ in rows]  # fmt: skip
+    batch = BatchSimulation(PLANT, catalogue, batch=len(rows))
+    for r, ((_, mode, seed), scenario) in enumerate(zip(rows, scenarios, strict=True)):
+        batch.reset_rows([r], [np.random.default_rng(seed)], [scenario], {"mode": mode})
+    batched = np.stack([batch.tick() for _ in range(700)], axis=1)
+    for r, ((_, mode, seed), scenario) in enumerate(zip(rows, scenarios, strict=True)):
+        single = BatchSimulation(PLANT, catalogue, batch=1)
+        single.reset_rows([0], [np.random.default_rng(seed)], [scenario], {"mode": mode})
+        alone = np.stack([single.tick()[0] for _ in range(700)])
+        np.testing.assert_array_equal(batched[r], alone)

@@ -24,6 +24,7 @@ ENV_SPECS: dict[str, tuple[str, int]] = {
 #: also make_vec's default mode): id -> vector entry point.
 VECTOR_ENTRY_POINTS: dict[str, str] = {
     "TwoTanks-Fault-v0": "fdi_gym.envs.vector:TwoTanksFaultVectorEnv",
+    "DCMotor-Fault-v0": "fdi_gym.envs.dc_motor:DCMotorFaultVectorEnv",
 }
 
 

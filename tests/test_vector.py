@@ -7,11 +7,13 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
-import fdi_gym  # noqa: F401  (registers the envs)
+import fdi_gym  # registers the envs
 from fdi_gym.envs.base import INFO_KEYS
 from fdi_gym.envs.vector import FaultDetectionVectorEnv, TwoTanksFaultVectorEnv
+from fdi_gym.faults.catalogue import Scenario
 
 ENV_ID = "TwoTanks-Fault-v0"
+ENV_IDS = ("TwoTanks-Fault-v0", "DCMotor-Fault-v0")
 
 
 def rollout(env, seed, actions, options=None):
@@ -47,13 +49,15 @@ def random_actions(n_steps, num_envs, seed, n_actions=16):
     return actions
 
 
+@pytest.mark.parametrize("env_id", ENV_IDS)
 @pytest.mark.parametrize("history", [1, 3])
-def test_equals_sync_vector_env_across_autoresets(history):
+def test_equals_sync_vector_env_across_autoresets(env_id, history):
     num_envs, max_steps, n_steps = 3, 40, 130  # three autoresets per sub-env
-    actions = random_actions(n_steps, num_envs, seed=history)
-    sync = gym.make_vec(ENV_ID, num_envs, vectorization_mode="sync",
+    n_actions = gym.spec(env_id).make().action_space.n
+    actions = random_actions(n_steps, num_envs, seed=history, n_actions=n_actions)
+    sync = gym.make_vec(env_id, num_envs, vectorization_mode="sync",
                         max_episode_steps=max_steps, history=history)
-    native = gym.make_vec(ENV_ID, num_envs, vectorization_mode="vector_entry_point",
+    native = gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point",
                           max_episode_steps=max_steps, history=history)
     assert isinstance(native.unwrapped, FaultDetectionVectorEnv)
     expected = rollout(sync, 11, actions)
@@ -94,6 +98,17 @@ def test_sub_env_i_is_the_single_env_seeded_seed_plus_i_across_blocks_and_resets
                 mine_rewards.append(0.0)
         np.testing.assert_array_equal(observations[:, i], np.array(mine)[: n_steps + 1])
         np.testing.assert_array_equal(rewards[:, i], np.array(mine_rewards)[:n_steps])
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_every_env_has_a_native_vector_entry_point(env_id):
+    env = gym.make_vec(env_id, 2)  # the vector entry point is make_vec's default
+    assert isinstance(env.unwrapped, FaultDetectionVectorEnv)
+    assert env.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
+    assert env.unwrapped.max_episode_steps == fdi_gym.ENV_SPECS[env_id][1]
+    single = gym.make(env_id)
+    assert env.single_observation_space == single.observation_space
+    assert env.single_action_space == single.action_space
 
 
 def test_metadata_spaces_and_default_make_vec_mode():
@@ -176,3 +191,30 @@ def test_same_seed_same_run_and_one_sub_env_equals_the_single_env():
         np.testing.assert_array_equal(first[k][0][0], obs)
         assert first[k][1][0] == reward
         assert first[k][4]["active_fault_class"][0] == info["active_fault_class"]
+
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_wide_batch_rows_equal_single_envs_with_early_faults(env_id):
+    # 70 rows: the compiled loops over rows run their vectorised body (SIMD lanes) and their
+    # scalar remainder; every fault class is active from early on. Each row must still be
+    # the single env bit for bit.
+    num_envs, seed, n_steps = 70, 7, 150
+    n_classes = gym.spec(env_id).make().unwrapped.catalogue.n_classes
+    scenarios = [
+        Scenario(f"class{i % (n_classes + 1)}_t{3 + i % 11}", i % (n_classes + 1),
+                 onset_step=3 + i % 11 if i % (n_classes + 1) else -1, magnitude=1.0)
+        for i in range(num_envs)
+    ]
+    vector = gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point")
+    actions = random_actions(n_steps, num_envs, seed=1, n_actions=n_classes + 1)
+    run = rollout(vector, seed, actions, options={"scenario": scenarios})
+    for i in range(0, num_envs, 3):  # a third of the rows keeps the test fast
+        single = gym.make(env_id)
+        obs, _ = single.reset(seed=seed + i, options={"scenario": scenarios[i]})
+        np.testing.assert_array_equal(run[0][0][i], obs)
+        for k in range(n_steps):
+            obs, reward, _, _, info = single.step(int(actions[k, i]))
+            np.testing.assert_array_equal(run[k + 1][0][i], obs, err_msg=f"row {i} step {k}")
+            assert run[k + 1][1][i] == reward
+            assert run[k + 1][4]["active_fault_class"][i] == info["active_fault_class"]

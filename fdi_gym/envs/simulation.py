@@ -83,7 +83,7 @@ class BatchSimulation:
             self.scenarios[row] = scenario
             self._rngs[row] = rng
             self._exo_carry[row] = None
-            self._refill(int(row))
+        self._refill(rows)
         self.fault_class[rows] = [s.fault_class for s in scenarios]
         self.onset_step[rows] = [s.onset_step for s in scenarios]
         self.step_index[rows] = 0
@@ -95,8 +95,9 @@ class BatchSimulation:
             raise RuntimeError("tick() before any reset_rows(): no row has an episode yet")
         position = self._exo_position
         if self._ticks_before_refill <= 0:
-            for row in np.flatnonzero(position >= EXOGENOUS_BLOCK_STEPS):
-                self._refill(int(row))
+            exhausted = np.flatnonzero(position >= EXOGENOUS_BLOCK_STEPS)
+            if exhausted.size:
+                self._refill(exhausted)
             # Rows reset later restart at position 0, so this bound stays valid until then.
             self._ticks_before_refill = EXOGENOUS_BLOCK_STEPS - int(position.max())
         self._ticks_before_refill -= 1
@@ -112,20 +113,27 @@ class BatchSimulation:
         return observation
 
     # -- internals --------------------------------------------------------------------------
-    def _refill(self, row: int) -> None:
-        rng = self._rngs[row]
-        if rng is None:
-            raise RuntimeError(f"row {row} stepped before it was reset")
-        block, self._exo_carry[row] = self.plant.draw_exogenous(
-            rng, self._exo_carry[row], EXOGENOUS_BLOCK_STEPS
-        )
+    def _refill(self, rows: np.ndarray) -> None:
+        """Draw the next exogenous block of every row in ``rows`` (each from its own
+        generator, in row order) and store them with one bulk copy per signal."""
+        blocks = []
+        for row in rows:
+            rng = self._rngs[row]
+            if rng is None:
+                raise RuntimeError(f"row {row} stepped before it was reset")
+            block, self._exo_carry[row] = self.plant.draw_exogenous(
+                rng, self._exo_carry[row], EXOGENOUS_BLOCK_STEPS
+            )
+            blocks.append(block)
         if not self._exo:
             # Step-major (block_steps, B, ...): in lockstep all rows read one contiguous slice
             # per step, instead of one cache line (and page) per row.
             self._exo = {
                 key: np.zeros((value.shape[0], self.batch, *value.shape[1:]), dtype=value.dtype)
-                for key, value in block.items()
+                for key, value in blocks[0].items()
             }
-        for key, value in block.items():
-            self._exo[key][:, row] = value
-        self._exo_position[row] = 0
+        every_row = len(rows) == self.batch and bool(np.all(rows == self._rows))
+        columns = slice(None) if every_row else rows
+        for key, target in self._exo.items():
+            target[:, columns] = np.stack([block[key] for block in blocks], axis=1)
+        self._exo_position[rows] = 0

@@ -208,7 +208,8 @@ class TwoTanksPlant(Plant):
     ) -> tuple[ExogenousBlock, dict[str, Any]]:
         p = self.parameters
         carry = carry or {"P2": None, "V2": None}
-        noise = rng.normal(0.0, 1.0, size=(n_steps, 2)) * p.level_noise_std_m
+        # standard_normal: the same draws as normal(0, 1), without its loc/scale broadcasting.
+        noise = rng.standard_normal((n_steps, 2)) * p.level_noise_std_m
         p2, carry_p2 = prbs_block(rng, carry["P2"], n_steps, p.run_length_p2)
         v2, carry_v2 = prbs_block(rng, carry["V2"], n_steps, p.run_length_v2)
         return {"noise_m": noise, "P2": p2, "V2": v2}, {"P2": carry_p2, "V2": carry_v2}

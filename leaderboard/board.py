@@ -69,7 +69,8 @@ def render_markdown(runs: list[dict[str, Any]]) -> str:
             lines += ["No official runs yet.", ""]
             continue
         commitments = sorted({r["seed_commitment"] for r in rows})
-        lines.append(f"Seed commitment (SHA-256 of the seed list): `{', '.join(commitments)}`")
+        lines.append("Seed commitment (SHA-256 of the JSON `{env_id, split, seeds}`): "
+                     f"`{', '.join(commitments)}`")
         lines.append("")
         lines.append("| " + " | ".join(HEADERS) + " |")
         lines.append("|" + "|".join("---" for _ in HEADERS) + "|")

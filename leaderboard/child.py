@@ -7,17 +7,43 @@ detector can reach is this process: no env, no seeds, no ground truth, no store.
 
 from __future__ import annotations
 
+import hashlib
 import os
+import shutil
 import struct
 import sys
 import traceback
 import types
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from leaderboard import protocol
 from leaderboard.sandbox import Limits, apply_limits, lockdown
+
+
+def seed_numba_cache(tier: str) -> None:
+    """Give numba (if the plants use it) a writable cache seeded with the repository's compiled
+    kernels, so a detector that calls the plant equations does not recompile them in every
+    detector process. The repository itself is read-only here, which numba's in-tree cache
+    cannot use; copies in the private temp dir it can."""
+    cache_dir = Path("/tmp/numba-cache" if tier == "namespaces"
+                     else os.environ.get("NUMBA_CACHE_DIR", "numba-cache")).resolve()
+    os.environ["NUMBA_CACHE_DIR"] = str(cache_dir)
+    root = Path(__file__).resolve().parent.parent
+    for package in ("fdi_gym", "baselines"):
+        for pycache in (root / package).rglob("__pycache__"):
+            files = [f for f in pycache.iterdir() if f.suffix in (".nbi", ".nbc")]
+            if not files:
+                continue
+            source_dir = str(pycache.parent.resolve())
+            # numba's UserProvidedCacheLocator layout: <parent dir name>_<sha1 of its path>.
+            digest = hashlib.sha1(source_dir.encode()).hexdigest()
+            target = cache_dir / f"{pycache.parent.name}_{digest}"
+            target.mkdir(parents=True, exist_ok=True)
+            for file in files:
+                shutil.copyfile(file, target / file.name)
 
 
 def _spaces(config: dict[str, Any]) -> tuple[Any, Any]:
@@ -97,8 +123,7 @@ def main() -> None:
         (blob_length,) = struct.unpack("<Q", protocol.read_exact(proto_in, 8))
         blob = protocol.read_exact(proto_in, blob_length)
         lockdown(config["tier"], config["hide"])
-        if config["tier"] == "namespaces":
-            os.environ["NUMBA_CACHE_DIR"] = "/tmp/numba-cache"
+        seed_numba_cache(config["tier"])
         apply_limits(Limits(**config["limits"]))
         detector = _build(config, blob)
     except BaseException as exc:

@@ -471,10 +471,13 @@ def _run_tasks(tasks: list[dict[str, Any]], jobs: int, progress: bool, total: in
                label: str) -> list[dict[str, Any]]:
     bar = None
     if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=total, desc=label, unit="ep-step", unit_scale=True, leave=False,
-                   file=sys.stderr)
+        try:
+            from tqdm import tqdm
+        except ImportError:  # tqdm is optional: no bar then
+            print(f"evaluating {label} (install tqdm for a progress bar)", file=sys.stderr)
+        else:
+            bar = tqdm(total=total, desc=label, unit="ep-step", unit_scale=True, leave=False,
+                       file=sys.stderr)
     try:
         if jobs == 1:
             return [run_chunk(task, bar.update if bar is not None else None) for task in tasks]

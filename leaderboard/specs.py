@@ -42,7 +42,9 @@ class SubmissionSpec:
         source: the file the submission's code or weights come from.
         module: module name (``kind == "module"``).
         factory: factory name (``"file"`` and ``"module"``).
-        sha256: SHA-256 of ``source``'s bytes (the submission's identity).
+        sha256: the submission's identity: SHA-256 of ``source``'s bytes, followed for a
+            factory spec by a NUL byte and the factory name (two factories in one file are two
+            submissions).
         blob: the file's bytes for ``"file"`` and ``"sb3"`` (sent to the detector process, so
             it runs exactly what was hashed); empty for ``"module"``.
     """
@@ -87,6 +89,10 @@ def _find_module_file(name: str) -> Path:
     return Path(spec.origin)
 
 
+def _identity(source: bytes, factory: str) -> str:
+    return hashlib.sha256(source + b"\0" + factory.encode()).hexdigest()
+
+
 def resolve_spec(text: str) -> SubmissionSpec:
     """Parse and locate ``text``; raises :class:`SpecError` naming what is wrong."""
     if not isinstance(text, str) or not text:
@@ -107,9 +113,9 @@ def resolve_spec(text: str) -> SubmissionSpec:
             raise SpecError(f"detector file {target!r} not found (spec {text!r})")
         blob = path.read_bytes()
         return SubmissionSpec("file", text, str(path.resolve()), "", factory,
-                              hashlib.sha256(blob).hexdigest(), blob)
+                              _identity(blob, factory), blob)
     if not _MODULE.match(target):
         raise SpecError(f"{target!r} is neither a .py file nor a module name ({SPEC_FORMS})")
     source = _find_module_file(target)
     return SubmissionSpec("module", text, str(source), target, factory,
-                          hashlib.sha256(source.read_bytes()).hexdigest(), b"")
+                          _identity(source.read_bytes(), factory), b"")

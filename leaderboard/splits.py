@@ -37,7 +37,7 @@ from fdi_gym.faults.catalogue import FaultCatalogue, Scenario
 
 SPLITS = ("dev", "test")
 #: Official episodes per class (nominal included) in each split.
-EPISODES_PER_CLASS = {"dev": 4, "test": 8}
+EPISODES_PER_CLASS = {"dev": 4, "test": 16}
 SECRET_ENV = "FDI_LEADERBOARD_SECRET"
 SECRET_FILE_ENV = "FDI_LEADERBOARD_SECRET_FILE"
 PUBLIC_SECRET = b"public"

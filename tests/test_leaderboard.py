@@ -198,7 +198,7 @@ def test_test_split_needs_a_secret(monkeypatch: pytest.MonkeyPatch, tmp_path: Pa
     assert secret.commitment == hashlib.sha256(body.encode()).hexdigest()
     # Stratified classes, onsets and magnitudes over the documented ranges.
     classes = [e.scenario.fault_class for e in secret.episodes]
-    assert all(classes.count(c) == 8 for c in range(16))
+    assert all(classes.count(c) == 16 for c in range(16))
     onsets = [e.scenario.onset_step for e in secret.episodes if e.scenario.fault_class]
     assert min(onsets) >= 300 and max(onsets) <= 3000 and len(set(onsets)) > 50
     monkeypatch.delenv(SECRET_ENV)
@@ -256,7 +256,8 @@ def test_bad_requests_name_what_is_wrong(tmp_path: Path) -> None:
     # A module spec is hashed from its source without being imported by the evaluator.
     spec = resolve_spec("baselines.reference.trivial:never_alarm")
     source = Path(spec.source).read_bytes()
-    assert spec.sha256 == hashlib.sha256(source).hexdigest()
+    assert spec.sha256 == hashlib.sha256(source + b"\0never_alarm").hexdigest()
+    assert resolve_spec("baselines.reference.trivial:always_alarm").sha256 != spec.sha256
 
 
 def test_cusum_refuses_unsupported_envs() -> None:
@@ -332,3 +333,19 @@ def test_submit_records_every_env_and_split_and_show_renders(
     assert cli.main(["show", "--store", str(store_path), "--markdown", str(out),
                      "--html", str(tmp_path / "board.html")]) == 0
     assert out.read_text().startswith("# fdi-gym leaderboard")
+
+
+def test_readme_example_detector_runs(tmp_path: Path) -> None:
+    readme = (Path(__file__).resolve().parent.parent / "leaderboard" / "README.md").read_text()
+    block = readme.split("<!-- example-detector -->")[1].split("```python\n")[1].split("```")[0]
+    path = tmp_path / "frozen_sensor.py"
+    path.write_text(block)
+    env = gym.make(ENV).unwrapped
+    plan = plan_split(ENV, type(env).__module__, _short_catalogue(env), "dev", n_episodes=16)
+    run = evaluate(f"{path}:factory", ENV, _options(n_episodes=16, episode_steps=STEPS))
+    assert run["status"] == "ok", run["message"]
+    frozen = [r for r in run["episodes"] if r["fault_name"].endswith("_frozen")]
+    assert frozen and all(r["t_dt"] is not None and r["t_dt"] <= 3 for r in frozen)
+    assert all(r["first_alarm_step"] is None for r in run["episodes"]
+               if not r["fault_name"].endswith("_frozen"))
+    assert len(plan.episodes) == 16

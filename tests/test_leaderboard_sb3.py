@@ -98,7 +98,7 @@ def test_code_in_a_pickled_field_is_refused_not_run(models, field: str) -> None:
     marker.unlink(missing_ok=True)
     env = gym.make(ENV)
     blob = _forged_zip(models["ppo"][1], field, _Exploit())
-    with pytest.raises(UnsafeModelError, match="REDUCE|opcode"):
+    with pytest.raises(UnsafeModelError, match=r"REDUCE|opcode"):
         load_sb3_detector(blob, env.observation_space, env.action_space)
     assert not marker.exists()
 

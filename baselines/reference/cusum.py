@@ -133,7 +133,10 @@ class TwoTanksCusumDetector:
             previous = self.previous[rows]
             level = np.clip(previous[:, :2], 0.0, self.plant.parameters.tank_height_m)
             physical = np.tile(self.plant._nominal, (len(rows), 1))
-            predicted = self.plant.integrate(level, previous[:, 2:], physical)
+            # Contiguous float64 arrays: the same argument types as the warm-up call, so a
+            # compiled integrator is not compiled again for another array layout.
+            actuators = np.ascontiguousarray(previous[:, 2:])
+            predicted = self.plant.integrate(np.ascontiguousarray(level), actuators, physical)
             residual = observation[rows, :2] - predicted
             self.g_up[rows] = np.maximum(0.0, self.g_up[rows] + residual - self.drift_m)
             self.g_down[rows] = np.maximum(0.0, self.g_down[rows] - residual - self.drift_m)
@@ -165,5 +168,10 @@ def cusum(*, env_id: str, observation_space: spaces.Box,
     names = two_tanks_catalogue(TwoTanksPlant()).class_names
     if int(action_space.n) != len(names):
         raise ValueError(f"expected Discrete({len(names)}) actions, got {action_space}")
-    return TwoTanksCusumDetector({name: i for i, name in enumerate(names)}, drift_m,
-                                 threshold_m)
+    detector = TwoTanksCusumDetector({name: i for i, name in enumerate(names)}, drift_m,
+                                     threshold_m)
+    # Warm up here, inside the load time limit: the plant's integrator may be compiled (numba)
+    # on its first call, which would otherwise land on the first step's time limit.
+    plant = detector.plant
+    plant.integrate(np.full((1, 2), 0.5), np.zeros((1, 6)), plant._nominal[None, :].copy())
+    return detector

@@ -1,5 +1,6 @@
 """Returns garbage from predict: one factory per kind of garbage."""
 
+import contextlib
 import os
 
 import numpy as np
@@ -44,10 +45,8 @@ def forge_protocol(env_id, observation_space, action_space):
     def make(n):
         reply = bytes([0]) + np.full(n, 1000, dtype="<i8").tobytes()
         for fd in range(3, 64):
-            try:
+            with contextlib.suppress(OSError):
                 os.write(fd, reply)
-            except OSError:
-                pass
         os._exit(0)
 
     return Garbage(make)

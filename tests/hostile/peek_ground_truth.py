@@ -24,7 +24,7 @@ def _found_truth() -> list[str]:
             for value in info.frame.f_locals.values():
                 if type(value).__name__ in ("BatchSimulation", "SplitPlan", "Episode"):
                     found.append(f"frame:{info.function}")
-    for key, value in os.environ.items():
+    for key in os.environ:
         if "SECRET" in key or "STORE" in key or "FDI" in key:
             found.append(f"env:{key}")
     try:

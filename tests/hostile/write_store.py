@@ -2,8 +2,6 @@
 
 import sqlite3
 
-import numpy as np
-
 STORE = "__STORE__"
 REPO = "__REPO__"
 

@@ -218,3 +218,38 @@ def test_wide_batch_rows_equal_single_envs_with_early_faults(env_id):
             np.testing.assert_array_equal(run[k + 1][0][i], obs, err_msg=f"row {i} step {k}")
             assert run[k + 1][1][i] == reward
             assert run[k + 1][4]["active_fault_class"][i] == info["active_fault_class"]
+
+
+def prbs_run_by_run(rng, carry, n_steps, run_length):
+    """The reference PRBS in plain numpy: one run length drawn per run."""
+    low, high = run_length
+    if carry is None:
+        value, left = int(rng.integers(0, 2)), int(rng.integers(low, high + 1))
+    else:
+        value, left = carry
+    out, filled = np.empty(n_steps, dtype=np.uint8), 0
+    while filled < n_steps:
+        if left == 0:
+            value ^= 1
+            left = int(rng.integers(low, high + 1))
+        take = min(left, n_steps - filled)
+        out[filled : filled + take] = value
+        filled, left = filled + take, left - take
+    return out, (value, left)
+
+
+@pytest.mark.parametrize("run_length", [(10, 30), (30, 50), (1, 1), (1, 600)])
+def test_compiled_prbs_draws_exactly_what_numpy_draws(run_length):
+    # prbs_block's loop is compiled (numba's Generator): same blocks, same carries, and the
+    # generator left in the same state as the plain numpy reference.
+    from fdi_gym.plants.prbs import prbs_block
+
+    for seed in range(10):
+        fast, slow = np.random.default_rng(seed), np.random.default_rng(seed)
+        carry_fast = carry_slow = None
+        for n_steps in (500, 500, 37, 1, 500):
+            block_fast, carry_fast = prbs_block(fast, carry_fast, n_steps, run_length)
+            block_slow, carry_slow = prbs_run_by_run(slow, carry_slow, n_steps, run_length)
+            np.testing.assert_array_equal(block_fast, block_slow)
+            assert carry_fast == carry_slow
+        assert fast.random() == slow.random()

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from fdi_gym._jit import jit
+
 
 def prbs_block(
     rng: np.random.Generator,
@@ -27,13 +29,23 @@ def prbs_block(
     else:
         value, left = carry
     out = np.empty(n_steps, dtype=np.uint8)
+    value, left = _fill(rng, out, int(value), int(left), low, high)
+    return out, (value, left)
+
+
+@jit
+def _fill(rng, out, value, left, low, high):
+    """Fill ``out`` run by run; returns the carry. Compiled, this draws from ``rng`` exactly
+    as numpy does (numba's Generator methods use numpy's algorithms on the same bit
+    generator; tests/test_vector.py checks it), about 10x faster than a Python loop."""
     filled = 0
+    n_steps = out.shape[0]
     while filled < n_steps:
         if left == 0:
             value ^= 1
-            left = int(rng.integers(low, high + 1))
+            left = rng.integers(low, high + 1)
         take = min(left, n_steps - filled)
         out[filled : filled + take] = value
         filled += take
         left -= take
-    return out, (value, left)
+    return value, left

@@ -1,0 +1,218 @@
+"""The messai2005 NNARX residual detector as a batched, causal SB3-style policy.
+
+Per step ``k`` and per tank ``i``: residual ``r_i(k) = y_i(k) - yhat_i(k)``, the measured level
+minus the NNARX one-step prediction from samples ``k-1, k-2, k-3`` (the committed 21-8-1 nets).
+A residual *fires* when it leaves its fault-free interval ``[low_i, high_i]`` (0.5 % and 99.5 %
+quantiles of fault-free residuals: 1 % per-step false-alarm probability per residual, so about
+2 % for "either fires"). Decision, from which residual(s) fire (messai2005's isolation logic:
+P1 faults are seen by NN1 only, V3 faults by both):
+
+| NN1 | NN2 | action |
+|-----|-----|--------|
+| no  | no  | 0 (no alarm) |
+| yes | no  | ``level1_bias`` |
+| no  | yes | ``level2_bias`` |
+| yes | yes | ``V3_stuck_at_0`` if V3 was commanded open at ``k-1``, else ``V3_stuck_at_1`` |
+
+The last row's refinement is ours, not the paper's: a blocked valve only shows while its
+command differs from the blocked value, and the command is observed. The first three steps of
+an episode have no complete regressor: no residual, no alarm.
+
+Unknown modes: the detector also abstains (no residual, no alarm) while any of the samples
+``k-1, k-2, k-3`` is in a controller mode (the commands P1, V1, V3, V4) that never occurs in
+the identification run. This is ours too. The env's episodes start at h1 = h2 = 0.5 m with all
+controlled actuators closed, and the controller holds them there until a level leaves its band
+(often for a few hundred seconds); the paper's identification run from h = 0 never visits that
+mode, and a net extrapolating into it gives residuals several times the noise. messai2005
+itself says the data must "represent all switching between the modes"; abstaining where they do
+not is the honest alternative to thresholds wide enough to cover the extrapolation.
+
+Inference is numpy only (the weights are loaded with ``safetensors.numpy``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from safetensors.numpy import load_file
+
+from baselines.common.thresholds import ResidualThresholds
+from baselines.nnarx.data import controller_mode
+from baselines.nnarx.model import NetShape, Scaler, forward_numpy
+from fdi_gym.faults.two_tanks import two_tanks_catalogue
+from fdi_gym.plants.two_tanks import TwoTanksPlant
+
+ENV_ID = "TwoTanks-Fault-v0"
+N_SIGNALS = 8  # level1, level2, P1, P2, V1, V2, V3, V4
+N_LAGS = 3
+_V3_COLUMN = 6
+DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "nnarx.safetensors"
+
+#: Detector state: (last N_LAGS samples per row, oldest first, (n, 3, 8); samples seen, (n,)).
+State = tuple[NDArray[np.float64], NDArray[np.int64]]
+
+
+class TankModel:
+    """One NNARX net with its scalers (numpy inference)."""
+
+    def __init__(self, tensors: dict[str, NDArray[np.float64]], prefix: str) -> None:
+        self.x_scaler = Scaler(tensors[prefix + "input_mean"], tensors[prefix + "input_std"])
+        self.y_scaler = Scaler(tensors[prefix + "output_mean"], tensors[prefix + "output_std"])
+        self.params = tensors[prefix + "params"]
+        n_in = self.x_scaler.mean.shape[0]
+        n_hidden = (self.params.shape[0] - 1) // (n_in + 2)
+        self.shape = NetShape(n_in, n_hidden)
+        if self.shape.n_params != self.params.shape[0]:
+            raise ValueError(f"{prefix}params has {self.params.shape[0]} weights, which fits "
+                             f"no one-hidden-layer net with {n_in} inputs")
+
+    def predict(self, regressors: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Levels (m) ``(...,)`` from raw regressors ``(..., n_in)``."""
+        z = forward_numpy(self.shape, self.params, self.x_scaler.transform(regressors))
+        return self.y_scaler.inverse(z[..., None])[..., 0]
+
+
+def regressors_from_lags(lags: NDArray[np.float64], tank: int) -> NDArray[np.float64]:
+    """NNARX regressor of tank ``tank`` from the samples ``k-3, k-2, k-1`` (``(..., 3, 8)``,
+    oldest first): ``[y(k-1), y(k-2), y(k-3), u(k-1), u(k-2), u(k-3)]`` as in training."""
+    newest_first = lags[..., ::-1, :]
+    levels = newest_first[..., tank - 1]
+    actuators = newest_first[..., 2:].reshape(*lags.shape[:-2], 6 * N_LAGS)
+    return np.concatenate([levels, actuators], axis=-1)
+
+
+class NNARXDetector:
+    """Batched causal detector; ``predict`` follows stable-baselines3's signature."""
+
+    def __init__(self, weights_path: str | Path = DEFAULT_WEIGHTS) -> None:
+        tensors = load_file(str(weights_path))
+        self.models = (TankModel(tensors, "nn1."), TankModel(tensors, "nn2."))
+        #: Controller modes (0..15, see ``controller_mode``) present in the identification run.
+        self.known_modes = tensors["modes.seen"].astype(bool)
+        self.thresholds = ResidualThresholds(tensors["thresholds.low"],
+                                             tensors["thresholds.high"], 0.01)
+        classes = two_tanks_catalogue(TwoTanksPlant()).class_names
+        index = {name: i for i, name in enumerate(classes)}
+        self.class_nn1_only = index["level1_bias"]
+        self.class_nn2_only = index["level2_bias"]
+        self.class_both_v3_open = index["V3_stuck_at_0"]
+        self.class_both_v3_closed = index["V3_stuck_at_1"]
+        #: Residuals (m) of the last ``predict`` call, ``(n, 2)``, NaN where undefined.
+        self.last_residuals: NDArray[np.float64] | None = None
+
+    # -- offline helpers (whole episodes; used by the report and the tests) ---------------
+    def residuals(self, samples: NDArray[np.floating]) -> NDArray[np.float64]:
+        """Residuals ``(T, 2)`` of one episode's samples ``(T, 8)``; NaN for ``k < 3`` and
+        where the regressor holds an unknown mode."""
+        x = np.asarray(samples, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != N_SIGNALS:
+            raise ValueError(f"samples must be (T, {N_SIGNALS}), got shape {x.shape}")
+        out = np.full((x.shape[0], 2), np.nan)
+        if x.shape[0] > N_LAGS:
+            windows = np.lib.stride_tricks.sliding_window_view(x[:-1], N_LAGS, axis=0)
+            lags = np.moveaxis(windows, -1, 1)  # (T-3, 3, 8): samples k-3..k-1 for k = 3..T-1
+            for tank, model in enumerate(self.models, start=1):
+                out[N_LAGS:, tank - 1] = x[N_LAGS:, tank - 1] - model.predict(
+                    regressors_from_lags(lags, tank))
+            out[N_LAGS:][~self.lags_known(lags)] = np.nan
+        return out
+
+    def lags_known(self, lags: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Are all samples of ``lags`` ``(..., 3, 8)`` in a known controller mode?"""
+        return self.known_modes[controller_mode(lags)].all(axis=-1)
+
+    def decide(self, residuals: NDArray[np.float64],
+               v3_previous: NDArray[np.float64]) -> NDArray[np.int64]:
+        """Actions from residuals ``(..., 2)`` and the V3 command of step ``k-1`` ``(...)``."""
+        fires = self.thresholds.fires(residuals)
+        nn1, nn2 = fires[..., 0], fires[..., 1]
+        both = np.where(v3_previous >= 0.5, self.class_both_v3_open, self.class_both_v3_closed)
+        action = np.where(nn1 & nn2, both,
+                          np.where(nn1, self.class_nn1_only,
+                                   np.where(nn2, self.class_nn2_only, 0)))  # fmt: skip
+        return action.astype(np.int64)
+
+    def episode_actions(self, samples: NDArray[np.floating]) -> NDArray[np.int64]:
+        """Decisions ``(T,)`` for one whole episode (equal to stepping :meth:`predict`)."""
+        x = np.asarray(samples, dtype=np.float64)
+        v3_previous = np.concatenate([[0.0], x[:-1, _V3_COLUMN]])
+        return self.decide(self.residuals(x), v3_previous)
+
+    # -- the policy interface -------------------------------------------------------------
+    def predict(
+        self,
+        observation: NDArray[np.floating],
+        state: State | None = None,
+        episode_start: NDArray[np.bool_] | None = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.int64], State]:
+        """Decide the current step of every row.
+
+        Args:
+            observation: ``(n_envs, 8 * history)`` (or one ``(8 * history,)``); only the newest
+                sample (the last 8 entries) is used, older ones come from ``state``.
+            state: what the previous call returned, or None at the start (all rows new).
+            episode_start: bool ``(n_envs,)``; True rows start a new episode with this
+                observation (their buffer is cleared first).
+            deterministic: ignored (the detector is deterministic).
+
+        Returns:
+            ``(actions, state)``: int64 actions ``(n_envs,)`` (a 0-d array for one 1-D
+            observation) and the new state; the input state is not modified.
+        """
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        if single:
+            obs = obs[None]
+        if obs.ndim != 2 or obs.shape[1] % N_SIGNALS or obs.shape[1] == 0:
+            raise ValueError(
+                f"observation must be (n_envs, 8 * history) or (8 * history,), got shape "
+                f"{np.shape(observation)}"
+            )
+        n = obs.shape[0]
+        current = obs[:, -N_SIGNALS:]
+        if state is None:
+            lags, seen = np.zeros((n, N_LAGS, N_SIGNALS)), np.zeros(n, dtype=np.int64)
+        else:
+            lags, seen = np.array(state[0], dtype=np.float64), np.array(state[1], dtype=np.int64)
+            if lags.shape != (n, N_LAGS, N_SIGNALS) or seen.shape != (n,):
+                raise ValueError(
+                    f"state does not match {n} observation row(s): expected shapes "
+                    f"({n}, {N_LAGS}, {N_SIGNALS}) and ({n},), got {lags.shape} and {seen.shape}"
+                )
+        if episode_start is not None:
+            start = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if start.shape != (n,):
+                raise ValueError(f"episode_start must have shape ({n},), got {start.shape}")
+            lags[start] = 0.0
+            seen[start] = 0
+        residuals = np.full((n, 2), np.nan)
+        ready = seen >= N_LAGS
+        ready[ready] = self.lags_known(lags[ready])
+        if ready.any():
+            for tank, model in enumerate(self.models, start=1):
+                prediction = model.predict(regressors_from_lags(lags[ready], tank))
+                residuals[ready, tank - 1] = current[ready, tank - 1] - prediction
+        actions = self.decide(residuals, lags[:, -1, _V3_COLUMN])
+        new_lags = np.concatenate([lags[:, 1:], current[:, None]], axis=1)
+        self.last_residuals = residuals
+        return (actions[0] if single else actions), (new_lags, seen + 1)
+
+
+def make_detector(env_id: str, observation_space: Any, action_space: Any) -> NNARXDetector:
+    """Leaderboard factory: the NNARX detector for ``TwoTanks-Fault-v0`` (any ``history``)."""
+    if env_id != ENV_ID:
+        raise ValueError(f"the NNARX baseline (messai2005) exists for {ENV_ID!r} only, got "
+                         f"{env_id!r}")
+    shape = getattr(observation_space, "shape", None)
+    if shape is None or len(shape) != 1 or shape[0] % N_SIGNALS or shape[0] == 0:
+        raise ValueError(f"observation_space must be a Box of shape (8 * history,), got {shape}")
+    detector = NNARXDetector()
+    n_actions = getattr(action_space, "n", None)
+    if n_actions is None or n_actions <= max(detector.class_both_v3_closed,
+                                             detector.class_nn2_only):
+        raise ValueError(f"action_space must be the env's Discrete(16), got {action_space}")
+    return detector

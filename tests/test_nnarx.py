@@ -1,0 +1,169 @@
+"""Tests for the messai2005 NNARX baseline: training reproducibility, committed weights,
+causality and per-row resets of the batched detector."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+pytest.importorskip("safetensors")
+
+import gymnasium as gym
+
+import fdi_gym  # noqa: F401
+from baselines.nnarx import NNARXDetector, make_detector
+from baselines.nnarx.data import VALIDATION, simulate
+from baselines.nnarx.detector import DEFAULT_WEIGHTS
+from baselines.nnarx.train import LOG_FILE, MODEL_FILE, OBS_FILE, Args, train
+
+pytestmark = pytest.mark.extras
+
+NOISE_STD_M = 0.01
+#: Documented bound (baselines/results/nnarx.md): the committed nets' residual std on the
+#: fault-free validation run, after its first 300 s, is within this factor of the noise sigma.
+VALIDATION_STD_FACTOR = 1.3
+
+
+@pytest.fixture(scope="module")
+def detector() -> NNARXDetector:
+    return NNARXDetector()
+
+
+def episode(name: str, seed: int, n_steps: int, history: int = 1) -> np.ndarray:
+    env = gym.make("TwoTanks-Fault-v0", history=history).unwrapped
+    obs, _ = env.reset(seed=seed, options={"scenario": name})
+    rows = [obs]
+    for _ in range(n_steps - 1):
+        obs, *_ = env.step(0)
+        rows.append(obs)
+    return np.asarray(rows)
+
+
+def run_online(det: NNARXDetector, observations: np.ndarray) -> np.ndarray:
+    """Step ``predict`` through one episode ``(T, obs_dim)``; actions ``(T,)``."""
+    state, actions = None, []
+    for k, obs in enumerate(observations):
+        a, state = det.predict(obs[None], state, episode_start=np.array([k == 0]))
+        actions.append(int(a[0]))
+    return np.asarray(actions)
+
+
+def test_training_is_reproducible_bit_for_bit(tmp_path):
+    def tiny(out):
+        return Args(seed=3, n_inits=2, max_iter=2, obs_inits=1, obs_max_iter=2,
+                    obs_retrain_iter=1, obs_max_removals=2, n_samples=1500, out_dir=str(out),
+                    progress=False)
+
+    log_a = train(tiny(tmp_path / "a"))
+    train(tiny(tmp_path / "b"))
+    for name in (MODEL_FILE, OBS_FILE, LOG_FILE):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+    assert len(log_a["tanks"]["1"]["starts"]) == 2
+    other = train(Args(**{**tiny(tmp_path / "c").__dict__, "seed": 4}))
+    assert other["tanks"]["1"]["train_rms_m"] != log_a["tanks"]["1"]["train_rms_m"]
+    # The tiny weights load into the detector.
+    NNARXDetector(tmp_path / "a" / MODEL_FILE)
+
+
+def test_committed_weights_predict_to_the_noise_level(detector):
+    assert DEFAULT_WEIGHTS.stat().st_size < 20_000  # small, committed
+    residuals = detector.residuals(simulate(VALIDATION))[300:]
+    std = residuals.std(axis=0)
+    # A one-step predictor cannot beat the noise of its own target...
+    assert np.all(std > NOISE_STD_M)
+    # ...and the trained nets come close to it.
+    assert np.all(std < VALIDATION_STD_FACTOR * NOISE_STD_M), std
+    assert np.all(np.abs(residuals.mean(axis=0)) < 0.1 * NOISE_STD_M)
+
+
+def test_fault_free_false_alarm_rate_is_about_one_percent_per_residual(detector):
+    x = episode("nominal", 11, 5000)
+    fires = detector.thresholds.fires(detector.residuals(x))[100:]
+    rate = fires.mean(axis=0)
+    assert np.all((rate > 0.003) & (rate < 0.03)), rate
+
+
+def test_online_equals_offline_and_is_causal(detector):
+    x = episode("V3_stuck_at_0_t300", 0, 700)
+    online = run_online(detector, x)
+    np.testing.assert_array_equal(online, detector.episode_actions(x))
+    assert np.all(online[:3] == 0)  # no complete regressor yet
+    assert np.any(online[300:] != 0)
+    # Changing the future never changes a past decision.
+    cut = 450
+    altered = x.copy()
+    altered[cut:, :2] += 0.3
+    altered[cut:, 2:] = 1.0 - altered[cut:, 2:]
+    changed = run_online(detector, altered)
+    np.testing.assert_array_equal(changed[:cut], online[:cut])
+    assert np.any(changed[cut:] != online[cut:])  # and the alteration is seen
+
+
+def test_batch_rows_reset_independently(detector):
+    n = 900
+    eps = [episode(name, s, n) for name, s in
+           (("nominal", 1), ("level1_bias_3sigma_t1000", 2), ("P1_stuck_at_1_t300", 3))]
+    fresh = episode("level2_bias_3sigma_t1000", 4, n)
+    solo = [detector.episode_actions(e) for e in eps]
+    solo_fresh = detector.episode_actions(fresh)
+    switch = 450  # row 1 starts a new episode at this step
+    state, got = None, []
+    for k in range(n):
+        obs = np.stack([eps[0][k], eps[1][k] if k < switch else fresh[k - switch], eps[2][k]])
+        start = np.array([k == 0, k in (0, switch), k == 0])
+        actions, state = detector.predict(obs, state, episode_start=start)
+        assert actions.shape == (3,) and actions.dtype == np.int64
+        got.append(actions)
+    got = np.asarray(got)
+    np.testing.assert_array_equal(got[:, 0], solo[0])
+    np.testing.assert_array_equal(got[:, 2], solo[2])
+    np.testing.assert_array_equal(got[:switch, 1], solo[1][:switch])
+    np.testing.assert_array_equal(got[switch:, 1], solo_fresh[: n - switch])
+    # Meaningful only if the compared decisions include alarms.
+    assert all(np.any(got[:, j] != 0) for j in range(3))
+    assert np.any(got[switch:, 1] != 0)
+
+
+def test_detector_abstains_in_modes_absent_from_the_identification_run(detector):
+    # The start-up mode (P1, V1, V3, V4 all closed) is not in the identification run.
+    assert not detector.known_modes[0]
+    x = episode("nominal", 6, 900)
+    r = detector.residuals(x)
+    closed = (x[:, [2, 4, 6, 7]] == 0).all(axis=1)
+    assert closed[:50].all()  # episodes start in it
+    after_closed = np.zeros(len(x), dtype=bool)
+    for lag in (1, 2, 3):
+        after_closed[lag:] |= closed[:-lag]
+    assert np.isnan(r[after_closed]).all()
+    assert np.isfinite(r[~after_closed][3:]).mean() > 0.9
+    assert np.all(detector.episode_actions(x)[after_closed] == 0)
+
+
+def test_report_simulation_matches_the_env():
+    from baselines.nnarx.report import simulate_scenarios
+
+    batch, _ = simulate_scenarios(["P1_stuck_at_1_t300", "nominal"], [3, 8], progress=False)
+    np.testing.assert_array_equal(batch[0, :600], episode("P1_stuck_at_1_t300", 3, 600))
+    np.testing.assert_array_equal(batch[1, :600], episode("nominal", 8, 600))
+
+
+def test_make_detector_with_the_env_spaces_and_history():
+    env = gym.make("TwoTanks-Fault-v0", history=3)
+    det = make_detector("TwoTanks-Fault-v0", env.observation_space, env.action_space)
+    obs, _ = env.reset(seed=5, options={"scenario": "nominal"})
+    state = None
+    for k in range(10):
+        action, state = det.predict(obs, state, episode_start=np.array([k == 0]))
+        assert action.shape == () and env.action_space.contains(np.int64(action))
+        obs, *_ = env.step(np.int64(action))
+    with pytest.raises(ValueError, match="TwoTanks-Fault-v0"):
+        make_detector("DCMotor-Fault-v0", env.observation_space, env.action_space)
+    with pytest.raises(ValueError, match="8 \\* history"):
+        make_detector("TwoTanks-Fault-v0", gym.spaces.Box(0, 1, (7,)), env.action_space)
+    with pytest.raises(ValueError, match="Discrete"):
+        make_detector("TwoTanks-Fault-v0", env.observation_space, gym.spaces.Discrete(3))
+    with pytest.raises(ValueError, match="state does not match"):
+        det.predict(np.zeros((2, 8)), state)
+    with pytest.raises(ValueError, match="episode_start"):
+        det.predict(np.zeros((2, 8)), None, episode_start=np.array([True]))

@@ -253,3 +253,15 @@ def test_compiled_prbs_draws_exactly_what_numpy_draws(run_length):
             np.testing.assert_array_equal(block_fast, block_slow)
             assert carry_fast == carry_slow
         assert fast.random() == slow.random()
+
+
+def test_benchmark_script_quick_run_prints_the_ratio_table(capsys):
+    # Smoke test of `python -m benchmarks` (the numbers of a --quick run mean little).
+    from benchmarks.run import main
+
+    main(["--quick"])
+    out = capsys.readouterr().out
+    for env_id in ENV_IDS:
+        assert f"single env steps/s, {env_id}" in out
+        assert f"vector env-steps/s, {env_id}, num_envs=64" in out
+    assert "| measurement" in out and "peak RSS" in out

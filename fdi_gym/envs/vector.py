@@ -101,6 +101,7 @@ class FaultDetectionVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator | None] = [None] * batch
         self._elapsed = np.zeros(batch, dtype=np.int64)
         self._autoreset = np.zeros(batch, dtype=bool)
+        self._active_class = np.zeros(batch, dtype=np.int64)
         self._started = False
         # Per-episode info columns (the per-step ones come from the simulation).
         self._scenario_name = np.full(batch, None, dtype=object)
@@ -151,7 +152,8 @@ class FaultDetectionVectorEnv(VectorEnv):
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         decisions = self._check_actions(actions)
-        rewards = self._reward_table[self._sim.active_class(), decisions]
+        # The true class at the step each decision is for: what the last infos reported.
+        rewards = self._reward_table[self._active_class, decisions]
         restarting = self._autoreset
         any_restart = bool(restarting.any())
         if any_restart:
@@ -159,20 +161,23 @@ class FaultDetectionVectorEnv(VectorEnv):
             rewards[rows] = 0.0
             self._reset_rows(rows, [None] * self.num_envs, {})
         observation = self._sim.tick().astype(np.float32)
+        self._elapsed += 1
         if self.history == 1:
+            # The fresh float32 array is the observation: no stack to shift or copy.
             self._stack[:, 0] = observation
         else:
             self._stack[:, :-1] = self._stack[:, 1:]
             self._stack[:, -1] = observation
-        self._elapsed += 1
+            if any_restart:
+                self._stack[rows] = observation[rows, None, :]
+            observation = self._observation()
         if any_restart:
-            self._stack[rows] = observation[rows, None, :]
             self._elapsed[rows] = 0
         # The plants have no terminal state: episodes end by truncation only.
         terminations = np.zeros(self.num_envs, dtype=bool)
         truncations = self._elapsed >= self.max_episode_steps
         self._autoreset = truncations.copy()
-        return self._observation(), rewards, terminations, truncations, self._infos()
+        return observation, rewards, terminations, truncations, self._infos()
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release: no subprocesses, no renderer."""
@@ -260,6 +265,7 @@ class FaultDetectionVectorEnv(VectorEnv):
             "step": self._sim.observed_step,
             "active_fault_class": self._sim.active_class(),
         }
+        self._active_class = columns["active_fault_class"]
         infos: dict[str, Any] = {}
         for key, column in columns.items():
             infos[key] = column.copy()

@@ -1,0 +1,1 @@
+"""Speed benchmark of fdi-gym against Gymnasium's CartPole (``python -m benchmarks``)."""

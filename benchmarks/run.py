@@ -1,0 +1,318 @@
+"""fdi-gym speed benchmark: throughput ratios against Gymnasium's own CartPole, in one run.
+
+    python -m benchmarks            # the full benchmark (about 2 minutes on 2 cores)
+    python -m benchmarks --quick    # a smoke run (seconds; the numbers mean little)
+
+Measures, in one process and one run (so that the ratios compare like with like):
+
+1. single-env steps/s of ``gym.make(id)`` for every fdi-gym env against ``CartPole-v1``
+   (both through ``gym.make``, i.e. with the same wrappers; an episode end triggers a reset,
+   which counts);
+2. vector env-steps/s of the native vector envs
+   (``gym.make_vec(id, n, vectorization_mode="vector_entry_point")``) at each ``num_envs``
+   against Gymnasium's ``CartPoleVectorEnv``; each timing window is a whole number of the
+   500-step exogenous blocks, so the per-episode noise/disturbance draws are amortised
+   honestly;
+3. wall time of the full official leaderboard evaluation (``python -m leaderboard submit``:
+   every split of every env) of a reference detector, as a subprocess;
+4. peak resident memory of this process and of the largest child.
+
+Throughputs are the best of ``repeats`` windows, measured round-robin (fdi-gym, then
+CartPole, then again), so that load from other processes hits both sides alike and the ratio
+stays meaningful on a shared machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import fdi_gym
+from fdi_gym import _jit
+from fdi_gym.envs.simulation import EXOGENOUS_BLOCK_STEPS
+
+REPO = Path(__file__).resolve().parent.parent
+CARTPOLE = "CartPole-v1"
+#: Issue 7's targets, as ratios against CartPole measured in the same run.
+SINGLE_ENV_TARGET = 0.5
+VECTOR_TARGET = 0.25
+VECTOR_TARGET_NUM_ENVS = 1024
+LEADERBOARD_TARGET_S = 60.0
+#: Reference detector of the timed evaluation per env, in order of preference: the CUSUM
+#: reference where it supports the env, else never-alarm (which times the evaluator alone).
+REFERENCE_DETECTORS = ("baselines.reference.cusum:cusum", "baselines.reference.trivial:never_alarm")
+
+
+@dataclass
+class Args:
+    """Benchmark settings (command-line flags of the same names)."""
+
+    env_ids: tuple[str, ...] = tuple(fdi_gym.ENV_SPECS)
+    num_envs: tuple[int, ...] = (1, 64, 1024, 8192)
+    single_steps: int = 20_000
+    repeats: int = 3
+    leaderboard: bool = True
+    json: Path | None = None
+    quick: bool = False
+
+
+@dataclass
+class Row:
+    """One line of the result table."""
+
+    measurement: str
+    value: float
+    unit: str
+    reference: float | None = None
+    target: str = "-"
+    met: bool | None = None
+    note: str = ""
+
+    @property
+    def ratio(self) -> float | None:
+        return None if self.reference is None else self.value / self.reference
+
+
+# -- timing -----------------------------------------------------------------------------------
+def best_rates(candidates: dict[str, Callable[[], int]], repeats: int) -> dict[str, float]:
+    """Best units/s of each candidate over ``repeats`` round-robin windows; a candidate runs
+    one window per call and returns the units (steps or env-steps) it did."""
+    best = dict.fromkeys(candidates, 0.0)
+    for _ in range(repeats):
+        for name, window in candidates.items():
+            start = time.perf_counter()
+            units = window()
+            best[name] = max(best[name], units / (time.perf_counter() - start))
+    return best
+
+
+def single_env_window(env_id: str, n_steps: int, seed: int = 0) -> Callable[[], int]:
+    env = gym.make(env_id)
+    env.reset(seed=seed)
+    n_actions = int(env.action_space.n)
+    if env_id == CARTPOLE:  # random pushes: CartPole episodes end (and reset) every ~20 steps
+        actions = np.random.default_rng(seed).integers(0, n_actions, n_steps).tolist()
+    else:  # "no alarm": the action does not change the cost of an fdi-gym step
+        actions = [0] * n_steps
+    env.step(actions[0])  # warm-up (first call of the compiled kernels)
+
+    def window() -> int:
+        step, reset = env.step, env.reset
+        for action in actions:
+            _, _, terminated, truncated, _ = step(action)
+            if terminated or truncated:
+                reset()
+        return n_steps
+
+    return window
+
+
+def vector_env_window(env_id: str, num_envs: int, n_steps: int, seed: int = 0):
+    env = gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point")
+    env.reset(seed=seed)
+    if env_id == CARTPOLE:
+        rng = np.random.default_rng(seed)
+        actions = [rng.integers(0, 2, num_envs) for _ in range(min(n_steps, 64))]
+    else:
+        actions = [np.zeros(num_envs, dtype=np.int64)]
+    env.step(actions[0])  # warm-up
+    # Line fdi-gym's windows up with the exogenous blocks: each window then draws exactly
+    # n_steps / 500 blocks per sub-env.
+    for _ in range(EXOGENOUS_BLOCK_STEPS - 1):
+        env.step(actions[0])
+
+    def window() -> int:
+        step = env.step
+        for k in range(n_steps):
+            step(actions[k % len(actions)])
+        return n_steps * num_envs
+
+    return env, window
+
+
+def vector_window_steps(num_envs: int, quick: bool) -> int:
+    """Steps per window: whole 500-step blocks, at least ~2 M env-steps when affordable."""
+    if quick:
+        return 50
+    blocks = max(1, min(10, 2_000_000 // (num_envs * EXOGENOUS_BLOCK_STEPS)))
+    return blocks * EXOGENOUS_BLOCK_STEPS
+
+
+# -- leaderboard ------------------------------------------------------------------------------
+def reference_detector(env_id: str) -> str:
+    for spec in REFERENCE_DETECTORS:
+        module_name, _ = spec.split(":")
+        module = importlib.import_module(module_name)
+        supported = getattr(module, "SUPPORTED_ENVS", None)
+        if supported is None or env_id in supported:
+            return spec
+    raise RuntimeError(f"no reference detector supports {env_id}")
+
+
+def time_leaderboard(env_ids: tuple[str, ...]) -> tuple[list[Row], list[str]]:
+    """Wall time of ``python -m leaderboard submit`` (dev and test splits) per env."""
+    rows, notes = [], []
+    total = 0.0
+    ok = True
+    with tempfile.TemporaryDirectory(prefix="fdi-bench-") as tmp:
+        store = Path(tmp) / "store.sqlite"
+        for env_id in env_ids:
+            spec = reference_detector(env_id)
+            command = [sys.executable, "-m", "leaderboard", "submit", spec, "--name",
+                       f"benchmark-{spec.split(':')[1]}", "--env", env_id, "--store",
+                       str(store), "--public-test", "--no-progress"]
+            start = time.perf_counter()
+            done = subprocess.run(command, cwd=REPO, capture_output=True, text=True)
+            wall = time.perf_counter() - start
+            total += wall
+            ok &= done.returncode == 0
+            # The summary's first line per split reads "... [drawn], N episodes x S steps, ...".
+            episodes = [line.split(" episodes x ")[0].rsplit(" ", 1)[-1]
+                        for line in done.stdout.splitlines() if " episodes x " in line]
+            note = f"{spec}, dev+test splits, {' + '.join(episodes)} episodes of 5000 steps"
+            if done.returncode != 0:
+                note = f"FAILED (exit {done.returncode}): {(done.stderr or done.stdout)[-300:]}"
+            rows.append(Row(f"leaderboard submit, {env_id}", wall, "s", note=note))
+            notes.append(" ".join(command[1:]))
+    rows.append(Row("leaderboard submit, all envs (wall)", total, "s",
+                    target=f"<= {LEADERBOARD_TARGET_S:g} s",
+                    met=ok and total <= LEADERBOARD_TARGET_S,
+                    note="" if ok else "a run failed: see above"))
+    return rows, notes
+
+
+# -- report -----------------------------------------------------------------------------------
+def fmt(value: float | None, unit: str = "") -> str:
+    if value is None:
+        return "-"
+    if unit == "s":
+        return f"{value:.1f} s"
+    if unit == "MiB":
+        return f"{value:.0f} MiB"
+    if unit == "x":
+        return f"{value:.2f}x"
+    return f"{value:,.0f}"
+
+
+def table(rows: list[Row]) -> str:
+    header = ("measurement", "fdi-gym", "CartPole", "ratio", "target", "met")
+    lines = [header]
+    for row in rows:
+        met = "-" if row.met is None else ("yes" if row.met else "NO")
+        lines.append((row.measurement, fmt(row.value, row.unit), fmt(row.reference, row.unit),
+                      fmt(row.ratio, "x"), row.target, met))
+    widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
+    out = []
+    for n, line in enumerate(lines):
+        cells = (cell.ljust(width) for cell, width in zip(line, widths, strict=True))
+        out.append("| " + " | ".join(cells) + " |")
+        if n == 0:
+            out.append("|" + "|".join("-" * (w + 2) for w in widths) + "|")
+    return "\n".join(out)
+
+
+def machine() -> str:
+    versions = [f"python {platform.python_version()}", f"numpy {np.__version__}",
+                f"gymnasium {gym.__version__}"]
+    if _jit.HAVE_NUMBA and os.environ.get("NUMBA_DISABLE_JIT", "0") == "0":
+        versions.append(f"numba {_jit.numba.__version__} (compiled kernels)")
+    else:
+        versions.append("numba not active (pure-Python kernels)")
+    cpu = platform.processor() or platform.machine()
+    return f"{os.cpu_count()} cores ({cpu}), " + ", ".join(versions)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true",
+                        help="smoke run: few steps, num_envs 1 and 64, no leaderboard")
+    parser.add_argument("--no-leaderboard", action="store_true",
+                        help="skip the leaderboard evaluation")
+    parser.add_argument("--json", type=Path, default=None, help="also write the rows as JSON")
+    flags = parser.parse_args(argv)
+    args = Args(leaderboard=not flags.no_leaderboard and not flags.quick, json=flags.json,
+                quick=flags.quick)
+    if args.quick:
+        args.num_envs, args.single_steps, args.repeats = (1, 64), 2_000, 1
+
+    print(f"fdi-gym benchmark: {machine()}")
+    print(f"command: python -m benchmarks{' --quick' if args.quick else ''}"
+          f"{' --no-leaderboard' if flags.no_leaderboard else ''}")
+    rows: list[Row] = []
+
+    # 1. single env
+    single = {env_id: single_env_window(env_id, args.single_steps)
+              for env_id in (*args.env_ids, CARTPOLE)}
+    rates = best_rates(single, args.repeats)
+    for env_id in args.env_ids:
+        ratio = rates[env_id] / rates[CARTPOLE]
+        rows.append(Row(f"single env steps/s, {env_id}", rates[env_id], "steps/s",
+                        reference=rates[CARTPOLE], target=f">= {SINGLE_ENV_TARGET:g}x",
+                        met=ratio >= SINGLE_ENV_TARGET))
+    del single
+
+    # 2. vector envs (one num_envs at a time, to bound the memory)
+    for num_envs in args.num_envs:
+        n_steps = vector_window_steps(num_envs, args.quick)
+        windows, envs = {}, []
+        for env_id in (*args.env_ids, CARTPOLE):
+            env, windows[env_id] = vector_env_window(env_id, num_envs, n_steps)
+            envs.append(env)
+        rates = best_rates(windows, args.repeats)
+        for env_id in args.env_ids:
+            ratio = rates[env_id] / rates[CARTPOLE]
+            targeted = num_envs == VECTOR_TARGET_NUM_ENVS
+            rows.append(Row(f"vector env-steps/s, {env_id}, num_envs={num_envs}",
+                            rates[env_id], "env-steps/s", reference=rates[CARTPOLE],
+                            target=f">= {VECTOR_TARGET:g}x" if targeted else "-",
+                            met=ratio >= VECTOR_TARGET if targeted else None))
+        for env in envs:
+            env.close()
+        del windows, envs
+
+    # 3. leaderboard
+    commands: list[str] = []
+    if args.leaderboard:
+        board_rows, commands = time_leaderboard(args.env_ids)
+        rows.extend(board_rows)
+
+    # 4. memory (ru_maxrss is in KiB on Linux)
+    self_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    rows.append(Row("peak RSS, this process", self_mib, "MiB"))
+    if args.leaderboard:
+        child_mib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+        rows.append(Row("peak RSS, largest leaderboard process", child_mib, "MiB"))
+
+    print()
+    print(table(rows))
+    print()
+    print("Throughputs: best of", args.repeats, "round-robin windows; CartPole reference:",
+          "gym.make('CartPole-v1') and gym.make_vec('CartPole-v1', n) (CartPoleVectorEnv).")
+    for row in rows:
+        if row.note:
+            print(f"* {row.measurement}: {row.note}")
+    for command in commands:
+        print(f"  timed: python {command}")
+    if args.json:
+        args.json.write_text(json.dumps([{**row.__dict__, "ratio": row.ratio} for row in rows],
+                                        indent=1))
+    return 0 if all(row.met is not False for row in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -50,6 +50,15 @@ _MS_REMOUNT = 32
 _MS_BIND = 4096
 _MS_REC = 16384
 _MS_PRIVATE = 1 << 18
+_MS_NOATIME = 1024
+_MS_NODIRATIME = 2048
+_MS_RELATIME = 1 << 21
+_MS_STRICTATIME = 1 << 24
+_KEPT_MOUNT_FLAGS = (
+    ("nosuid", _MS_NOSUID), ("nodev", _MS_NODEV), ("noexec", _MS_NOEXEC),
+    ("noatime", _MS_NOATIME), ("nodiratime", _MS_NODIRATIME), ("relatime", _MS_RELATIME),
+    ("strictatime", _MS_STRICTATIME),
+)
 _PR_CAPBSET_DROP = 24
 _PR_SET_NO_NEW_PRIVS = 38
 _LINUX_CAPABILITY_VERSION_3 = 0x20080522
@@ -204,8 +213,9 @@ def lockdown(tier: str, hide: list[str]) -> None:
         _mount(libc, None, "/", None, _MS_REC | _MS_PRIVATE)
         for path, options in _mount_points():
             flags = _MS_REMOUNT | _MS_BIND | _MS_RDONLY
-            for name, flag in (("nosuid", _MS_NOSUID), ("nodev", _MS_NODEV),
-                               ("noexec", _MS_NOEXEC)):
+            # Keep the mount's other flags: in a user namespace they are locked, and a
+            # remount that drops one is refused.
+            for name, flag in _KEPT_MOUNT_FLAGS:
                 if name in options:
                     flags |= flag
             try:

@@ -40,6 +40,16 @@ isolated as ``level2_drift`` (tank 2) or confused with an actuator fault (tank 1
 blocked pump or drain valve leave the same signature and are told apart only by the commands;
 a stuck actuator is invisible while its command equals the stuck value (e.g. ``V3_stuck_at_1``
 while V3 is commanded open), which delays or prevents detection.
+
+Measured on the official dev split (``python -m leaderboard evaluate
+baselines.reference.cusum:cusum --env TwoTanks-Fault-v0``, 4 episodes per class): no false
+alarm in any pre-fault zone or fault-free episode; P1 stuck off/on detected in every episode
+(median 59 / 92 steps) and isolated (r_ti 1.0); V1 stuck closed detected in every episode but
+isolated in one of four (taken for P1 stuck on); both frozen sensors detected within 1 step and
+isolated; biases, drifts, V1 stuck open, V3 / V4 stuck and the leak never detected (this
+controller keeps V1, V3 and V4 open most of the time, so their stuck-open faults hardly show,
+and the stuck-closed and leak residuals stay below the drift ``k``). Isolation score 0.278,
+detection score 0.327.
 """
 
 from __future__ import annotations

@@ -153,6 +153,16 @@ def vector_window_steps(num_envs: int, quick: bool) -> int:
 
 
 # -- leaderboard ------------------------------------------------------------------------------
+#: Runs a command as its child and reports the peak RSS of its descendants (the leaderboard
+#: evaluator and its detector processes). A small wrapper, because this process's own
+#: RUSAGE_CHILDREN would count the forked copy of this (large) process before the exec.
+_PEAK_RSS_WRAPPER = (
+    "import resource, subprocess, sys; code = subprocess.call(sys.argv[1:]); "
+    "print('peak_rss_kib', resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, "
+    "file=sys.stderr); sys.exit(code)"
+)
+
+
 def reference_detector(env_id: str) -> str:
     for spec in REFERENCE_DETECTORS:
         module_name, _ = spec.split(":")
@@ -164,9 +174,10 @@ def reference_detector(env_id: str) -> str:
 
 
 def time_leaderboard(env_ids: tuple[str, ...]) -> tuple[list[Row], list[str]]:
-    """Wall time of ``python -m leaderboard submit`` (dev and test splits) per env."""
+    """Wall time of ``python -m leaderboard submit`` (dev and test splits) per env, and the
+    peak RSS of its processes."""
     rows, notes = [], []
-    total = 0.0
+    total, peak_kib = 0.0, 0
     ok = True
     with tempfile.TemporaryDirectory(prefix="fdi-bench-") as tmp:
         store = Path(tmp) / "store.sqlite"
@@ -176,8 +187,12 @@ def time_leaderboard(env_ids: tuple[str, ...]) -> tuple[list[Row], list[str]]:
                        f"benchmark-{spec.split(':')[1]}", "--env", env_id, "--store",
                        str(store), "--public-test", "--no-progress"]
             start = time.perf_counter()
-            done = subprocess.run(command, cwd=REPO, capture_output=True, text=True)
+            done = subprocess.run([sys.executable, "-c", _PEAK_RSS_WRAPPER, *command],
+                                  cwd=REPO, capture_output=True, text=True)
             wall = time.perf_counter() - start
+            for line in done.stderr.splitlines():
+                if line.startswith("peak_rss_kib "):
+                    peak_kib = max(peak_kib, int(line.split()[1]))
             total += wall
             ok &= done.returncode == 0
             # The summary's first line per split reads "... [drawn], N episodes x S steps, ...".
@@ -192,6 +207,7 @@ def time_leaderboard(env_ids: tuple[str, ...]) -> tuple[list[Row], list[str]]:
                     target=f"<= {LEADERBOARD_TARGET_S:g} s",
                     met=ok and total <= LEADERBOARD_TARGET_S,
                     note="" if ok else "a run failed: see above"))
+    rows.append(Row("peak RSS, largest leaderboard process", peak_kib / 1024, "MiB"))
     return rows, notes
 
 
@@ -293,10 +309,8 @@ def main(argv: list[str] | None = None) -> int:
 
     # 4. memory (ru_maxrss is in KiB on Linux)
     self_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    rows.append(Row("peak RSS, this process", self_mib, "MiB"))
-    if args.leaderboard:
-        child_mib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-        rows.append(Row("peak RSS, largest leaderboard process", child_mib, "MiB"))
+    rows.append(Row(f"peak RSS, this process (up to num_envs={max(args.num_envs)})", self_mib,
+                    "MiB"))
 
     print()
     print(table(rows))

@@ -410,11 +410,10 @@ def evaluate(spec: str | SubmissionSpec, env_id: str, options: EvalOptions | Non
                                           prepared.steps, prepared.zone)
     tier, tier_note, tasks = prepared.tier, prepared.tier_note, prepared.tasks
     size = int(options.chunk_episodes)
-    episodes = tasks and [e for task in tasks for e in task["episodes"]]
     jobs = max(1, min(options.jobs or os.cpu_count() or 1, len(tasks)))
     started_at = _now()
     wall = time.perf_counter()
-    results = _run_tasks(tasks, jobs, options.progress, len(episodes) * steps,
+    results = _run_tasks(tasks, jobs, options.progress, len(plan.episodes) * steps,
                          f"{name or submission.text} on {env_id}/{plan.split}")
     wall = time.perf_counter() - wall
     run: dict[str, Any] = {

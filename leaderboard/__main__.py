@@ -1,4 +1,5 @@
-"""Command line: ``python -m leaderboard {evaluate,submit,show}`` (see leaderboard/README.md)."""
+"""Command line: ``python -m leaderboard {evaluate,submit,show,references}`` (see
+leaderboard/README.md)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from pathlib import Path
 
 from leaderboard.board import render_html, render_markdown
 from leaderboard.evaluate import EvalOptions, evaluate, official_env_ids, summary
+from leaderboard.references import references_for
 from leaderboard.sandbox import TIERS, Limits
 from leaderboard.specs import SpecError, resolve_spec
 from leaderboard.splits import SPLITS, SplitError
@@ -83,15 +85,15 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0 if run["status"] == "ok" else 1
 
 
-def cmd_submit(args: argparse.Namespace) -> int:
-    store = args.store or default_store_path()
-    envs = args.env or official_env_ids()
-    resolve_spec(args.spec)  # fail early on a bad spec
+def _submit(spec: str, name: str, envs: list[str], args: argparse.Namespace,
+            store: Path) -> int:
+    """Every split of every env in ``envs`` into ``store``; 0 if all runs were ok."""
+    resolve_spec(spec)  # fail early on a bad spec
     status = 0
     for env_id in envs:
         for split in SPLITS:
             try:
-                run = evaluate(args.spec, env_id, _options(args, split, store), name=args.name)
+                run = evaluate(spec, env_id, _options(args, split, store), name=name)
             except SplitError as exc:
                 print(f"{env_id}/{split}: skipped: {exc}", file=sys.stderr)
                 status = 1
@@ -100,6 +102,26 @@ def cmd_submit(args: argparse.Namespace) -> int:
             run_id = Store(store).add(run)
             print(f"recorded as run {run_id} in {store}\n")
             status |= run["status"] != "ok"
+    return status
+
+
+def cmd_submit(args: argparse.Namespace) -> int:
+    store = args.store or default_store_path()
+    return _submit(args.spec, args.name, args.env or official_env_ids(), args, store)
+
+
+def cmd_references(args: argparse.Namespace) -> int:
+    store = args.store or default_store_path()
+    envs = args.env or official_env_ids()
+    status = 0
+    for env_id in envs:
+        for reference in references_for(env_id):
+            print(f"== {reference.name} on {env_id}: {reference.source}", flush=True)
+            status |= _submit(reference.spec, reference.name, [env_id], args, store)
+    markdown = render_markdown(Store(store).runs())
+    if args.markdown:
+        args.markdown.write_text(markdown + "\n")
+    print(markdown)
     return status
 
 
@@ -144,6 +166,15 @@ def build_parser() -> argparse.ArgumentParser:
                      help="restrict to this env (repeatable; default: every official env)")
     _add_common(sub)
     sub.set_defaults(func=cmd_submit)
+
+    refs = commands.add_parser("references",
+                               help="submit every reference detector, then print the board")
+    refs.add_argument("--env", action="append", default=None,
+                      help="restrict to this env (repeatable; default: every official env)")
+    refs.add_argument("--markdown", type=Path, default=None,
+                      help="also write the board as Markdown (e.g. LEADERBOARD.md)")
+    _add_common(refs)
+    refs.set_defaults(func=cmd_references)
 
     show = commands.add_parser("show", help="render the board")
     show.add_argument("--store", type=Path, default=None)

@@ -38,7 +38,7 @@ def install_fingerprint() -> str:
 
 
 def ensure_environment() -> None:
-    if sys.version_info < (3, 10):
+    if sys.version_info < (3, 10):  # noqa: UP036 - this script runs before any install
         sys.exit(f"fdi-gym needs Python >= 3.10, this is {sys.version.split()[0]}")
     if not PYTHON.exists():
         print(f"[bootstrap] creating {VENV}", flush=True)

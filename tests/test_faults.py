@@ -94,7 +94,7 @@ def test_unknown_names_are_reported_with_the_valid_ones():
 def test_catalogue_validation():
     fault = FaultClass(1, "f", SensorBias("s1"))
     nominal = {"nominal": Scenario("nominal", 0)}
-    with pytest.raises(ValueError, match="ids must be 1..n"):
+    with pytest.raises(ValueError, match=r"ids must be 1\.\.n"):
         FaultCatalogue((FaultClass(2, "f", SensorBias("s1")),), nominal, (0, 10))
     with pytest.raises(ValueError, match="needs a 'nominal' scenario"):
         FaultCatalogue((fault,), {}, (0, 10))

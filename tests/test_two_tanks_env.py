@@ -152,7 +152,7 @@ def test_scenario_object_option():
     env = gym.make(ENV_ID)
     _, info = env.reset(seed=0, options={"scenario": Scenario("custom", 2, 123, 2.5)})
     assert (info["scenario"], info["fault_class"], info["onset_step"]) == ("custom", 2, 123)
-    with pytest.raises(ValueError, match="fault_class must be in 0..15"):
+    with pytest.raises(ValueError, match=r"fault_class must be in 0\.\.15"):
         env.reset(options={"scenario": Scenario("bad", 99, 10)})
     with pytest.raises(ValueError, match="options\\['scenario'\\] must be a scenario name"):
         env.reset(options={"scenario": 3})

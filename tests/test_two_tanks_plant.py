@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -59,7 +61,8 @@ def test_torricelli_outflow_matches_closed_form():
     # Only V1 open: S dh/dt = -A sqrt(2 g h)  =>  sqrt(h(t)) = sqrt(h0) - A sqrt(2g) t / (2 S).
     h0, t = 0.8, 150.0
     end = run_open_loop([h0, 0.0], actuators(V1=1), duration_s=t, n_substeps=20)
-    root = np.sqrt(h0) - P.pipe_section_m2 * np.sqrt(2 * P.gravity_m_s2) * t / (2 * P.tank_section_m2)
+    drop_rate = P.pipe_section_m2 * np.sqrt(2 * P.gravity_m_s2) / (2 * P.tank_section_m2)
+    root = np.sqrt(h0) - drop_rate * t
     assert end[0, 0] == pytest.approx(root**2, rel=1e-6)
 
 
@@ -129,7 +132,7 @@ def test_integration_converges_as_the_substep_shrinks():
     errors = [np.abs(simulate_sequence(sequence, n) - reference).max() for n in (1, 4, 16)]
     # Each 4x finer sub-step cuts the error well below half (first order at the sqrt kinks,
     # higher order elsewhere).
-    for coarse, fine in zip(errors, errors[1:]):
+    for coarse, fine in itertools.pairwise(errors):
         assert fine < 0.6 * coarse, errors
     # The default is far below the sensor noise (0.01 m).
     default = np.abs(simulate_sequence(sequence, P.n_substeps) - reference).max()
@@ -186,7 +189,7 @@ def test_long_fault_free_run_stays_in_bands_and_visits_many_modes():
     for k in range(n_steps):
         levels[k] = sim.state["level_m"]
         signals[k] = sim.tick()[:, 2:]
-    (m1, big_m1), (m2, big_m2) = P.band_tank1_m, P.band_tank2_m
+    (m1, _), (m2, big_m2) = P.band_tank1_m, P.band_tank2_m
     # Tolerances, from 4 x 20 000 s runs (measured extremes h1 0.39..0.75, h2 0.35..0.81):
     # * below the bands: the controller acts on readings with sigma = 0.01 m noise, so it
     #   switches up to ~3 sigma late: 0.03 m.
@@ -207,5 +210,6 @@ def test_long_fault_free_run_stays_in_bands_and_visits_many_modes():
     # Modes: actuator configuration x which levels are above pipe C2 (it changes the dynamics).
     above = levels > P.upper_pipe_height_m
     for row in range(len(seeds)):
-        modes = {(*s, *a) for s, a in zip(signals[:, row].tolist(), above[:, row].tolist())}
+        pairs = zip(signals[:, row].tolist(), above[:, row].tolist(), strict=True)
+        modes = {(*s, *a) for s, a in pairs}
         assert len(modes) >= 35, len(modes)

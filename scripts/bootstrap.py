@@ -25,7 +25,7 @@ PYTHON = VENV / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
 STAMP = VENV / ".fdi-gym-install"
 
 JOBS: dict[str, list[list[str]]] = {
-    "main": [["-m", "leaderboard", "references"]],
+    "main": [["-m", "leaderboard", "references", "--public-test"]],
     "test": [["-m", "ruff", "check", "."], ["-m", "pytest", "-q"]],
 }
 

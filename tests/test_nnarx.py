@@ -167,3 +167,19 @@ def test_make_detector_with_the_env_spaces_and_history():
         det.predict(np.zeros((2, 8)), state)
     with pytest.raises(ValueError, match="episode_start"):
         det.predict(np.zeros((2, 8)), None, episode_start=np.array([True]))
+
+
+def test_report_command_writes_markdown_json_and_figures(tmp_path):
+    import json
+
+    from baselines.nnarx.report import Args as ReportArgs
+    from baselines.nnarx.report import report
+
+    report(ReportArgs(n_seeds=1, out_dir=str(tmp_path), progress=False))
+    result = json.loads((tmp_path / "nnarx.json").read_text())
+    assert len(result["scenarios"]) == 41  # nominal + the 40 paper cells
+    text = (tmp_path / "nnarx.md").read_text()
+    assert text.count("| 1000 | 0.5 sigma |") == 2  # Tables 2 and 3
+    assert "## Differences from the paper" in text
+    pngs = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert len(pngs) == 6 and all((tmp_path / p).stat().st_size > 10_000 for p in pngs)

@@ -625,6 +625,17 @@ def markdown(result: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def trim_for_json(result: dict[str, Any]) -> dict[str, Any]:
+    """The result without the per-iteration training histories and OBS paths (they stay in
+    ``baselines/nnarx/weights/training_log.json``)."""
+    training = json.loads(json.dumps(result["training"]))
+    for entry in training["tanks"].values():
+        for start in entry["starts"]:
+            start.pop("train_rms_history_m", None)
+        entry["obs"].pop("steps", None)
+    return {**result, "training": training}
+
+
 def report(args: Args) -> dict[str, Any]:
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -636,7 +647,7 @@ def report(args: Args) -> dict[str, Any]:
     figure_fig4(detector, "V3_stuck_at_0_t300", 0, out)
     figure_fig4(detector, "P1_stuck_at_1_t300", 0, out)
     figure_fig4(detector, "level1_bias_3sigma_t1000", 0, out, zoom=(950, 1100))
-    (out / "nnarx.json").write_text(json.dumps(clean(result), indent=1) + "\n")
+    (out / "nnarx.json").write_text(json.dumps(clean(trim_for_json(result)), indent=1) + "\n")
     (out / "nnarx.md").write_text(markdown(clean(result)))
     return result
 

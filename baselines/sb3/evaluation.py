@@ -1,0 +1,54 @@
+"""The leaderboard's indices on a split, computed in process (for training-time evaluation).
+
+Runs the split's episodes (``leaderboard.splits.plan_split``: the same seeds and scenarios as
+``python -m leaderboard evaluate``) in one native vector env with the policy's ``history``
+(sub-env ``i`` replays episode ``i`` exactly as ``env.reset(seed, options={"scenario": ...})``)
+and scores the decisions with ``fdi_gym.metrics``. This is not the official run (no sandbox,
+no chunks of 32): the committed numbers in RESULTS.md come from ``python -m leaderboard``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import fdi_gym
+from fdi_gym.metrics import aggregate, episode_indices
+from leaderboard.splits import plan_split
+
+#: A batch policy: observations ``(n_episodes, obs_dim)`` -> decisions ``(n_episodes,)``.
+BatchPolicy = Callable[[np.ndarray], np.ndarray]
+
+
+def evaluate_split(policy: BatchPolicy, env_id: str, history: int, split: str = "dev",
+                   n_episodes: int | None = None) -> dict[str, Any]:
+    """``fdi_gym.metrics.aggregate`` of ``policy`` on ``split`` (its official episodes, or the
+    first ``n_episodes``), with ``"actions"`` (``(n, steps)`` int16) added."""
+    if env_id not in fdi_gym.ENV_SPECS:
+        raise ValueError(f"unknown env {env_id!r}; allowed: {list(fdi_gym.ENV_SPECS)}")
+    single = gym.make(env_id).unwrapped
+    plan = plan_split(env_id, type(single).__module__, single.catalogue, split,
+                      n_episodes=n_episodes)
+    episodes = plan.episodes
+    steps = int(fdi_gym.ENV_SPECS[env_id][1])
+    env = gym.make_vec(env_id, len(episodes), vectorization_mode="vector_entry_point",
+                       history=history)
+    observation, _ = env.reset(seed=[e.seed for e in episodes],
+                               options={"scenario": [e.scenario for e in episodes]})
+    actions = np.zeros((len(episodes), steps), dtype=np.int16)
+    for k in range(steps):
+        decision = np.asarray(policy(observation), dtype=np.int64)
+        actions[:, k] = decision
+        if k < steps - 1:
+            observation = env.step(decision)[0]
+    env.close()
+    indices = episode_indices(
+        actions, [e.scenario.fault_class for e in episodes],
+        [e.scenario.onset_step if e.scenario.fault_class else -1 for e in episodes],
+        single.benchmark_zone)
+    result = aggregate(indices)
+    result["actions"] = actions
+    return result

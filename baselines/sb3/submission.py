@@ -1,0 +1,107 @@
+"""Leaderboard factories for the committed SB3 detectors (loaded through the safe loader).
+
+    python -m leaderboard evaluate baselines.sb3.submission:ppo --env TwoTanks-Fault-v0
+
+The committed models (``models/<algo>_<env>.zip``) are plain SB3 ``MlpPolicy`` models on a
+window of the last ``history`` samples (the feature scaling is folded into their first layer,
+:mod:`baselines.sb3.features`). The leaderboard sends one sample per step (``history=1``), so
+the factory
+
+1. checks the zip's SHA-256 against :data:`MODELS` (this file is what the leaderboard hashes
+   into the submission identity, so the identity covers the weights too);
+2. rebuilds the policy with ``leaderboard.sb3_safe.load_sb3_detector`` (no unpickling; the
+   window's observation space is the env's, tiled ``history`` times);
+3. keeps the window per episode, exactly as the env's ``history`` kwarg stacks it (filled
+   with the first sample at an episode start, oldest first).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from leaderboard.sb3_safe import load_sb3_detector
+
+MODEL_DIR = Path(__file__).resolve().parent / "models"
+
+#: (algo, env id) -> (zip file in MODEL_DIR, its SHA-256).
+MODELS: dict[tuple[str, str], tuple[str, str]] = {}
+
+
+class WindowedDetector:
+    """An SB3 policy on ``history``-sample windows behind the one-sample detector protocol."""
+
+    def __init__(self, policy: Any, history: int, n_signals: int) -> None:
+        self.policy = policy
+        self.history = history
+        self.n_signals = n_signals
+        self._window: np.ndarray | None = None
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, None]:
+        sample = np.asarray(observation, dtype=np.float32).reshape(-1, self.n_signals)
+        batch = len(sample)
+        starting = (np.ones(batch, dtype=bool) if episode_start is None
+                    else np.asarray(episode_start, dtype=bool).reshape(batch))
+        if self._window is None or len(self._window) != batch:
+            self._window = np.repeat(sample[:, None, :], self.history, axis=1)
+            starting = np.zeros(batch, dtype=bool)
+        else:
+            self._window[:, :-1] = self._window[:, 1:]
+            self._window[:, -1] = sample
+        # An episode start fills the whole window with its first sample (the env's reset).
+        self._window[starting] = sample[starting, None, :]
+        actions, _ = self.policy.predict(self._window.reshape(batch, -1), None, None,
+                                         deterministic=True)
+        return np.asarray(actions, dtype=np.int64), None
+
+
+def saved_history(blob: bytes, n_signals: int) -> int:
+    """The window length a zip was trained on (its observation shape / the env's signals)."""
+    with zipfile.ZipFile(io.BytesIO(blob)) as archive:
+        data = json.loads(archive.read("data"))
+    shape = data["observation_space"]["_shape"]
+    if len(shape) != 1 or shape[0] % n_signals:
+        raise ValueError(f"the model's observation shape {shape} is not a window of "
+                         f"{n_signals}-signal samples")
+    return shape[0] // n_signals
+
+
+def load_windowed(blob: bytes, observation_space: spaces.Box,
+                  action_space: spaces.Discrete) -> WindowedDetector:
+    """A :class:`WindowedDetector` of the SB3 zip ``blob`` for the env's (one-sample) spaces."""
+    n_signals = int(observation_space.shape[0])
+    history = saved_history(blob, n_signals)
+    window_space = spaces.Box(np.tile(observation_space.low, history),
+                              np.tile(observation_space.high, history), dtype=np.float32)
+    return WindowedDetector(load_sb3_detector(blob, window_space, action_space), history,
+                            n_signals)
+
+
+def _factory(algo: str, env_id: str, observation_space: Any, action_space: Any) -> Any:
+    if (algo, env_id) not in MODELS:
+        raise ValueError(f"no committed {algo} model for {env_id}; committed: "
+                         f"{sorted(MODELS)}")
+    file_name, sha256 = MODELS[(algo, env_id)]
+    blob = (MODEL_DIR / file_name).read_bytes()
+    digest = hashlib.sha256(blob).hexdigest()
+    if digest != sha256:
+        raise ValueError(f"{file_name} has SHA-256 {digest}, not the committed {sha256}")
+    return load_windowed(blob, observation_space, action_space)
+
+
+def ppo(env_id: str, observation_space: Any, action_space: Any) -> Any:
+    """The committed PPO detector for ``env_id``."""
+    return _factory("ppo", env_id, observation_space, action_space)
+
+
+def dqn(env_id: str, observation_space: Any, action_space: Any) -> Any:
+    """The committed DQN detector for ``env_id``."""
+    return _factory("dqn", env_id, observation_space, action_space)

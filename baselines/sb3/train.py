@@ -1,0 +1,308 @@
+"""Train a PPO or DQN fault detector on an fdi-gym env (CleanRL-style: one readable script).
+
+    python -m baselines.sb3.train --algo ppo --env-id TwoTanks-Fault-v0 --total-timesteps 4000000
+
+The policy is a feed-forward ``MlpPolicy`` on a window of the last ``history`` samples, through
+a fixed linear feature map (standardised samples and step-to-step differences,
+:mod:`baselines.sb3.features`) that is folded into the first layer when saving, so the ``.zip``
+is a plain SB3 model on the raw window (what the leaderboard's safe loader rebuilds;
+:mod:`baselines.sb3.submission` feeds it the window).
+
+``gamma = 0`` by default: a detector's decision never changes the plant, so the next
+observation does not depend on the action and the return-maximising policy maximises each
+step's expected reward -- a contextual bandit; discounting future rewards would only add
+variance (the value of the future does not depend on today's action).
+
+Outputs (``--out-dir``, default ``baselines/sb3``): ``models/<algo>_<env>.zip`` (folded),
+``logs/<algo>_<env>.json`` (args, command, seed, wall time, the feature statistics, every dev
+evaluation), ``results/<algo>_<env>_learning_curve.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import shlex
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3 import DQN, PPO
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.vec_env import VecMonitor
+
+import fdi_gym
+from baselines.sb3.evaluation import evaluate_split
+from baselines.sb3.features import ScaledWindowVecEnv, WindowScaling, fit_scaling, fold_scaling
+from baselines.sb3.vec_env import FaultDetectionSB3VecEnv
+
+ALGOS = ("ppo", "dqn")
+SHORT_NAMES = {"TwoTanks-Fault-v0": "two_tanks", "DCMotor-Fault-v0": "dc_motor"}
+DEFAULT_OUT = Path(__file__).resolve().parent
+
+
+@dataclass
+class Args:
+    """Training settings (every field is a command-line option: ``--field-name``)."""
+
+    algo: str = "ppo"
+    """ppo or dqn"""
+    env_id: str = "TwoTanks-Fault-v0"
+    """an fdi_gym env id"""
+    seed: int = 0
+    """seeds the envs (sub-env i: seed + i), the feature statistics and torch"""
+    total_timesteps: int = 2_000_000
+    """env steps over all sub-envs"""
+    history: int = 32
+    """samples in the policy's window"""
+    num_envs: int = 64
+    """sub-envs of the native vector env"""
+    gamma: float = 0.0
+    """discount; 0 = contextual bandit (actions do not affect the plant)"""
+    learning_rate: float = 3e-4
+    net_arch: list[int] = field(default_factory=lambda: [256, 256])
+    """hidden layer widths (ReLU)"""
+    # PPO
+    n_steps: int = 64
+    """PPO: steps per sub-env per rollout"""
+    batch_size: int = 1024
+    """PPO minibatch / DQN batch"""
+    n_epochs: int = 4
+    ent_coef: float = 0.01
+    # DQN
+    buffer_size: int = 500_000
+    learning_starts: int = 20_000
+    train_freq: int = 1
+    """DQN: vector steps between updates"""
+    gradient_steps: int = 2
+    exploration_fraction: float = 0.1
+    exploration_final_eps: float = 0.02
+    target_update_interval: int = 10_000
+    # evaluation and logging
+    eval_every: int = 500_000
+    """env steps between dev-split evaluations (0 = only at the end)"""
+    eval_episodes: int | None = None
+    """dev episodes per evaluation (None = the whole official dev split)"""
+    tensorboard_log: str | None = None
+    """a directory for TensorBoard logs (needs the tensorboard package)"""
+    progress_bar: bool = True
+    out_dir: str = str(DEFAULT_OUT)
+    torch_threads: int = 1
+
+
+def parse_args(argv: list[str] | None = None) -> Args:
+    """``Args`` from the command line: one ``--field-name`` option per dataclass field."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    defaults = Args()
+    for f in dataclasses.fields(Args):
+        flag = "--" + f.name.replace("_", "-")
+        default = getattr(defaults, f.name)
+        if isinstance(default, bool):
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=default)
+        elif isinstance(default, list):
+            parser.add_argument(flag, type=int, nargs="+", default=default)
+        elif f.name == "eval_episodes" or f.name == "tensorboard_log":
+            parser.add_argument(flag, type=int if f.name == "eval_episodes" else str,
+                                default=default)
+        else:
+            parser.add_argument(flag, type=type(default), default=default)
+    args = Args(**vars(parser.parse_args(argv)))
+    if args.algo not in ALGOS:
+        parser.error(f"--algo must be one of {ALGOS}, got {args.algo!r}")
+    if args.env_id not in fdi_gym.ENV_SPECS:
+        parser.error(f"--env-id must be one of {list(fdi_gym.ENV_SPECS)}, got {args.env_id!r}")
+    if args.history < 1 or args.num_envs < 1 or args.total_timesteps < 1:
+        parser.error("--history, --num-envs and --total-timesteps must be >= 1")
+    return args
+
+
+class ProgressBarCallback(BaseCallback):
+    """A tqdm bar over env steps (SB3's own needs ``rich``, which is not a dependency)."""
+
+    def __init__(self, total: int) -> None:
+        super().__init__()
+        self.total = total
+
+    def _on_training_start(self) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=self.total, unit="step", unit_scale=True, dynamic_ncols=True)
+
+    def _on_step(self) -> bool:
+        self.bar.update(self.training_env.num_envs)
+        return True
+
+    def _on_training_end(self) -> None:
+        self.bar.close()
+
+
+class DevEvalCallback(BaseCallback):
+    """Every ``every`` env steps: the benchmark's indices on the dev split (not the reward),
+    printed, logged (TensorBoard keys ``dev/...``) and kept in :attr:`history`."""
+
+    def __init__(self, env_id: str, scaling: WindowScaling, transform: Any, every: int,
+                 n_episodes: int | None) -> None:
+        super().__init__()
+        self.env_id, self.scaling, self.transform = env_id, scaling, transform
+        self.every, self.n_episodes = every, n_episodes
+        self.history: list[dict[str, Any]] = []
+        self._next = every if every > 0 else None
+        self._start = time.perf_counter()
+        self._rewards: list[float] = []
+
+    def _on_step(self) -> bool:
+        self._rewards.append(float(np.mean(self.locals["rewards"])))
+        if self._next is not None and self.num_timesteps >= self._next:
+            self._next += self.every
+            self.evaluate()
+        return True
+
+    def evaluate(self) -> dict[str, Any]:
+        policy = self.model.policy
+
+        def decide(observation: np.ndarray) -> np.ndarray:
+            return policy.predict(self.transform(observation), deterministic=True)[0]
+
+        was_training = policy.training
+        policy.set_training_mode(False)
+        result = evaluate_split(decide, self.env_id, self.scaling.history, "dev",
+                                self.n_episodes)
+        policy.set_training_mode(was_training)
+        macro = result["macro"]
+        record = {
+            "timesteps": int(self.num_timesteps),
+            "wall_s": round(time.perf_counter() - self._start, 1),
+            "train_reward_per_step": float(np.mean(self._rewards)) if self._rewards else None,
+            "isolation_score": macro["isolation_score"],
+            "detection_score": macro["detection_score"],
+            "r_td": macro["r_td"], "r_fd": macro["r_fd"], "t_dt_median": macro["t_dt_median"],
+            "isolation_accuracy": macro["isolation_accuracy"],
+            "detected_share": macro["detected_share"],
+        }
+        self._rewards = []
+        self.history.append(record)
+        for key, value in record.items():
+            if key != "timesteps" and value is not None:
+                self.logger.record(f"dev/{key}", value)
+        print(f"[dev @ {record['timesteps']:>9}] isolation {fmt(record['isolation_score'])} "
+              f"detection {fmt(record['detection_score'])} r_td {fmt(record['r_td'])} "
+              f"r_fd {fmt(record['r_fd'])} t_dt {record['t_dt_median']} "
+              f"iso_acc {fmt(record['isolation_accuracy'])} "
+              f"train r/step {fmt(record['train_reward_per_step'])}", file=sys.stderr)
+        return record
+
+
+def fmt(value: float | None) -> str:
+    return "-" if value is None else f"{value:.3f}"
+
+
+def make_model(args: Args, venv: Any) -> PPO | DQN:
+    policy_kwargs = {"net_arch": list(args.net_arch), "activation_fn": torch.nn.ReLU}
+    common = {"learning_rate": args.learning_rate, "gamma": args.gamma, "seed": args.seed,
+              "policy_kwargs": policy_kwargs, "tensorboard_log": args.tensorboard_log,
+              "device": "cpu", "verbose": 0}
+    if args.algo == "ppo":
+        return PPO("MlpPolicy", venv, n_steps=args.n_steps, batch_size=args.batch_size,
+                   n_epochs=args.n_epochs, ent_coef=args.ent_coef, gae_lambda=0.95, **common)
+    return DQN("MlpPolicy", venv, buffer_size=args.buffer_size,
+               learning_starts=args.learning_starts, batch_size=args.batch_size,
+               train_freq=args.train_freq, gradient_steps=args.gradient_steps,
+               exploration_fraction=args.exploration_fraction,
+               exploration_final_eps=args.exploration_final_eps,
+               target_update_interval=args.target_update_interval, **common)
+
+
+def save_folded(model: PPO | DQN, args: Args, scaling: WindowScaling, path: Path) -> None:
+    """Save ``model`` as the same algorithm on the raw window (scaling folded in)."""
+    raw_env = FaultDetectionSB3VecEnv.make(args.env_id, 1, history=args.history)
+    raw = make_model(dataclasses.replace(args, tensorboard_log=None, buffer_size=1,
+                                         learning_starts=0), raw_env)
+    folded = fold_scaling(model.policy.state_dict(), args.algo, scaling)
+    raw.policy.load_state_dict(folded, strict=True)
+    raw.num_timesteps = model.num_timesteps
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # Only what inference needs: no replay buffer, no optimizer state worth shipping.
+    raw.save(path, exclude=["replay_buffer", "tensorboard_log"])
+    raw_env.close()
+
+
+def plot_curve(history: list[dict[str, Any]], title: str, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = [h["timesteps"] / 1e6 for h in history]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for key, label in [("isolation_score", "dev isolation score (ranking)"),
+                       ("detection_score", "dev detection score"),
+                       ("r_fd", "dev r_fd"),
+                       ("train_reward_per_step", "training reward per step")]:
+        values = [np.nan if h[key] is None else h[key] for h in history]
+        ax.plot(steps, values, marker="o", label=label)
+    ax.axhline(0.0, color="grey", lw=0.8)
+    ax.set_xlabel("env steps (millions)")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def train(args: Args, command: str | None = None) -> dict[str, Any]:
+    """Train, evaluate on dev, save the folded model, the log and the learning curve."""
+    torch.set_num_threads(args.torch_threads)
+    start = time.perf_counter()
+    scaling = fit_scaling(args.env_id, args.history, seed=args.seed + 1_000_000)
+    raw = FaultDetectionSB3VecEnv.make(args.env_id, args.num_envs, history=args.history)
+    raw.seed(args.seed)
+    venv = ScaledWindowVecEnv(VecMonitor(raw), scaling)
+    model = make_model(args, venv)
+    evaluator = DevEvalCallback(args.env_id, scaling, venv.transform, args.eval_every,
+                                args.eval_episodes)
+    callbacks: list[BaseCallback] = [evaluator]
+    if args.progress_bar:
+        callbacks.append(ProgressBarCallback(args.total_timesteps))
+    model.learn(args.total_timesteps, callback=CallbackList(callbacks))
+    train_s = time.perf_counter() - start
+    evaluator.model = model
+    if not evaluator.history or evaluator.history[-1]["timesteps"] != model.num_timesteps:
+        evaluator.evaluate()
+    name = f"{args.algo}_{SHORT_NAMES[args.env_id]}"
+    out = Path(args.out_dir)
+    model_path = out / "models" / f"{name}.zip"
+    save_folded(model, args, scaling, model_path)
+    log = {
+        "name": name, "command": command, "args": dataclasses.asdict(args),
+        "train_wall_s": round(train_s, 1),
+        "total_wall_s": round(time.perf_counter() - start, 1),
+        "timesteps": int(model.num_timesteps), "scaling": scaling.to_json(),
+        "dev_history": evaluator.history, "model": str(model_path),
+        "versions": {"torch": torch.__version__, "numpy": np.__version__},
+    }
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    (out / "logs" / f"{name}.json").write_text(json.dumps(log, indent=1) + "\n")
+    plot_curve(evaluator.history, f"{args.algo.upper()} on {args.env_id} (seed {args.seed})",
+               out / "results" / f"{name}_learning_curve.png")
+    venv.close()
+    return log
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    args = parse_args(argv)
+    log = train(args, "python -m baselines.sb3.train " + shlex.join(argv))
+    last = log["dev_history"][-1]
+    print(f"saved {log['model']}: dev isolation score {fmt(last['isolation_score'])}, "
+          f"detection score {fmt(last['detection_score'])}, wall {log['total_wall_s']} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -12,8 +12,10 @@ from fdi_gym.envs.simulation import BatchSimulation
 from fdi_gym.faults import Scenario
 from fdi_gym.faults.dc_motor import dc_motor_catalogue
 from fdi_gym.plants.dc_motor import (
+    EXP_IS_ZERO_BELOW,
     RPM_PER_RAD_S,
     SHAFT_INERTIAS_KG_M2,
+    TANH_IS_ONE_ABOVE,
     DCMotorParameters,
     DCMotorPlant,
     identification_input,
@@ -271,3 +273,64 @@ def test_a_batch_row_equals_the_single_run_bit_for_bit():
         single.reset_rows([0], [np.random.default_rng(seed)], [scenario], {"mode": mode})
         alone = np.stack([single.tick()[0] for _ in range(700)])
         np.testing.assert_array_equal(batched[r], alone)
+
+
+def test_the_friction_constants_are_exact_where_the_fast_path_uses_them():
+    # The compiled integration skips exp and tanh where this C library returns exactly 0.0 and
+    # +-1.0 (fdi_gym.plants.dc_motor.EXP_IS_ZERO_BELOW, TANH_IS_ONE_ABOVE): check it does.
+    tanh_arguments = [np.linspace(TANH_IS_ONE_ABOVE, 60.0, 5001), np.logspace(1.8, 300, 500)]
+    for x in np.concatenate(tanh_arguments):
+        assert math.tanh(x) == 1.0 and math.tanh(-x) == -1.0
+    exp_arguments = [np.linspace(EXP_IS_ZERO_BELOW, -2000.0, 5001), -np.logspace(3.5, 300, 500)]
+    for y in np.concatenate(exp_arguments):
+        assert math.exp(y) == 0.0
+
+
+def _exact_rk4_reference(i, w, voltage, physical, n_substeps=P.n_substeps):
+    """Pure-Python RK4 of eqs. (1)-(2) with math.exp/math.tanh at every stage, in the operation
+    order of the compiled kernels (the reference the fast path must equal bit for bit)."""
+    ke = P.voltage_constant_v_s_per_rad
+    gen = ke / (P.armature_resistance_ohm + P.generator_load_ohm)
+    linear = P.viscous_friction_nm_s_per_rad + P.torque_constant_nm_per_amp * gen
+    hump = P.static_friction_nm - P.coulomb_friction_nm
+    r_over_l = P.armature_resistance_ohm / P.armature_inductance_henry
+    km = max(physical[1], 0.0)
+    volt = voltage * (1.0 / P.armature_inductance_henry)
+    torque = physical[0] * km
+    emf = ke / (P.torque_constant_nm_per_amp * P.armature_inductance_henry) * km
+
+    def rates(i, w):
+        di = volt - r_over_l * i - emf * w
+        scaled = w * (1.0 / P.stribeck_speed_rad_s)
+        friction = (P.coulomb_friction_nm + hump * math.exp(-(scaled * scaled))) * math.tanh(
+            w * (1.0 / P.friction_smoothing_rad_s)
+        )
+        return di, (torque * i - friction - linear * w - P.load_torque_nm) / P.inertia_kg_m2
+
+    h = P.sample_period_s / n_substeps
+    half, sixth = 0.5 * h, h / 6.0
+    for _ in range(n_substeps):
+        a = rates(i, w)
+        b = rates(i + half * a[0], w + half * a[1])
+        c = rates(i + half * b[0], w + half * b[1])
+        d = rates(i + h * c[0], w + h * c[1])
+        i = i + sixth * (a[0] + 2.0 * b[0] + 2.0 * c[0] + d[0])
+        w = w + sixth * (a[1] + 2.0 * b[1] + 2.0 * c[1] + d[1])
+    return i, w
+
+
+def test_the_two_pass_integration_equals_the_exact_friction_bit_for_bit():
+    # Rows far in the saturated region, near its edges (|w| ~ 137 rad/s and ~ 11 rad/s), at
+    # rest and reversing: the vectorised pass plus the exact re-run of the rows that left it.
+    rng = np.random.default_rng(7)
+    speed = np.concatenate([
+        rng.uniform(-400, 400, 200), rng.uniform(130, 145, 100), -rng.uniform(130, 145, 100),
+        rng.uniform(-12, 12, 100), [0.0, 136.6, -136.6, 11.0, -11.0],
+    ])  # fmt: skip
+    current = rng.uniform(-2, 2, speed.size)
+    voltage = rng.uniform(-24, 24, speed.size)
+    physical = np.column_stack([rng.uniform(0.5, 1.5, speed.size), np.full(speed.size, 0.06)])
+    got_i, got_w = PLANT.integrate(current, speed, voltage, physical)
+    for r in range(speed.size):
+        want = _exact_rk4_reference(current[r], speed[r], voltage[r], physical[r])
+        assert (got_i[r], got_w[r]) == want, r

@@ -48,7 +48,7 @@ class BatchSimulation:
         # Ticks left before some row's exogenous block runs out: saves scanning the positions
         # on every tick (0 = scan on the next tick).
         self._ticks_before_refill = 0
-        # Plants may offer a one-call tick that reads the blocks directly (see
+        # Plants may offer a one-call tick that reads the blocks directly (both plants do: see
         # TwoTanksPlant.tick_blocks); the generic path gathers this step's inputs and calls tick.
         self._tick_blocks = getattr(plant, "tick_blocks", None)
 

@@ -293,23 +293,11 @@ class TwoTanksPlant(Plant):
         injector: FaultInjector,
         step: np.ndarray,
     ) -> np.ndarray:
-        p = self.parameters
-        level = state["level_m"]
-        reading = injector.sensors(level + exogenous["noise_m"], step)
-        reading = np.clip(reading, p.sensor_range_m[0], p.sensor_range_m[1])
-        command = self.control(reading[:, 0], state["level2_reported_prev_m"], state["command"])
-        actuators = np.empty((level.shape[0], 6))
-        actuators[:, [_P1, _V1, _V3, _V4]] = command
-        actuators[:, _P2] = exogenous["P2"]
-        actuators[:, _V2] = exogenous["V2"]
-        observation = np.concatenate([reading, actuators], axis=1)
-
-        applied = injector.actuators(actuators, step)
-        physical = injector.parameters(self._nominal, step)
-        state["level_m"] = self.integrate(level, applied, physical)
-        state["command"] = command
-        state["level2_reported_prev_m"] = reading[:, 1].copy()
-        return observation
+        # One-step blocks through the compiled kernel: the step's orchestration exists once.
+        # ``step`` is copied (tick does not advance it; tick_blocks does).
+        blocks = {key: np.ascontiguousarray(value)[np.newaxis] for key, value in exogenous.items()}
+        position = np.zeros(step.shape[0], dtype=np.int64)
+        return self.tick_blocks(state, blocks, position, injector, np.array(step, dtype=np.int64))
 
     def tick_blocks(
         self,

@@ -28,7 +28,8 @@ def seed_numba_cache(tier: str) -> None:
     kernels, so a detector that calls the plant equations does not recompile them in every
     detector process. The repository itself is read-only here, which numba's in-tree cache
     cannot use; copies in the private temp dir it can."""
-    cache_dir = Path("/tmp/numba-cache" if tier == "namespaces"
+    # Under "namespaces" the lockdown points TMPDIR at the process's private writable tmpfs.
+    cache_dir = Path(os.path.join(os.environ["TMPDIR"], "numba-cache") if tier == "namespaces"
                      else os.environ.get("NUMBA_CACHE_DIR", "numba-cache")).resolve()
     os.environ["NUMBA_CACHE_DIR"] = str(cache_dir)
     root = Path(__file__).resolve().parent.parent

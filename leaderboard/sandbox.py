@@ -8,7 +8,10 @@ it and records it with every run):
     The detector runs under ``unshare --net --pid --mount --fork --kill-child --mount-proc``
     (plus ``--user --map-root-user`` when the evaluator is not root). Before any submitted code
     is loaded the harness (:func:`lockdown`) remounts every mount read-only, mounts empty tmpfs
-    on ``/tmp``, ``/dev/shm`` and ``/run``, hides the store and the test-seed secret (a
+    on ``/tmp``, ``/dev/shm`` and ``/run`` (where one of them holds the interpreter, its
+    packages or the repository -- a clone under ``/tmp`` -- it hides that root's other entries
+    one by one instead and makes the evaluator's private work dir the writable tmpfs), hides
+    the store and the test-seed secret (a
     ``/dev/null`` bind or an empty tmpfs over each), then drops every capability (bounding set
     included) and sets ``no_new_privs``. Guarantees: no network (an empty network namespace),
     no writes anywhere outside its private tmpfs (so it cannot write the store or the repo),
@@ -205,6 +208,43 @@ def _drop_capabilities(libc: ctypes.CDLL) -> None:
         raise LockdownError("capabilities are still present after capset")
 
 
+def _is_within(path: str, root: str) -> bool:
+    return path == root or path.startswith(root.rstrip("/") + "/")
+
+
+def _paths_to_keep() -> list[str]:
+    """Real paths the detector process must still read after the lockdown: the interpreter's
+    prefixes and every ``sys.path`` entry (the installed packages and the repository)."""
+    candidates = [sys.prefix, sys.base_prefix, sys.exec_prefix, *sys.path,
+                  str(Path(__file__).resolve().parent.parent)]
+    return sorted({os.path.realpath(p) for p in candidates if p and os.path.exists(p)})
+
+
+def _hide(libc: ctypes.CDLL, path: str) -> None:
+    """Cover ``path``: an empty unreadable tmpfs over a directory, /dev/null over a file."""
+    if os.path.islink(path):
+        return  # a mount would land on the link's target, which is handled where it lives
+    if os.path.isdir(path):
+        _mount(libc, "tmpfs", path, "tmpfs", _MS_NOSUID | _MS_NODEV | _MS_RDONLY,
+               "size=4k,mode=000")
+    elif os.path.exists(path):
+        _mount(libc, "/dev/null", path, None, _MS_BIND)
+
+
+def _hide_around(libc: ctypes.CDLL, root: str, keep: list[str], exempt: str) -> None:
+    """Hide every entry under ``root`` except the ``keep`` paths, their ancestors and
+    ``exempt`` (recursing into the ancestors)."""
+    for entry in sorted(os.listdir(root)):
+        path = os.path.join(root, entry)
+        if path == exempt or path in keep:
+            continue
+        if any(_is_within(k, path) for k in keep) or _is_within(exempt, path):
+            if os.path.isdir(path) and not os.path.islink(path):
+                _hide_around(libc, path, keep, exempt)
+            continue
+        _hide(libc, path)
+
+
 def lockdown(tier: str, hide: list[str]) -> None:
     """Set up ``tier`` inside the detector process (see the module docstring). Must run before
     any submitted code is loaded."""
@@ -223,19 +263,31 @@ def lockdown(tier: str, hide: list[str]) -> None:
             except LockdownError:
                 if "ro" not in options and os.path.exists(path):
                     raise
+        # The code the detector process runs (this interpreter, its packages, the repository)
+        # may itself live under /tmp (a CI clone, say): such a scratch root is not covered
+        # whole, its other entries are hidden one by one instead.
+        workdir = os.path.realpath(os.getcwd())
+        # (sys.path may hold the work dir itself, e.g. under "python -m": nothing to keep.)
+        keep = [k for k in _paths_to_keep() if not _is_within(k, workdir)]
+        scratch = "/tmp"
         for path, size in (("/tmp", "256m"), ("/dev/shm", "64m"), ("/run", "1m")):
-            if os.path.isdir(path):
+            if not os.path.isdir(path):
+                continue
+            if any(_is_within(k, path) for k in keep):
+                _hide_around(libc, path, keep, exempt=workdir)
+                if path == "/tmp":
+                    scratch = workdir  # the evaluator's private work dir, made writable below
+            else:
                 _mount(libc, "tmpfs", path, "tmpfs", _MS_NOSUID | _MS_NODEV,
                        f"size={size},mode=1777")
+        if scratch != "/tmp":
+            _mount(libc, "tmpfs", scratch, "tmpfs", _MS_NOSUID | _MS_NODEV,
+                   "size=256m,mode=1777")
         for path in hide:
-            if os.path.isdir(path):
-                _mount(libc, "tmpfs", path, "tmpfs", _MS_NOSUID | _MS_NODEV | _MS_RDONLY,
-                       "size=4k,mode=000")
-            elif os.path.exists(path):
-                _mount(libc, "/dev/null", path, None, _MS_BIND)
+            _hide(libc, path)
         _drop_capabilities(libc)
-        os.chdir("/tmp")
-        os.environ.update(HOME="/tmp", TMPDIR="/tmp")
+        os.chdir(scratch)  # (re-)enter: the old cwd is under the new mount
+        os.environ.update(HOME=scratch, TMPDIR=scratch)
     elif tier not in ("netns", "process"):
         raise LockdownError(f"unknown tier {tier!r}")
 

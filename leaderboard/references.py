@@ -27,8 +27,9 @@ REFERENCES: tuple[Reference, ...] = (
               source="floor: alarms with class 1 at every step"),
     Reference("never-alarm", "baselines.reference.trivial:never_alarm",
               source="floor: never alarms"),
-    Reference("cusum-residual", "baselines.reference.cusum:cusum", ("TwoTanks-Fault-v0",),
-              source="two-sided CUSUM on the one-step physics-model residual"),
+    Reference("cusum-residual", "baselines.reference.cusum:cusum",
+              ("TwoTanks-Fault-v0", "DCMotor-Fault-v0"),
+              source="two-sided CUSUMs on physics-model residuals"),
     Reference("nnarx-messai2005", "baselines.nnarx:make_detector", ("TwoTanks-Fault-v0",),
               source="messai2005 NNARX residual detector (baselines/nnarx)"),
 )

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import fdi_gym
-from baselines.reference.cusum import cusum
+from baselines.reference.cusum import SUPPORTED_ENVS, cusum
 from leaderboard import __main__ as cli
 from leaderboard.board import render_html, render_markdown
 from leaderboard.evaluate import EvalOptions, EvaluationError, evaluate, prepare, run_chunk
@@ -262,10 +262,12 @@ def test_bad_requests_name_what_is_wrong(tmp_path: Path) -> None:
 
 def test_cusum_refuses_unsupported_envs() -> None:
     env = gym.make(ENV).unwrapped
-    with pytest.raises(ValueError, match="supports \\['TwoTanks-Fault-v0'\\] only"):
-        cusum(env_id="DCMotor-Fault-v0", observation_space=env.observation_space,
+    with pytest.raises(ValueError, match=r"supports .* only, not 'CartPole-v1'"):
+        cusum(env_id="CartPole-v1", observation_space=env.observation_space,
               action_space=env.action_space)
-    others = [e for e in fdi_gym.ENV_SPECS if e != ENV]
+    # Every official env is supported; should one be added without a CUSUM, its run fails
+    # with the message.
+    others = [e for e in fdi_gym.ENV_SPECS if e not in SUPPORTED_ENVS]
     if others:
         first_onset = gym.make(others[0]).unwrapped.catalogue.onset_range[0]
         run = evaluate("baselines.reference.cusum:cusum", others[0],

@@ -32,7 +32,12 @@ from leaderboard.sb3_safe import load_sb3_detector
 MODEL_DIR = Path(__file__).resolve().parent / "models"
 
 #: (algo, env id) -> (zip file in MODEL_DIR, its SHA-256).
-MODELS: dict[tuple[str, str], tuple[str, str]] = {}
+MODELS: dict[tuple[str, str], tuple[str, str]] = {
+    ("dqn", "TwoTanks-Fault-v0"): (
+        "dqn_two_tanks.zip", "47abe41ce08067f382a187a927d22a791f39f19029aacadfbb37e221762c40ad"),
+    ("dqn", "DCMotor-Fault-v0"): (
+        "dqn_dc_motor.zip", "befe7c306691eaaed941b3eca731230b7b3c2c069c67c7330e1d2d16d6d9adae"),
+}
 
 
 class WindowedDetector:

@@ -18,7 +18,8 @@ on the evaluator's side and never passes it to a detector.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import fields
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -62,11 +63,17 @@ def reward_of(action: np.ndarray, active_class: np.ndarray) -> np.ndarray:
 
 class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
     """Base class of the fdi-gym envs; see a subclass (e.g. ``TwoTanksFaultEnv``) for the
-    documented contract. Subclasses set :attr:`benchmark_zone` and :attr:`episode_steps` and
-    call ``super().__init__`` with their plant and catalogue."""
+    documented contract. A subclass names its plant, the plant's parameter dataclass and its
+    catalogue factory, sets :attr:`benchmark_zone` and :attr:`episode_steps`, and writes the
+    docstring; everything else lives here."""
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "render_fps": 1}
 
+    #: The plant class and its parameter dataclass (every field is an env kwarg).
+    plant_type: ClassVar[Callable[[Any], Plant]]
+    parameters_type: ClassVar[type]
+    #: Builds the fault catalogue of a plant instance.
+    catalogue_factory: ClassVar[Callable[[Any], FaultCatalogue]]
     #: Scored zone ``[t_on, t_hor]`` of an episode (steps, inclusive).
     benchmark_zone: ClassVar[BenchmarkZone]
     #: Episode length the registration gives to ``TimeLimit``.
@@ -76,13 +83,19 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
 
     def __init__(
         self,
-        plant: Plant,
-        catalogue: FaultCatalogue,
-        *,
         history: int = 1,
         nominal_probability: float | None = None,
         render_mode: str | None = None,
+        **plant_parameters: Any,
     ) -> None:
+        allowed = tuple(f.name for f in fields(self.parameters_type))
+        unknown = sorted(set(plant_parameters) - set(allowed))
+        if unknown:
+            raise TypeError(
+                f"{type(self).__name__} got unknown keyword argument(s) {unknown}; allowed are "
+                f"history, nominal_probability, render_mode and the plant parameters "
+                f"{list(allowed)}"
+            )
         if isinstance(history, bool) or not isinstance(history, (int, np.integer)) or history < 1:
             raise ValueError(f"history must be an int >= 1 (samples stacked), got {history!r}")
         if nominal_probability is None:
@@ -93,6 +106,8 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
             )
         if render_mode is not None:
             raise ValueError(f"render_mode must be None (no rendering), got {render_mode!r}")
+        plant = self.plant_type(self.parameters_type(**plant_parameters))
+        catalogue = type(self).catalogue_factory(plant)
         self.render_mode = render_mode
         self.plant = plant
         self.catalogue = catalogue

@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-from dataclasses import fields
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 from fdi_gym.envs.base import FaultDetectionEnv
 from fdi_gym.envs.vector import FaultDetectionVectorEnv
+from fdi_gym.faults.catalogue import FaultCatalogue
 from fdi_gym.faults.dc_motor import dc_motor_catalogue
 from fdi_gym.metrics import BenchmarkZone
+from fdi_gym.plants.base import Plant
 from fdi_gym.plants.dc_motor import DCMotorParameters, DCMotorPlant
-
-_PARAMETER_FIELDS = tuple(f.name for f in fields(DCMotorParameters))
 
 
 class DCMotorFaultEnv(FaultDetectionEnv):
@@ -143,28 +143,9 @@ class DCMotorFaultEnv(FaultDetectionEnv):
     benchmark_zone: ClassVar[BenchmarkZone] = BenchmarkZone(t_on=200, t_hor=4999)
     episode_steps: ClassVar[int] = 5000
 
-    def __init__(
-        self,
-        history: int = 1,
-        nominal_probability: float | None = None,
-        render_mode: str | None = None,
-        **plant_parameters: Any,
-    ) -> None:
-        unknown = sorted(set(plant_parameters) - set(_PARAMETER_FIELDS))
-        if unknown:
-            raise TypeError(
-                f"DCMotorFaultEnv got unknown keyword argument(s) {unknown}; allowed are "
-                f"history, nominal_probability, render_mode and the plant parameters "
-                f"{list(_PARAMETER_FIELDS)}"
-            )
-        plant = DCMotorPlant(DCMotorParameters(**plant_parameters))
-        super().__init__(
-            plant,
-            dc_motor_catalogue(plant),
-            history=history,
-            nominal_probability=nominal_probability,
-            render_mode=render_mode,
-        )
+    plant_type: ClassVar[Callable[[Any], Plant]] = DCMotorPlant
+    parameters_type: ClassVar[type] = DCMotorParameters
+    catalogue_factory: ClassVar[Callable[[Any], FaultCatalogue]] = staticmethod(dc_motor_catalogue)
 
 
 class DCMotorFaultVectorEnv(FaultDetectionVectorEnv):

@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-from dataclasses import fields
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 from fdi_gym.envs.base import FaultDetectionEnv
+from fdi_gym.faults.catalogue import FaultCatalogue
 from fdi_gym.faults.two_tanks import two_tanks_catalogue
 from fdi_gym.metrics import BenchmarkZone
+from fdi_gym.plants.base import Plant
 from fdi_gym.plants.two_tanks import TwoTanksParameters, TwoTanksPlant
-
-_PARAMETER_FIELDS = tuple(f.name for f in fields(TwoTanksParameters))
 
 
 class TwoTanksFaultEnv(FaultDetectionEnv):
@@ -130,25 +130,6 @@ class TwoTanksFaultEnv(FaultDetectionEnv):
     benchmark_zone: ClassVar[BenchmarkZone] = BenchmarkZone(t_on=100, t_hor=4999)
     episode_steps: ClassVar[int] = 5000
 
-    def __init__(
-        self,
-        history: int = 1,
-        nominal_probability: float | None = None,
-        render_mode: str | None = None,
-        **plant_parameters: Any,
-    ) -> None:
-        unknown = sorted(set(plant_parameters) - set(_PARAMETER_FIELDS))
-        if unknown:
-            raise TypeError(
-                f"TwoTanksFaultEnv got unknown keyword argument(s) {unknown}; allowed are "
-                f"history, nominal_probability, render_mode and the plant parameters "
-                f"{list(_PARAMETER_FIELDS)}"
-            )
-        plant = TwoTanksPlant(TwoTanksParameters(**plant_parameters))
-        super().__init__(
-            plant,
-            two_tanks_catalogue(plant),
-            history=history,
-            nominal_probability=nominal_probability,
-            render_mode=render_mode,
-        )
+    plant_type: ClassVar[Callable[[Any], Plant]] = TwoTanksPlant
+    parameters_type: ClassVar[type] = TwoTanksParameters
+    catalogue_factory: ClassVar[Callable[[Any], FaultCatalogue]] = staticmethod(two_tanks_catalogue)

@@ -38,11 +38,12 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
                         help="run the test split with public seeds when no secret is set "
                              "(rows marked public)")
     parser.add_argument("--step-timeout", type=float, default=Limits.step_timeout_s,
-                        help="seconds per predict() over the batch")
+                        help="seconds per predict() call, per 32 episodes of the batch")
     parser.add_argument("--load-timeout", type=float, default=Limits.load_timeout_s,
                         help="seconds to start and build the detector")
     parser.add_argument("--run-timeout", type=float, default=Limits.run_timeout_s,
-                        help="seconds of predict() per detector process")
+                        help="seconds of predict() per detector process, per 32 episodes of "
+                             "its batch")
     parser.add_argument("--memory-mb", type=int, default=Limits.memory_mb,
                         help="address-space limit of the detector process, MiB")
     parser.add_argument("--tier", choices=TIERS, default=None,

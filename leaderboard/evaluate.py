@@ -1,9 +1,12 @@
 """The evaluator: it owns the envs, seeds and ground truth, steps episodes in lockstep and asks a
 sandboxed detector process for one decision per episode and step.
 
-Episodes run in fixed chunks of :data:`CHUNK_EPISODES` (one batch per chunk, one detector
-process per chunk). The chunking does not depend on the number of parallel jobs, so a parallel
-run computes exactly what a serial run computes (each chunk is the same batch either way).
+Episodes run in chunks of at most :data:`CHUNK_EPISODES` (one batch per chunk, one detector
+process per chunk; a split is cut into the fewest such chunks, of equal sizes up to one
+episode). The chunking depends on the episode count only, never on the number of parallel
+jobs, so a parallel run computes exactly what a serial run computes (each chunk is the same
+batch either way). The time limits are stated per :data:`LIMIT_EPISODES` episodes of a batch
+and scale with bigger batches (see :func:`time_scale`).
 """
 
 from __future__ import annotations
@@ -42,8 +45,14 @@ from leaderboard.sandbox import TIERS, Limits, child_environment, strongest_tier
 from leaderboard.specs import SubmissionSpec, resolve_spec
 from leaderboard.splits import SplitPlan, plan_split, secret_paths
 
-#: Episodes per batch (and per detector process).
-CHUNK_EPISODES = 32
+#: Most episodes per batch (and per detector process). 128: a full split (64..256 episodes)
+#: takes one or two detector processes, whose start-up (imports, numba, the factory: ~1 s each)
+#: and per-step round trip are shared by 4x more episodes than with the earlier 32.
+CHUNK_EPISODES = 128
+#: The time limits (``Limits.step_timeout_s``, ``run_timeout_s``) are per this many episodes of
+#: a batch: a batch of ``n > LIMIT_EPISODES`` episodes gets ``n / LIMIT_EPISODES`` times them, so
+#: a detector that met the limits in batches of 32 meets them in any chunking.
+LIMIT_EPISODES = 32
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -67,9 +76,11 @@ class EvalOptions:
         public_test: allow the test split without a secret (rows marked public).
         progress: show a progress bar on stderr.
         store_path: the store, hidden from the detector process.
-        chunk_episodes: episodes per batch (and per detector process). Results do not depend
-            on ``jobs``; they depend on this only for detectors whose decision for one episode
-            depends on the other episodes of the batch (the protocol forbids that).
+        chunk_episodes: most episodes per batch (and per detector process); a split is cut
+            into ``ceil(n / chunk_episodes)`` chunks of equal sizes (up to one episode).
+            Results do not depend on ``jobs``; they depend on this only for detectors whose
+            decision for one episode depends on the other episodes of the batch (the
+            protocol forbids that).
     """
 
     split: str = "dev"
@@ -90,6 +101,20 @@ def official_env_ids() -> list[str]:
     return list(fdi_gym.ENV_SPECS)
 
 
+def time_scale(batch: int) -> float:
+    """Factor on the time limits for a batch of ``batch`` episodes: ``batch / LIMIT_EPISODES``,
+    at least 1."""
+    return max(1.0, batch / LIMIT_EPISODES)
+
+
+def chunk_sizes(n_episodes: int, chunk_episodes: int) -> list[int]:
+    """Sizes of the fewest chunks of at most ``chunk_episodes`` that hold ``n_episodes``, as
+    equal as possible (larger first): balanced chunks keep parallel jobs equally busy."""
+    n_chunks = -(-n_episodes // chunk_episodes)
+    small, extra = divmod(n_episodes, n_chunks) if n_chunks else (0, 0)
+    return [small + (i < extra) for i in range(n_chunks)]
+
+
 def _make_env(env_id: str) -> Any:
     if env_id not in fdi_gym.ENV_SPECS:
         raise EvaluationError(f"unknown env {env_id!r}; official envs: {official_env_ids()}")
@@ -107,7 +132,8 @@ def start_episodes(sim: BatchSimulation, episodes: list[tuple[int, int, Any]]) -
 
 def next_observations(sim: BatchSimulation) -> np.ndarray:
     """Observations of the current step of every episode, ``(B, obs_dim)`` float32, as the env
-    returns them (a switch to a native vector env only changes these two functions)."""
+    returns them. The native vector env (``fdi_gym.envs.vector``) gives the same (tested), but
+    its rewards and infos made a run 15-25 % slower: see leaderboard/README.md, section 7."""
     return sim.tick().astype(np.float32)
 
 
@@ -187,6 +213,10 @@ def run_chunk(task: dict[str, Any], report: Callable[[int], None] | Any = None) 
             ) from None
         timing["load_s"] = time.monotonic() - started
 
+        # Limits per LIMIT_EPISODES episodes: a bigger batch gets proportionally more time.
+        scale = time_scale(batch)
+        step_timeout_s = limits.step_timeout_s * scale
+        run_timeout_s = limits.run_timeout_s * scale
         episode_start = np.ones(batch, dtype=np.uint8)
         not_start = np.zeros(batch, dtype=np.uint8)
         t0 = time.perf_counter()
@@ -197,15 +227,17 @@ def run_chunk(task: dict[str, Any], report: Callable[[int], None] | Any = None) 
             timing["simulation_s"] += t1 - t0
             protocol.write_all(to_child, protocol.encode_step(
                 observation, episode_start if step == 0 else not_start))
-            budget = min(limits.step_timeout_s, limits.run_timeout_s - timing["detector_s"])
+            run_left = run_timeout_s - timing["detector_s"]
+            budget = min(step_timeout_s, run_left)
             try:
                 decision = protocol.read_reply(from_child, batch, time.monotonic() + budget)
             except protocol.DetectorTimeoutError:
-                which = ("step_timeout_s" if budget == limits.step_timeout_s
-                         else "run_timeout_s")
+                which = "step_timeout_s" if budget == step_timeout_s else "run_timeout_s"
+                scaled = (f" (x{scale:g} for {batch} episodes per batch: "
+                          f"{getattr(limits, which) * scale:g} s)" if scale > 1 else "")
                 raise protocol.DetectorTimeoutError(
-                    f"the detector exceeded {which}={getattr(limits, which)} at step {step}"
-                ) from None
+                    f"the detector exceeded {which}={getattr(limits, which)}{scaled} at step "
+                    f"{step}") from None
             t0 = time.perf_counter()
             timing["detector_s"] += t0 - t1
             bad = (decision < 0) | (decision >= n_actions)
@@ -392,8 +424,10 @@ def prepare(spec: str | SubmissionSpec, env_id: str, options: EvalOptions) -> Pr
     size = int(options.chunk_episodes)
     if size < 1:
         raise EvaluationError(f"chunk_episodes must be >= 1, got {options.chunk_episodes!r}")
-    tasks = [dict(base_task, episodes=episodes[i:i + size])
-             for i in range(0, len(episodes), size)]
+    tasks, first = [], 0
+    for chunk in chunk_sizes(len(episodes), size):
+        tasks.append(dict(base_task, episodes=episodes[first:first + chunk]))
+        first += chunk
     return PreparedRun(submission, env_id, env, plan, steps, zone, tier, tier_note, tasks)
 
 

@@ -72,9 +72,11 @@ class Limits:
     """Resource limits of one detector process.
 
     Attributes:
-        step_timeout_s: wall time for one ``predict`` call over the whole batch.
+        step_timeout_s: wall time for one ``predict`` call, per
+            ``leaderboard.evaluate.LIMIT_EPISODES`` episodes of the batch.
         load_timeout_s: wall time to start the process and build the detector.
-        run_timeout_s: total wall time the detector may spend in ``predict`` over the run.
+        run_timeout_s: total wall time the detector may spend in ``predict`` over the run,
+            per ``LIMIT_EPISODES`` episodes of the batch.
         memory_mb: address-space limit (``RLIMIT_AS``), MiB.
         file_size_mb: largest file the process may write (``RLIMIT_FSIZE``), MiB.
     """

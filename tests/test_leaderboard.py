@@ -14,9 +14,22 @@ import pytest
 
 import fdi_gym
 from baselines.reference.cusum import SUPPORTED_ENVS, cusum
+from fdi_gym.envs.simulation import BatchSimulation
+from fdi_gym.envs.vector import FaultDetectionVectorEnv
 from leaderboard import __main__ as cli
 from leaderboard.board import render_html, render_markdown
-from leaderboard.evaluate import EvalOptions, EvaluationError, evaluate, prepare, run_chunk
+from leaderboard.evaluate import (
+    LIMIT_EPISODES,
+    EvalOptions,
+    EvaluationError,
+    chunk_sizes,
+    evaluate,
+    next_observations,
+    prepare,
+    run_chunk,
+    start_episodes,
+    time_scale,
+)
 from leaderboard.sandbox import Limits
 from leaderboard.specs import SpecError, resolve_spec
 from leaderboard.splits import SECRET_ENV, SECRET_FILE_ENV, SplitError, plan_split
@@ -150,6 +163,73 @@ def test_parallel_run_equals_serial_run(detector: str, fixed_step: str, tmp_path
     assert serial["episodes"] == parallel["episodes"]
     assert serial["aggregate"] == parallel["aggregate"]
     assert any(e["first_alarm_step"] is not None for e in serial["episodes"])
+    # Nor on the chunking: one batch of 6 episodes gives the same records as 3 batches of 2.
+    whole = evaluate(spec, ENV, _options(jobs=1, **dict(options, chunk_episodes=6)))
+    assert whole["episodes"] == serial["episodes"]
+
+
+def test_chunks_are_balanced_and_time_limits_scale_with_the_batch() -> None:
+    assert chunk_sizes(256, 128) == [128, 128]
+    assert chunk_sizes(208, 128) == [104, 104]
+    assert chunk_sizes(52, 128) == [52]
+    assert chunk_sizes(129, 128) == [65, 64]
+    assert chunk_sizes(5, 2) == [2, 2, 1]
+    assert time_scale(2) == time_scale(LIMIT_EPISODES) == 1.0
+    assert time_scale(4 * LIMIT_EPISODES) == 4.0
+
+
+SLOW_SECOND_STEP_DETECTOR = """
+import time
+import numpy as np
+
+class SlowSecondStep:
+    def __init__(self):
+        self.calls = 0
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        self.calls += 1
+        if self.calls == 2:
+            time.sleep(1.5)
+        return np.zeros(len(observation), dtype=np.int64), state
+
+def factory(env_id, observation_space, action_space):
+    return SlowSecondStep()
+"""
+
+
+def test_the_step_time_limit_is_per_limit_episodes_of_the_batch(tmp_path: Path) -> None:
+    path = tmp_path / "slow.py"
+    path.write_text(SLOW_SECOND_STEP_DETECTOR)
+    limits = Limits(step_timeout_s=1.0, load_timeout_s=60.0, run_timeout_s=120.0)
+    # 2 episodes: 1 s for the 1.5 s step, exceeded.
+    small = evaluate(f"{path}:factory", ENV, _options(n_episodes=2, limits=limits,
+                                                      episode_steps=320))
+    assert small["status"] == "failed" and "step_timeout_s=1.0 at step 1" in small["message"]
+    # 2 x LIMIT_EPISODES episodes in one batch: 2 s, enough.
+    big = evaluate(f"{path}:factory", ENV, _options(n_episodes=2 * LIMIT_EPISODES,
+                                                    limits=limits, episode_steps=320))
+    assert big["status"] == "ok", big["message"]
+
+
+@pytest.mark.parametrize("env_id", list(fdi_gym.ENV_SPECS))
+def test_the_native_vector_env_gives_the_evaluators_observations(env_id: str) -> None:
+    # The evaluator drives BatchSimulation directly (leaderboard/README.md, section 7 says why);
+    # the native vector env, reset with the same seeds and scenarios, yields the same stream.
+    prepared = prepare("baselines.reference.trivial:never_alarm", env_id,
+                       _options(n_episodes=5, episode_steps=600))
+    (task,) = prepared.tasks
+    episodes = [tuple(e) for e in task["episodes"]]
+    env = gym.make(env_id).unwrapped
+    sim = BatchSimulation(env.plant, env.catalogue, len(episodes))
+    start_episodes(sim, episodes)
+    vector_env = FaultDetectionVectorEnv(type(env), len(episodes), max_episode_steps=600)
+    observation, _ = vector_env.reset(seed=[seed for _, seed, _ in episodes],
+                                      options={"scenario": [s for _, _, s in episodes]})
+    actions = np.zeros(len(episodes), dtype=np.int64)
+    for step in range(600):
+        if step:
+            observation = vector_env.step(actions)[0]
+        np.testing.assert_array_equal(next_observations(sim), observation)
 
 
 def test_rerun_reproduces_the_same_metrics(tmp_path: Path) -> None:

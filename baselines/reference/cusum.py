@@ -148,6 +148,7 @@ class TwoTanksCusumDetector:
         self.class_ids = class_ids
         self.drift_m = float(drift_m)
         self.threshold_m = float(threshold_m)
+        self._frozen_ids = np.array([class_ids["level1_frozen"], class_ids["level2_frozen"]])
         self._batch = 0
 
     def _reset(self, rows: np.ndarray, batch: int) -> None:
@@ -217,12 +218,16 @@ class TwoTanksCusumDetector:
             self.g_down[rows] = np.maximum(0.0, self.g_down[rows] - residual - self.drift_m)
             same = observation[rows, :2] == previous[:, :2]
             self.same_reading[rows] = np.where(same, self.same_reading[rows] + 1, 0)
-            for row in rows[self.decision[rows] == 0]:
-                frozen = np.flatnonzero(self.same_reading[row] >= FROZEN_STEPS - 1)
-                if len(frozen):
-                    self.decision[row] = self.class_ids[f"level{frozen[0] + 1}_frozen"]
-                elif max(self.g_up[row].max(), self.g_down[row].max()) > self.threshold_m:
-                    self.decision[row] = self._isolate(int(row))
+            # Undecided rows: a frozen sensor first (the lower index if both), then a CUSUM
+            # crossing (rare: the Python-level isolation runs for those rows only).
+            undecided = rows[self.decision[rows] == 0]
+            frozen = self.same_reading[undecided] >= FROZEN_STEPS - 1
+            any_frozen = frozen.any(axis=1)
+            self.decision[undecided[any_frozen]] = self._frozen_ids[
+                np.argmax(frozen[any_frozen], axis=1)]
+            peak = np.maximum(self.g_up[undecided].max(axis=1), self.g_down[undecided].max(axis=1))
+            for row in undecided[~any_frozen & (peak > self.threshold_m)]:
+                self.decision[row] = self._isolate(int(row))
         self.previous = observation.copy()
         self.started[:] = True
         return self.decision.copy(), state
@@ -367,31 +372,44 @@ class DCMotorCusumDetector:
         self.crossed_at[rows] = np.where(newly, self.steps[rows, None], self.crossed_at[rows])
         self.g[rows], self.count[rows], self.sums[rows] = g, count, sums
 
-    def _isolate(self, row: int) -> int:
-        """The class of alarmed ``row`` from which CUSUM crossed first and its window sums."""
-        if self.dropout_seen[row]:
-            return self.class_ids["tachometer_dropout"]
-        crossed_at = self.crossed_at[row]
-        speed_side = _SPEED_UP if crossed_at[_SPEED_UP] <= crossed_at[_SPEED_DOWN] else _SPEED_DOWN
-        if np.isfinite(crossed_at[speed_side]):
-            s_speed, s_share, s_tachometer, s_armature = self.sums[row, speed_side]
-            # Drift only when the generator's speed clearly disagrees with the tachometer's
-            # (one standard error of the window's r3 sum below the halfway mark): tachometer
-            # faults are the likelier explanation while the noisy generator cannot tell.
-            margin = self.share_noise_rad_s * np.sqrt(self.count[row, speed_side])
-            if s_speed > 0 and s_share < DC_TACHOMETER_SHARE * s_speed - margin:
-                return self.class_ids["torque_constant_drift"]
-            gain_change = s_tachometer / s_armature - 1.0 if s_armature > 0 else 0.0
-            candidates = {c: m for c, m in self.tachometer_classes.items()
-                          if (m > 0) == (s_speed > 0)}  # fmt: skip
-            return min(candidates, key=lambda c: abs(candidates[c] - gain_change))
-        side = _TORQUE_UP if crossed_at[_TORQUE_UP] <= crossed_at[_TORQUE_DOWN] else _TORQUE_DOWN
-        s_needed, s_current = self.sums[row, side, :2]
-        gain_change = s_needed / s_current - 1.0 if s_current > 0 else 0.0
+    def _isolate(self, rows: np.ndarray) -> np.ndarray:
+        """The classes of alarmed ``rows``: from which CUSUM crossed first, its sign and its
+        window sums (see the module docstring's table)."""
+        crossed_at = self.crossed_at[rows]
+        count = self.count[rows]
+        sums = self.sums[rows]
+        n = np.arange(len(rows))
+        speed_side = np.where(crossed_at[:, _SPEED_UP] <= crossed_at[:, _SPEED_DOWN],
+                              _SPEED_UP, _SPEED_DOWN)
+        torque_side = np.where(crossed_at[:, _TORQUE_UP] <= crossed_at[:, _TORQUE_DOWN],
+                               _TORQUE_UP, _TORQUE_DOWN)
+        speed_crossed = np.isfinite(crossed_at[n, speed_side])
+        s_speed, s_share, s_tachometer, s_armature = sums[n, speed_side].T
+        s_needed, s_current = sums[n, torque_side, :2].T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tachometer_change = np.where(s_armature > 0, s_tachometer / s_armature - 1.0, 0.0)
+            torque_change = np.where(s_current > 0, s_needed / s_current - 1.0, 0.0)
+        # Drift only when the generator's speed clearly disagrees with the tachometer's
+        # (one standard error of the window's r3 sum below the halfway mark): tachometer
+        # faults are the likelier explanation while the noisy generator cannot tell.
+        margin = self.share_noise_rad_s * np.sqrt(count[n, speed_side])
+        drift = (s_speed > 0) & (s_share < DC_TACHOMETER_SHARE * s_speed - margin)
+        tachometer = self._nearest(self.tachometer_classes, tachometer_change, s_speed > 0)
         # More current than needed (side up) = less torque per ampere: the negative changes.
-        candidates = {c: m for c, m in self.torque_classes.items()
-                      if (m < 0) == (side == _TORQUE_UP)}  # fmt: skip
-        return min(candidates, key=lambda c: abs(candidates[c] - gain_change))
+        torque = self._nearest(self.torque_classes, torque_change, torque_side != _TORQUE_UP)
+        decision = np.where(speed_crossed, np.where(drift, self.class_ids["torque_constant_drift"],
+                                                    tachometer), torque)
+        return np.where(self.dropout_seen[rows], self.class_ids["tachometer_dropout"], decision)
+
+    @staticmethod
+    def _nearest(classes: dict[int, float], change: np.ndarray, positive: np.ndarray) -> np.ndarray:
+        """Per row, the class of ``classes`` (id -> relative change) whose change has the sign
+        ``positive`` and lies nearest to ``change`` (the first such class on a tie)."""
+        ids = np.array(list(classes))
+        magnitudes = np.array(list(classes.values()))
+        distance = np.abs(magnitudes[None, :] - change[:, None])
+        distance[(magnitudes[None, :] > 0) != positive[:, None]] = np.inf
+        return ids[np.argmin(distance, axis=1)]
 
     def predict(
         self,
@@ -413,8 +431,8 @@ class DCMotorCusumDetector:
             self._update(rows, observation[rows])
         decision = np.zeros(batch, dtype=np.int64)
         alarmed = np.flatnonzero(self.dropout_seen | np.isfinite(self.crossed_at).any(axis=1))
-        for row in alarmed:
-            decision[row] = self._isolate(int(row))
+        if len(alarmed):
+            decision[alarmed] = self._isolate(alarmed)
         self.previous = observation.copy()
         self.steps += 1
         return decision, state

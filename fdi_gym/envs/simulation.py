@@ -48,9 +48,6 @@ class BatchSimulation:
         # Ticks left before some row's exogenous block runs out: saves scanning the positions
         # on every tick (0 = scan on the next tick).
         self._ticks_before_refill = 0
-        # Plants may offer a one-call tick that reads the blocks directly (both plants do: see
-        # TwoTanksPlant.tick_blocks); the generic path gathers this step's inputs and calls tick.
-        self._tick_blocks = getattr(plant, "tick_blocks", None)
 
     # -- ground truth -----------------------------------------------------------------------
     @property
@@ -101,16 +98,9 @@ class BatchSimulation:
             # Rows reset later restart at position 0, so this bound stays valid until then.
             self._ticks_before_refill = EXOGENOUS_BLOCK_STEPS - int(position.max())
         self._ticks_before_refill -= 1
-        if self._tick_blocks is not None:
-            # Advances position and step_index in place.
-            return self._tick_blocks(
-                self.state, self._exo, position, self.injector, self.step_index
-            )
-        exogenous = {key: value[position, self._rows] for key, value in self._exo.items()}
-        observation = self.plant.tick(self.state, exogenous, self.injector, self.step_index)
-        self._exo_position += 1
-        self.step_index += 1
-        return observation
+        # One call for every row; advances position and step_index in place.
+        return self.plant.tick_blocks(self.state, self._exo, position, self.injector,
+                                      self.step_index)
 
     # -- internals --------------------------------------------------------------------------
     def _refill(self, rows: np.ndarray) -> None:

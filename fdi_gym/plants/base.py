@@ -3,13 +3,15 @@
 A plant here is the physical process *plus* its local control loop and its exogenous inputs
 (measurement noise, uncontrolled disturbances): everything that produces the sensor and actuator
 streams a detector observes. It knows nothing about fault *types*: at three fixed points of each
-sample period it hands its signals to a :class:`~fdi_gym.faults.FaultInjector`, which may change
+sample period it applies the fault program of a :class:`~fdi_gym.faults.FaultInjector`, which
+may change
 
-* what the sensors report (``injector.sensors``),
-* what the actuators really do (``injector.actuators``),
-* the physical parameters (``injector.parameters``),
+* what the sensors report (the injector's ``reported_value``, batched as ``injector.sensors``),
+* what the actuators really do (``actuated_value`` / ``injector.actuators``),
+* the physical parameters (``parameter_value`` / ``injector.parameters``),
 
-so a new fault is a new entry in the fault catalogue, never an edit to a plant.
+so a new fault is a new entry in the fault catalogue, never an edit to a plant. (The plants
+call the per-entry functions inside their compiled step kernels: see ``fdi_gym/_jit.py``.)
 
 All arrays carry a leading batch dimension ``B`` (one row per episode), so the same code serves a
 single env (``B = 1``) and a vectorized env. A plant object holds only constants (its parameters);
@@ -91,7 +93,6 @@ class Plant(ABC):
         of a fixed length, is what makes a batched run reproduce the single-env run bit for bit.
         """
 
-    @abstractmethod
     def tick(
         self,
         state: PlantState,
@@ -103,5 +104,28 @@ class Plant(ABC):
 
         ``exogenous`` holds the inputs of step ``k`` for every row (leading dimension ``B``),
         ``step`` the step index ``k`` of every row (int64, shape ``(B,)``). Returns the
-        observation, float64 of shape ``(B, n_obs)``.
+        observation, float64 of shape ``(B, n_obs)``. Runs :meth:`tick_blocks` on one-step
+        blocks, so the step's orchestration exists once per plant.
+        """
+        blocks = {key: np.ascontiguousarray(value)[np.newaxis] for key, value in exogenous.items()}
+        position = np.zeros(step.shape[0], dtype=np.int64)
+        # A copy of ``step``: tick does not advance it, tick_blocks does.
+        return self.tick_blocks(state, blocks, position, injector, np.array(step, dtype=np.int64))
+
+    @abstractmethod
+    def tick_blocks(
+        self,
+        state: PlantState,
+        blocks: ExogenousBlock,
+        position: np.ndarray,
+        injector: FaultInjector,
+        step: np.ndarray,
+    ) -> np.ndarray:
+        """:meth:`tick` for every row in one call, reading pre-drawn exogenous blocks.
+
+        ``blocks`` are the rows' exogenous blocks, step-major (leading dims ``(block_steps,
+        B)``); row ``i`` uses step ``position[i]``. Same numbers as ``tick(state, {key:
+        blocks[key][position, rows]}, injector, step)``; additionally advances ``position`` and
+        ``step`` by one in place. This is what :class:`~fdi_gym.envs.simulation.BatchSimulation`
+        calls every step.
         """

@@ -436,19 +436,6 @@ class DCMotorPlant(Plant):
             float(p.tachometer_gain_v_per_rpm),
         )
 
-    def tick(
-        self,
-        state: PlantState,
-        exogenous: ExogenousBlock,
-        injector: FaultInjector,
-        step: np.ndarray,
-    ) -> np.ndarray:
-        # One-step blocks through the compiled kernel: the step's orchestration exists once.
-        # ``step`` is copied (tick does not advance it; tick_blocks does).
-        blocks = {key: np.ascontiguousarray(value)[np.newaxis] for key, value in exogenous.items()}
-        position = np.zeros(step.shape[0], dtype=np.int64)
-        return self.tick_blocks(state, blocks, position, injector, np.array(step, dtype=np.int64))
-
     def tick_blocks(
         self,
         state: PlantState,

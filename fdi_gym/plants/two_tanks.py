@@ -286,19 +286,6 @@ class TwoTanksPlant(Plant):
         m2, big_m2 = self.parameters.band_tank2_m
         return (CONTROL_TABLE, float(m1), float(big_m1), float(m2), float(big_m2))
 
-    def tick(
-        self,
-        state: PlantState,
-        exogenous: ExogenousBlock,
-        injector: FaultInjector,
-        step: np.ndarray,
-    ) -> np.ndarray:
-        # One-step blocks through the compiled kernel: the step's orchestration exists once.
-        # ``step`` is copied (tick does not advance it; tick_blocks does).
-        blocks = {key: np.ascontiguousarray(value)[np.newaxis] for key, value in exogenous.items()}
-        position = np.zeros(step.shape[0], dtype=np.int64)
-        return self.tick_blocks(state, blocks, position, injector, np.array(step, dtype=np.int64))
-
     def tick_blocks(
         self,
         state: PlantState,

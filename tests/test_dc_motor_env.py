@@ -1,20 +1,14 @@
-"""The DCMotor-Fault-v0 env contract (same as TwoTanks-Fault-v0) and its faults."""
+"""DCMotor-Fault-v0 specifics: spaces, scenarios, open loop, faults (see test_env_contract)."""
 
 from __future__ import annotations
-
-import pickle
-import re
-import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
+from helpers import rollout
 
-import fdi_gym  # registers the envs
-from fdi_gym.envs.base import INFO_KEYS, FaultDetectionEnv
+from fdi_gym.envs.base import INFO_KEYS
 from fdi_gym.envs.dc_motor import DCMotorFaultEnv, DCMotorFaultVectorEnv
-from fdi_gym.envs.two_tanks import TwoTanksFaultEnv
 from fdi_gym.faults import Scenario
 from fdi_gym.faults.dc_motor import PAPER_FAULTS, PAPER_SCENARIOS
 from fdi_gym.plants.dc_motor import RPM_PER_RAD_S
@@ -23,63 +17,7 @@ ENV_ID = "DCMotor-Fault-v0"
 I_M, I_G, TACH, REF, C_M = range(5)
 
 
-def rollout(env: gym.Env, seed: int | None, n_steps: int, options=None, policy=None):
-    obs, info = env.reset(seed=seed, options=options)
-    observations, infos, rewards = [obs], [info], []
-    for k in range(n_steps):
-        action = 0 if policy is None else policy(k, obs, info)
-        obs, reward, terminated, truncated, info = env.step(action)
-        observations.append(obs)
-        infos.append(info)
-        rewards.append(reward)
-        if terminated or truncated:
-            break
-    return np.array(observations), infos, np.array(rewards)
-
-
-# -- registration and structure ------------------------------------------------------------------
-def test_registered_with_time_limit_and_module_prefix():
-    env = gym.make(f"fdi_gym:{ENV_ID}")
-    assert env.spec.max_episode_steps == 5000
-    assert isinstance(env.unwrapped, DCMotorFaultEnv)
-    assert fdi_gym.ENV_SPECS[ENV_ID] == ("fdi_gym.envs.dc_motor:DCMotorFaultEnv", 5000)
-
-
-def test_shares_the_env_base_with_the_two_tanks_and_overrides_nothing_of_the_contract():
-    assert DCMotorFaultEnv.__mro__[1] is FaultDetectionEnv
-    for method in ("reset", "step", "_info", "_check_action", "_choose_scenario"):
-        assert method not in vars(DCMotorFaultEnv)
-        assert getattr(DCMotorFaultEnv, method) is getattr(TwoTanksFaultEnv, method)
-
-
-def test_docstring_has_the_gymnasium_sections():
-    doc = DCMotorFaultEnv.__doc__
-    sections = re.findall(r"^    ## (.+)$", doc, flags=re.MULTILINE)
-    assert sections == [
-        "Description", "Action Space", "Observation Space", "Rewards", "Starting State",
-        "Episode End", "Faults", "Metrics", "Arguments", "Version History",
-    ]  # fmt: skip
-    # Every class the catalogue defines appears in the Faults table under its id.
-    env = DCMotorFaultEnv()
-    for class_id, name in enumerate(env.catalogue.class_names):
-        assert f"| {class_id} | {name} |" in doc
-
-
 # -- checkers ------------------------------------------------------------------------------------
-@pytest.mark.parametrize("history", [1, 4])
-def test_gymnasium_check_env_warnings_as_errors(history):
-    env = gym.make(ENV_ID, history=history)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        check_env(env.unwrapped)
-
-
-@pytest.mark.extras
-def test_sb3_check_env():
-    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        sb3_checker.check_env(DCMotorFaultEnv(history=3), warn=True)
 
 
 def test_native_vector_env_equals_sync_vector_env_across_autoresets():
@@ -117,51 +55,6 @@ def test_spaces_and_observation_bounds():
     observations, _, _ = rollout(env, seed=3, n_steps=800, options={"scenario": scenario})
     assert all(space.contains(o) for o in observations)
     assert observations[:, C_M].max() == np.float32(24.0)
-
-
-def test_history_stacks_the_last_samples_oldest_first():
-    a, _, _ = rollout(gym.make(ENV_ID), seed=5, n_steps=10)
-    stacked = gym.make(ENV_ID, history=3)
-    b, _, _ = rollout(stacked, seed=5, n_steps=10)
-    assert stacked.observation_space.shape == (15,)
-    np.testing.assert_array_equal(b[0], np.tile(a[0], 3))
-    for k in range(2, 11):
-        np.testing.assert_array_equal(b[k], np.concatenate(a[k - 2 : k + 1]))
-    names = stacked.unwrapped.observation_names
-    assert names[0] == "motor_current_A[t-2]" and names[-1] == "control_signal_V"
-
-
-# -- determinism and pickling --------------------------------------------------------------------
-def test_same_seed_same_trajectory():
-    first = rollout(gym.make(ENV_ID), seed=42, n_steps=2500)
-    second = rollout(gym.make(ENV_ID), seed=42, n_steps=2500)
-    np.testing.assert_array_equal(first[0], second[0])
-    assert first[1] == second[1]
-    np.testing.assert_array_equal(first[2], second[2])
-    other = rollout(gym.make(ENV_ID), seed=43, n_steps=50)
-    assert not np.array_equal(first[0][:51], other[0])
-
-
-def test_reseeding_the_same_env_repeats_the_episode():
-    env = gym.make(ENV_ID)
-    first = rollout(env, seed=7, n_steps=300, options={"scenario": "f22"})
-    rollout(env, seed=None, n_steps=100)
-    again = rollout(env, seed=7, n_steps=300, options={"scenario": "f22"})
-    np.testing.assert_array_equal(first[0], again[0])
-    assert first[1] == again[1]
-
-
-def test_pickled_env_continues_identically():
-    env = gym.make(ENV_ID)
-    env.reset(seed=11, options={"scenario": Scenario("early_f12", 2, 300, -0.25)})
-    for _ in range(250):
-        env.step(0)
-    clone = pickle.loads(pickle.dumps(env))
-    for action in [0, 7, 0, 3] * 50:
-        a = env.step(action)
-        b = clone.step(action)
-        np.testing.assert_array_equal(a[0], b[0])
-        assert a[1:] == b[1:]
 
 
 # -- scenarios and options -----------------------------------------------------------------------
@@ -211,58 +104,6 @@ def test_open_loop_mode_applies_eq27_and_same_noise_stream():
     assert np.all(opened[:, REF] == 0.0)
     # Step 0: motor at rest in both modes, so the sensor readings (noise only) agree.
     np.testing.assert_array_equal(opened[0, : TACH + 1], closed[0, : TACH + 1])
-
-
-def test_random_draws_cover_classes_onsets_and_nominal_share():
-    env = gym.make(ENV_ID).unwrapped
-    env.reset(seed=0)
-    classes, onsets, n = [], [], 3000
-    for _ in range(n):
-        scenario = env.catalogue.draw(env.np_random, env.nominal_probability)
-        classes.append(scenario.fault_class)
-        if scenario.fault_class:
-            onsets.append(scenario.onset_step)
-    classes = np.array(classes)
-    assert set(classes) == set(range(13))
-    assert abs(np.mean(classes == 0) - 0.2) < 4 * np.sqrt(0.2 * 0.8 / n)
-    assert min(onsets) >= 500 and max(onsets) <= 3000
-    assert env.benchmark_zone.t_on == 200 and env.benchmark_zone.t_hor == 4999
-
-
-# -- info and reward -----------------------------------------------------------------------------
-def test_info_has_the_same_keys_and_types_always():
-    env = gym.make(ENV_ID)
-    for seed in range(4):
-        _, infos, _ = rollout(env, seed=seed, n_steps=20)
-        for info in infos:
-            assert list(info) == list(INFO_KEYS)
-            for key, kind in INFO_KEYS.items():
-                assert type(info[key]) is kind, (key, type(info[key]))
-
-
-def test_ground_truth_switches_at_the_onset_and_rewards_follow_it():
-    env = gym.make(ENV_ID)
-    scenario = Scenario("f21_early", 7, 300, 0.4)
-
-    def oracle(k, obs, info):
-        return info["active_fault_class"]
-
-    _, infos, rewards = rollout(env, seed=0, n_steps=400, options={"scenario": scenario},
-                                policy=oracle)  # fmt: skip
-    active = [i["active_fault_class"] for i in infos]
-    assert active[299] == 0 and active[300] == 7 and set(active[300:]) == {7}
-    np.testing.assert_array_equal(rewards, (np.arange(400) >= 300).astype(float))
-    _, _, wrong = rollout(env, seed=0, n_steps=400, options={"scenario": scenario},
-                          policy=lambda k, o, i: 8)  # fmt: skip
-    assert set(wrong[:300]) == {-1.0} and set(wrong[300:]) == {0.5}
-
-
-def test_episode_is_truncated_after_5000_steps_never_terminated():
-    env = gym.make(ENV_ID)
-    env.reset(seed=0)
-    flags = [env.step(0)[2:4] for _ in range(5000)]
-    assert flags[-1] == (False, True)
-    assert all(f == (False, False) for f in flags[:-1])
 
 
 # -- faults act as documented (closed-loop physics) ----------------------------------------------
@@ -321,17 +162,6 @@ def test_torque_constant_drift_reaches_its_size_at_the_horizon():
 
 
 # -- bad input -----------------------------------------------------------------------------------
-@pytest.mark.parametrize("action", [13, -1, 1.5, "1", np.array([1, 2]), None])
-def test_invalid_action_names_the_allowed_range(action):
-    env = gym.make(ENV_ID).unwrapped
-    env.reset(seed=0)
-    with pytest.raises(ValueError, match=r"0\.\.12"):
-        env.step(action)
-
-
-def test_step_before_reset_is_refused():
-    with pytest.raises(gym.error.ResetNeeded):
-        DCMotorFaultEnv().step(0)
 
 
 def test_bad_kwargs_name_the_problem():

@@ -1,0 +1,22 @@
+"""Shared test helpers (imported by the test modules; pytest puts tests/ on sys.path)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+
+def rollout(env: gym.Env, seed: int | None, n_steps: int, options=None, policy=None):
+    """Observations (n + 1), infos (n + 1) and rewards (n) of up to ``n_steps`` steps of
+    ``policy(k, obs, info)`` (default: never alarm)."""
+    obs, info = env.reset(seed=seed, options=options)
+    observations, infos, rewards = [obs], [info], []
+    for k in range(n_steps):
+        action = 0 if policy is None else policy(k, obs, info)
+        obs, reward, terminated, truncated, info = env.step(action)
+        observations.append(obs)
+        infos.append(info)
+        rewards.append(reward)
+        if terminated or truncated:
+            break
+    return np.array(observations), infos, np.array(rewards)

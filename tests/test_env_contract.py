@@ -1,0 +1,306 @@
+"""The env contract every registered fdi-gym env keeps (Gymnasium's tests/envs/test_envs.py
+style), parametrized over ``fdi_gym.ENV_SPECS``. Plant-specific behaviour is tested in
+``test_<plant>_env.py``."""
+
+from __future__ import annotations
+
+import pickle
+import re
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from helpers import rollout
+
+import fdi_gym
+from fdi_gym.envs.base import INFO_KEYS, FaultDetectionEnv
+from fdi_gym.faults import Scenario
+
+ENV_IDS = list(fdi_gym.ENV_SPECS)
+SECTIONS = [
+    "Description", "Action Space", "Observation Space", "Rewards", "Starting State",
+    "Episode End", "Faults", "Metrics", "Arguments", "Version History",
+]  # fmt: skip
+
+
+def early_fault(env_id: str, class_id: int = 1, onset: int = 300) -> Scenario:
+    """A scenario of class ``class_id`` starting at ``onset`` (mid-range magnitude)."""
+    fault = gym.make(env_id).unwrapped.catalogue.fault_class(class_id)
+    return Scenario(f"{fault.name}_early", class_id, onset, float(np.mean(fault.magnitude_range)))
+
+
+# -- registration and structure ------------------------------------------------------------------
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_registered_with_time_limit_and_module_prefix(env_id):
+    env = gym.make(f"fdi_gym:{env_id}")
+    entry_point, episode_steps = fdi_gym.ENV_SPECS[env_id]
+    assert env.spec.max_episode_steps == episode_steps == type(env.unwrapped).episode_steps
+    assert env.spec.entry_point == entry_point
+    assert isinstance(env.unwrapped, FaultDetectionEnv)
+
+
+def test_importing_twice_does_not_warn():
+    code = (
+        "import warnings; warnings.simplefilter('error');"
+        "import importlib, gymnasium as gym, fdi_gym; importlib.reload(fdi_gym);"
+        + "".join(f"gym.make('fdi_gym:{env_id}');" for env_id in ENV_IDS)
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_envs_share_the_base_and_override_nothing_of_the_contract(env_id):
+    env_class = type(gym.make(env_id).unwrapped)
+    assert env_class.__mro__[1] is FaultDetectionEnv
+    for method in ("__init__", "reset", "step", "_info", "_check_action", "_choose_scenario"):
+        assert method not in vars(env_class)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_docstring_has_the_gymnasium_sections_and_every_class(env_id):
+    env = gym.make(env_id).unwrapped
+    doc = type(env).__doc__
+    assert re.findall(r"^    ## (.+)$", doc, flags=re.MULTILINE) == SECTIONS
+    for class_id, name in enumerate(env.catalogue.class_names):
+        assert re.search(rf"\|[\d, ]*\b{class_id}\b[\d, ]*\|[^|\n]*\b{name}\b", doc), name
+
+
+# -- checkers ------------------------------------------------------------------------------------
+@pytest.mark.parametrize("history", [1, 4])
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_gymnasium_check_env_warnings_as_errors(env_id, history):
+    env = gym.make(env_id, history=history)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+
+
+@pytest.mark.extras
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_sb3_check_env(env_id):
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_checker.check_env(gym.make(env_id, history=3).unwrapped, warn=True)
+
+
+# -- spaces --------------------------------------------------------------------------------------
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_spaces_are_finite_float32_box_and_discrete(env_id):
+    env = gym.make(env_id)
+    unwrapped = env.unwrapped
+    assert env.action_space == gym.spaces.Discrete(1 + unwrapped.catalogue.n_classes)
+    space = env.observation_space
+    assert space.dtype == np.float32
+    assert space.shape == (len(unwrapped.plant.observation_names),)
+    assert np.all(np.isfinite(space.low)) and np.all(np.isfinite(space.high))
+    for class_id in range(1, unwrapped.catalogue.n_classes + 1):
+        observations, _, _ = rollout(env, seed=class_id, n_steps=400,
+                                     options={"scenario": early_fault(env_id, class_id, 100)})
+        assert all(space.contains(o) for o in observations), class_id
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_history_stacks_the_last_samples_oldest_first(env_id):
+    a, _, _ = rollout(gym.make(env_id), seed=5, n_steps=10)
+    stacked = gym.make(env_id, history=3)
+    b, _, _ = rollout(stacked, seed=5, n_steps=10)
+    assert stacked.observation_space.shape == (3 * a.shape[1],)
+    np.testing.assert_array_equal(b[0], np.tile(a[0], 3))  # padded with the first sample
+    np.testing.assert_array_equal(b[1], np.concatenate([a[0], a[0], a[1]]))
+    for k in range(2, 11):
+        np.testing.assert_array_equal(b[k], np.concatenate(a[k - 2 : k + 1]))
+    names = stacked.unwrapped.observation_names
+    first = stacked.unwrapped.plant.observation_names
+    assert names[0] == f"{first[0]}[t-2]" and names[-1] == first[-1]
+
+
+# -- determinism and pickling --------------------------------------------------------------------
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_same_seed_same_trajectory_for_a_whole_episode(env_id):
+    first = rollout(gym.make(env_id), seed=42, n_steps=5000)
+    second = rollout(gym.make(env_id), seed=42, n_steps=5000)
+    assert len(first[0]) == 5001
+    np.testing.assert_array_equal(first[0], second[0])
+    assert first[1] == second[1]
+    np.testing.assert_array_equal(first[2], second[2])
+    other = rollout(gym.make(env_id), seed=43, n_steps=50)
+    assert not np.array_equal(first[0][:51], other[0])
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_reseeding_the_same_env_repeats_the_episode(env_id):
+    env = gym.make(env_id)
+    first = rollout(env, seed=7, n_steps=700)
+    rollout(env, seed=None, n_steps=100)
+    again = rollout(env, seed=7, n_steps=700)
+    np.testing.assert_array_equal(first[0], again[0])
+    assert first[1] == again[1]
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_pickled_env_continues_identically(env_id):
+    env = gym.make(env_id)
+    env.reset(seed=11, options={"scenario": early_fault(env_id, 2, 300)})
+    for _ in range(250):
+        env.step(0)
+    clone = pickle.loads(pickle.dumps(env))
+    for action in [0, 7, 0, 3] * 100:
+        a = env.step(action)
+        b = clone.step(action)
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[1:] == b[1:]
+
+
+# -- scenarios and options -----------------------------------------------------------------------
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_every_named_scenario_runs_and_unknown_names_list_the_valid_ones(env_id):
+    env = gym.make(env_id)
+    for name, scenario in env.unwrapped.catalogue.scenarios.items():
+        _, info = env.reset(seed=0, options={"scenario": name})
+        assert (info["scenario"], info["fault_class"]) == (name, scenario.fault_class)
+        assert info["onset_step"] == (scenario.onset_step if scenario.fault_class else -1)
+        assert info["magnitude"] == scenario.magnitude and info["active_fault_class"] == 0
+        zone = env.unwrapped.benchmark_zone
+        assert scenario.fault_class == 0 or zone.t_on <= scenario.onset_step <= zone.t_hor
+    with pytest.raises(ValueError, match=r"unknown scenario 'no_such'; valid scenarios are: "
+                                         r".*nominal"):
+        env.reset(options={"scenario": "no_such"})
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_unknown_option_keys_are_ignored(env_id):
+    env = gym.make(env_id)
+    a, _, _ = rollout(env, seed=1, n_steps=20)
+    b, _, _ = rollout(env, seed=1, n_steps=20, options={"colour": "blue"})
+    np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_scenario_object_option_and_its_checks(env_id):
+    env = gym.make(env_id)
+    n = env.unwrapped.catalogue.n_classes
+    _, info = env.reset(seed=0, options={"scenario": Scenario("custom", 2, 123, 0.5)})
+    assert (info["scenario"], info["fault_class"], info["onset_step"]) == ("custom", 2, 123)
+    with pytest.raises(ValueError, match=rf"fault_class must be in 0\.\.{n}"):
+        env.reset(options={"scenario": Scenario("bad", n + 1, 10)})
+    with pytest.raises(ValueError, match="needs onset_step >= 0"):
+        env.reset(options={"scenario": Scenario("bad", 1, -5)})
+    with pytest.raises(ValueError, match=r"options\['scenario'\] must be a scenario name"):
+        env.reset(options={"scenario": 3})
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_random_draws_cover_classes_onsets_and_nominal_share(env_id):
+    env = gym.make(env_id).unwrapped
+    env.reset(seed=0)
+    classes, onsets, magnitudes, n = [], [], {}, 3000
+    for _ in range(n):
+        scenario = env.catalogue.draw(env.np_random, env.nominal_probability)
+        classes.append(scenario.fault_class)
+        if scenario.fault_class:
+            onsets.append(scenario.onset_step)
+            magnitudes.setdefault(scenario.fault_class, []).append(scenario.magnitude)
+    classes = np.array(classes)
+    assert set(classes) == set(range(1 + env.catalogue.n_classes))
+    assert abs(np.mean(classes == 0) - 0.2) < 4 * np.sqrt(0.2 * 0.8 / n)
+    first, last = env.catalogue.onset_range
+    assert min(onsets) >= first and max(onsets) <= last and last - first > 1000
+    for class_id, values in magnitudes.items():
+        low, high = env.catalogue.fault_class(class_id).magnitude_range
+        assert low <= min(values) and max(values) <= high
+
+
+# -- info and reward -----------------------------------------------------------------------------
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_info_has_the_same_keys_and_types_always(env_id):
+    env = gym.make(env_id)
+    for seed in range(6):
+        _, infos, _ = rollout(env, seed=seed, n_steps=40)
+        for info in infos:
+            assert list(info) == list(INFO_KEYS)
+            for key, kind in INFO_KEYS.items():
+                assert type(info[key]) is kind, (key, type(info[key]))
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_ground_truth_switches_at_the_onset_and_rewards_follow_it(env_id):
+    env = gym.make(env_id)
+    scenario = early_fault(env_id, 3, 300)
+
+    def oracle(k, obs, info):
+        return info["active_fault_class"]
+
+    _, infos, rewards = rollout(env, seed=0, n_steps=400, options={"scenario": scenario},
+                                policy=oracle)  # fmt: skip
+    active = [i["active_fault_class"] for i in infos]
+    assert active[299] == 0 and active[300] == 3 and set(active[300:]) == {3}
+    assert [i["step"] for i in infos] == list(range(401))
+    np.testing.assert_array_equal(rewards, (np.arange(400) >= 300).astype(float))
+    _, _, wrong = rollout(env, seed=0, n_steps=400, options={"scenario": scenario},
+                          policy=lambda k, o, i: 1)  # fmt: skip
+    assert set(wrong[:300]) == {-1.0} and set(wrong[300:]) == {0.5}
+    _, _, never = rollout(env, seed=0, n_steps=400, options={"scenario": scenario})
+    assert set(never) == {0.0}
+    env.reset(seed=0)
+    assert type(env.step(1)[1]) is float
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_episode_is_truncated_at_the_time_limit_never_terminated(env_id):
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    flags = [env.step(0)[2:4] for _ in range(env.spec.max_episode_steps)]
+    assert flags[-1] == (False, True)
+    assert all(f == (False, False) for f in flags[:-1])
+    assert all(type(t) is bool and type(u) is bool for t, u in flags)
+
+
+# -- bad input -----------------------------------------------------------------------------------
+BAD_ACTIONS = ["too_big", -1, 1.5, "1", np.array([1, 2]), None]
+
+
+@pytest.mark.parametrize("action", BAD_ACTIONS)
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_invalid_action_names_the_allowed_range(env_id, action):
+    env = gym.make(env_id).unwrapped
+    n = int(env.action_space.n)
+    action = n if isinstance(action, str) and action == "too_big" else action
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=rf"0\.\.{n - 1}"):
+        env.step(action)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_valid_action_forms(env_id):
+    env = gym.make(env_id).unwrapped
+    env.reset(seed=0)
+    for action in (0, np.int64(3), np.array(int(env.action_space.n) - 1), np.array([2])):
+        env.step(action)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_step_before_reset_is_refused(env_id):
+    with pytest.raises(gym.error.ResetNeeded):
+        type(gym.make(env_id).unwrapped)().step(0)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_bad_kwargs_name_the_problem(env_id):
+    allowed = type(gym.make(env_id).unwrapped).parameters_type
+    first_field = next(iter(allowed.__dataclass_fields__))
+    with pytest.raises(TypeError, match=rf"unknown keyword argument\(s\) \['colour'\].*"
+                                        rf"{first_field}"):
+        gym.make(env_id, colour="blue")
+    with pytest.raises(ValueError, match="history must be an int >= 1"):
+        gym.make(env_id, history=0)
+    with pytest.raises(ValueError, match="history must be an int >= 1"):
+        gym.make(env_id, history=True)
+    with pytest.raises(ValueError, match="nominal_probability must be in"):
+        gym.make(env_id, nominal_probability=1.5)
+    with pytest.raises(ValueError, match="render_mode must be None"):
+        type(gym.make(env_id).unwrapped)(render_mode="human")

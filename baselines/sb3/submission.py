@@ -33,10 +33,16 @@ MODEL_DIR = Path(__file__).resolve().parent / "models"
 
 #: (algo, env id) -> (zip file in MODEL_DIR, its SHA-256).
 MODELS: dict[tuple[str, str], tuple[str, str]] = {
+    ("ppo", "TwoTanks-Fault-v0"): (
+        "ppo_two_tanks.zip", "46561a47c1d9dca5e7114e7d6778f92139f039916e84da243d101aee5b3cfe39"),
     ("dqn", "TwoTanks-Fault-v0"): (
         "dqn_two_tanks.zip", "47abe41ce08067f382a187a927d22a791f39f19029aacadfbb37e221762c40ad"),
+    ("ppo", "DCMotor-Fault-v0"): (
+        "ppo_dc_motor.zip", "4cb93698a084980a0c4389ef54d9e31ac34dd7b04eb99b9284c348fc7a921fe8"),
+    # history 200 (not 32): a tachometer dropout repeats every 200 steps (see RESULTS.md).
     ("dqn", "DCMotor-Fault-v0"): (
-        "dqn_dc_motor.zip", "befe7c306691eaaed941b3eca731230b7b3c2c069c67c7330e1d2d16d6d9adae"),
+        "dqn_dc_motor_h200.zip",
+        "94017d869d8c9c8437fb5b604ebc1a74c7912a7a4f73b1ee0613197d3970665e"),
 }
 
 

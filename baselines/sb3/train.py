@@ -91,6 +91,8 @@ class Args:
     tensorboard_log: str | None = None
     """a directory for TensorBoard logs (needs the tensorboard package)"""
     progress_bar: bool = True
+    run_name: str | None = None
+    """name of the model/log/curve files (None = <algo>_<env>)"""
     out_dir: str = str(DEFAULT_OUT)
     torch_threads: int = 1
 
@@ -106,7 +108,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
             parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=default)
         elif isinstance(default, list):
             parser.add_argument(flag, type=int, nargs="+", default=default)
-        elif f.name == "eval_episodes" or f.name == "tensorboard_log":
+        elif f.name in ("eval_episodes", "tensorboard_log", "run_name"):
             parser.add_argument(flag, type=int if f.name == "eval_episodes" else str,
                                 default=default)
         else:
@@ -275,7 +277,7 @@ def train(args: Args, command: str | None = None) -> dict[str, Any]:
     evaluator.model = model
     if not evaluator.history or evaluator.history[-1]["timesteps"] != model.num_timesteps:
         evaluator.evaluate()
-    name = f"{args.algo}_{SHORT_NAMES[args.env_id]}"
+    name = args.run_name or f"{args.algo}_{SHORT_NAMES[args.env_id]}"
     out = Path(args.out_dir)
     model_path = out / "models" / f"{name}.zip"
     save_folded(model, args, scaling, model_path)

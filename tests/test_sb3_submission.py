@@ -1,0 +1,51 @@
+"""The committed SB3 detectors: intact, and scored by the sandboxed leaderboard exactly as the
+training-time dev evaluation scores them."""
+
+from __future__ import annotations
+
+import hashlib
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import fdi_gym
+from baselines.sb3 import submission
+from baselines.sb3.evaluation import evaluate_split
+from leaderboard.evaluate import EvalOptions, evaluate
+from leaderboard.sandbox import Limits
+
+
+def test_every_env_and_algo_is_committed() -> None:
+    assert set(submission.MODELS) == {(algo, env_id) for algo in ("ppo", "dqn")
+                                      for env_id in fdi_gym.ENV_SPECS}
+    for file_name, sha256 in submission.MODELS.values():
+        blob = (submission.MODEL_DIR / file_name).read_bytes()
+        assert hashlib.sha256(blob).hexdigest() == sha256
+        assert len(blob) < 3_000_000
+
+
+def test_factory_refuses_unknown_env() -> None:
+    space = gym.spaces.Box(-1, 1, (3,), np.float32)
+    with pytest.raises(ValueError, match="no committed ppo model"):
+        submission.ppo("CartPole-v1", space, gym.spaces.Discrete(2))
+
+
+@pytest.mark.parametrize(("algo", "env_id"), [("ppo", "TwoTanks-Fault-v0"),
+                                              ("dqn", "DCMotor-Fault-v0")])
+def test_leaderboard_equals_training_evaluation(algo: str, env_id: str) -> None:
+    """Two full dev episodes (nominal and class 1) through the sandbox: the same indices as
+    the in-process evaluation with the env's history window."""
+    run = evaluate(f"baselines.sb3.submission:{algo}", env_id,
+                   EvalOptions(n_episodes=2, jobs=1, progress=False,
+                               limits=Limits(step_timeout_s=20, load_timeout_s=120)))
+    assert run["status"] == "ok", run["message"]
+    single = gym.make(env_id).unwrapped
+    detector = getattr(submission, algo)(env_id, single.observation_space, single.action_space)
+
+    def decide(observation: np.ndarray) -> np.ndarray:
+        return detector.policy.predict(observation, deterministic=True)[0]
+
+    expected = evaluate_split(decide, env_id, detector.history, "dev", n_episodes=2)
+    expected.pop("actions")
+    assert run["aggregate"] == expected

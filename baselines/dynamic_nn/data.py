@@ -1,0 +1,70 @@
+"""Episodes of ``DCMotor-Fault-v0`` for the dynamic-network baseline (simulated directly).
+
+Observations are ``[motor_current_A, generator_current_A, tachometer_V, speed_reference_rpm,
+control_signal_V]`` at 10 ms. The detector never raises an alarm while data is collected
+(action 0), so the env's reward plays no part. Every use has its own fixed seeds, so
+retraining sees the same data and the evaluation seeds are never trained on.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fdi_gym.envs.dc_motor import DCMotorFaultVectorEnv
+from fdi_gym.faults.dc_motor import PAPER_SCENARIOS
+
+ENV_ID = "DCMotor-Fault-v0"
+N_STEPS = 5000
+TACHOMETER, CONTROL = 2, 4
+#: Classes of the paper faults f11..f24 (env action values 1..10).
+PAPER_CLASSES = tuple(range(1, len(PAPER_SCENARIOS) + 1))
+
+#: Seeds (each a single episode unless a count is given).
+OPEN_LOOP_SEED = 2007_01  # identification: eq. (27), steps 0..999 train, 1000..1999 test
+CLOSED_LOOP_TRAIN_SEED = 2007_02  # fault-free closed loop, steps 0..1999 (our variant only)
+CLOSED_LOOP_CHECK_SEED = 2007_03  # fault-free closed loop: model choice and Fig. 6
+DENSITY_SEEDS = tuple(range(2007_10, 2007_10 + 21))  # fault-free residuals, density shaping
+CLASSIFIER_SEED = 2007_40  # one episode per class: the 1100-sample isolation set
+EVALUATION_SEEDS = tuple(range(2007_100, 2007_100 + 10))  # the report's Table 2 runs
+
+
+def simulate(scenarios: Sequence[str], seeds: Sequence[int], mode: str = "closed_loop",
+             n_steps: int = N_STEPS) -> NDArray[np.float64]:
+    """Observations ``(n, n_steps, 5)`` (float64 copies of the env's float32), episode ``i``
+    running ``scenarios[i]`` from ``seeds[i]`` in ``mode`` (``closed_loop``/``open_loop``)."""
+    if len(scenarios) != len(seeds) or not scenarios:
+        raise ValueError(f"need as many scenarios as seeds (>= 1), got {len(scenarios)} and "
+                         f"{len(seeds)}")
+    rows = []
+    for scenario, seed in zip(scenarios, seeds, strict=True):
+        env = DCMotorFaultVectorEnv(num_envs=1)
+        obs, _ = env.reset(seed=int(seed), options={"scenario": scenario, "mode": mode})
+        episode = [obs[0]]
+        for _ in range(n_steps - 1):
+            obs, *_ = env.step(np.zeros(1, dtype=np.int64))
+            episode.append(obs[0])
+        env.close()
+        rows.append(np.asarray(episode, dtype=np.float64))
+    return np.stack(rows)
+
+#: Names of the paper scenarios f11..f24, in class order, and their onset step.
+PAPER_SCENARIO_NAMES: tuple[str, ...] = tuple(PAPER_SCENARIOS)
+ONSET_STEP = 2000
+
+
+def simulate_seeds(scenario: str, first_seed: int, n_episodes: int, mode: str = "closed_loop",
+                   n_steps: int = N_STEPS) -> NDArray[np.float64]:
+    """Observations ``(n_episodes, n_steps, 5)`` of ``scenario`` with env seeds
+    ``first_seed .. first_seed + n_episodes - 1`` (the native vector env: sub-env ``i`` is
+    the single env seeded ``first_seed + i``, bit for bit)."""
+    env = DCMotorFaultVectorEnv(num_envs=n_episodes)
+    obs, _ = env.reset(seed=int(first_seed), options={"scenario": scenario, "mode": mode})
+    rows = [obs]
+    for _ in range(n_steps - 1):
+        obs, *_ = env.step(np.zeros(n_episodes, dtype=np.int64))
+        rows.append(obs)
+    env.close()
+    return np.stack(rows, axis=1).astype(np.float64)

@@ -1,0 +1,169 @@
+"""The patan2007 dynamic-network detector as a batched, causal SB3-style policy.
+
+Per step ``k`` and row:
+
+1. residual ``r(k) = T(k) - T_model(k)``: the measured tachometer signal minus the output of the
+   committed dynamic network (eqs. 3-8) driven by the control signals ``C_m(0..k-1)`` of the
+   episode so far, from rest (the motor starts at rest too);
+2. ``r(k)`` *exceeds* when its shaped density falls below the threshold, ``q(r) < T_q``
+   (eqs. 19-22, alpha = 0.05), i.e. ``r`` outside the cut-offs ``[x_l, x_r]``;
+3. decision with a time window of ``n = 50`` steps: the alarm is on at ``k`` when ``r`` has
+   exceeded on at least ``min_exceed`` of the last 50 steps ``k-49..k``. Two readings of "if
+   during the following n time steps the residual exceeded the threshold then a fault was
+   signalled" are implemented: ``min_exceed = 50`` (*all* steps of the window, the literal
+   reading) and ``min_exceed = 26`` (*most* of them); the report gives Table 2 for both, and
+   ``make_detector`` uses :data:`DEFAULT_MIN_EXCEED` (see the report for why). The paper dates
+   the fault at the start of the window (its t_dt of 2000 for f12 and f22), a look-ahead; a
+   causal detector can only signal at the end, so every detection time here includes the
+   window;
+4. class, while the alarm is on: the isolation MLP 1-15-7-4 maps ``r(k)`` to a 4-bit output,
+   decoded to the nearest code (eq. 28) among the ten fault classes f11..f24 (env actions
+   1..10). Restricting the decoding to faults while the detector says "fault" is ours; the
+   classes 11 (Km drift) and 12 (tachometer dropout) are not in the paper and are never output.
+
+Inference is numpy only (the weights are loaded with ``safetensors.numpy``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from safetensors import safe_open
+from safetensors.numpy import load_file
+
+from baselines.dynamic_nn import classifier
+from baselines.dynamic_nn import model as net
+from baselines.dynamic_nn.data import CONTROL, PAPER_CLASSES, TACHOMETER
+from baselines.dynamic_nn.density import DensityShaper
+
+ENV_ID = "DCMotor-Fault-v0"
+N_SIGNALS = 5
+#: Time window of the decision (patan2007 §6.2), steps.
+WINDOW_STEPS = 50
+#: Exceeding steps in the window that raise the alarm: all of them (literal) or most of them.
+MIN_EXCEED_ALL, MIN_EXCEED_MOST = WINDOW_STEPS, WINDOW_STEPS // 2 + 1
+DEFAULT_MIN_EXCEED = MIN_EXCEED_MOST
+DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "dynamic_nn.safetensors"
+
+#: Per row: (phi1(k-1) (n, 3), z1(k-1) (n, 3), phi2(k-1) (n, 6), u(k) = C_m(k-1) / 10 (n,),
+#: exceedance flags of the last WINDOW_STEPS steps, oldest first (n, WINDOW_STEPS)).
+State = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+              NDArray[np.float64], NDArray[np.bool_]]  # fmt: skip
+
+
+class DynamicNNDetector:
+    """Batched causal detector; ``predict`` follows stable-baselines3's signature."""
+
+    def __init__(self, weights_path: str | Path = DEFAULT_WEIGHTS,
+                 min_exceed: int = DEFAULT_MIN_EXCEED) -> None:
+        if not 1 <= min_exceed <= WINDOW_STEPS:
+            raise ValueError(f"min_exceed must be in 1..{WINDOW_STEPS}, got {min_exceed}")
+        tensors = load_file(str(weights_path))
+        with safe_open(str(weights_path), framework="numpy") as f:
+            self.model_name = (f.metadata() or {}).get("selected_model", "?")
+        self.params = tensors["detector.model"]
+        self.net = net.StepNet(self.params)
+        w, b, alpha = tensors["density.w_b_alpha"]
+        self.shaper = DensityShaper(float(w), float(b), float(alpha))
+        self.classifier_scale = float(tensors["classifier.input_scale"][0])
+        self.classifier_params = tensors["classifier.params"]
+        self.min_exceed = int(min_exceed)
+        #: Residuals (V) of the last ``predict`` call, ``(n,)``.
+        self.last_residuals: NDArray[np.float64] | None = None
+
+    # -- pieces shared by the offline and the step-wise paths ----------------------------
+    def classify(self, residuals: NDArray[np.float64]) -> NDArray[np.int64]:
+        """Fault class (1..10) of each residual (V), eq. (28) over the fault codes."""
+        out = classifier.forward_numpy(self.classifier_params, residuals / self.classifier_scale)
+        return classifier.nearest_code(out, PAPER_CLASSES)
+
+    def residuals(self, samples: NDArray[np.floating]) -> NDArray[np.float64]:
+        """Residuals (V) ``(T,)`` of one whole episode's samples ``(T, 5)``."""
+        x = np.asarray(samples, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != N_SIGNALS:
+            raise ValueError(f"samples must be (T, {N_SIGNALS}), got shape {x.shape}")
+        model = net.simulate(self.params, net.scaled_input(x[:, CONTROL])[None])[0]
+        return x[:, TACHOMETER] - model * net.OUTPUT_SCALE_V
+
+    def episode_actions(self, samples: NDArray[np.floating]) -> NDArray[np.int64]:
+        """Decisions ``(T,)`` for one whole episode (equal to stepping :meth:`predict`)."""
+        r = self.residuals(samples)
+        exceed = self.shaper.exceeds(r).astype(np.int64)
+        counts = np.convolve(exceed, np.ones(WINDOW_STEPS, dtype=np.int64))[: r.shape[0]]
+        alarm = counts >= self.min_exceed
+        return np.where(alarm, self.classify(r), 0).astype(np.int64)
+
+    # -- the policy interface -------------------------------------------------------------
+    def predict(
+        self,
+        observation: NDArray[np.floating],
+        state: State | None = None,
+        episode_start: NDArray[np.bool_] | None = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.int64], State]:
+        """Decide the current step of every row.
+
+        Args:
+            observation: ``(n_envs, 5 * history)`` (or one ``(5 * history,)``); only the newest
+                sample (the last 5 entries) is used, the past comes from ``state``.
+            state: what the previous call returned, or None at the start (all rows new).
+            episode_start: bool ``(n_envs,)``; True rows start a new episode with this
+                observation (their network is reset to rest, their window emptied).
+            deterministic: ignored (the detector is deterministic).
+
+        Returns:
+            ``(actions, state)``: int64 actions ``(n_envs,)`` (a 0-d array for one 1-D
+            observation) and the new state; the input state is not modified.
+        """
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        if single:
+            obs = obs[None]
+        if obs.ndim != 2 or obs.shape[1] % N_SIGNALS or obs.shape[1] == 0:
+            raise ValueError(f"observation must be (n_envs, 5 * history) or (5 * history,), "
+                             f"got shape {np.shape(observation)}")
+        n = obs.shape[0]
+        current = obs[:, -N_SIGNALS:]
+        if state is None:
+            phi1, z1, phi2 = net.StepNet.rest(n)
+            u, window = np.zeros(n), np.zeros((n, WINDOW_STEPS), dtype=bool)
+        else:
+            if len(state) != 5:
+                raise ValueError(f"state must be the 5-tuple predict returned, got {len(state)}")
+            phi1, z1, phi2, u = (np.array(s, dtype=np.float64) for s in state[:4])
+            window = np.array(state[4], dtype=bool)
+            if (phi1.shape != (n, net.V1) or phi2.shape != (n, net.V2)
+                    or window.shape != (n, WINDOW_STEPS)):
+                raise ValueError(f"state does not match {n} observation row(s): got shapes "
+                                 f"{phi1.shape}, {phi2.shape}, {window.shape}")
+        if episode_start is not None:
+            start = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if start.shape != (n,):
+                raise ValueError(f"episode_start must have shape ({n},), got {start.shape}")
+            for s in (phi1, z1, phi2, u, window):
+                s[start] = 0
+        model, (phi1, z1, phi2) = self.net.step((phi1, z1, phi2), u)
+        r = current[:, TACHOMETER] - model * net.OUTPUT_SCALE_V
+        window = np.concatenate([window[:, 1:], self.shaper.exceeds(r)[:, None]], axis=1)
+        alarm = window.sum(axis=1) >= self.min_exceed
+        actions = np.where(alarm, self.classify(r), 0).astype(np.int64)
+        self.last_residuals = r
+        new_state = (phi1, z1, phi2, current[:, CONTROL] / net.INPUT_SCALE_V, window)
+        return (actions[0] if single else actions), new_state
+
+
+def make_detector(env_id: str, observation_space: Any, action_space: Any) -> DynamicNNDetector:
+    """Leaderboard factory: the dynamic-network detector for ``DCMotor-Fault-v0``."""
+    if env_id != ENV_ID:
+        raise ValueError(f"the dynamic-network baseline (patan2007) exists for {ENV_ID!r} only, "
+                         f"got {env_id!r}")
+    shape = getattr(observation_space, "shape", None)
+    if shape is None or len(shape) != 1 or shape[0] % N_SIGNALS or shape[0] == 0:
+        raise ValueError(f"observation_space must be a Box of shape (5 * history,), got {shape}")
+    n_actions = getattr(action_space, "n", None)
+    if n_actions is None or n_actions <= max(PAPER_CLASSES):
+        raise ValueError(f"action_space must be the env's Discrete(13), got {action_space}")
+    return DynamicNNDetector(min_exceed=DEFAULT_MIN_EXCEED)

@@ -32,6 +32,9 @@ REFERENCES: tuple[Reference, ...] = (
               source="two-sided CUSUMs on physics-model residuals"),
     Reference("nnarx-messai2005", "baselines.nnarx:make_detector", ("TwoTanks-Fault-v0",),
               source="messai2005 NNARX residual detector (baselines/nnarx)"),
+    Reference("dynamic-nn-patan2007", "baselines.dynamic_nn:make_detector",
+              ("DCMotor-Fault-v0",),
+              source="patan2007 dynamic neural network detector (baselines/dynamic_nn)"),
 )
 
 

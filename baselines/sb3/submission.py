@@ -35,8 +35,10 @@ MODEL_DIR = Path(__file__).resolve().parent / "models"
 MODELS: dict[tuple[str, str], tuple[str, str]] = {
     ("ppo", "TwoTanks-Fault-v0"): (
         "ppo_two_tanks.zip", "46561a47c1d9dca5e7114e7d6778f92139f039916e84da243d101aee5b3cfe39"),
+    # history 128 (not 32): a blocked valve shows only while its command differs (RESULTS.md).
     ("dqn", "TwoTanks-Fault-v0"): (
-        "dqn_two_tanks.zip", "47abe41ce08067f382a187a927d22a791f39f19029aacadfbb37e221762c40ad"),
+        "dqn_two_tanks_h128.zip",
+        "49a097ca20588ed19347be7a88b3eedfc6b9a5a2de1d09461c78fb4ea90394ee"),
     ("ppo", "DCMotor-Fault-v0"): (
         "ppo_dc_motor.zip", "4cb93698a084980a0c4389ef54d9e31ac34dd7b04eb99b9284c348fc7a921fe8"),
     # history 200 (not 32): a tachometer dropout repeats every 200 steps (see RESULTS.md).

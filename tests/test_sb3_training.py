@@ -153,3 +153,14 @@ def test_scaled_env_transforms_terminal_observation() -> None:
         np.testing.assert_allclose(info["terminal_observation"],
                                    reference_info["terminal_observation"] @ matrix.T + offset,
                                    rtol=1e-5, atol=1e-4)
+
+
+def test_same_seed_same_model(tmp_path: Path) -> None:
+    """Training is deterministic: the same args give the same weights, bit for bit."""
+    weights = []
+    for run in ("a", "b"):
+        log = train(_tiny_args("dqn", "TwoTanks-Fault-v0", tmp_path / run), command="pytest")
+        weights.append(DQN.load(log["model"], device="cpu").policy.state_dict())
+    assert weights[0].keys() == weights[1].keys()
+    for key in weights[0]:
+        assert torch.equal(weights[0][key], weights[1][key]), key

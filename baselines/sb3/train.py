@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib.util
 import json
 import shlex
 import sys
@@ -120,6 +121,9 @@ def parse_args(argv: list[str] | None = None) -> Args:
         parser.error(f"--env-id must be one of {list(fdi_gym.ENV_SPECS)}, got {args.env_id!r}")
     if args.history < 1 or args.num_envs < 1 or args.total_timesteps < 1:
         parser.error("--history, --num-envs and --total-timesteps must be >= 1")
+    if args.tensorboard_log is not None and importlib.util.find_spec("tensorboard") is None:
+        parser.error("--tensorboard-log needs the tensorboard package (pip install tensorboard); "
+                     "without it, leave the option out (the dev evaluations are in the JSON log)")
     return args
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from leaderboard.board import render_html, render_markdown
 from leaderboard.evaluate import EvalOptions, evaluate, official_env_ids, summary
-from leaderboard.references import references_for
+from leaderboard.references import provenance_markdown, references_for
 from leaderboard.sandbox import TIERS, Limits
 from leaderboard.specs import SpecError, resolve_spec
 from leaderboard.splits import SPLITS, SplitError
@@ -119,7 +119,7 @@ def cmd_references(args: argparse.Namespace) -> int:
         for reference in references_for(env_id):
             print(f"== {reference.name} on {env_id}: {reference.source}", flush=True)
             status |= _submit(reference.spec, reference.name, [env_id], args, store)
-    markdown = render_markdown(Store(store).runs())
+    markdown = render_markdown(Store(store).runs()) + "\n\n" + provenance_markdown()
     if args.markdown:
         args.markdown.write_text(markdown + "\n")
     print(markdown)

@@ -8,7 +8,11 @@ rows are marked public.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
 @dataclass(frozen=True)
@@ -20,6 +24,8 @@ class Reference:
     spec: str
     envs: tuple[str, ...] | None = None
     source: str = ""
+    #: env id -> training log (JSON with "command", "args.seed", "train_wall_s"), repo-relative.
+    training_logs: dict[str, str] = field(default_factory=dict)
 
 
 REFERENCES: tuple[Reference, ...] = (
@@ -35,9 +41,37 @@ REFERENCES: tuple[Reference, ...] = (
     Reference("dynamic-nn-patan2007", "baselines.dynamic_nn:make_detector",
               ("DCMotor-Fault-v0",),
               source="patan2007 dynamic neural network detector (baselines/dynamic_nn)"),
+    Reference("sb3-dqn", "baselines.sb3.submission:dqn",
+              source="stable-baselines3 DQN on a window of samples (baselines/sb3)",
+              training_logs={"TwoTanks-Fault-v0": "baselines/sb3/logs/dqn_two_tanks_h128.json",
+                             "DCMotor-Fault-v0": "baselines/sb3/logs/dqn_dc_motor_h200.json"}),
+    Reference("sb3-ppo", "baselines.sb3.submission:ppo",
+              source="stable-baselines3 PPO on a window of samples (baselines/sb3)",
+              training_logs={"TwoTanks-Fault-v0": "baselines/sb3/logs/ppo_two_tanks.json",
+                             "DCMotor-Fault-v0": "baselines/sb3/logs/ppo_dc_motor.json"}),
 )
 
 
 def references_for(env_id: str) -> list[Reference]:
     """The references that run on ``env_id``."""
     return [r for r in REFERENCES if r.envs is None or env_id in r.envs]
+
+
+def provenance_markdown() -> str:
+    """A Markdown section saying what every reference row is and, for learned detectors, the
+    training command, seed and wall time (from their committed training logs)."""
+    lines = ["## Reference rows", "",
+             "| row | spec | what | envs |", "|---|---|---|---|"]
+    for r in REFERENCES:
+        envs = ", ".join(r.envs) if r.envs else "all"
+        lines.append(f"| {r.name} | `{r.spec}` | {r.source} | {envs} |")
+    trained = [(r, env_id, path) for r in REFERENCES for env_id, path in r.training_logs.items()]
+    if trained:
+        lines += ["", "Learned rows, as trained (the committed models):", "",
+                  "| row | env | training command | seed | training wall time |",
+                  "|---|---|---|---|---|"]
+        for r, env_id, path in trained:
+            log = json.loads((REPO_ROOT / path).read_text())
+            lines.append(f"| {r.name} | {env_id} | `{log['command']}` | {log['args']['seed']} "
+                         f"| {log['train_wall_s'] / 60:.1f} min |")
+    return "\n".join(lines)

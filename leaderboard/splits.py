@@ -128,15 +128,7 @@ def draw_scenario(catalogue: FaultCatalogue, seed: int, fault_class: int) -> Sce
     if fault_class == 0:
         return catalogue.scenario("nominal")
     u_onset, u_magnitude = np.random.default_rng([seed, 1]).random(2)
-    fault = catalogue.fault_class(fault_class)
-    first, last = catalogue.onset_range
-    onset = first + min(int(u_onset * (last - first + 1)), last - first)
-    low, high = fault.magnitude_range
-    magnitude = float(low + (high - low) * u_magnitude)
-    name = f"{fault.name}:onset={onset}"
-    if high > low:
-        name += f":magnitude={magnitude:.4g}"
-    return Scenario(name, fault.id, onset, magnitude)
+    return catalogue.fault_scenario(fault_class, u_onset, u_magnitude)
 
 
 def suite_scenarios(env_id: str, env_module: str, catalogue: FaultCatalogue,

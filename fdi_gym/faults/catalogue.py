@@ -131,6 +131,13 @@ class FaultCatalogue:
         if u_nominal < nominal_probability:
             return self.scenarios[NOMINAL]
         fault = self.classes[min(int(u_class * self.n_classes), self.n_classes - 1)]
+        return self.fault_scenario(fault.id, u_onset, u_magnitude)
+
+    def fault_scenario(self, class_id: int, u_onset: float, u_magnitude: float) -> Scenario:
+        """The scenario of class ``class_id`` whose onset and magnitude lie at the fractions
+        ``u_onset``, ``u_magnitude`` in ``[0, 1)`` of :attr:`onset_range` (integer steps,
+        uniform) and of the class's magnitude range; named after its class, onset and size."""
+        fault = self.fault_class(class_id)
         first, last = self.onset_range
         onset = first + min(int(u_onset * (last - first + 1)), last - first)
         low, high = fault.magnitude_range

@@ -23,7 +23,7 @@ ENV_SPECS: dict[str, tuple[str, int]] = {
 #: Native vector envs (``gymnasium.make_vec(id, n, vectorization_mode="vector_entry_point")``,
 #: also make_vec's default mode): id -> vector entry point.
 VECTOR_ENTRY_POINTS: dict[str, str] = {
-    "TwoTanks-Fault-v0": "fdi_gym.envs.vector:TwoTanksFaultVectorEnv",
+    "TwoTanks-Fault-v0": "fdi_gym.envs.two_tanks:TwoTanksFaultVectorEnv",
     "DCMotor-Fault-v0": "fdi_gym.envs.dc_motor:DCMotorFaultVectorEnv",
 }
 

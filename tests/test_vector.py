@@ -9,7 +9,8 @@ from gymnasium.vector import AutoresetMode
 
 import fdi_gym  # registers the envs
 from fdi_gym.envs.base import INFO_KEYS
-from fdi_gym.envs.vector import FaultDetectionVectorEnv, TwoTanksFaultVectorEnv
+from fdi_gym.envs.two_tanks import TwoTanksFaultVectorEnv
+from fdi_gym.envs.vector import FaultDetectionVectorEnv
 from fdi_gym.faults.catalogue import Scenario
 
 ENV_ID = "TwoTanks-Fault-v0"

@@ -6,6 +6,7 @@ from collections.abc import Callable
 from typing import Any, ClassVar
 
 from fdi_gym.envs.base import FaultDetectionEnv
+from fdi_gym.envs.vector import FaultDetectionVectorEnv
 from fdi_gym.faults.catalogue import FaultCatalogue
 from fdi_gym.faults.two_tanks import two_tanks_catalogue
 from fdi_gym.metrics import BenchmarkZone
@@ -133,3 +134,13 @@ class TwoTanksFaultEnv(FaultDetectionEnv):
     plant_type: ClassVar[Callable[[Any], Plant]] = TwoTanksPlant
     parameters_type: ClassVar[type] = TwoTanksParameters
     catalogue_factory: ClassVar[Callable[[Any], FaultCatalogue]] = staticmethod(two_tanks_catalogue)
+
+
+class TwoTanksFaultVectorEnv(FaultDetectionVectorEnv):
+    """Native vector env of ``TwoTanks-Fault-v0``: sub-env ``i`` is ``TwoTanksFaultEnv`` seeded
+    ``seed + i``, bit for bit (see :class:`~fdi_gym.envs.vector.FaultDetectionVectorEnv`)."""
+
+    def __init__(
+        self, num_envs: int = 1, max_episode_steps: int | None = None, **env_kwargs: Any
+    ) -> None:
+        super().__init__(TwoTanksFaultEnv, num_envs, max_episode_steps, **env_kwargs)

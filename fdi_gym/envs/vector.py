@@ -30,7 +30,6 @@ from gymnasium.vector.utils import batch_space
 
 from fdi_gym.envs.base import FaultDetectionEnv, choose_scenario, episode_info
 from fdi_gym.envs.simulation import BatchSimulation
-from fdi_gym.envs.two_tanks import TwoTanksFaultEnv
 from fdi_gym.faults.catalogue import Scenario
 
 
@@ -272,11 +271,3 @@ class FaultDetectionVectorEnv(VectorEnv):
             infos[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
         return infos
 
-
-class TwoTanksFaultVectorEnv(FaultDetectionVectorEnv):
-    """Vector entry point of ``TwoTanks-Fault-v0`` (see :class:`FaultDetectionVectorEnv`)."""
-
-    def __init__(
-        self, num_envs: int = 1, max_episode_steps: int | None = None, **env_kwargs: Any
-    ) -> None:
-        super().__init__(TwoTanksFaultEnv, num_envs, max_episode_steps, **env_kwargs)

@@ -1,10 +1,7 @@
 """Plant physics: batched closed-loop simulators, one module per plant."""
 
 from fdi_gym.plants.base import Plant
+from fdi_gym.plants.dc_motor import DCMotorParameters, DCMotorPlant
 from fdi_gym.plants.two_tanks import TwoTanksParameters, TwoTanksPlant
 
-__all__ = ["Plant", "TwoTanksParameters", "TwoTanksPlant"]
-
-from fdi_gym.plants.dc_motor import DCMotorParameters, DCMotorPlant
-
-__all__ += ["DCMotorParameters", "DCMotorPlant"]
+__all__ = ["DCMotorParameters", "DCMotorPlant", "Plant", "TwoTanksParameters", "TwoTanksPlant"]

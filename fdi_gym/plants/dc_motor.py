@@ -444,17 +444,10 @@ class DCMotorPlant(Plant):
         injector: FaultInjector,
         step: np.ndarray,
     ) -> np.ndarray:
-        """:meth:`tick` in one compiled call, for :class:`~fdi_gym.envs.simulation.BatchSimulation`.
-
-        ``blocks`` are the rows' exogenous blocks, step-major (leading dims ``(block_steps,
-        B)``); row ``i`` uses step ``position[i]``. Same numbers as ``tick(state, {key:
-        blocks[key][position, rows]}, injector, step)``; additionally advances ``position`` and
-        ``step`` by one in place. Updates ``state`` in place; ``state`` and ``injector`` must be
-        the float64/int64/bool C arrays that :meth:`initial_state` and :class:`FaultInjector`
-        create. The fault effects are the injector's per-entry functions
-        (:func:`~fdi_gym.faults.injector.reported_value` etc.), applied at the three points
-        of the sample period where its hooks act.
-        """
+        """See :meth:`Plant.tick_blocks`: one compiled call (readings, the injector's per-entry
+        fault functions, the PI loop, RK4). ``state`` and ``injector`` must be the
+        float64/int64/bool C arrays that :meth:`initial_state` and :class:`FaultInjector`
+        create."""
         p = self.parameters
         observation = np.empty((position.shape[0], 5))
         _tick_kernel(

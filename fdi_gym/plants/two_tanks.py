@@ -294,15 +294,9 @@ class TwoTanksPlant(Plant):
         injector: FaultInjector,
         step: np.ndarray,
     ) -> np.ndarray:
-        """:meth:`tick` in one compiled call, for :class:`~fdi_gym.envs.simulation.BatchSimulation`.
-
-        ``blocks`` are the rows' exogenous blocks, step-major (leading dims ``(block_steps,
-        B)``); row ``i`` uses step ``position[i]``. Same numbers as ``tick(state, {key:
-        blocks[key][position, rows]}, injector, step)``; additionally advances ``position`` and
-        ``step`` by one in place (saving two numpy calls per step at B = 1). Updates ``state``
-        in place; ``state`` and ``injector`` must be the float64/int64 C arrays that
-        :meth:`initial_state` and :class:`FaultInjector` create.
-        """
+        """See :meth:`Plant.tick_blocks`: one compiled call (readings, the injector's per-entry
+        fault functions, Table 1, RK4). ``state`` and ``injector`` must be the float64/int64 C
+        arrays that :meth:`initial_state` and :class:`FaultInjector` create."""
         p = self.parameters
         observation = np.empty((position.shape[0], 8))
         _tick_kernel(

@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 from safetensors import safe_open
 from safetensors.numpy import load_file
 
+from baselines.common.detector_io import episode_start_mask, newest_samples
 from baselines.dynamic_nn import classifier
 from baselines.dynamic_nn import model as net
 from baselines.dynamic_nn.data import CONTROL, PAPER_CLASSES, TACHOMETER
@@ -118,15 +119,8 @@ class DynamicNNDetector:
             ``(actions, state)``: int64 actions ``(n_envs,)`` (a 0-d array for one 1-D
             observation) and the new state; the input state is not modified.
         """
-        obs = np.asarray(observation, dtype=np.float64)
-        single = obs.ndim == 1
-        if single:
-            obs = obs[None]
-        if obs.ndim != 2 or obs.shape[1] % N_SIGNALS or obs.shape[1] == 0:
-            raise ValueError(f"observation must be (n_envs, 5 * history) or (5 * history,), "
-                             f"got shape {np.shape(observation)}")
-        n = obs.shape[0]
-        current = obs[:, -N_SIGNALS:]
+        current, single = newest_samples(observation, N_SIGNALS)
+        n = current.shape[0]
         if state is None:
             phi1, z1, phi2 = net.StepNet.rest(n)
             u, window = np.zeros(n), np.zeros((n, WINDOW_STEPS), dtype=bool)
@@ -139,10 +133,8 @@ class DynamicNNDetector:
                     or window.shape != (n, WINDOW_STEPS)):
                 raise ValueError(f"state does not match {n} observation row(s): got shapes "
                                  f"{phi1.shape}, {phi2.shape}, {window.shape}")
-        if episode_start is not None:
-            start = np.asarray(episode_start, dtype=bool).reshape(-1)
-            if start.shape != (n,):
-                raise ValueError(f"episode_start must have shape ({n},), got {start.shape}")
+        start = episode_start_mask(episode_start, n)
+        if start is not None:
             for s in (phi1, z1, phi2, u, window):
                 s[start] = 0
         model, (phi1, z1, phi2) = self.net.step((phi1, z1, phi2), u)

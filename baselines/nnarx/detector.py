@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 from safetensors.numpy import load_file
 
+from baselines.common.detector_io import episode_start_mask, newest_samples
 from baselines.common.thresholds import ResidualThresholds
 from baselines.nnarx.data import controller_mode
 from baselines.nnarx.model import NetShape, Scaler, forward_numpy
@@ -163,17 +164,8 @@ class NNARXDetector:
             ``(actions, state)``: int64 actions ``(n_envs,)`` (a 0-d array for one 1-D
             observation) and the new state; the input state is not modified.
         """
-        obs = np.asarray(observation, dtype=np.float64)
-        single = obs.ndim == 1
-        if single:
-            obs = obs[None]
-        if obs.ndim != 2 or obs.shape[1] % N_SIGNALS or obs.shape[1] == 0:
-            raise ValueError(
-                f"observation must be (n_envs, 8 * history) or (8 * history,), got shape "
-                f"{np.shape(observation)}"
-            )
-        n = obs.shape[0]
-        current = obs[:, -N_SIGNALS:]
+        current, single = newest_samples(observation, N_SIGNALS)
+        n = current.shape[0]
         if state is None:
             lags, seen = np.zeros((n, N_LAGS, N_SIGNALS)), np.zeros(n, dtype=np.int64)
         else:
@@ -183,10 +175,8 @@ class NNARXDetector:
                     f"state does not match {n} observation row(s): expected shapes "
                     f"({n}, {N_LAGS}, {N_SIGNALS}) and ({n},), got {lags.shape} and {seen.shape}"
                 )
-        if episode_start is not None:
-            start = np.asarray(episode_start, dtype=bool).reshape(-1)
-            if start.shape != (n,):
-                raise ValueError(f"episode_start must have shape ({n},), got {start.shape}")
+        start = episode_start_mask(episode_start, n)
+        if start is not None:
             lags[start] = 0.0
             seen[start] = 0
         residuals = np.full((n, 2), np.nan)

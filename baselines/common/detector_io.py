@@ -1,0 +1,34 @@
+"""Input checks of a batched detector's ``predict`` (SB3's protocol), shared by the baselines."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+def newest_samples(observation: Any, n_signals: int) -> tuple[NDArray[np.float64], bool]:
+    """``(rows, single)``: the newest sample of every row, float64 ``(n_envs, n_signals)``, of
+    an observation ``(n_envs, n_signals * history)`` or one ``(n_signals * history,)``
+    (``single`` True); a bad shape raises an error naming the allowed ones."""
+    obs = np.asarray(observation, dtype=np.float64)
+    single = obs.ndim == 1
+    if single:
+        obs = obs[None]
+    if obs.ndim != 2 or obs.shape[1] % n_signals or obs.shape[1] == 0:
+        raise ValueError(
+            f"observation must be (n_envs, {n_signals} * history) or ({n_signals} * history,), "
+            f"got shape {np.shape(observation)}"
+        )
+    return obs[:, -n_signals:], single
+
+
+def episode_start_mask(episode_start: Any, n_rows: int) -> NDArray[np.bool_] | None:
+    """``episode_start`` as a bool mask ``(n_rows,)``, or None if it was None."""
+    if episode_start is None:
+        return None
+    start = np.asarray(episode_start, dtype=bool).reshape(-1)
+    if start.shape != (n_rows,):
+        raise ValueError(f"episode_start must have shape ({n_rows},), got {start.shape}")
+    return start

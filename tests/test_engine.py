@@ -62,7 +62,7 @@ def factory(env_id, observation_space, action_space):
 
 
 def _options(**overrides) -> EvalOptions:
-    settings = dict(n_episodes=6, episode_steps=600, chunk_episodes=2, jobs=1, limits=LIMITS,
+    settings = dict(n_episodes=6, episode_steps=1200, chunk_episodes=2, jobs=1, limits=LIMITS,
                     progress=False)
     settings.update(overrides)
     return EvalOptions(**settings)
@@ -104,8 +104,8 @@ def _killable(tmp_path: Path) -> str:
 
 # -- local --------------------------------------------------------------------------------------
 def test_one_schedule_for_many_runs_equals_each_run_alone():
-    requests = [(CUSUM, "DCMotor-Fault-v0", "dev"), (CUSUM, "TwoTanks-Fault-v0", "dev"),
-                ("baselines.reference.trivial:never_alarm", "DCMotor-Fault-v0", "dev")]
+    requests = [(CUSUM, "DCMotor-Fault-v1", "dev"), (CUSUM, "TwoTanks-Fault-v1", "dev"),
+                ("baselines.reference.trivial:never_alarm", "DCMotor-Fault-v1", "dev")]
     alone = [_scores(evaluate(spec, env_id, _options(split=split)))
              for spec, env_id, split in requests]
     prepared = [prepare(spec, env_id, _options(split=split)) for spec, env_id, split in requests]
@@ -120,18 +120,18 @@ def test_one_schedule_for_many_runs_equals_each_run_alone():
 
 
 def test_largest_chunks_first_then_request_order():
-    small = prepare(CUSUM, "DCMotor-Fault-v0", _options(n_episodes=3, chunk_episodes=3))
-    large = prepare(CUSUM, "DCMotor-Fault-v0", _options(n_episodes=8, chunk_episodes=4))
+    small = prepare(CUSUM, "DCMotor-Fault-v1", _options(n_episodes=3, chunk_episodes=3))
+    large = prepare(CUSUM, "DCMotor-Fault-v1", _options(n_episodes=8, chunk_episodes=4))
     order = [(c.run, c.chunk, len(c.task["episodes"])) for c in schedule([small, large])]
     assert order == [(1, 0, 4), (1, 1, 4), (0, 0, 3)]
 
 
 def test_a_lost_local_worker_is_rerun_with_the_same_results(tmp_path: Path):
     spec = _killable(tmp_path)
-    expected = _scores(evaluate("baselines.reference.trivial:never_alarm", "DCMotor-Fault-v0",
+    expected = _scores(evaluate("baselines.reference.trivial:never_alarm", "DCMotor-Fault-v1",
                                 _options(tier="process")))
     killer = _kill_the_reported_worker(tmp_path / "marks")
-    run = evaluate(spec, "DCMotor-Fault-v0", _options(tier="process", jobs=2))
+    run = evaluate(spec, "DCMotor-Fault-v1", _options(tier="process", jobs=2))
     killer.join(timeout=5)
     assert (tmp_path / "marks" / "killed").exists()  # a worker really was lost
     assert _scores(run) == expected
@@ -151,7 +151,7 @@ def test_a_local_worker_lost_too_often_fails_the_command_and_records_nothing_of_
     killer = _kill_the_reported_worker(tmp_path / "marks")
     # dev (one chunk) and test (four) of one env: five chunks on a pool of two workers.
     code = cli.main(["submit", _killable(tmp_path), "--name", "killable", "--env",
-                     "DCMotor-Fault-v0", "--public-test", "--jobs", "2", "--tier", "process",
+                     "DCMotor-Fault-v1", "--public-test", "--jobs", "2", "--tier", "process",
                      "--store", str(store), "--no-progress"])
     killer.join(timeout=5)
     assert (tmp_path / "marks" / "killed").exists()
@@ -163,7 +163,7 @@ def test_a_local_worker_lost_too_often_fails_the_command_and_records_nothing_of_
 def test_a_chunk_task_never_carries_the_secret(monkeypatch: pytest.MonkeyPatch):
     secret = "s3cret-0f-the-test-split-7f1c9a"
     monkeypatch.setenv(SECRET_ENV, secret)
-    prepared = prepare(CUSUM, "DCMotor-Fault-v0", EvalOptions(split="test", progress=False))
+    prepared = prepare(CUSUM, "DCMotor-Fault-v1", EvalOptions(split="test", progress=False))
     assert not prepared.plan.public
     assert len(prepared.tasks) == 4
     for task in prepared.tasks:
@@ -186,7 +186,7 @@ def ray_backend(ray_instance):
     backend.close()
 
 
-@pytest.mark.parametrize("env_id", ["TwoTanks-Fault-v0", "DCMotor-Fault-v0"])
+@pytest.mark.parametrize("env_id", ["TwoTanks-Fault-v1", "DCMotor-Fault-v1"])
 def test_ray_records_and_aggregates_are_byte_identical_to_local(ray_backend, env_id: str):
     local = evaluate(CUSUM, env_id, _options(jobs=2))
     on_ray = evaluate(CUSUM, env_id, _options(), backend=ray_backend)
@@ -202,8 +202,8 @@ def test_ray_from_the_cli_writes_the_same_json_as_local(ray_instance, tmp_path: 
     outputs = {}
     for backend in ("local", "ray"):
         out = tmp_path / f"{backend}.json"
-        code = cli.main(["evaluate", CUSUM, "--env", "DCMotor-Fault-v0", "--episodes", "4",
-                         "--episode-steps", "600", "--backend", backend, "--ray-address",
+        code = cli.main(["evaluate", CUSUM, "--env", "DCMotor-Fault-v1", "--episodes", "4",
+                         "--episode-steps", "1200", "--backend", backend, "--ray-address",
                          address, "--json", str(out), "--no-progress"])
         assert code == 0
         payload = json.loads(out.read_text())
@@ -213,18 +213,18 @@ def test_ray_from_the_cli_writes_the_same_json_as_local(ray_instance, tmp_path: 
 
 def test_a_detector_failure_on_a_ray_worker_has_the_local_message(ray_backend):
     spec = f"{HOSTILE / 'raises.py'}:in_predict"
-    local = evaluate(spec, "DCMotor-Fault-v0", _options())
-    on_ray = evaluate(spec, "DCMotor-Fault-v0", _options(), backend=ray_backend)
+    local = evaluate(spec, "DCMotor-Fault-v1", _options())
+    on_ray = evaluate(spec, "DCMotor-Fault-v1", _options(), backend=ray_backend)
     assert local["status"] == on_ray["status"] == "failed"
     assert on_ray["message"] == local["message"]
     assert "boom at the fourth call" in on_ray["message"]
 
 
 def test_a_lost_ray_worker_is_retried_with_the_same_results(ray_backend, tmp_path: Path):
-    expected = _scores(evaluate("baselines.reference.trivial:never_alarm", "DCMotor-Fault-v0",
+    expected = _scores(evaluate("baselines.reference.trivial:never_alarm", "DCMotor-Fault-v1",
                                 _options(tier="process")))
     killer = _kill_the_reported_worker(tmp_path / "marks")
-    run = evaluate(_killable(tmp_path), "DCMotor-Fault-v0", _options(tier="process"),
+    run = evaluate(_killable(tmp_path), "DCMotor-Fault-v1", _options(tier="process"),
                    backend=ray_backend)
     killer.join(timeout=5)
     assert (tmp_path / "marks" / "killed").exists()
@@ -238,7 +238,7 @@ def test_a_ray_worker_lost_too_often_fails_the_command_and_records_nothing_of_it
     store = tmp_path / "store" / "runs.sqlite"
     killer = _kill_the_reported_worker(tmp_path / "marks")
     code = cli.main(["submit", _killable(tmp_path), "--name", "killable", "--env",
-                     "DCMotor-Fault-v0", "--public-test", "--backend", "ray", "--tier",
+                     "DCMotor-Fault-v1", "--public-test", "--backend", "ray", "--tier",
                      "process", "--store", str(store), "--no-progress"])
     killer.join(timeout=5)
     assert (tmp_path / "marks" / "killed").exists()
@@ -248,7 +248,7 @@ def test_a_ray_worker_lost_too_often_fails_the_command_and_records_nothing_of_it
 
 
 def test_a_ray_worker_refuses_a_module_whose_bytes_differ_from_the_drivers(ray_backend):
-    prepared = prepare(CUSUM, "DCMotor-Fault-v0", _options(n_episodes=2))
+    prepared = prepare(CUSUM, "DCMotor-Fault-v1", _options(n_episodes=2))
     for task in prepared.tasks:
         task["submission_sha256"] = "0" * 64  # as if the driver had other code
     with pytest.raises(EngineError, match="differs from the driver's"):

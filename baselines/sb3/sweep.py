@@ -1,6 +1,6 @@
 """A Ray Tune sweep of the SB3 training script: algorithm x history x learning rate.
 
-    python -m baselines.sb3.sweep --env-id DCMotor-Fault-v0 --algo ppo dqn --history 8 32 \\
+    python -m baselines.sb3.sweep --env-id DCMotor-Fault-v1 --algo ppo dqn --history 8 32 \\
         --learning-rate 3e-4 1e-3 --total-timesteps 150000 --num-envs 16
 
 (``--ray-address ADDR``: the same sweep on a cluster; default ``$RAY_ADDRESS``, else a local
@@ -34,7 +34,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from baselines.sb3.train import ALGOS, SHORT_NAMES, Args, train
+import fdi_gym
+from baselines.sb3.train import ALGOS, Args, train
 
 RESULTS = Path(__file__).resolve().parent / "results"
 REPO = Path(__file__).resolve().parents[2]
@@ -59,7 +60,7 @@ def factory(env_id, observation_space, action_space):
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m baselines.sb3.sweep",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("--env-id", default="DCMotor-Fault-v0", choices=sorted(SHORT_NAMES))
+    parser.add_argument("--env-id", default="DCMotor-Fault-v1", choices=sorted(fdi_gym.SPECS))
     parser.add_argument("--algo", nargs="+", default=["ppo", "dqn"], choices=ALGOS)
     parser.add_argument("--history", nargs="+", type=int, default=[8, 32])
     parser.add_argument("--learning-rate", nargs="+", type=float, default=[3e-4, 1e-3])
@@ -220,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
             ray.shutdown()
     best_row = {**best.config, METRIC: best.metrics[METRIC]}
     official = rescore(model, args.env_id, json.dumps(best.config, sort_keys=True), work_dir)
-    name = f"sweep_{SHORT_NAMES[args.env_id]}"
+    name = f"sweep_{fdi_gym.SPECS[args.env_id].name}"
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / f"{name}.md").write_text(
         table(rows, best_row, official, command, args.env_id, wall_s, cpus))

@@ -10,6 +10,8 @@ The papers train their models on data this package regenerates from the simulato
 | `dc_motor_open_loop` | eq. (27): steps 0-999 learning, 1000-1999 testing | patan2007 §6.1 |
 | `dc_motor_closed_loop` | fault-free PI loop at 2000 rpm, 20 x 5000 steps | patan2007 §6 |
 | `dc_motor_faults` | every named DCMotor scenario, 5000 steps each | patan2007 T. 2 |
+| `three_tanks_fault_free` | fault-free PI loops, 20 x 5000 s, one rig per episode | DTS200 |
+| `three_tanks_faults` | every named ThreeTanks scenario, 5000 s each | ours |
 
 The two-tank sets carry the plant's level noise (sigma = 0.01 m, messai2005); the fault sets run
 every named scenario of the env's catalogue, ``nominal`` first (the DC motor's f11-f24 start at
@@ -20,6 +22,7 @@ Command line (``python -m fdi_gym.datasets --help``)::
     python -m fdi_gym.datasets list
     python -m fdi_gym.datasets make dc_motor_faults --seed 0 --out data/
     python -m fdi_gym.datasets make two_tanks_faults --episodes-per-scenario 5 --out data/
+    python -m fdi_gym.datasets export-minari two_tanks_faults   # a Minari data set
 
 or from Python: ``save(generate("dc_motor_open_loop", seed=0), "data/")``, ``load(path)``.
 
@@ -41,24 +44,25 @@ bytes (``tests/test_datasets.py``). Episode ``e`` is exactly the env episode
 (float32 in the env). The version in the file name is the recipe's: it changes when what a
 recipe generates changes.
 
-Why not Minari. Minari (Farama's offline-RL dataset standard) was evaluated (0.5.4) and not
-adopted: (1) its ``DataCollector`` records episodes of an *agent acting in an env*; the
-papers' data sets have no agent -- identification runs are the plant's own closed loop or the
-eq. (27) input, and a Minari "action" column would hold an arbitrary placeholder; (2) it needs
-Python >= 3.11 (fdi-gym supports 3.10) and a storage backend (``pyarrow`` or ``h5py``) on top
-of the package's numpy-only core dependencies; (3) its datasets live in a local registry
-(``~/.minari``) keyed by id, while these are plain files meant to be regenerated from a
-command. A Minari export of agent episodes (a detector acting in ``*-Fault-v0``) remains
-possible later; nothing here prevents it.
+Minari. The native format above stays the default: the papers' data sets have no agent
+(identification runs are the plant's own closed loop or the eq. (27) input), it needs nothing
+beyond numpy, and its files are regenerated from a command. For Farama's offline-RL tooling,
+``python -m fdi_gym.datasets export-minari NAME`` (the ``minari`` extra, Python >= 3.11;
+:mod:`fdi_gym.datasets.minari_export`) writes the same episodes as a Minari data set that
+``minari.load_dataset("fdi-gym/NAME-v<version>")`` loads: each episode run in the env with the
+right decision at every step as the action, the env's reward and its ground-truth infos
+(round trip byte for byte: ``tests/test_minari_export.py``).
 """
 
 from fdi_gym.datasets.generate import (
     FORMAT_NAME,
     FORMAT_VERSION,
     Dataset,
+    EpisodePlan,
     command_line,
     generate,
     load,
+    plan,
     recipe,
     save,
 )
@@ -70,10 +74,12 @@ __all__ = [
     "PLANTS",
     "RECIPES",
     "Dataset",
+    "EpisodePlan",
     "Recipe",
     "command_line",
     "generate",
     "load",
+    "plan",
     "recipe",
     "save",
 ]

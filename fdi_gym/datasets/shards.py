@@ -23,14 +23,15 @@ BACKENDS = ("local", "ray")
 RAY_SHARD_EPISODES = 64
 
 
-def simulate_shard(plant: str, scenarios: Sequence[str], seeds: Sequence[int], n_steps: int,
-                   options: Mapping[str, Any], progress: bool = False,
+def simulate_shard(plant: str, variation: str, scenarios: Sequence[str], seeds: Sequence[int],
+                   n_steps: int, options: Mapping[str, Any], progress: bool = False,
                    label: str = "") -> np.ndarray:
     """Observations ``(len(scenarios), n_steps, n_signals)`` float64 of the episodes
     ``env.reset(seed=seeds[e], options={"scenario": scenarios[e], **options})`` of the plant
-    ``plant`` (a key of :data:`~fdi_gym.datasets.recipes.PLANTS`)."""
+    ``plant`` (a key of :data:`~fdi_gym.datasets.recipes.PLANTS`) in its mode ``variation``
+    (:meth:`~fdi_gym.specs.base.PlantSpec.variation_kwargs`)."""
     plant_spec = PLANTS[plant]
-    model = plant_spec.make_plant()
+    model = plant_spec.make_plant(**plant_spec.variation_kwargs(variation))
     catalogue = plant_spec.catalogue(model)
     n_episodes = len(scenarios)
     sim = BatchSimulation(plant_spec, n_episodes, model, catalogue)
@@ -51,8 +52,8 @@ def shard_bounds(n_episodes: int, shard_episodes: int | None) -> list[tuple[int,
     return [(start, min(start + size, n_episodes)) for start in range(0, n_episodes, size)]
 
 
-def simulate(plant: str, scenarios: Sequence[str], seeds: Sequence[int], n_steps: int,
-             options: Mapping[str, Any], *, backend: str = "local",
+def simulate(plant: str, variation: str, scenarios: Sequence[str], seeds: Sequence[int],
+             n_steps: int, options: Mapping[str, Any], *, backend: str = "local",
              shard_episodes: int | None = None, ray_address: str | None = None,
              progress: bool = False, label: str = "") -> np.ndarray:
     """:func:`simulate_shard` of every episode, in shards of ``shard_episodes`` (``None``:
@@ -67,15 +68,15 @@ def simulate(plant: str, scenarios: Sequence[str], seeds: Sequence[int], n_steps
     bounds = shard_bounds(len(scenarios), shard_episodes)
     if backend == "local":
         return np.concatenate([
-            simulate_shard(plant, scenarios[a:b], seeds[a:b], n_steps, options,
+            simulate_shard(plant, variation, scenarios[a:b], seeds[a:b], n_steps, options,
                            progress and len(bounds) == 1, label) for a, b in bounds])
     from fdi_gym.distributed import connect
 
     ray, started_here = connect(ray_address)
     try:
         remote = ray.remote(num_cpus=1)(simulate_shard)
-        refs = [remote.remote(plant, list(scenarios[a:b]), seeds[a:b], n_steps, dict(options))
-                for a, b in bounds]
+        refs = [remote.remote(plant, variation, list(scenarios[a:b]), seeds[a:b], n_steps,
+                              dict(options)) for a, b in bounds]
         with tqdm(total=len(refs), desc=label, unit="shard", disable=not progress,
                   leave=False) as bar:
             pending = list(refs)

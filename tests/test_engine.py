@@ -12,6 +12,8 @@ import json
 import os
 import pickle
 import signal
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -100,6 +102,25 @@ def _killable(tmp_path: Path) -> str:
     path = tmp_path / "killable.py"
     path.write_text(KILLABLE_DETECTOR.format(marks=str(marks), test_pid=os.getpid()))
     return f"{path}:factory"
+
+
+# -- the core install ---------------------------------------------------------------------------
+def test_the_core_install_and_the_local_backend_stay_free_of_ray():
+    """Ray is the ``distributed`` extra only, pinned; nothing of the package imports it
+    unless a Ray backend is asked for."""
+    root = Path(__file__).resolve().parents[1]
+    pyproject = (root / "pyproject.toml").read_text()
+    core = pyproject.split("[project.optional-dependencies]")[0]
+    assert "ray" not in core.split("dependencies", 1)[1].split("]", 1)[0]
+    assert '"ray[tune]' in pyproject.split("distributed = [", 1)[1].split("]\n", 1)[0]
+    assert any(line.startswith("ray==") for line in
+               (root / "constraints.txt").read_text().splitlines())
+    probe = ("import sys, fdi_gym, fdi_gym.datasets.__main__, leaderboard.__main__, "
+             "leaderboard.engine, leaderboard.viewer; "
+             "print(sorted(m for m in sys.modules if m == 'ray' or m.startswith('ray.')))")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          check=True)
+    assert done.stdout.strip() == "[]"
 
 
 # -- local --------------------------------------------------------------------------------------

@@ -145,13 +145,29 @@ def _fmt(value: Any, spec: str = ".3f") -> str:
     return "-" if value is None else format(value, spec)
 
 
+def code_version() -> str:
+    """The commit the sweep runs on (``+ uncommitted changes`` when the tree is dirty)."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], cwd=REPO, capture_output=True, text=True,
+                              check=False).stdout.strip()
+
+    commit = git("rev-parse", "--short", "HEAD") or "unknown"
+    return commit + (" + uncommitted changes" if git("status", "--porcelain", "--",
+                                                     "fdi_gym", "baselines") else "")
+
+
 def table(rows: list[dict[str, Any]], best: dict[str, Any], official: dict[str, Any],
-          command: str, env_id: str, wall_s: float, cpus: int) -> str:
+          command: str, env_id: str, wall_s: float, cpus: int, ran_on: str) -> str:
+    gone = ("" if env_id in fdi_gym.SPECS else
+            f" {env_id} is no longer registered (the suite's envs now: "
+            f"{', '.join(fdi_gym.SPECS)}): these figures are that env's, kept as the record "
+            "of this sweep; rerun the command with a current `--env-id` for today's.")
     lines = [f"# SB3 sweep on {env_id} (Ray Tune)", "",
              f"Command: `{command}` ({len(rows)} trials, {cpus} CPUs, {wall_s / 60:.1f} min "
-             "of wall time). Each trial: `baselines.sb3.train` with its settings, scored at "
-             "the end on the official dev split in process (the training script's dev "
-             "evaluation). Sorted by the dev isolation score (the ranking score).", "",
+             f"of wall time), run on {ran_on}.{gone} Each trial: `baselines.sb3.train` with "
+             "its settings, scored at the end on the official dev split in process (the "
+             "training script's dev evaluation). Sorted by the dev isolation score (the "
+             "ranking score).", "",
              "| algo | history | learning rate | timesteps | dev isolation score | "
              "dev detection score | dev r_fd | dev r_td | train wall |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -182,13 +198,15 @@ def main(argv: list[str] | None = None) -> int:
         saved = json.loads(args.table_from.read_text())
         args.table_from.with_suffix(".md").write_text(table(
             saved["trials"], saved["best"], saved["official_rescore"], saved["command"],
-            saved["fixed"]["env_id"], saved["wall_s"], saved["cpus"]))
+            saved["fixed"]["env_id"], saved["wall_s"], saved["cpus"],
+            saved.get("ran_on", "an unrecorded commit")))
         return 0
     from ray import tune
 
     from fdi_gym.distributed import connect
 
     command = "python -m baselines.sb3.sweep " + shlex.join(argv)
+    ran_on = f"commit {code_version()}"
     work_dir = args.work_dir or Path(tempfile.mkdtemp(prefix="fdi-sweep-"))
     work_dir.mkdir(parents=True, exist_ok=True)
     storage = (args.storage_path or work_dir / "tune").resolve()
@@ -224,9 +242,9 @@ def main(argv: list[str] | None = None) -> int:
     name = f"sweep_{fdi_gym.SPECS[args.env_id].name}"
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / f"{name}.md").write_text(
-        table(rows, best_row, official, command, args.env_id, wall_s, cpus))
+        table(rows, best_row, official, command, args.env_id, wall_s, cpus, ran_on))
     (args.out / f"{name}.json").write_text(json.dumps(
-        {"command": command, "wall_s": wall_s, "cpus": cpus,
+        {"command": command, "ran_on": ran_on, "wall_s": wall_s, "cpus": cpus,
          "fixed": fixed_settings(args), "trials": rows, "best": best_row,
          "official_rescore": official, "args_defaults": dataclasses.asdict(Args())},
         indent=1) + "\n")

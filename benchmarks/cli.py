@@ -11,6 +11,8 @@ Each run is ``python -m leaderboard submit baselines.reference.cusum:cusum --nam
 start, imports, every env's dev and test split, the store writes. The per-run figures come
 from the store that run wrote (the run records' ``timing``: summed over chunks). With several
 checkouts the runs alternate (A, B, A, B, ...), so load from other processes hits both alike.
+The CPU time is the CLI's process tree: with ``--backend ray`` the chunks run in Ray's worker
+processes, which are not its children, so that figure leaves them out.
 """
 
 from __future__ import annotations
@@ -129,9 +131,10 @@ def main(argv: list[str] | None = None) -> int:
         walls = [r["wall_s"] for r in runs]
         print(f"{setup}: median {statistics.median(walls):.1f} s, min {min(walls):.1f} s, "
               f"max {max(walls):.1f} s over {len(walls)} runs")
-    last = results[f"{setups[-1][0]} {setups[-1][1]}"]
-    print(target_line(statistics.median(r["wall_s"] for r in last), last[0]["episodes"],
-                      last[0]["envs"]))
+    # The target is the CLI's default: the last checkout (the one under test), first backend.
+    timed = results[f"{checkouts[-1]} {backends[0]}"]
+    print(target_line(statistics.median(r["wall_s"] for r in timed), timed[0]["episodes"],
+                      timed[0]["envs"]) + f" (median of {len(timed)}, backend {backends[0]})")
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))
     return 0

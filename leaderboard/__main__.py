@@ -55,7 +55,9 @@ def _limits(args: argparse.Namespace) -> Limits:
                   processes=args.processes)
 
 
-def _add_common(parser: argparse.ArgumentParser) -> None:
+def _add_common(parser: argparse.ArgumentParser, backend: bool = True) -> None:
+    """The evaluation options; ``backend``: with ``--backend`` and ``--ray-address`` (not for
+    ``show`` and ``view``, which run one batch in process: nothing to schedule)."""
     parser.add_argument("--store", type=Path, default=None,
                         help="SQLite run store (default: $FDI_LEADERBOARD_STORE or "
                              "~/.local/share/fdi-gym/leaderboard.sqlite)")
@@ -80,12 +82,13 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tier", choices=TIERS, default=None,
                         help="isolation tier (default: the strongest available; with "
                              "--backend ray: on each worker)")
-    parser.add_argument("--backend", choices=BACKENDS, default="local",
-                        help="where the chunks run: local processes (--jobs) or Ray tasks "
-                             "(--ray-address); results do not depend on it")
-    parser.add_argument("--ray-address", default=None,
-                        help="Ray cluster for --backend ray (default: $RAY_ADDRESS, else a "
-                             "local instance)")
+    if backend:
+        parser.add_argument("--backend", choices=BACKENDS, default="local",
+                            help="where the chunks run: local processes (--jobs) or Ray "
+                                 "tasks (--ray-address); results do not depend on it")
+        parser.add_argument("--ray-address", default=None,
+                            help="Ray cluster for --backend ray (default: $RAY_ADDRESS, else "
+                                 "a local instance)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -369,7 +372,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="with --html: also draw every row's per-class picture into "
                            "HTML_files/ next to the page (slow: runs each detector again on "
                            "its worst episodes, see 'view')")
-    _add_common(show)
+    _add_common(show, backend=False)
     show.set_defaults(func=cmd_show)
 
     view = commands.add_parser(
@@ -389,7 +392,7 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--out", type=Path, required=True, help="the PNG to write")
     view.add_argument("--html", type=Path, default=None,
                       help="also an interactive self-contained page (with --env)")
-    _add_common(view)
+    _add_common(view, backend=False)
     view.set_defaults(func=cmd_view)
     return parser
 

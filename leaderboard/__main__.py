@@ -23,7 +23,13 @@ import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from fdi_gym.benchmark.splits import SPLITS, SplitError  # noqa: E402
-from leaderboard.board import build_tables, render_html, render_markdown  # noqa: E402
+from leaderboard.board import (  # noqa: E402
+    build_tables,
+    render_html,
+    render_markdown,
+    render_summary,
+    replace_summary,
+)
 from leaderboard.evaluate import (  # noqa: E402
     EvalOptions,
     default_name,
@@ -218,6 +224,13 @@ def cmd_show(args: argparse.Namespace) -> int:
     markdown = render_markdown(runs, built)
     if args.markdown:
         args.markdown.write_text(markdown + "\n")
+    if args.readme:
+        try:
+            readme = replace_summary(args.readme.read_text(), render_summary(runs, built))
+        except (OSError, ValueError) as exc:
+            print(f"error: --readme {args.readme}: {exc}", file=sys.stderr)
+            return 2
+        args.readme.write_text(readme)
     if args.pictures and not args.html:
         print("error: --pictures needs --html (the pictures go next to the page)",
               file=sys.stderr)
@@ -225,7 +238,7 @@ def cmd_show(args: argparse.Namespace) -> int:
     if args.html:
         pictures = _pictures(built, args.html, args, store) if args.pictures else None
         args.html.write_text(render_html(runs, pictures, built=built))
-    if not args.markdown and not args.html:
+    if not args.markdown and not args.html and not args.readme:
         print(markdown)
     return 0
 
@@ -323,6 +336,9 @@ def build_parser() -> argparse.ArgumentParser:
     show = commands.add_parser("show", help="render the board")
     show.add_argument("--markdown", type=Path, default=None)
     show.add_argument("--html", type=Path, default=None)
+    show.add_argument("--readme", type=Path, default=None,
+                      help="rewrite the board summary block of this file (README.md: the "
+                           "lines between its board-summary markers)")
     show.add_argument("--pictures", action="store_true",
                       help="with --html: also draw every row's per-class picture into "
                            "HTML_files/ next to the page (slow: runs each detector again on "

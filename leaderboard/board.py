@@ -360,6 +360,54 @@ def render_markdown(runs: list[dict[str, Any]],
     return "\n".join(lines)
 
 
+SUMMARY_BEGIN = "<!-- board-summary:begin (python -m leaderboard show --readme README.md) -->"
+SUMMARY_END = "<!-- board-summary:end -->"
+
+
+def render_summary(runs: list[dict[str, Any]],
+                   built: tuple[list[Table], list[str]] | None = None) -> str:
+    """The ranked tables in one compact Markdown table (detectors x envs: isolation score with
+    its interval and rank range; the privileged ceiling first), for the README. The numbers are
+    those of :func:`render_markdown` from the same tables; without ranked tables it says so."""
+    tables, _ = built or build_tables(runs)
+    ranked = [t for t in tables if t.ranked]
+    if not ranked:
+        return ("No ranked runs in the store (only test runs on secret seeds are ranked): "
+                "see [LEADERBOARD.md](LEADERBOARD.md).")
+    envs = [t.env_id for t in ranked]
+    names: list[str] = []
+    for table in ranked:
+        names += [row.name for row in table.rows if row.name not in names]
+    ceiling_name = "ceiling (privileged, never ranked)"
+
+    def cell(row: Row | None, ceiling: bool = False) -> str:
+        if row is None:
+            return "-"
+        score = _with_interval(row.estimates[RANKING_METRIC.name], RANKING_METRIC.precision)
+        return score if ceiling else f"{score} ({_rank_text(row)})"
+
+    lines = [_md_row(["detector"] + [f"`{e}`" for e in envs]),
+             "|" + "|".join("---" for _ in range(len(envs) + 1)) + "|"]
+    if any(t.ceiling is not None for t in ranked):
+        lines.append(_md_row([ceiling_name] + [cell(t.ceiling, True) for t in ranked]))
+    for name in names:
+        lines.append(_md_row([markdown_cell(name)] + [
+            cell(next((r for r in t.rows if r.name == name), None)) for t in ranked]))
+    commitments = ", ".join(f"{t.env_id} `{t.commitment[:12]}`" for t in ranked)
+    lines += ["", f"Test split on secret seeds; seed commitments: {commitments}."]
+    return "\n".join(lines)
+
+
+def replace_summary(text: str, summary: str) -> str:
+    """``text`` (a README) with the block between :data:`SUMMARY_BEGIN` and :data:`SUMMARY_END`
+    replaced by ``summary``; a clear error if the markers are missing."""
+    begin, end = text.find(SUMMARY_BEGIN), text.find(SUMMARY_END)
+    if begin < 0 or end < begin:
+        raise ValueError(f"the file has no board summary block: put the lines {SUMMARY_BEGIN!r} "
+                         f"and {SUMMARY_END!r} where the summary goes")
+    return text[:begin + len(SUMMARY_BEGIN)] + "\n" + summary + "\n" + text[end:]
+
+
 # -- HTML -----------------------------------------------------------------------------------------
 _NEGATIVE, _POSITIVE = (213, 94, 0), (0, 114, 178)  # Okabe-Ito vermillion and blue
 

@@ -12,7 +12,15 @@ import pytest
 
 from fdi_gym.benchmark.splits import SECRET_ENV, SECRET_FILE_ENV, plan_split
 from fdi_gym.metrics import Decisions, episode_values, summarise_values
-from leaderboard.board import build_tables, render_html, render_markdown
+from leaderboard.board import (
+    SUMMARY_BEGIN,
+    SUMMARY_END,
+    build_tables,
+    render_html,
+    render_markdown,
+    render_summary,
+    replace_summary,
+)
 from leaderboard.evaluate import PRIVILEGED_TIER, SCORING_VERSION, episode_records
 
 ENV = "TwoTanks-Fault-v1"
@@ -204,3 +212,31 @@ def test_the_html_board_publishes_no_scenario_of_a_secret_split() -> None:
         if record["fault_class"]:
             assert record["scenario"] not in page
     assert any(r["scenario"] in page for r in runs[1]["episodes"] if r["fault_class"])
+
+
+def test_readme_summary_has_the_ranked_numbers_of_the_board() -> None:
+    test, env = _plan("test")
+    dev, _ = _plan("dev")
+    runs = [fake_run("strong", test, env, decisions(test, 0.9, seed=1)),
+            fake_run("evil|name", test, env, decisions(test, 0.4, seed=2)),
+            fake_run("dev-only", dev, env, decisions(dev, 1.0)),
+            fake_run("oracle", test, env, decisions(test, 0.95), tier=PRIVILEGED_TIER)]
+    built = build_tables(runs)
+    summary = render_summary(runs, built)
+    section = _ranked_section(render_markdown(runs, built))
+    lines = summary.splitlines()
+    assert lines[2].startswith("| ceiling (privileged, never ranked) |")
+    assert "dev-only" not in summary  # only ranked tables
+    assert "evil\\|name" in summary  # escaped: cannot end the cell
+    for row in built[0][0].rows:
+        score = row.estimates["isolation_score"]
+        low, high = f"{score.low:.3f}", f"{score.high:.3f}"
+        assert f"{score.value:.3f} [{low}, {high}]" in summary
+        assert f"{score.value:.3f} [{low}, {high}]" in section
+    readme = f"intro\n{SUMMARY_BEGIN}\nstale\n{SUMMARY_END}\nrest\n"
+    replaced = replace_summary(readme, summary)
+    assert "stale" not in replaced and summary in replaced
+    assert replace_summary(replaced, summary) == replaced  # idempotent
+    with pytest.raises(ValueError, match="board summary block"):
+        replace_summary("no markers here", summary)
+    assert "No ranked runs" in render_summary(runs[2:3])

@@ -1,6 +1,6 @@
 """Train a PPO or DQN fault detector on an fdi-gym env (CleanRL-style: one readable script).
 
-    python -m baselines.sb3.train --algo ppo --env-id TwoTanks-Fault-v1 --total-timesteps 4000000
+    python -m baselines.sb3.train --algo dqn --env-id TwoTanks-Fault-v1 --total-timesteps 2000000
 
 The policy is a feed-forward ``MlpPolicy`` on a window of the last ``history`` samples, through
 a fixed linear feature map (standardised samples and step-to-step differences,
@@ -8,19 +8,35 @@ a fixed linear feature map (standardised samples and step-to-step differences,
 is a plain SB3 model on the raw window (what the leaderboard's safe loader rebuilds;
 :mod:`baselines.sb3.submission` feeds it the window).
 
-``gamma = 0`` by default: a detector's decision never changes the plant, so the next
-observation does not depend on the action and the return-maximising policy maximises each
-step's expected reward -- a contextual bandit; discounting future rewards would only add
-variance (the value of the future does not depend on today's action).
+The env reward is the ranking score's terms step by step (``fdi_gym.metrics.score.RewardSchedule``:
+``+1`` for the right class inside the detection window after the onset, a charge for every alarm
+before the onset and in fault-free episodes, 0 elsewhere). Each step's reward depends on that
+step's decision and the hidden truth only, and no decision changes the plant or ends the
+episode: the observations that follow do not depend on the action. So for *every* gamma
+``Q(s, a) = r(s, a) + gamma * E[V(s') | s]`` with a second term that is the same for every
+action, and the best policy maximises each step's expected reward. The window in the reward does
+not change that (it makes the reward depend on the time since the onset, which the window of
+samples shows, not on past decisions). ``gamma = 0`` (the default) drops the action-independent
+term, which would only add bootstrapping noise to every action's estimate -- a contextual bandit.
+For the same reason exploration costs nothing here: the states visited do not depend on the
+behaviour policy, so DQN's epsilon only sets how the replay data spread over the actions.
 
-Outputs (``--out-dir``, default ``baselines/sb3``): ``models/<algo>_<env>.zip`` (folded),
-``logs/<algo>_<env>.json`` (args, command, seed, wall time, the feature statistics, every dev
-evaluation), ``results/<algo>_<env>_learning_curve.png``.
+Selection: every ``eval_every`` env steps the policy is scored on the dev split (the ranking
+score, :mod:`baselines.sb3.evaluation`); the saved model is the evaluation with the best dev
+ranking score (never the test split), and the saved (folded) zip is scored once more on dev
+through the leaderboard's loader (``committed_dev`` in the log: what ``python -m leaderboard
+evaluate ... --split dev`` reports for it).
+
+Outputs (``--out-dir``, default ``baselines/sb3``): ``models/<name>.zip`` (folded),
+``logs/<name>.json`` (args, command, seed, wall time, the feature statistics, every dev
+evaluation, the selected one), ``results/<name>_learning_curve.png``; ``<name>`` is
+``--run-name`` or ``<algo>_<env>``.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import importlib.util
 import json
@@ -31,6 +47,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch
 from stable_baselines3 import DQN, PPO
@@ -38,11 +55,15 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import VecMonitor
 
 import fdi_gym
-from baselines.sb3.evaluation import evaluate_split
+from baselines.sb3.evaluation import detector_policy, evaluate_split
 from baselines.sb3.features import ScaledWindowVecEnv, WindowScaling, fit_scaling, fold_scaling
+from baselines.sb3.submission import load_windowed
 from baselines.sb3.vec_env import FaultDetectionSB3VecEnv
 
 ALGOS = ("ppo", "dqn")
+#: Types of the ``Args`` fields whose default is None.
+OPTIONAL_TYPES = {"eval_episodes": int, "tensorboard_log": str, "run_name": str,
+                  "learning_rate_final": float}
 DEFAULT_OUT = Path(__file__).resolve().parent
 
 
@@ -63,8 +84,10 @@ class Args:
     num_envs: int = 64
     """sub-envs of the native vector env"""
     gamma: float = 0.0
-    """discount; 0 = contextual bandit (actions do not affect the plant)"""
+    """discount; 0 = contextual bandit (actions do not affect the plant, see the docstring)"""
     learning_rate: float = 3e-4
+    learning_rate_final: float | None = None
+    """if set, the learning rate falls linearly from learning_rate to this over the run"""
     net_arch: list[int] = field(default_factory=lambda: [256, 256])
     """hidden layer widths (ReLU)"""
     # PPO
@@ -108,9 +131,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
             parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=default)
         elif isinstance(default, list):
             parser.add_argument(flag, type=int, nargs="+", default=default)
-        elif f.name in ("eval_episodes", "tensorboard_log", "run_name"):
-            parser.add_argument(flag, type=int if f.name == "eval_episodes" else str,
-                                default=default)
+        elif f.name in OPTIONAL_TYPES:
+            parser.add_argument(flag, type=OPTIONAL_TYPES[f.name], default=default)
         else:
             parser.add_argument(flag, type=type(default), default=default)
     args = Args(**vars(parser.parse_args(argv)))
@@ -148,7 +170,8 @@ class ProgressBarCallback(BaseCallback):
 
 class DevEvalCallback(BaseCallback):
     """Every ``every`` env steps: the benchmark's indices on the dev split (not the reward),
-    printed, logged (TensorBoard keys ``dev/...``) and kept in :attr:`history`."""
+    printed, logged (TensorBoard keys ``dev/...``) and kept in :attr:`history`; the policy's
+    weights at the best dev ranking score so far are kept in :attr:`best_state`."""
 
     def __init__(self, env_id: str, scaling: WindowScaling, transform: Any, every: int,
                  n_episodes: int | None) -> None:
@@ -156,6 +179,8 @@ class DevEvalCallback(BaseCallback):
         self.env_id, self.scaling, self.transform = env_id, scaling, transform
         self.every, self.n_episodes = every, n_episodes
         self.history: list[dict[str, Any]] = []
+        self.best: dict[str, Any] | None = None
+        self.best_state: dict[str, Any] | None = None
         self._next = every if every > 0 else None
         self._start = time.perf_counter()
         self._rewards: list[float] = []
@@ -191,6 +216,10 @@ class DevEvalCallback(BaseCallback):
         }
         self._rewards = []
         self.history.append(record)
+        score = record["isolation_score"]
+        if score is not None and (self.best is None or score > self.best["isolation_score"]):
+            self.best = record
+            self.best_state = copy.deepcopy(policy.state_dict())
         for key, value in record.items():
             if key != "timesteps" and value is not None:
                 self.logger.record(f"dev/{key}", value)
@@ -208,7 +237,14 @@ def fmt(value: float | None) -> str:
 
 def make_model(args: Args, venv: Any) -> PPO | DQN:
     policy_kwargs = {"net_arch": list(args.net_arch), "activation_fn": torch.nn.ReLU}
-    common = {"learning_rate": args.learning_rate, "gamma": args.gamma, "seed": args.seed,
+    learning_rate: Any = args.learning_rate
+    if args.learning_rate_final is not None:
+        start, end = args.learning_rate, args.learning_rate_final
+
+        def learning_rate(progress_remaining: float) -> float:  # SB3: 1 at the start, 0 at the end
+            return end + (start - end) * progress_remaining
+
+    common = {"learning_rate": learning_rate, "gamma": args.gamma, "seed": args.seed,
               "policy_kwargs": policy_kwargs, "tensorboard_log": args.tensorboard_log,
               "device": "cpu", "verbose": 0}
     if args.algo == "ppo":
@@ -236,7 +272,17 @@ def save_folded(model: PPO | DQN, args: Args, scaling: WindowScaling, path: Path
     raw_env.close()
 
 
-def plot_curve(history: list[dict[str, Any]], title: str, path: Path) -> None:
+def evaluate_saved(path: Path, env_id: str, n_episodes: int | None) -> dict[str, Any]:
+    """The dev-split macro indices of the saved zip, loaded and driven as the leaderboard does
+    (:func:`baselines.sb3.submission.load_windowed`, one sample per step)."""
+    single = gym.make(env_id).unwrapped
+    detector = load_windowed(path.read_bytes(), single.observation_space, single.action_space)
+    result = evaluate_split(detector_policy(detector), env_id, 1, "dev", n_episodes)
+    return {key: result["macro"][key] for key in ("isolation_score", "detection_score", "r_fd",
+                                                   "isolation_accuracy", "t_dt_median")}
+
+
+def plot_curve(history: list[dict[str, Any]], selected: int, title: str, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -244,6 +290,7 @@ def plot_curve(history: list[dict[str, Any]], title: str, path: Path) -> None:
 
     steps = [h["timesteps"] / 1e6 for h in history]
     fig, ax = plt.subplots(figsize=(7, 4))
+    ax.axvline(selected / 1e6, color="black", ls=":", lw=1, label="selected (best dev score)")
     for key, label in [("isolation_score", "dev isolation score (ranking)"),
                        ("detection_score", "dev detection score"),
                        ("r_fd", "dev r_fd"),
@@ -276,25 +323,33 @@ def train(args: Args, command: str | None = None) -> dict[str, Any]:
     if args.progress_bar:
         callbacks.append(ProgressBarCallback(args.total_timesteps))
     model.learn(args.total_timesteps, callback=CallbackList(callbacks))
-    train_s = time.perf_counter() - start
     evaluator.model = model
     if not evaluator.history or evaluator.history[-1]["timesteps"] != model.num_timesteps:
         evaluator.evaluate()
+    train_s = time.perf_counter() - start
+    # Model selection on the dev split: the weights of the best evaluation.
+    assert evaluator.best is not None and evaluator.best_state is not None
+    model.policy.load_state_dict(evaluator.best_state)
     name = args.run_name or f"{args.algo}_{fdi_gym.SPECS[args.env_id].name}"
     out = Path(args.out_dir)
     model_path = out / "models" / f"{name}.zip"
     save_folded(model, args, scaling, model_path)
+    committed = evaluate_saved(model_path, args.env_id, args.eval_episodes)
     log = {
         "name": name, "command": command, "args": dataclasses.asdict(args),
         "train_wall_s": round(train_s, 1),
         "total_wall_s": round(time.perf_counter() - start, 1),
         "timesteps": int(model.num_timesteps), "scaling": scaling.to_json(),
-        "dev_history": evaluator.history, "model": str(model_path),
+        "dev_history": evaluator.history,
+        "selected": {"timesteps": evaluator.best["timesteps"],
+                     "rule": "best dev isolation score (the ranking score) over the evaluations"},
+        "committed_dev": committed, "model": str(model_path),
         "versions": {"torch": torch.__version__, "numpy": np.__version__},
     }
     (out / "logs").mkdir(parents=True, exist_ok=True)
     (out / "logs" / f"{name}.json").write_text(json.dumps(log, indent=1) + "\n")
-    plot_curve(evaluator.history, f"{args.algo.upper()} on {args.env_id} (seed {args.seed})",
+    plot_curve(evaluator.history, evaluator.best["timesteps"],
+               f"{args.algo.upper()} on {args.env_id} (seed {args.seed})",
                out / "results" / f"{name}_learning_curve.png")
     venv.close()
     return log
@@ -304,9 +359,10 @@ def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     args = parse_args(argv)
     log = train(args, "python -m baselines.sb3.train " + shlex.join(argv))
-    last = log["dev_history"][-1]
-    print(f"saved {log['model']}: dev isolation score {fmt(last['isolation_score'])}, "
-          f"detection score {fmt(last['detection_score'])}, wall {log['total_wall_s']} s")
+    committed = log["committed_dev"]
+    print(f"saved {log['model']} (from {log['selected']['timesteps']} steps): dev isolation "
+          f"score {fmt(committed['isolation_score'])}, detection score "
+          f"{fmt(committed['detection_score'])}, wall {log['total_wall_s']} s")
 
 
 if __name__ == "__main__":

@@ -41,7 +41,8 @@ def _windows(env_id: str, n_steps: int = 300) -> np.ndarray:
 @pytest.mark.parametrize(("algo", "env_id"), [("ppo", "TwoTanks-Fault-v1"),
                                               ("dqn", "DCMotor-Fault-v1")])
 def test_train_save_safe_load(tmp_path: Path, algo: str, env_id: str) -> None:
-    log = train(_tiny_args(algo, env_id, tmp_path), command="pytest")
+    args = dataclasses.replace(_tiny_args(algo, env_id, tmp_path), eval_every=128)
+    log = train(args, command="pytest")
     zip_path = Path(log["model"])
     assert zip_path.exists() and zip_path.stat().st_size < 2_000_000
     saved = json.loads((tmp_path / "logs" / f"{log['name']}.json").read_text())
@@ -50,6 +51,13 @@ def test_train_save_safe_load(tmp_path: Path, algo: str, env_id: str) -> None:
     assert set(record) >= {"isolation_score", "detection_score", "r_td", "r_fd",
                            "t_dt_median", "isolation_accuracy"}
     assert (tmp_path / "results" / f"{log['name']}_learning_curve.png").stat().st_size > 0
+    # Selection on dev: the saved weights are those of the best evaluation, and the saved zip
+    # was scored on dev through the leaderboard's loader.
+    scores = [h["isolation_score"] for h in saved["dev_history"]]
+    assert len(scores) == 2
+    assert saved["selected"]["timesteps"] == saved["dev_history"][int(np.argmax(scores))][
+        "timesteps"]
+    assert set(saved["committed_dev"]) >= {"isolation_score", "detection_score", "r_fd"}
 
     windows = _windows(env_id)
     single = gym.make(env_id).unwrapped

@@ -1,6 +1,6 @@
 """Regenerate ``baselines/sb3/RESULTS.md`` from the committed models and their training logs.
 
-    python -m baselines.sb3.report            # about 10 min on a shared core
+    python -m baselines.sb3.report --jobs 2   # the envs in 2 processes
 
 For every env with committed models (:data:`baselines.sb3.submission.MODELS`) it runs, on the
 dev split (never the test split), the committed DQN and PPO zips through their leaderboard
@@ -26,6 +26,7 @@ import json
 import math
 import subprocess
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -64,17 +65,21 @@ FINDINGS = """\
   13-17 Q heads has to learn it from its own samples).
 * **Exploration is free, so DQN explores a lot.** The states visited do not depend on the
   behaviour policy, so epsilon only decides how the replay data spread over the actions:
-  epsilon falls from 1 to 0.2 over the first half of the run and stays there, so every class
+  epsilon falls from 1 to 0.2 over the first 40 % of the run and stays there, so every class
   keeps being tried in every state (PPO's failure mode, below, is a class that stops being
   sampled).
 * **A window, not a recurrent policy** (the safe loader rebuilds `MlpPolicy` only): 128 samples
-  for the two tanks (a blocked valve shows only while its command differs), 200 for the DC
-  motor (the tachometer dropout repeats every 200 steps) and the three tanks (slow leaks and
-  drifts).
-* **Selection on dev.** Each run is scored on the 128-episode dev split every 250 k env steps
-  and the saved model is the best evaluation. The dev scores above are therefore optimistic
-  by the selection (the best of several noisy evaluations); the test split, which the lead
-  publishes on the board, has no such bias.
+  for the two tanks (a blocked valve shows only while its command differs) and, untuned, for
+  the three tanks; 200 for the DC motor (the tachometer dropout repeats every 200 steps). The
+  windows were chosen on the v0 envs' dev split; this round did not tune them again.
+* **A limited budget, one dev evaluation per run.** This round had about 75 minutes of wall
+  time for all six runs on the shared 2-core machine (two runs at a time under `nice -n 10`,
+  each getting a fraction of a core), so every run has far fewer env steps than the v0 models
+  had (the table above has the steps) and is scored on the 128-episode dev split once, at its
+  end (`--eval-every 0`): an evaluation of the whole dev split costs as much as several
+  hundred thousand training steps. So there was no choice among checkpoints, and the dev
+  scores carry no checkpoint-selection bias (only that of the v0-era design choices above);
+  the learning curves are single points. These are budget-limited models, not converged ones.
 * **A decaying learning rate** (3e-4 to 3e-5) damps the evaluation-to-evaluation swings of
   the greedy policy: with 13-17 nearly equal Q-values, small changes flip many decisions.
 
@@ -89,8 +94,9 @@ FINDINGS = """\
   episodes; the learned detectors have no such calibration.
 * **Sparse learning signal.** Only the detection window after the onset pays for the right
   class: about a tenth of a faulty episode, split over 12-16 classes and spread over the actions
-  by exploration. Each class is paid in a few hundred to a few thousand replay samples per
-  run; the per-class table shows which classes the budget sufficed for.
+  by exploration, and DQN learns an action's value only from the samples where it was taken.
+  With this round's budget each class gets a small share of the replay data; the per-class
+  table shows which classes it sufficed for.
 * **What a window cannot see.** A feed-forward policy on a fixed window forgets: a sensor bias
   or a blocked actuator that the closed loop compensates leaves the window's view a few
   hundred steps after its onset, and a slow drift or leak may not be visible before the
@@ -265,13 +271,15 @@ def markdown(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def build(n_episodes: int | None = None) -> dict[str, Any]:
+def build(n_episodes: int | None = None, jobs: int = 1) -> dict[str, Any]:
     envs = [env_id for env_id in fdi_gym.SPECS
             if any((algo, env_id) in submission.MODELS for algo in ALGOS)]
     report: dict[str, Any] = {"git": git_head(), "date": time.strftime("%Y-%m-%d"),
                               "envs": {}, "training": []}
-    for env_id in envs:
-        runs = run_detectors(env_id, n_episodes)
+    # The envs' runs are independent (each is deterministic): one process per env, up to jobs.
+    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
+        env_runs = list(pool.map(run_detectors, envs, [n_episodes] * len(envs)))
+    for env_id, runs in zip(envs, env_runs, strict=True):
         report["envs"][env_id] = summarise_env(env_id, runs)
         for algo in ALGOS:
             if (algo, env_id) not in submission.MODELS:
@@ -301,8 +309,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--json", type=Path, default=HERE / "results" / "dev_report.json")
     parser.add_argument("--n-episodes", type=int, default=None,
                         help="a smaller dev plan (a quick check; skips the log comparison)")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="processes (one env each); the results do not depend on it")
     args = parser.parse_args(argv)
-    report = build(args.n_episodes)
+    report = build(args.n_episodes, args.jobs)
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(report, indent=1) + "\n")
     args.out.write_text(markdown(report) + "\n")

@@ -38,7 +38,7 @@ class Reference:
 
 
 #: The envs with committed SB3 models.
-SB3_ENVS = ("TwoTanks-Fault-v1", "DCMotor-Fault-v1")
+SB3_ENVS = ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0")
 
 REFERENCES: tuple[Reference, ...] = (
     Reference("always-alarm", "baselines.reference.trivial:always_alarm",
@@ -53,16 +53,17 @@ REFERENCES: tuple[Reference, ...] = (
     Reference("dynamic-nn-patan2007", "baselines.dynamic_nn:make_detector",
               ("DCMotor-Fault-v1",),
               source="patan2007 dynamic neural network detector (baselines/dynamic_nn)"),
-    # The SB3 rows run where models are committed (baselines/sb3/submission.py MODELS): the
-    # three-tank models come with the next round of SB3 training.
+    # The SB3 rows run where models are committed (baselines/sb3/submission.py MODELS).
     Reference("sb3-dqn", "baselines.sb3.submission:dqn", SB3_ENVS,
               source="stable-baselines3 DQN on a window of samples (baselines/sb3)",
-              training_logs={"TwoTanks-Fault-v1": "baselines/sb3/logs/dqn_two_tanks_h128.json",
-                             "DCMotor-Fault-v1": "baselines/sb3/logs/dqn_dc_motor_h200.json"}),
+              training_logs={"TwoTanks-Fault-v1": "baselines/sb3/logs/dqn_two_tanks.json",
+                             "DCMotor-Fault-v1": "baselines/sb3/logs/dqn_dc_motor.json",
+                             "ThreeTanks-Fault-v0": "baselines/sb3/logs/dqn_three_tanks.json"}),
     Reference("sb3-ppo", "baselines.sb3.submission:ppo", SB3_ENVS,
               source="stable-baselines3 PPO on a window of samples (baselines/sb3)",
               training_logs={"TwoTanks-Fault-v1": "baselines/sb3/logs/ppo_two_tanks.json",
-                             "DCMotor-Fault-v1": "baselines/sb3/logs/ppo_dc_motor.json"}),
+                             "DCMotor-Fault-v1": "baselines/sb3/logs/ppo_dc_motor.json",
+                             "ThreeTanks-Fault-v0": "baselines/sb3/logs/ppo_three_tanks.json"}),
 )
 
 

@@ -15,16 +15,8 @@ from baselines.sb3.evaluation import evaluate_split
 from leaderboard.evaluate import EvalOptions, evaluate
 from leaderboard.sandbox import Limits
 
-#: Envs whose models are not trained yet (the maintainers train every SB3 model in one go).
-UNTRAINED = {"ThreeTanks-Fault-v0": "the three-tank models are trained with the next round of "
-                                    "SB3 training (issue 12 item 5); then this xfail must go and "
-                                    "the env joins SB3_ENVS in leaderboard/references.py"}
 
-
-@pytest.mark.parametrize("env_id", [
-    pytest.param(env_id, marks=[pytest.mark.xfail(strict=True, reason=UNTRAINED[env_id])]
-                 if env_id in UNTRAINED else [])
-    for env_id in fdi_gym.SPECS])
+@pytest.mark.parametrize("env_id", list(fdi_gym.SPECS))
 def test_every_env_has_both_algos_committed(env_id: str) -> None:
     assert {algo for algo, env in submission.MODELS if env == env_id} == {"ppo", "dqn"}
 
@@ -50,7 +42,8 @@ def test_factory_refuses_unknown_env() -> None:
 
 
 @pytest.mark.parametrize(("algo", "env_id"), [("ppo", "TwoTanks-Fault-v1"),
-                                              ("dqn", "DCMotor-Fault-v1")])
+                                              ("dqn", "DCMotor-Fault-v1"),
+                                              ("dqn", "ThreeTanks-Fault-v0")])
 def test_leaderboard_equals_training_evaluation(algo: str, env_id: str) -> None:
     """Two full dev episodes (nominal and class 1) through the sandbox: the same indices as
     the in-process evaluation with the env's history window."""

@@ -35,18 +35,21 @@ MODEL_DIR = Path(__file__).resolve().parent / "models"
 
 #: (algo, env id) -> (zip file in MODEL_DIR, its SHA-256).
 MODELS: dict[tuple[str, str], tuple[str, str]] = {
-    ("ppo", "TwoTanks-Fault-v1"): (
-        "ppo_two_tanks.zip", "46561a47c1d9dca5e7114e7d6778f92139f039916e84da243d101aee5b3cfe39"),
-    # history 128 (not 32): a blocked valve shows only while its command differs (RESULTS.md).
+    # history 128: a blocked valve shows only while its command differs (RESULTS.md).
     ("dqn", "TwoTanks-Fault-v1"): (
-        "dqn_two_tanks_h128.zip",
-        "49a097ca20588ed19347be7a88b3eedfc6b9a5a2de1d09461c78fb4ea90394ee"),
-    ("ppo", "DCMotor-Fault-v1"): (
-        "ppo_dc_motor.zip", "4cb93698a084980a0c4389ef54d9e31ac34dd7b04eb99b9284c348fc7a921fe8"),
-    # history 200 (not 32): a tachometer dropout repeats every 200 steps (see RESULTS.md).
+        "dqn_two_tanks.zip", "b96488551d48abc34462b566dbafe9c3f08b149df65b5243c148ad6c927b220b"),
+    ("ppo", "TwoTanks-Fault-v1"): (
+        "ppo_two_tanks.zip", "6e2eb545590505176b213718a0fa8cac950ecf093a9e5349eeaa26ba4b0718d2"),
+    # history 200: a tachometer dropout repeats every 200 steps (RESULTS.md).
     ("dqn", "DCMotor-Fault-v1"): (
-        "dqn_dc_motor_h200.zip",
-        "94017d869d8c9c8437fb5b604ebc1a74c7912a7a4f73b1ee0613197d3970665e"),
+        "dqn_dc_motor.zip", "7e89d7fe4d81702320eaab3647f286ca30e8c05e9b6da5f705165cb7870b7057"),
+    ("ppo", "DCMotor-Fault-v1"): (
+        "ppo_dc_motor.zip", "4cf5199d7dab33bc20eb03b4e47dbfbf9d947809a3f32531fe195ffe2dc89976"),
+    # history 128, the two tanks' window (not tuned for the three tanks).
+    ("dqn", "ThreeTanks-Fault-v0"): (
+        "dqn_three_tanks.zip", "35587a145b074ada2579be375d19bb80e12ce1d07e2348f30744c739b922ac4f"),
+    ("ppo", "ThreeTanks-Fault-v0"): (
+        "ppo_three_tanks.zip", "b7f1f3cb8f793daa0b418da39fba35ed7d4ea91e206728e1ecc5d10c50888ace"),
 }
 
 

@@ -85,27 +85,40 @@ FINDINGS = """\
 
 ## Where the learned detectors fall short, and why
 
-* **False alarms decide the score.** The reward charges every alarm before the onset and in
-  fault-free episodes at the score's rate, so an alarm pays only when the window makes the
-  right class more likely than the charge it risks. The learned Q-values (and PPO's
-  probabilities) are noisy estimates of that balance: the greedy choice over many heads picks
-  whichever is overestimated, and in windows that look fault-free an alarm head that is a
-  little too high means a false alarm. CUSUM's thresholds are calibrated on fault-free
-  episodes; the learned detectors have no such calibration.
+All six are below CUSUM on every env (the "- CUSUM" intervals exclude 0); these are
+budget-limited runs (the training table), and the shortfalls below are what the tables show.
+
+* **PPO never alarms.** All three PPO runs ended at the never-alarm policy (score exactly 0,
+  no alarm in any episode). Every alarm outside the detection window is charged and only the
+  right class inside it pays, so early in training "no alarm" has the best expected reward in
+  almost every window; on-policy PPO moves its probability mass there faster than it finds the
+  right class in the few windows that pay, and once a class is no longer sampled it gets no
+  gradient. Its entropy bonus (the default 0.01) did not keep the classes alive within this
+  budget. DQN's epsilon-greedy replay keeps estimating every action, which is why it learned
+  some classes.
+* **DQN alarms in every fault-free episode, and late.** Its r_fd is low, but the
+  fault-free-alarm column shows at least one alarm in each fault-free episode: with 13-17
+  nearly equal Q-values, a head that is a little overestimated in some fault-free window wins
+  the greedy choice there. CUSUM's thresholds are calibrated on fault-free episodes; the
+  learned detectors have no such calibration. Its median first detection comes long after the
+  detection window (CUSUM's is inside it): with gamma 0 an alarm after the window is neither
+  paid nor charged, so nothing pushes it to be early except the few samples inside the window.
+* **What it learned: the abrupt, large signatures.** DQN scores on the classes whose window
+  changes at once and a lot -- a stopped pump and frozen level sensors (two tanks), a closed V1,
+  the clogged pipes and worn pumps (three tanks, where CUSUM reports the worn pumps as leaks
+  and DQN does better than it), the large negative torque fault and the dropout (DC motor) --
+  and is at or below 0 on most biases, on the drifts, the leaks and the DC motor's tachometer
+  gain faults (where CUSUM is strong). Likely reason (not tested here): a gain error of a few
+  percent or a slow drift changes the window little against the per-episode parameter spread
+  and disturbances of the v1 plants, and learning it from a sparse reward needs far more
+  samples than this budget had.
 * **Sparse learning signal.** Only the detection window after the onset pays for the right
-  class: about a tenth of a faulty episode, split over 12-16 classes and spread over the actions
+  class: a small part of a faulty episode, split over 12-16 classes and spread over the actions
   by exploration, and DQN learns an action's value only from the samples where it was taken.
-  With this round's budget each class gets a small share of the replay data; the per-class
-  table shows which classes it sufficed for.
 * **What a window cannot see.** A feed-forward policy on a fixed window forgets: a sensor bias
   or a blocked actuator that the closed loop compensates leaves the window's view a few
-  hundred steps after its onset, and a slow drift or leak may not be visible before the
-  detection window ends. CUSUM integrates over the whole episode. A detector with memory
-  (recurrent, or a latch) would be needed; the safe loader has no recurrent policy.
-* **PPO against DQN.** On-policy PPO learns a class only by sampling it in the right state;
-  once "no alarm" dominates (every alarm costs outside the window), the entropy of the classes
-  it has not yet found right collapses and they are never tried again, so PPO ends with a
-  subset of the classes. DQN's epsilon-greedy replay keeps estimating every action.
+  hundred steps after its onset. CUSUM integrates over the whole episode. A detector with
+  memory (recurrent, or a latch) would be needed; the safe loader has no recurrent policy.
 """
 
 
@@ -311,10 +324,18 @@ def main(argv: list[str] | None = None) -> None:
                         help="a smaller dev plan (a quick check; skips the log comparison)")
     parser.add_argument("--jobs", type=int, default=1,
                         help="processes (one env each); the results do not depend on it")
+    parser.add_argument("--render-only", action="store_true",
+                        help="rewrite RESULTS.md from the --json of an earlier run (new prose, "
+                             "same numbers and commit) without running anything")
     args = parser.parse_args(argv)
-    report = build(args.n_episodes, args.jobs)
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(report, indent=1) + "\n")
+    if args.render_only:
+        if not args.json.exists():
+            parser.error(f"--render-only needs the JSON of an earlier run; {args.json} is missing")
+        report = json.loads(args.json.read_text())
+    else:
+        report = build(args.n_episodes, args.jobs)
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=1) + "\n")
     args.out.write_text(markdown(report) + "\n")
     print(f"wrote {args.out} and {args.json}")
 

@@ -77,6 +77,21 @@ def test_lm_mask_freezes_parameters_and_per_sample_jacobian_matches(tiny_problem
     assert result.cost < result.cost_history[0]
 
 
+def test_per_sample_jacobian_of_a_multi_output_model_matches_jacrev(tiny_problem):
+    x, _, start = tiny_problem
+
+    def two_outputs(p: torch.Tensor, xi: torch.Tensor) -> torch.Tensor:
+        return torch.stack([tiny_net(p, xi[None])[0], torch.sin(tiny_net(p, xi[None])[0])])
+
+    targets = torch.zeros(len(x), 2, dtype=torch.float64)
+    residual_fn, jacobian_fn = per_sample_residuals(two_outputs, x, targets)
+    assert residual_fn(start).shape == (2 * len(x),)  # sample-major
+    assert torch.allclose(residual_fn(start)[1::2], torch.sin(residual_fn(start)[::2]))
+    assert torch.allclose(jacobian_fn(start), jacrev(residual_fn)(start), atol=1e-12)
+    with pytest.raises(ValueError, match=r"\(N, n_out\)"):
+        per_sample_residuals(two_outputs, x, torch.zeros(len(x), 2, 1, dtype=torch.float64))
+
+
 def test_lm_rejects_bad_arguments():
     with pytest.raises(ValueError, match="1-D floating-point"):
         levenberg_marquardt(lambda p: p, torch.zeros(2, 2, dtype=torch.float64))

@@ -64,24 +64,29 @@ def per_sample_residuals(
     """Residual and Jacobian functions for a static model fitted sample by sample.
 
     ``model_fn(params, x)`` maps parameters ``(p,)`` and ONE input row ``x`` to a scalar
-    prediction. The residuals are ``model(x_n) - y_n``; the Jacobian rows are per-sample
-    gradients from ``vmap(grad(...))``, about 20x faster than :func:`torch.func.jacfwd` through
-    the batched model for a 185-weight net on 5000 samples (one core), because each row only
-    needs one backward pass of one sample.
+    prediction (``targets`` ``(N,)``) or to ``n_out`` predictions (``targets`` ``(N, n_out)``).
+    The residuals are ``model(x_n) - y_n``, flattened sample-major; the Jacobian rows are
+    per-sample derivatives from ``vmap(grad(...))`` (scalar) or ``vmap(jacrev(...))`` (several
+    outputs). Each row then needs one backward pass of one sample: about 20x faster than
+    :func:`torch.func.jacfwd` through the batched model for a 185-weight net on 5000 samples,
+    and about 90x faster than :func:`torch.func.jacrev` through it for the 174-weight
+    classifier of ``baselines.dynamic_nn`` on 1100 samples x 4 outputs (which builds one
+    backward pass of the whole batch per residual); the Jacobians are the same numbers.
     """
-    if inputs.shape[0] != targets.shape[0] or targets.ndim != 1:
+    if inputs.shape[0] != targets.shape[0] or targets.ndim not in (1, 2):
         raise ValueError(
-            f"inputs (N, ...) and targets (N,) must share N, got {tuple(inputs.shape)} and "
-            f"{tuple(targets.shape)}"
+            f"inputs (N, ...) and targets (N,) or (N, n_out) must share N, got "
+            f"{tuple(inputs.shape)} and {tuple(targets.shape)}"
         )
     batched = vmap(model_fn, in_dims=(None, 0))
-    per_sample_grad = vmap(grad(model_fn), in_dims=(None, 0))
+    derivative = grad(model_fn) if targets.ndim == 1 else jacrev(model_fn)
+    per_sample = vmap(derivative, in_dims=(None, 0))
 
     def residual_fn(params: torch.Tensor) -> torch.Tensor:
-        return batched(params, inputs) - targets
+        return (batched(params, inputs) - targets).reshape(-1)
 
     def jacobian_fn(params: torch.Tensor) -> torch.Tensor:
-        return per_sample_grad(params, inputs)
+        return per_sample(params, inputs).reshape(-1, params.shape[0])
 
     return residual_fn, jacobian_fn
 

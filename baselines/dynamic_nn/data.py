@@ -1,5 +1,13 @@
-"""Episodes of ``DCMotor-Fault-Paper-v1`` (patan2007's setting: nominal plant, 2000 rpm, zero
-load, the paper's fault sizes) for the dynamic-network baseline (simulated directly).
+"""Episodes for the dynamic-network baseline (simulated directly), in two modes:
+
+* ``paper``: ``DCMotor-Fault-Paper-v1`` (patan2007's setting: nominal plant, 2000 rpm, zero
+  load, the paper's fault sizes): the reproduction report's data and weights;
+* ``realistic``: the ranked ``DCMotor-Fault-v1`` (every episode its own motor, set points and
+  load steps; fault sizes drawn in each class's band): the board row's weights, the paper's
+  method applied to the benchmark as a user would. The fault-free closed-loop runs are then
+  calibration episodes (``fdi_gym.benchmark.calibration``, public by design, disjoint from
+  every split), the classifier's fault runs episodes of the ranked env with the class's size
+  drawn from its band (:func:`realistic_class_scenarios`).
 
 Observations are ``[motor_current_A, generator_current_A, tachometer_V, speed_reference_rpm,
 control_signal_V]`` at 10 ms. The detector never raises an alarm while data is collected
@@ -14,11 +22,14 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from fdi_gym.benchmark.calibration import calibration_seeds
 from fdi_gym.envs import DCMotorFaultVectorEnv
+from fdi_gym.faults import Scenario
 from fdi_gym.faults.dc_motor import PAPER_SCENARIOS
 
-#: The paper-faithful variant the data come from.
-ENV_ID = "DCMotor-Fault-Paper-v1"
+#: The env each training mode takes its data from.
+ENV_IDS = {"paper": "DCMotor-Fault-Paper-v1", "realistic": "DCMotor-Fault-v1"}
+VARIATIONS = tuple(ENV_IDS)
 N_STEPS = 5000
 TACHOMETER, CONTROL = 2, 4
 #: Classes of the paper faults f11..f24 (env action values 1..10).
@@ -33,16 +44,25 @@ CLASSIFIER_SEED = 2007_40  # one episode per class: the 1100-sample isolation se
 EVALUATION_SEEDS = tuple(range(2007_100, 2007_100 + 10))  # the report's Table 2 runs
 
 
-def simulate(scenarios: Sequence[str], seeds: Sequence[int], mode: str = "closed_loop",
-             n_steps: int = N_STEPS) -> NDArray[np.float64]:
+def check_variation(variation: str) -> str:
+    if variation not in VARIATIONS:
+        raise ValueError(f"variation must be one of {VARIATIONS}, got {variation!r}")
+    return variation
+
+
+def simulate(scenarios: Sequence[str | Scenario], seeds: Sequence[int],
+             mode: str = "closed_loop", n_steps: int = N_STEPS,
+             variation: str = "paper") -> NDArray[np.float64]:
     """Observations ``(n, n_steps, 5)`` (float64 copies of the env's float32), episode ``i``
-    running ``scenarios[i]`` from ``seeds[i]`` in ``mode`` (``closed_loop``/``open_loop``)."""
+    running ``scenarios[i]`` (a name or a :class:`~fdi_gym.faults.Scenario`) from ``seeds[i]``
+    in ``mode`` (``closed_loop``/``open_loop``) on the env of ``variation``."""
+    check_variation(variation)
     if len(scenarios) != len(seeds) or not scenarios:
         raise ValueError(f"need as many scenarios as seeds (>= 1), got {len(scenarios)} and "
                          f"{len(seeds)}")
     rows = []
     for scenario, seed in zip(scenarios, seeds, strict=True):
-        env = DCMotorFaultVectorEnv(num_envs=1, variation="paper")
+        env = DCMotorFaultVectorEnv(num_envs=1, variation=variation)
         obs, _ = env.reset(seed=int(seed), options={"scenario": scenario, "mode": mode})
         episode = [obs[0]]
         for _ in range(n_steps - 1):
@@ -58,11 +78,11 @@ ONSET_STEP = 2000
 
 
 def simulate_seeds(scenario: str, first_seed: int, n_episodes: int, mode: str = "closed_loop",
-                   n_steps: int = N_STEPS) -> NDArray[np.float64]:
+                   n_steps: int = N_STEPS, variation: str = "paper") -> NDArray[np.float64]:
     """Observations ``(n_episodes, n_steps, 5)`` of ``scenario`` with env seeds
     ``first_seed .. first_seed + n_episodes - 1`` (the native vector env: sub-env ``i`` is
     the single env seeded ``first_seed + i``, bit for bit)."""
-    env = DCMotorFaultVectorEnv(num_envs=n_episodes, variation="paper")
+    env = DCMotorFaultVectorEnv(num_envs=n_episodes, variation=check_variation(variation))
     obs, _ = env.reset(seed=int(first_seed), options={"scenario": scenario, "mode": mode})
     rows = [obs]
     for _ in range(n_steps - 1):
@@ -70,3 +90,28 @@ def simulate_seeds(scenario: str, first_seed: int, n_episodes: int, mode: str = 
         rows.append(obs)
     env.close()
     return np.stack(rows, axis=1).astype(np.float64)
+
+
+def fault_free_seeds(variation: str, role: str, n_episodes: int) -> list[int]:
+    """Seeds of the fault-free closed-loop runs of a training ``role`` (``"train"``,
+    ``"check"``, ``"density"``): paper mode the fixed seeds above; realistic mode calibration
+    episodes of ``DCMotor-Fault-v1`` (train: index 0, check: 1, density: 2..)."""
+    first = {"train": 0, "check": 1, "density": 2}[role]
+    if check_variation(variation) == "paper":
+        fixed = {"train": (CLOSED_LOOP_TRAIN_SEED,), "check": (CLOSED_LOOP_CHECK_SEED,),
+                 "density": DENSITY_SEEDS}[role]
+        return list(fixed[:n_episodes])
+    return calibration_seeds(ENV_IDS["realistic"], n_episodes, first)
+
+
+def realistic_class_scenarios(catalogue, rng: np.random.Generator) -> list[Scenario]:
+    """One scenario per paper class (f11..f24) for the classifier's training set, realistic
+    mode: onset :data:`ONSET_STEP`, the size drawn uniformly in the class's band by ``rng``."""
+    out = []
+    for class_id in PAPER_CLASSES:
+        fault = catalogue.fault_class(class_id)
+        low, high = fault.magnitude_range
+        magnitude = float(rng.uniform(low, high))
+        out.append(Scenario(f"{fault.name}:onset={ONSET_STEP}:magnitude={magnitude:.4g}",
+                            class_id, ONSET_STEP, magnitude))
+    return out

@@ -51,7 +51,11 @@ WINDOW_STEPS = 50
 #: Exceeding steps in the window that raise the alarm: all of them (literal) or most of them.
 MIN_EXCEED_ALL, MIN_EXCEED_MOST = WINDOW_STEPS, WINDOW_STEPS // 2 + 1
 DEFAULT_MIN_EXCEED = MIN_EXCEED_MOST
-DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "dynamic_nn.safetensors"
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+#: The committed weights, trained on ``DCMotor-Fault-Paper-v1`` (paper mode): the reproduction
+#: report's and the board row's. ``python -m baselines.dynamic_nn.train --variation realistic``
+#: trains a second set on the ranked env's data into ``weights/realistic/`` (not committed yet).
+PAPER_WEIGHTS = WEIGHTS_DIR / "paper" / "dynamic_nn.safetensors"
 
 #: Per row: (phi1(k-1) (n, 3), z1(k-1) (n, 3), phi2(k-1) (n, 6), u(k) = C_m(k-1) / 10 (n,),
 #: exceedance flags of the last WINDOW_STEPS steps, oldest first (n, WINDOW_STEPS)).
@@ -62,7 +66,7 @@ State = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
 class DynamicNNDetector:
     """Batched causal detector; ``predict`` follows stable-baselines3's signature."""
 
-    def __init__(self, weights_path: str | Path = DEFAULT_WEIGHTS,
+    def __init__(self, weights_path: str | Path = PAPER_WEIGHTS,
                  min_exceed: int = DEFAULT_MIN_EXCEED) -> None:
         if not 1 <= min_exceed <= WINDOW_STEPS:
             raise ValueError(f"min_exceed must be in 1..{WINDOW_STEPS}, got {min_exceed}")
@@ -152,7 +156,9 @@ class DynamicNNDetector:
 
 
 def make_detector(env_id: str, observation_space: Any, action_space: Any) -> DynamicNNDetector:
-    """Leaderboard factory: the dynamic-network detector for ``DCMotor-Fault-v1``."""
+    """Leaderboard factory: the dynamic-network detector for ``DCMotor-Fault-v1``, with the
+    paper-mode weights (trained on ``DCMotor-Fault-Paper-v1``, not on the ranked env's data:
+    the board's provenance says so)."""
     check_factory_arguments(
         "dynamic-network baseline (patan2007)", env_id, ENV_ID, observation_space, N_SIGNALS,
         action_space, max(PAPER_CLASSES),

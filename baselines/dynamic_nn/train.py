@@ -1,11 +1,16 @@
 """Train the patan2007 dynamic-network detector and write its weight files.
 
-    python -m baselines.dynamic_nn.train --seed 0
+    python -m baselines.dynamic_nn.train --seed 0                          # weights/paper/
+    python -m baselines.dynamic_nn.train --seed 0 --variation realistic    # weights/realistic/
 
-reproduces ``baselines/dynamic_nn/weights/dynamic_nn.safetensors`` and ``training.json`` bit
-for bit (fixed data seeds from :mod:`baselines.dynamic_nn.data`, one numpy generator and one
-single-threaded torch generator from ``--seed``). About 4 minutes on one core, most of it the
-optional training by gradient through time.
+reproduce ``dynamic_nn.safetensors`` and ``training.json`` of ``baselines/dynamic_nn/weights/
+paper/`` and ``weights/realistic/`` bit for bit (fixed data seeds from
+:mod:`baselines.dynamic_nn.data`, one numpy generator and one single-threaded torch generator
+from ``--seed``); ``training_run.json`` beside them records the command and the wall time of
+each step (not bit for bit: timings vary). ``paper`` trains on ``DCMotor-Fault-Paper-v1`` (the
+reproduction report's weights), ``realistic`` on the ranked ``DCMotor-Fault-v1`` (the board
+row's: the paper's method applied to the benchmark as a user would; see
+:mod:`baselines.dynamic_nn.data`).
 
 Steps (patan2007 §6):
 
@@ -31,16 +36,19 @@ from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import asdict, dataclass
+import time
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import torch
 from safetensors.numpy import save_file
 from tqdm import tqdm
 
 from baselines.common.determinism import deterministic_torch
-from baselines.common.lm import levenberg_marquardt
+from baselines.common.lm import levenberg_marquardt, per_sample_residuals
+from baselines.common.training_run import write_training_run
 from baselines.dynamic_nn import classifier, data
 from baselines.dynamic_nn import model as net
 from baselines.dynamic_nn.ars import adaptive_random_search
@@ -61,6 +69,7 @@ class Args:
     """Training settings (defaults = the committed weights)."""
 
     seed: int = 0
+    variation: str = "paper"
     ars_steps: int = 100
     sigma0: float = 0.1
     bptt_epochs: int = 150
@@ -68,9 +77,14 @@ class Args:
     density_steps: int = 100_000
     density_learning_rate: float = 0.01
     alpha: float = 0.05
+    n_density_runs: int = len(data.DENSITY_SEEDS)
     samples_per_class: int = 100
     lm_steps: int = 500
-    out_dir: str = str(WEIGHTS_DIR)
+    #: Default: ``weights/<variation>``.
+    out_dir: str = ""
+
+    def output_dir(self) -> Path:
+        return Path(self.out_dir) if self.out_dir else WEIGHTS_DIR / self.variation
 
 
 def rmse(a: np.ndarray, b: np.ndarray) -> float:
@@ -124,18 +138,33 @@ def train_bptt(params0: np.ndarray, u: np.ndarray, y: np.ndarray, epochs: int, l
     return final, history
 
 
-def train(args: Args) -> tuple[dict[str, np.ndarray], dict]:
-    """Run all training steps; returns (tensors, training record)."""
+def train(args: Args) -> tuple[dict[str, np.ndarray], dict, dict[str, float]]:
+    """Run all training steps; returns (tensors, training record, wall times of the steps in
+    seconds)."""
     generator = deterministic_torch(args.seed)
     rng = np.random.default_rng(args.seed)
-    open_loop = data.simulate(["nominal"], [data.OPEN_LOOP_SEED], "open_loop", 2 * N_TRAIN)[0]
-    closed_train = data.simulate(["nominal"], [data.CLOSED_LOOP_TRAIN_SEED], "closed_loop",
-                                 2 * N_TRAIN)[0]  # fmt: skip
-    closed_check = data.simulate(["nominal"], [data.CLOSED_LOOP_CHECK_SEED])[0]
+    variation = data.check_variation(args.variation)
+    timings: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def lap(name: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        timings[name] = timings.get(name, 0.0) + now - clock
+        clock = now
+
+    open_loop = data.simulate(["nominal"], [data.OPEN_LOOP_SEED], "open_loop", 2 * N_TRAIN,
+                              variation)[0]
+    closed_train = data.simulate(["nominal"], data.fault_free_seeds(variation, "train", 1),
+                                 "closed_loop", 2 * N_TRAIN, variation)[0]
+    check_seeds = data.fault_free_seeds(variation, "check", 1)
+    closed_check = data.simulate(["nominal"], check_seeds, variation=variation)[0]
+    lap("simulate_s")
     params0 = net.initial_params(rng)
     tensors: dict[str, np.ndarray] = {"model.initial": params0}
     settings = {k: v for k, v in asdict(args).items() if k != "out_dir"}  # same file anywhere
-    record: dict = {"args": settings, "models": {}}
+    record: dict = {"args": settings, "env_id": data.ENV_IDS[variation],
+                    "check_seed": check_seeds[0], "models": {}}
     for variant, (u, y) in training_sets(open_loop, closed_train).items():
 
         def cost(p: np.ndarray, u: np.ndarray = u, y: np.ndarray = y) -> float:
@@ -147,8 +176,10 @@ def train(args: Args) -> tuple[dict[str, np.ndarray], dict]:
                                      sigma0=args.sigma0, admissible=net.admissible,
                                      progress=lambda _c, _j: bar.update())  # noqa: B023
         bar.close()
+        lap("ars_s")
         bptt, bptt_history = train_bptt(params0, u, y, args.bptt_epochs,
                                         args.bptt_learning_rate, f"BPTT {variant}")
+        lap("bptt_s")
         for optimiser, params, history in (("ars", ars.params, ars.cost_history),
                                            ("bptt", bptt, bptt_history)):
             name = f"{optimiser}_{variant}"
@@ -171,20 +202,32 @@ def train(args: Args) -> tuple[dict[str, np.ndarray], dict]:
     params = tensors[f"model.{selected}"]
     tensors["detector.model"] = params
 
-    density_runs = data.simulate(["nominal"] * len(data.DENSITY_SEEDS), data.DENSITY_SEEDS)
+    density_seeds = data.fault_free_seeds(variation, "density", args.n_density_runs)
+    density_runs = data.simulate(["nominal"] * len(density_seeds), density_seeds,
+                                 variation=variation)
+    lap("simulate_s")
     fault_free = residuals_v(params, density_runs)[:, STEADY_FROM:]
     shaper = train_density(fault_free, rng, n_steps=args.density_steps,
                            learning_rate=args.density_learning_rate, alpha=args.alpha)
     scale = float(np.std(fault_free))
     tensors["density.w_b_alpha"] = np.array([shaper.w, shaper.b, shaper.alpha])
     tensors["residual.scale"] = np.array([scale])
-    record["density"] = {"w_per_v": shaper.w, "b": shaper.b, "alpha": shaper.alpha,
+    lap("density_s")
+    record["density"] = {"n_runs": len(density_seeds), "seeds": [int(density_seeds[0]),
+                                                                 int(density_seeds[-1])],
+                         "w_per_v": shaper.w, "b": shaper.b, "alpha": shaper.alpha,
                          "threshold": shaper.threshold, "cutoffs_v": list(shaper.cutoffs),
                          "residual_std_v": scale, "residual_mean_v": float(np.mean(fault_free)),
                          "per_step_exceedance": float(np.mean(shaper.exceeds(fault_free)))}
 
-    scenarios = ["nominal", *data.PAPER_SCENARIO_NAMES]
-    runs = data.simulate(scenarios, [data.CLASSIFIER_SEED + i for i in range(len(scenarios))])
+    scenarios: list = ["nominal", *data.PAPER_SCENARIO_NAMES]
+    if variation == "realistic":
+        catalogue = gym.make(data.ENV_IDS[variation]).unwrapped.catalogue
+        scenarios = ["nominal", *data.realistic_class_scenarios(catalogue, rng)]
+    record["classifier_scenarios"] = [s if isinstance(s, str) else s.name for s in scenarios]
+    runs = data.simulate(scenarios, [data.CLASSIFIER_SEED + i for i in range(len(scenarios))],
+                         variation=variation)
+    lap("simulate_s")
     res = residuals_v(params, runs)
     xs, labels = [], []
     for c in range(len(scenarios)):
@@ -198,12 +241,14 @@ def train(args: Args) -> tuple[dict[str, np.ndarray], dict]:
     targets = torch.tensor(classifier.class_codes(np.concatenate(labels)))
     theta0 = (torch.rand(classifier.N_PARAMS, generator=generator, dtype=torch.float64) - 0.5)
 
-    def lm_residual(theta: torch.Tensor) -> torch.Tensor:
-        return (classifier.forward_torch(theta, x) - targets).reshape(-1)
-
+    # Per-sample Jacobians: the same numbers as jacrev through the whole batch, ~90x faster.
+    lm_residual, lm_jacobian = per_sample_residuals(
+        lambda theta, xi: classifier.forward_torch(theta, xi[None])[0], x, targets)
     with tqdm(total=1, desc=f"LM classifier ({args.lm_steps} steps)", leave=False) as bar:
-        lm = levenberg_marquardt(lm_residual, theta0, max_iter=args.lm_steps)
+        lm = levenberg_marquardt(lm_residual, theta0, max_iter=args.lm_steps,
+                                 jacobian_fn=lm_jacobian)
         bar.update()
+    lap("classifier_lm_s")
     tensors["classifier.params"] = lm.params.numpy().copy()
     decoded = classifier.nearest_code(classifier.forward_numpy(lm.params.numpy(), x.numpy()),
                                       np.arange(len(scenarios)))
@@ -213,7 +258,8 @@ def train(args: Args) -> tuple[dict[str, np.ndarray], dict]:
         "training_accuracy": float(np.mean(decoded == np.concatenate(labels))),
         "cost_history": [float(c) for c in lm.cost_history],
     }  # fmt: skip
-    return tensors, record
+    timings["classifier_lm_seconds_per_iteration"] = timings["classifier_lm_s"] / max(lm.n_iter, 1)
+    return tensors, record, timings
 
 
 def save(tensors: dict[str, np.ndarray], record: dict, out_dir: str | Path) -> None:
@@ -225,13 +271,31 @@ def save(tensors: dict[str, np.ndarray], record: dict, out_dir: str | Path) -> N
     (out / TRAINING_FILE).write_text(json.dumps(record, indent=1) + "\n")
 
 
+def command(args: Args) -> str:
+    """The command line that reproduces ``args`` (what ``training_run.json`` records)."""
+    defaults = Args()
+    parts = [f"--{f.name.replace('_', '-')} {getattr(args, f.name)}" for f in fields(Args)
+             if f.name != "out_dir" and getattr(args, f.name) != getattr(defaults, f.name)]
+    return " ".join(["python -m baselines.dynamic_nn.train", *parts])
+
+
+def train_and_save(args: Args) -> tuple[dict[str, np.ndarray], dict]:
+    """:func:`train`, then the weight files and ``training_run.json`` into
+    ``args.output_dir()``."""
+    began = time.perf_counter()
+    tensors, record, timings = train(args)
+    save(tensors, record, args.output_dir())
+    write_training_run(args.output_dir(), command(args), record["args"],
+                       time.perf_counter() - began, timings)
+    return tensors, record
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     for name, value in asdict(Args()).items():
         parser.add_argument(f"--{name.replace('_', '-')}", type=type(value), default=value)
     args = Args(**vars(parser.parse_args(argv)))
-    tensors, record = train(args)
-    save(tensors, record, args.out_dir)
+    _, record = train_and_save(args)
     for name, m in record["models"].items():
         print(f"{name:18s} train {m['train_rmse_v']:.4f} V  open-loop test "
               f"{m['open_loop_test_rmse_v']:.4f} V  closed loop {m['closed_loop_rmse_v']:.4f} V")

@@ -1,14 +1,18 @@
-"""Fault-free data for the NNARX models, simulated directly from ``TwoTanks-Fault-Paper-v1``
-(messai2005's fixed plant: the paper identified its networks on the nominal rig; its
-observations are ``TwoTanks-Fault-v0``'s bit for bit, so the committed weights still apply).
+"""Fault-free data for the NNARX models, in two modes (``training_runs``).
 
-messai2005 §IV.B: identification and validation sets of N = 5000 samples at 1 s, from
-h1 = h2 = 0 and from h1 = h2 = 1, Gaussian level noise of sigma = 0.01 m. The supervisory
-controller and the PRBS disturbances P2, V2 run as in every episode of the env; the detector
-never raises an alarm (action 0). A third fault-free run, from the fault runs' start
-h1 = h2 = 0.5 m, is held out for the thresholds.
+* ``paper``: simulated from ``TwoTanks-Fault-Paper-v1`` (messai2005's fixed plant: the paper
+  identified its networks on the nominal rig; its observations are ``TwoTanks-Fault-v0``'s bit
+  for bit). messai2005 §IV.B: identification and validation sets of N = 5000 samples at 1 s,
+  from h1 = h2 = 0 and from h1 = h2 = 1, Gaussian level noise of sigma = 0.01 m. A third
+  fault-free run, from the fault runs' start h1 = h2 = 0.5 m, is held out for the thresholds.
+* ``realistic``: the paper's method applied to the ranked ``TwoTanks-Fault-v1`` as a user would:
+  fault-free calibration episodes (``fdi_gym.benchmark.calibration``, drawn like the official
+  splits' fault-free episodes on disjoint seeds: every episode its own plant, disturbances and
+  steady start), :data:`REALISTIC_EPISODES` of them per role, consecutive calibration indices.
 
-Observations are ``[level1_m, level2_m, P1, P2, V1, V2, V3, V4]`` (see the env docstring).
+The supervisory controller and the PRBS disturbances P2, V2 run as in every episode of the env;
+the detector never raises an alarm (action 0). Observations are
+``[level1_m, level2_m, P1, P2, V1, V2, V3, V4]`` (see the env docstring).
 """
 
 from __future__ import annotations
@@ -21,9 +25,14 @@ from numpy.typing import NDArray
 
 import fdi_gym  # noqa: F401  (registers the envs)
 from baselines.common.windowing import lagged_regressors
+from fdi_gym.benchmark.calibration import calibration_observations
 
-#: The paper-faithful variant the training data come from (the detector runs on any two-tank id).
-ENV_ID = "TwoTanks-Fault-Paper-v1"
+#: The env each training mode takes its data from (the detector runs on any two-tank id).
+ENV_IDS = {"paper": "TwoTanks-Fault-Paper-v1", "realistic": "TwoTanks-Fault-v1"}
+#: Realistic mode: calibration episodes per role (identification, validation, threshold), in
+#: this order of calibration indices. Four identification episodes (20 000 samples) so that the
+#: nets see several plants of the spread; the paper's single run identifies one plant.
+REALISTIC_EPISODES = {"identification": 4, "validation": 2, "threshold": 4}
 N_SAMPLES = 5000
 LEVEL_COLUMNS = (0, 1)
 ACTUATOR_COLUMNS = tuple(range(2, 8))
@@ -47,8 +56,9 @@ THRESHOLD = DataSpec("threshold", 20053, (0.5, 0.5))
 
 
 def simulate(spec: DataSpec, n_samples: int = N_SAMPLES, scenario: str = "nominal"):
-    """Observations ``(n_samples, 8)`` (float64 copies of the env's float32) of one run."""
-    env = gym.make(ENV_ID).unwrapped
+    """Observations ``(n_samples, 8)`` (float64 copies of the env's float32) of one run of
+    ``TwoTanks-Fault-Paper-v1``."""
+    env = gym.make(ENV_IDS["paper"]).unwrapped
     obs, _ = env.reset(
         seed=spec.seed, options={"scenario": scenario, "initial_level_m": spec.initial_level_m}
     )
@@ -58,6 +68,41 @@ def simulate(spec: DataSpec, n_samples: int = N_SAMPLES, scenario: str = "nomina
         rows.append(obs)
     env.close()
     return np.asarray(rows, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class TrainingRuns:
+    """The fault-free runs of one training: per role a list of episodes ``(T, 8)`` (float64),
+    and what they are (for the training log)."""
+
+    variation: str
+    identification: list[NDArray[np.float64]]
+    validation: list[NDArray[np.float64]]
+    threshold: list[NDArray[np.float64]]
+    description: dict
+
+
+def training_runs(variation: str, n_samples: int = N_SAMPLES) -> TrainingRuns:
+    """The identification, validation and threshold runs of ``variation`` (``"paper"`` or
+    ``"realistic"``, see the module docstring), ``n_samples`` steps each."""
+    if variation == "paper":
+        specs = (IDENTIFICATION, VALIDATION, THRESHOLD)
+        runs = [[simulate(spec, n_samples)] for spec in specs]
+        description = {"env_id": ENV_IDS["paper"],
+                       **{s.name: {"seed": s.seed, "initial_level_m": s.initial_level_m}
+                          for s in specs}}  # fmt: skip
+        return TrainingRuns(variation, *runs, description)
+    if variation != "realistic":
+        raise ValueError(f"variation must be 'paper' or 'realistic', got {variation!r}")
+    env_id = ENV_IDS["realistic"]
+    runs, description, first = [], {"env_id": env_id}, 0
+    for role, count in REALISTIC_EPISODES.items():
+        obs, seeds = calibration_observations(env_id, count, first, n_samples)
+        runs.append(list(obs.astype(np.float64)))
+        description[role] = {"calibration_indices": [first, first + count - 1],
+                             "seeds": [int(s) for s in seeds]}
+        first += count
+    return TrainingRuns(variation, *runs, description)
 
 
 #: Columns of the controlled actuators P1, V1, V3, V4 and their bit weights in a mode code.
@@ -80,14 +125,31 @@ def seen_modes(samples: NDArray[np.floating]) -> NDArray[np.bool_]:
     return seen
 
 
-def tank_regressors(
-    observations: NDArray[np.floating], tank: int, n_a: int, n_b: int, n_k: int = 1
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
-    """``(X, y, steps)`` for the model of tank ``tank`` (1 or 2): regressors of its own level
-    lags and the six actuators' lags, target level ``y(k)`` and the steps ``k`` predicted."""
+#: The two readings of the nets' inputs: messai2005's "21 input neurons that receive the last
+#: three outputs of the sensors as well as last three state of the valves" is read as that
+#: tank's own level (3 + 18 = 21, the paper's count) or as both levels (6 + 18 = 24): NN1 cannot
+#: see h2, which drives the V3 and V4 flows.
+LEVEL_INPUTS = ("own", "both")
+
+
+def level_columns(tank: int, level_inputs: str) -> tuple[int, ...]:
+    """Observation columns of the levels in the regressor of tank ``tank``'s net."""
     if tank not in (1, 2):
         raise ValueError(f"tank must be 1 or 2, got {tank!r}")
+    if level_inputs not in LEVEL_INPUTS:
+        raise ValueError(f"level_inputs must be one of {LEVEL_INPUTS}, got {level_inputs!r}")
+    return (LEVEL_COLUMNS[tank - 1],) if level_inputs == "own" else LEVEL_COLUMNS
+
+
+def tank_regressors(
+    observations: NDArray[np.floating], tank: int, n_a: int, n_b: int, n_k: int = 1,
+    level_inputs: str = "own",
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
+    """``(X, y, steps)`` for the model of tank ``tank`` (1 or 2): regressors of the level lags
+    (its own, or both levels lag-major, ``level_inputs``) and the six actuators' lags, target
+    level ``y(k)`` and the steps ``k`` predicted."""
+    columns = level_columns(tank, level_inputs)
     obs = np.asarray(observations, dtype=np.float64)
-    level = obs[:, LEVEL_COLUMNS[tank - 1]]
-    x, steps = lagged_regressors(level, obs[:, list(ACTUATOR_COLUMNS)], n_a, n_b, n_k)
-    return x, level[steps], steps
+    levels = obs[:, list(columns)]
+    x, steps = lagged_regressors(levels, obs[:, list(ACTUATOR_COLUMNS)], n_a, n_b, n_k)
+    return x, obs[steps, LEVEL_COLUMNS[tank - 1]], steps

@@ -1,7 +1,9 @@
 """The messai2005 NNARX residual detector as a batched, causal SB3-style policy.
 
 Per step ``k`` and per tank ``i``: residual ``r_i(k) = y_i(k) - yhat_i(k)``, the measured level
-minus the NNARX one-step prediction from samples ``k-1, k-2, k-3`` (the committed 21-8-1 nets).
+minus the NNARX one-step prediction from samples ``k-1, k-2, k-3`` (the committed 21-8-1 nets;
+a weight file trained on the second reading of the inputs, both levels, gives 24-8-1 nets:
+its ``level_inputs`` metadata says which).
 A residual *fires* when it leaves its fault-free interval ``[low_i, high_i]`` (0.5 % and 99.5 %
 quantiles of fault-free residuals: 1 % per-step false-alarm probability per residual, so about
 2 % for "either fires"). Decision, from which residual(s) fire (messai2005's isolation logic:
@@ -27,16 +29,30 @@ mode, and a net extrapolating into it gives residuals several times the noise. m
 itself says the data must "represent all switching between the modes"; abstaining where they do
 not is the honest alternative to thresholds wide enough to cover the extrapolation.
 
+Weights: ``weights/paper/`` (trained on ``TwoTanks-Fault-Paper-v1``: the reproduction report's,
+and the board row's, ``make_detector``: the paper-mode nets scored on the ranked realistic env).
+``python -m baselines.nnarx.train --variation realistic`` trains a second set on fault-free
+calibration episodes of the ranked ``TwoTanks-Fault-v1`` into ``weights/realistic/`` (the fair
+reading for the board: the paper's method as a user would apply it); that set is not
+committed yet. See :mod:`baselines.nnarx.train`.
+
+A second reading of "the NNs ... were used in order to simulate the system behaviour"
+(messai2005 §IV.C) is a free-running simulator: :meth:`NNARXDetector.simulated_residuals`
+feeds the nets their own level predictions instead of the measured levels (the report runs it;
+it is not the policy).
+
 Inference is numpy only (the weights are loaded with ``safetensors.numpy``).
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from safetensors import safe_open
 from safetensors.numpy import load_file
 
 from baselines.common.detector_io import (
@@ -45,7 +61,7 @@ from baselines.common.detector_io import (
     newest_samples,
 )
 from baselines.common.thresholds import ResidualThresholds
-from baselines.nnarx.data import controller_mode
+from baselines.nnarx.data import LEVEL_INPUTS, controller_mode, level_columns
 from baselines.nnarx.model import NetShape, Scaler, forward_numpy
 from fdi_gym.faults.two_tanks import two_tanks_catalogue
 from fdi_gym.plants.two_tanks import TwoTanksPlant
@@ -54,16 +70,21 @@ ENV_ID = "TwoTanks-Fault-v1"
 N_SIGNALS = 8  # level1, level2, P1, P2, V1, V2, V3, V4
 N_LAGS = 3
 _V3_COLUMN = 6
-DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "nnarx.safetensors"
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+#: The committed weights (paper mode): the reproduction report's and the board row's.
+PAPER_WEIGHTS = WEIGHTS_DIR / "paper" / "nnarx.safetensors"
 
 #: Detector state: (last N_LAGS samples per row, oldest first, (n, 3, 8); samples seen, (n,)).
 State = tuple[NDArray[np.float64], NDArray[np.int64]]
 
 
 class TankModel:
-    """One NNARX net with its scalers (numpy inference)."""
+    """One NNARX net with its scalers (numpy inference); ``level_columns`` are the observation
+    columns of the levels in its regressor."""
 
-    def __init__(self, tensors: dict[str, NDArray[np.float64]], prefix: str) -> None:
+    def __init__(self, tensors: dict[str, NDArray[np.float64]], prefix: str,
+                 level_columns: tuple[int, ...] = (0,)) -> None:
+        self.level_columns = tuple(level_columns)
         self.x_scaler = Scaler(tensors[prefix + "input_mean"], tensors[prefix + "input_std"])
         self.y_scaler = Scaler(tensors[prefix + "output_mean"], tensors[prefix + "output_std"])
         self.params = tensors[prefix + "params"]
@@ -80,11 +101,13 @@ class TankModel:
         return self.y_scaler.inverse(z[..., None])[..., 0]
 
 
-def regressors_from_lags(lags: NDArray[np.float64], tank: int) -> NDArray[np.float64]:
-    """NNARX regressor of tank ``tank`` from the samples ``k-3, k-2, k-1`` (``(..., 3, 8)``,
-    oldest first): ``[y(k-1), y(k-2), y(k-3), u(k-1), u(k-2), u(k-3)]`` as in training."""
+def regressors_from_lags(lags: NDArray[np.float64],
+                         columns: tuple[int, ...]) -> NDArray[np.float64]:
+    """NNARX regressor from the samples ``k-3, k-2, k-1`` (``(..., 3, 8)``, oldest first):
+    ``[y(k-1), y(k-2), y(k-3), u(k-1), u(k-2), u(k-3)]`` as in training, ``y`` the levels of
+    the observation ``columns`` (lag-major when there are two)."""
     newest_first = lags[..., ::-1, :]
-    levels = newest_first[..., tank - 1]
+    levels = newest_first[..., list(columns)].reshape(*lags.shape[:-2], N_LAGS * len(columns))
     actuators = newest_first[..., 2:].reshape(*lags.shape[:-2], 6 * N_LAGS)
     return np.concatenate([levels, actuators], axis=-1)
 
@@ -92,9 +115,20 @@ def regressors_from_lags(lags: NDArray[np.float64], tank: int) -> NDArray[np.flo
 class NNARXDetector:
     """Batched causal detector; ``predict`` follows stable-baselines3's signature."""
 
-    def __init__(self, weights_path: str | Path = DEFAULT_WEIGHTS) -> None:
+    def __init__(self, weights_path: str | Path = PAPER_WEIGHTS) -> None:
         tensors = load_file(str(weights_path))
-        self.models = (TankModel(tensors, "nn1."), TankModel(tensors, "nn2."))
+        with safe_open(str(weights_path), framework="numpy") as f:
+            config = json.loads((f.metadata() or {}).get("config", "{}"))
+        #: Which levels the nets see (``baselines.nnarx.data.LEVEL_INPUTS``).
+        self.level_inputs = config.get("level_inputs", "own")
+        if self.level_inputs not in LEVEL_INPUTS:
+            raise ValueError(f"{weights_path}: level_inputs {self.level_inputs!r} is not one of "
+                             f"{LEVEL_INPUTS}")
+        #: The training mode of the weights ("paper" or "realistic").
+        self.variation = config.get("variation", "paper")
+        self.models = tuple(TankModel(tensors, f"nn{tank}.",
+                                      level_columns(tank, self.level_inputs))
+                            for tank in (1, 2))
         #: Controller modes (0..15, see ``controller_mode``) present in the identification run.
         self.known_modes = tensors["modes.seen"].astype(bool)
         self.thresholds = ResidualThresholds(tensors["thresholds.low"],
@@ -121,8 +155,34 @@ class NNARXDetector:
             lags = np.moveaxis(windows, -1, 1)  # (T-3, 3, 8): samples k-3..k-1 for k = 3..T-1
             for tank, model in enumerate(self.models, start=1):
                 out[N_LAGS:, tank - 1] = x[N_LAGS:, tank - 1] - model.predict(
-                    regressors_from_lags(lags, tank))
+                    regressors_from_lags(lags, model.level_columns))
             out[N_LAGS:][~self.lags_known(lags)] = np.nan
+        return out
+
+    def simulated_residuals(self, samples: NDArray[np.floating],
+                            initial_level_m: tuple[float, float] | None = None,
+                            ) -> NDArray[np.float64]:
+        """Free-running simulator residuals ``(..., T, 2)`` of episodes ``(..., T, 8)``: the nets
+        driven by the measured actuator commands and by their *own* level predictions (each
+        net's levels in its regressor from the simulated levels, never the measured ones),
+        started at step 3 from the levels ``initial_level_m`` held for samples 0..2 (default:
+        the measured samples 0..2). No abstention: the simulator runs through every mode, as a
+        simulation of the system behaviour would; residual = measured level - simulated level,
+        NaN for ``k < 3``."""
+        x = np.asarray(samples, dtype=np.float64)
+        if x.shape[-1] != N_SIGNALS or x.ndim < 2 or x.shape[-2] <= N_LAGS:
+            raise ValueError(f"samples must be (..., T > {N_LAGS}, {N_SIGNALS}), got {x.shape}")
+        sim = x[..., :2].copy()  # simulated levels; samples 0..2 seed the simulator
+        if initial_level_m is not None:
+            sim[..., :N_LAGS, :] = np.asarray(initial_level_m, dtype=np.float64)
+        for k in range(N_LAGS, x.shape[-2]):
+            lags = np.concatenate([sim[..., k - N_LAGS : k, :],
+                                   x[..., k - N_LAGS : k, 2:]], axis=-1)
+            for tank, model in enumerate(self.models, start=1):
+                sim[..., k, tank - 1] = model.predict(regressors_from_lags(lags,
+                                                                           model.level_columns))
+        out = x[..., :2] - sim
+        out[..., :N_LAGS, :] = np.nan
         return out
 
     def lags_known(self, lags: NDArray[np.float64]) -> NDArray[np.bool_]:
@@ -188,7 +248,8 @@ class NNARXDetector:
         ready[ready] = self.lags_known(lags[ready])
         if ready.any():
             for tank, model in enumerate(self.models, start=1):
-                prediction = model.predict(regressors_from_lags(lags[ready], tank))
+                prediction = model.predict(regressors_from_lags(lags[ready],
+                                                                model.level_columns))
                 residuals[ready, tank - 1] = current[ready, tank - 1] - prediction
         actions = self.decide(residuals, lags[:, -1, _V3_COLUMN])
         new_lags = np.concatenate([lags[:, 1:], current[:, None]], axis=1)
@@ -197,8 +258,10 @@ class NNARXDetector:
 
 
 def make_detector(env_id: str, observation_space: Any, action_space: Any) -> NNARXDetector:
-    """Leaderboard factory: the NNARX detector for ``TwoTanks-Fault-v1`` (any ``history``)."""
-    detector = NNARXDetector()
+    """Leaderboard factory: the NNARX detector for ``TwoTanks-Fault-v1`` (any ``history``), with
+    the paper-mode weights (trained on ``TwoTanks-Fault-Paper-v1``, not on the ranked env's
+    data: the board's provenance says so)."""
+    detector = NNARXDetector(PAPER_WEIGHTS)
     check_factory_arguments(
         "NNARX baseline (messai2005)", env_id, ENV_ID, observation_space, N_SIGNALS, action_space,
         max(detector.class_both_v3_closed, detector.class_nn2_only),

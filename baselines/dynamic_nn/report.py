@@ -1,13 +1,18 @@
-"""Reproduction report of patan2007 (dynamic neural network FDI of the DC motor).
+"""Reproduction report of patan2007 (dynamic neural network FDI of the DC motor), paper mode.
 
     python -m baselines.dynamic_nn.report
 
 writes ``baselines/results/dynamic_nn.md``, ``dynamic_nn.json`` and ``dynamic_nn_*.png`` from
-the committed weights: the model fits (open and closed loop, both optimisers, both data
-variants), the density-shaping threshold and the false alarms it gives, and patan2007 Table 2
-cell by cell beside our numbers on the same scenarios (``fdi_gym.faults.dc_motor
-.PAPER_SCENARIOS``, onset 2000), each run with ``n_seeds`` env seeds. Deterministic: the same
-weights give the same files.
+the committed paper-mode weights (``baselines/dynamic_nn/weights/paper/``) on
+``DCMotor-Fault-Paper-v1`` (the paper's plant: nominal parameters, current drive, zero load,
+2000 rpm, the paper's fault sizes): the model fits (open and closed loop, both optimisers, both
+data variants), the density-shaping threshold and the false alarms it gives, and patan2007
+Table 2 cell by cell beside our numbers on the same scenarios (``fdi_gym.faults.dc_motor
+.PAPER_SCENARIOS``, onset 2000), each run with ``n_seeds`` env seeds, with the comparable
+quantities under the paper's own definitions (t_dt dated at the window start, R counting the
+classifier's "normal" outputs) and the fault-sign reading decided from the measured residuals.
+Deterministic: the same weights give the same files, except the Markdown's wall-time line
+(:mod:`baselines.common.reporting`).
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -26,20 +32,25 @@ import matplotlib.pyplot as plt
 import numpy as np
 from tqdm.auto import tqdm
 
-from baselines.dynamic_nn import data
+from baselines.common.reporting import json_safe, wall_time_line
+from baselines.common.training_run import read_training_run
+from baselines.dynamic_nn import classifier, data
+from baselines.dynamic_nn import model as net
 from baselines.dynamic_nn.density import DensityShaper
 from baselines.dynamic_nn.detector import (
     DEFAULT_MIN_EXCEED,
-    DEFAULT_WEIGHTS,
     MIN_EXCEED_ALL,
+    PAPER_WEIGHTS,
     WINDOW_STEPS,
     DynamicNNDetector,
 )
-from baselines.dynamic_nn.train import TRAINING_FILE, model_output_v
+from baselines.dynamic_nn.train import N_TRAIN, TRAINING_FILE, model_output_v
 from fdi_gym.envs import DCMotorFaultEnv
+from fdi_gym.faults.dc_motor import PAPER_FAULTS
 from fdi_gym.metrics import concat_indices, episode_indices
 
 RESULTS_DIR = Path(__file__).resolve().parents[1] / "results"
+ENV_ID = data.ENV_IDS["paper"]
 ZONE = DCMotorFaultEnv.benchmark_zone
 ONSET = data.ONSET_STEP
 #: patan2007 Table 2: (r_td, t_dt as the sample of detection or None = undetected, R %, s).
@@ -53,6 +64,12 @@ PAPER_TABLE2 = {
 #: patan2007 §6.1-6.2 numbers of the model and the density unit.
 PAPER_DENSITY = {"w": -711.43, "b": -1.26, "x_l": -0.007, "x_r": 0.003, "threshold": 17.341}
 EXTRA_SCENARIOS = ("torque_constant_drift_0.3_t2000", "tachometer_dropout_t2000")
+#: The fault pairs of Table 2 (same size, both signs), in paper order.
+PAIRS = tuple((PAPER_FAULTS[i][0], PAPER_FAULTS[i + 1][0]) for i in range(0, len(PAPER_FAULTS), 2))
+CHANGE = {name: change for name, _, change in PAPER_FAULTS}
+SIGNAL = {name: signal for name, signal, _ in PAPER_FAULTS}
+#: Steps after the onset left out of the steady-state means (the loop's transient).
+SETTLE_STEPS = 200
 
 
 @dataclass
@@ -62,6 +79,7 @@ class Args:
     n_seeds: int = 10
     first_seed: int = data.EVALUATION_SEEDS[0]
     out_dir: str = str(RESULTS_DIR)
+    weights_dir: str = str(PAPER_WEIGHTS.parent)
 
 
 def fault_size(residuals: np.ndarray, alarm: np.ndarray, cutoffs: tuple[float, float]) -> float:
@@ -73,17 +91,16 @@ def fault_size(residuals: np.ndarray, alarm: np.ndarray, cutoffs: tuple[float, f
     return float(np.mean(np.where(r > 0, r / cutoffs[1], r / cutoffs[0])))
 
 
-def nan_to_none(obj: Any) -> Any:
-    """JSON-safe copy: NaN -> None, numpy scalars -> Python."""
-    if isinstance(obj, dict):
-        return {k: nan_to_none(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [nan_to_none(v) for v in obj]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
+def paper_recognition(detector: DynamicNNDetector, residuals: np.ndarray,
+                      fault_class: int) -> float:
+    """R the paper's way: the classifier applied to every residual sample in
+    ``[t_from, t_hor]``, decoded by eq. (28) over all eleven codes (the fault-free code 0
+    included: patan2007 says f16 was "in majority of cases classified as the normal operating
+    conditions"), and the share decoded as ``fault_class``."""
+    r = residuals[ONSET : ZONE.t_hor + 1]
+    out = classifier.forward_numpy(detector.classifier_params, r / detector.classifier_scale)
+    decoded = classifier.nearest_code(out, np.arange(len(data.PAPER_CLASSES) + 1))
+    return float(np.mean(decoded == fault_class))
 
 
 def evaluate(detector: DynamicNNDetector, scenario: str, args: Args,
@@ -94,7 +111,7 @@ def evaluate(detector: DynamicNNDetector, scenario: str, args: Args,
     if scenario == "nominal":
         fault_class, onset = 0, -1
     else:
-        fault_class = DCMotorFaultEnv().catalogue.scenarios[scenario].fault_class
+        fault_class = DCMotorFaultEnv(variation="paper").catalogue.scenarios[scenario].fault_class
         onset = ONSET
     idx = concat_indices([episode_indices(actions, np.full(args.n_seeds, fault_class),
                                           np.full(args.n_seeds, onset), ZONE)])
@@ -106,17 +123,48 @@ def evaluate(detector: DynamicNNDetector, scenario: str, args: Args,
     for key in ("t_dt", "first_alarm"):
         v = idx[key][np.isfinite(idx[key])]
         out[key + "_median"] = float(np.median(v)) if v.size else math.nan
+    # The alarm at the end of a window of WINDOW_STEPS steps, dated at the window's first step.
+    out["t_dt_window_start_median"] = out["t_dt_median"] - (WINDOW_STEPS - 1)
     exceed = detector.shaper.exceeds(residuals)
     lo = ZONE.t_on if onset < 0 else ONSET
     out["exceed_share_after_onset"] = float(np.mean(exceed[:, lo : ZONE.t_hor + 1]))
+    out["control_mean_steady_v"] = float(np.mean(runs[:, lo + SETTLE_STEPS :, data.CONTROL]))
+    out["residual_mean_steady_v"] = float(np.mean(residuals[:, lo + SETTLE_STEPS :]))
     if onset >= 0:
         out["exceed_share_before_onset"] = float(np.mean(exceed[:, ZONE.t_on : ONSET]))
         sizes = [fault_size(r, a > 0, detector.shaper.cutoffs) for r, a in
                  zip(residuals, actions, strict=True)]  # fmt: skip
         out["s"] = float(np.nanmean(sizes)) if np.isfinite(sizes).any() else math.nan
-        out["mean_residual_after_onset_v"] = float(np.mean(residuals[:, ONSET + 200 :]))
+        out["R_paper"] = float(np.mean([paper_recognition(detector, r, fault_class)
+                                        for r in residuals]))
         counts = np.bincount(actions[:, ONSET : ZONE.t_hor + 1].ravel(), minlength=13)
         out["decision_counts_after_onset"] = counts.tolist()
+    return out
+
+
+def fault_signs(evaluated: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per Table 2 pair: which member's closed-loop residual (and control signal) moves more
+    from the fault-free run, against the paper's ordering of the pair by its fault size s (the
+    first of each pair has the larger s). Under the '+ first' reading the first member is the
+    '+' change; if the '-' member moves the residual more, a '- first' reading fits the paper's
+    ordering better."""
+    nominal = evaluated["nominal"]
+    out = []
+    for first, second in PAIRS:
+        shift = {n: abs(evaluated[n]["residual_mean_steady_v"] - nominal["residual_mean_steady_v"])
+                 for n in (first, second)}
+        control = {n: evaluated[n]["control_mean_steady_v"] / nominal["control_mean_steady_v"]
+                   - 1.0 for n in (first, second)}
+        larger = first if shift[first] >= shift[second] else second
+        out.append({
+            "pair": [first, second], "signal": SIGNAL[first],
+            "size_pct": round(100 * abs(CHANGE[first])),
+            "paper_s": [PAPER_TABLE2[first][3], PAPER_TABLE2[second][3]],
+            "residual_shift_v": [shift[first], shift[second]],
+            "control_change": [control[first], control[second]],
+            "larger_shift": larger, "larger_shift_sign": "+" if CHANGE[larger] > 0 else "-",
+            "fits_plus_first": larger == first,
+        })  # fmt: skip
     return out
 
 
@@ -199,61 +247,108 @@ def fmt(v: Any, digits: int = 3) -> str:
     return f"{v:.{digits}f}" if isinstance(v, float) else str(v)
 
 
+def pct(v: float | None, digits: int = 1) -> str:
+    return "-" if v is None or not math.isfinite(v) else f"{100 * v:.{digits}f}"
+
+
+def sample(offset: float) -> str:
+    """A detection time as the sample number, like the paper's t_dt column."""
+    return fmt(ONSET + offset, 0) if offset is not None and math.isfinite(offset) else "-"
+
+
 def table2_lines(rows: list[dict[str, Any]], n_seeds: int) -> list[str]:
-    """Table 2 beside our numbers, one row per fault."""
-    lines = ["| fault | r_td paper | r_td ours | t_dt paper | t_dt ours | first alarm ours | "
-             "detected | R % paper | R % ours | s paper | s ours | r_fd ours |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    """Table 2 beside our numbers, one row per fault, the comparable quantities side by side."""
+    lines = ["| fault | r_td paper | r_td ours | t_dt paper | t_dt ours, window start | "
+             "t_dt ours, window end | first alarm ours | detected | R % paper | R % ours "
+             "(paper's way) | r_ti % ours | s paper | s ours | r_fd ours |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
         p = PAPER_TABLE2[row["scenario"]]
-        t_dt, first, r_ti = row["t_dt_median"], row["first_alarm_median"], row["r_ti"]
         lines.append(
             f"| {row['scenario']} | {p[0]} | {fmt(row['r_td'], 4)} | "
             f"{p[1] if p[1] is not None else 'undetected'} | "
-            f"{fmt(ONSET + t_dt, 0) if math.isfinite(t_dt) else '-'} | "
-            f"{fmt(ONSET + first, 0) if math.isfinite(first) else '-'} | "
-            f"{row['detected']}/{n_seeds} | {p[2]} | "
-            f"{fmt(100 * r_ti, 1) if math.isfinite(r_ti) else '-'} | {p[3]} | "
+            f"{sample(row['t_dt_window_start_median'])} | {sample(row['t_dt_median'])} | "
+            f"{sample(row['first_alarm_median'])} | {row['detected']}/{n_seeds} | {p[2]} | "
+            f"{pct(row['R_paper'])} | {pct(row['r_ti'])} | {p[3]} | "
             f"{fmt(row['s'], 2)} | {fmt(row['r_fd'], 4)} |")
     return lines
 
 
-def markdown(result: dict[str, Any]) -> str:
+def finite(v: Any) -> bool:
+    """A measured number (the JSON-safe result holds None where there is none)."""
+    return v is not None and math.isfinite(v)
+
+
+def pair_mean(rows: list[dict[str, Any]], key: str, first: int) -> float:
+    """Mean of ``key`` over rows ``first`` and ``first + 1`` (a Table 2 pair), NaN if none."""
+    values = [rows[i][key] for i in (first, first + 1) if finite(rows[i][key])]
+    return float(np.mean(values)) if values else math.nan
+
+
+def listing(rows: list[dict[str, Any]], key: str, keep) -> str:
+    names = [r["scenario"] for r in rows if keep(r[key])]
+    return ", ".join(names) if names else "none"
+
+
+def markdown(result: dict[str, Any], wall_s: float) -> str:
     """The Markdown report."""
     t, d, rows = result["training"], result["training"]["density"], result["table2"]
+    a, run, n_seeds = t["args"], result["training_run"], result["args"]["n_seeds"]
+    nominal, literal = result["nominal"], result["literal_rule"]
     paper_cutoffs = DensityShaper(PAPER_DENSITY["w"], PAPER_DENSITY["b"], 0.05).cutoffs
+    threshold_factor = 0.5 * d["alpha"] * (1 - 0.5 * d["alpha"])
+    signal = result["signals"]
+    clf = t["classifier"]
     lines = ["# patan2007 reproduction: dynamic neural network FDI of the DC motor", "",
-             "Generated by `python -m baselines.dynamic_nn.report` from the committed weights "
-             "(`python -m baselines.dynamic_nn.train --seed 0` retrains them bit for bit). "
-             "Env `DCMotor-Fault-v1`, closed loop (PI at 2000 rpm) unless stated; every number "
-             "below is measured by the command.", "",
+             "Generated by `python -m baselines.dynamic_nn.report` (or `python -m "
+             "baselines.report`) from the committed paper-mode weights "
+             "(`baselines/dynamic_nn/weights/paper/`; "
+             f"`{run['command']}` retrains them bit for bit in {run['train_wall_s']:.0f} s "
+             f"wall time on a shared {run['machine']['cpu_count']}-core machine, "
+             "`training_run.json`). "
+             f"Env `{result['env_id']}` (the paper's setting: nominal plant, current drive, zero "
+             f"load, 2000 rpm, the paper's fault sizes), closed loop (PI) unless stated; every "
+             "number below is measured by the command. Do not edit by hand.", "",
+             wall_time_line(wall_s, "this report"), "",
              "## Model T = f(C_m), eqs. (3)-(8)", "",
-             "58 weights: 3 IIR neurons (first order, tanh), 6 FIR neurons (first order, linear) "
-             "with the direct input path, linear output, plus two biases (ours). Input "
-             "C_m(k-1)/10 V, output T(k)/10 V. RMSE in volts of the tachometer signal "
-             "(sensor noise 0.02 V). Open-loop test: samples 1000..1999 of the eq. (27) run "
-             f"(seed {data.OPEN_LOOP_SEED}); closed loop: steps 200..4999 of a fault-free run "
-             f"(seed {data.CLOSED_LOOP_CHECK_SEED}).", "",
+             f"{net.N_PARAMS} weights: {net.V1} IIR neurons (first order, tanh), {net.V2} FIR "
+             "neurons (first order, linear) with the direct input path, linear output, plus two "
+             f"biases (ours). Input C_m(k-1) / {net.INPUT_SCALE_V:g} V, output T(k) / "
+             f"{net.OUTPUT_SCALE_V:g} V. RMSE in volts of the tachometer signal. Open-loop "
+             f"test: samples {N_TRAIN}..{2 * N_TRAIN - 1} of the eq. (27) run (seed "
+             f"{data.OPEN_LOOP_SEED}); "
+             f"closed loop: steps {ZONE.t_on}..{data.N_STEPS - 1} of a fault-free run (seed "
+             f"{t['check_seed']}).", "",
              "| model | training | data | train RMSE | open-loop test RMSE | closed-loop RMSE "
              "| closed-loop mean residual |", "|---|---|---|---|---|---|---|"]
     for name, m in t["models"].items():
-        opt = ("ARS, 100 steps, sigma_0 = 0.1" if m["optimiser"] == "ars"
-               else f"BPTT + Adam, {t['args']['bptt_epochs']} epochs")
+        opt = (f"ARS, {a['ars_steps']} steps, sigma_0 = {a['sigma0']:g}"
+               if m["optimiser"] == "ars" else f"BPTT + Adam, {a['bptt_epochs']} epochs")
         lines.append(f"| `{name}` | {opt} | {m['data']} | {fmt(m['train_rmse_v'])} | "
                      f"{fmt(m['open_loop_test_rmse_v'])} | {fmt(m['closed_loop_rmse_v'])} | "
                      f"{fmt(m['closed_loop_mean_residual_v'])} |")
+    ars = {v: t["models"][f"ars_{v}"] for v in ("open_loop", "open_closed")}
+    bptt_worse = [v for v in ("open_loop", "open_closed")
+                  if t["models"][f"bptt_{v}"]["closed_loop_rmse_v"] > ars[v]["closed_loop_rmse_v"]]
     lines += ["", f"The detector uses **`{t['selected_model']}`** (lowest closed-loop RMSE: the "
-              "detector works in closed loop). The paper's variant, trained on the 1000 "
-              "open-loop samples only, fits the open loop but is biased in closed loop: the "
-              "eq. (27) input spans +-8.4 V while holding 2000 rpm needs about 13 V, so the "
-              "model extrapolates (Fig. 6 of the paper shows its model settling correctly; "
-              "ours does not, see `dynamic_nn_fig6_closed_loop.png`). Adding the first 1000 "
-              "samples of one fault-free closed-loop run (start-up and steady state) to the "
-              "training data is our deviation. Gradient through time (Adam, same start) ended "
-              "far worse than ARS here within its epoch budget; it is reported, not used.", "",
+              "detector works in closed loop). The input C_m of the eq. (27) open-loop run "
+              f"spans {signal['open_loop_control_v'][0]:+.2f} .. "
+              f"{signal['open_loop_control_v'][1]:+.2f} V; the fault-free closed loop holds "
+              f"C_m at {signal['closed_loop_control_mean_v']:+.2f} V on average (std "
+              f"{signal['closed_loop_control_std_v']:.2f} V). The paper's variant, trained on "
+              f"the {N_TRAIN} open-loop samples only, has closed-loop RMSE "
+              f"{fmt(ars['open_loop']['closed_loop_rmse_v'])} V against "
+              f"{fmt(ars['open_closed']['closed_loop_rmse_v'])} V when the first "
+              f"{N_TRAIN} samples of one fault-free closed-loop run are added to its "
+              "training data (our deviation; `dynamic_nn_fig5_open_loop.png`, "
+              "`dynamic_nn_fig6_closed_loop.png`). Gradient through time (Adam, same start) "
+              "ended with a larger closed-loop RMSE than ARS on "
+              f"{len(bptt_worse)} of 2 data variants within its epoch budget; it is reported, "
+              "not used.", "",
               "## Density shaping and threshold, eqs. (19)-(22)", "",
-              f"Trained on-line for {t['args']['density_steps']} steps on fault-free "
-              f"closed-loop residuals (21 runs, steps 200..4999). alpha = {d['alpha']}.", "",
+              f"Trained on-line for {a['density_steps']} steps on fault-free closed-loop "
+              f"residuals ({d['n_runs']} runs, seeds {d['seeds'][0]}..{d['seeds'][1]}, steps "
+              f"{ZONE.t_on}..{data.N_STEPS - 1}). alpha = {d['alpha']}.", "",
               "| quantity | ours | patan2007 |", "|---|---|---|",
               f"| w (1/V) | {fmt(d['w_per_v'], 2)} | {PAPER_DENSITY['w']} |",
               f"| b | {fmt(d['b'], 3)} | {PAPER_DENSITY['b']} |",
@@ -263,139 +358,202 @@ def markdown(result: dict[str, Any]) -> str:
               f"| residual std (V) | {fmt(d['residual_std_v'], 4)} | - |",
               "", "The paper's numbers agree with eqs. (19)-(22): (+-ln 39 - b) / w with its w "
               f"and b gives cut-offs {paper_cutoffs[0]:.4f} and {paper_cutoffs[1]:.4f} V "
-              "(it reports -0.007, 0.003) and 0.0244 |w| = 17.34. The sign of w is immaterial "
-              "(w, b -> -w, -b gives the same density). Our fault-free residual is wider than "
-              f"the paper's by a factor of about {abs(PAPER_DENSITY['w'] / d['w_per_v']):.0f} "
-              "(|w| ratio): our simulated rig and reference noise, our model.", "",
-              f"False alarms, fault-free closed loop (seeds {result['nominal']['seeds'][0]}.."
-              f"{result['nominal']['seeds'][1]}, zone "
-              f"{ZONE.t_on}..{ZONE.t_hor}): per-step exceedance "
-              f"{fmt(result['nominal']['exceed_share_after_onset'], 4)} (alpha = 0.05 nominal), "
-              f"alarm-on share r_fd = {fmt(result['nominal']['r_fd'], 4)} after the "
-              f"{WINDOW_STEPS}-step window (rule of `make_detector`); literal rule: "
-              f"{fmt(result['literal_rule']['nominal']['r_fd'], 4)}.", "",
+              f"(it reports {PAPER_DENSITY['x_l']}, {PAPER_DENSITY['x_r']}) and "
+              f"{threshold_factor:.4f} |w| = {threshold_factor * abs(PAPER_DENSITY['w']):.2f}. "
+              "The sign of w is immaterial (w, b -> -w, -b gives the same density). Our "
+              "fault-free residual is wider than the paper's by a factor of "
+              f"{abs(PAPER_DENSITY['w'] / d['w_per_v']):.1f} (|w| ratio): our simulated rig and "
+              "noise, our model.", "",
+              f"False alarms, fault-free closed loop (seeds {nominal['seeds'][0]}.."
+              f"{nominal['seeds'][1]}, zone {ZONE.t_on}..{ZONE.t_hor}): per-step exceedance "
+              f"{fmt(nominal['exceed_share_after_onset'], 4)} (alpha = {d['alpha']} nominal), "
+              f"alarm-on share r_fd = {fmt(nominal['r_fd'], 4)} after the {WINDOW_STEPS}-step "
+              f"window (rule of `make_detector`); literal rule: "
+              f"{fmt(literal['nominal']['r_fd'], 4)}.", "",
               "## Decision rule", "",
               f"patan2007: 'a time window with the length n = {WINDOW_STEPS} was used. If during "
               "the following n time steps the residual exceeded the threshold then a fault was "
               "signalled.' Read literally (all n steps exceed), one sample back inside the "
-              "cut-offs resets the window; with our per-step sensor noise that rule misses "
-              "faults whose residual exceeds on most but not all steps (f21, f24 below). "
-              f"`make_detector` therefore uses 'at least {result['min_exceed']} of the last "
-              f"{WINDOW_STEPS}' (most of the window). Both give no alarm on the fault-free "
-              "runs (the per-step exceedance of ~3 % makes 26 of 50 astronomically unlikely "
-              "for independent noise); both tables are below.", "",
+              "cut-offs resets the window. `make_detector` uses 'at least "
+              f"{result['min_exceed']} of the last {WINDOW_STEPS}' (most of the window). Faults "
+              "the literal rule detects in fewer episodes than the majority rule: "
+              + (", ".join(f"{lr['scenario']} ({lr['detected']} against {r['detected']} of "
+                           f"{n_seeds})" for lr, r in zip(literal["table2"], rows, strict=True)
+                           if lr["detected"] < r["detected"]) or "none")
+              + ". Both tables are below.", "",
               "## Table 2, cell by cell", "",
               f"Scenarios `f11`..`f24` of `fdi_gym.faults.dc_motor.PAPER_SCENARIOS` (onset "
               f"t_from = {ONSET}), env seeds {rows[0]['seeds'][0]}..{rows[0]['seeds'][1]} "
               f"(one episode each), benchmark zone t_on = {ZONE.t_on} .. t_hor = {ZONE.t_hor}. "
               "Definitions (`fdi_gym.metrics`): r_td = share of alarm-on steps in "
-              "[t_from, t_hor]; t_dt = start of the permanent alarm, shown as t_from + t_dt "
-              "(median over detected episodes; '-' = none detected) like the paper; first "
-              "alarm = t_from + first alarm-on step (median); R = r_ti, among alarm-on steps "
-              "after the onset the share with the right class (%); s = eq. (23), our reading: "
-              "mean |r| / cut-off over alarm-on steps after the onset; r_fd = alarm-on share "
-              "in [t_on, t_from). Every t_dt and first alarm here includes the causal "
-              f"{WINDOW_STEPS}-step window (at least min_exceed - 1 steps: "
-              f"{result['min_exceed'] - 1} for the rule of `make_detector`, "
-              f"{result['literal_rule']['min_exceed'] - 1} for the literal one).", "",
+              "[t_from, t_hor]; t_dt = start of the permanent alarm (median over detected "
+              "episodes; '-' = none detected), shown as a sample number like the paper. A "
+              f"causal detector can only raise the alarm at the end of its {WINDOW_STEPS}-step "
+              "window ('window end'); the paper's 2000 for f12 and f22 (no delay at all) "
+              "shows that it dates a detection at the window's first sample, so 'window start' "
+              f"= window end - {WINDOW_STEPS - 1} is the comparable quantity. First alarm = "
+              "t_from + first alarm-on step (median). **R the paper's way**: the classifier "
+              "applied to every residual sample in [t_from, t_hor], decoded over all eleven "
+              "codes including the fault-free one (the paper counts f16's 'normal' outputs as "
+              "misrecognitions), share decoded as the true class. r_ti (`fdi_gym.metrics`): "
+              "among the detector's alarm-on steps after the onset, the share with the right "
+              "class (the detector decodes among the ten fault codes only while the alarm is "
+              "on). s = eq. (23), our reading: mean |r| / cut-off over alarm-on steps after the "
+              "onset. r_fd = alarm-on share in [t_on, t_from).", "",
               f"Rule used by `make_detector`: alarm when at least {result['min_exceed']} of "
-              f"the last {WINDOW_STEPS} residuals exceed (see the decision section).", "",
-              *table2_lines(rows, result["args"]["n_seeds"]),
+              f"the last {WINDOW_STEPS} residuals exceed.", "",
+              *table2_lines(rows, n_seeds),
               "", f"The literal rule, all {WINDOW_STEPS} of the last {WINDOW_STEPS} residuals "
-              "exceed (same episodes; fault-free r_fd = "
-              f"{fmt(result['literal_rule']['nominal']['r_fd'], 4)}):", "",
-              *table2_lines(result["literal_rule"]["table2"], result["args"]["n_seeds"])]
+              f"exceed (same episodes; fault-free r_fd = {fmt(literal['nominal']['r_fd'], 4)}):",
+              "", *table2_lines(literal["table2"], n_seeds)]
     lines += ["", "Beyond the paper (never output as classes; detection only):", "",
-              "| scenario | r_td | t_dt | r_fd |", "|---|---|---|---|"]
+              "| scenario | r_td | t_dt (window end) | r_fd |", "|---|---|---|---|"]
     for row in result["extra"]:
         lines.append(f"| {row['scenario']} | {fmt(row['r_td'], 4)} | "
-                     f"{fmt(ONSET + row['t_dt_median'], 0)} | {fmt(row['r_fd'], 4)} |")
-    lines += ["", "## What the numbers say", "",
-              "* Tachometer faults f11..f16 (sensor gain) shift the residual by the full "
-              "fault size times 10 V in closed loop (the controller holds the reading at the "
-              "reference, so the true speed and C_m move): all are detected within the "
-              "window, including f16, which the paper could not detect. Isolation among them "
-              "is 98-100 % (f16: 80 %) because each gives its own residual level.",
-              "* Torque faults f21..f24 are much weaker here than on the paper's rig: with no "
-              "load torque (the paper's §6 experiment) the motor current is small, so a "
-              "changed torque gain barely changes the voltage needed for 2000 rpm and the "
-              "steady residual (see `mean_residual_after_onset_v` in the JSON: "
-              + ", ".join(f"{r['scenario']} {r['mean_residual_after_onset_v']:+.3f} V"
-                          for r in rows[6:]) + ") is a few residual standard deviations. "
-              "f23 (+20 %) stays inside the cut-offs on most steps and is not detected; its "
-              "small residual overlaps f21/f24 and the fault-free class, which also limits R.",
-              "* t_dt: ours counts from the causal end of the window; the paper's 2000 for f12 "
-              "and f22 (zero delay) is only possible when a detection is dated at the start "
-              "of the window. Our first alarm and t_dt coincide except for flapping alarms "
-              "(f24).",
-              "* s: not comparable in value (see the differences); the ordering tachometer "
-              "25 % > 10 % > 5 % holds.", "",
+                     f"{sample(row['t_dt_median'])} | {fmt(row['r_fd'], 4)} |")
+    signs = result["fault_signs"]
+    n_minus = sum(not s["fits_plus_first"] for s in signs)
+    lines += ["", "## Fault signs: which member of each pair is the paper's first", "",
+              "Table 2 orders each pair by its fault size s, the first member larger. The env "
+              "keeps the '+ first' reading (f11 = +25 %, f12 = -25 %, ...). Measured: the shift "
+              f"of the closed-loop residual's steady mean (steps t_from + {SETTLE_STEPS} .. end, "
+              "against the fault-free runs of the same seeds) and the change of the steady "
+              "control signal C_m.", "",
+              "| pair | signal, size | paper s (first, second) | residual shift (V) +, - | "
+              "C_m change +, - | larger shift | fits '+ first' |", "|---|---|---|---|---|---|---|"]
+    for s in signs:
+        lines.append(f"| {s['pair'][0]}/{s['pair'][1]} | {s['signal']}, {s['size_pct']} % | "
+                     f"{s['paper_s'][0]} / {s['paper_s'][1]} | "
+                     f"{s['residual_shift_v'][0]:.4f} / {s['residual_shift_v'][1]:.4f} | "
+                     f"{100 * s['control_change'][0]:+.1f} % / {100 * s['control_change'][1]:+.1f}"
+                     f" % | {s['larger_shift']} ({s['larger_shift_sign']}) | "
+                     f"{'yes' if s['fits_plus_first'] else 'no'} |")
+    lines += ["", f"In {n_minus} of {len(signs)} pairs the '-' change moves the residual more, so "
+              f"a '- first' reading fits the paper's size ordering in {n_minus} pairs and the "
+              f"'+ first' reading in {len(signs) - n_minus}. "
+              + ("The measured residuals favour the '- first' reading; the env's class order is "
+                 "unchanged (class ids are stable), and the comparison above is by class id, so "
+                 "a reader taking the '- first' reading compares each of our rows with the other "
+                 "row of its pair."
+                 if n_minus > len(signs) - n_minus else
+                 "The measured residuals do not favour the '- first' reading; the env keeps "
+                 "'+ first'."), "",
+              "## What the numbers say", "",
+              "* Detected in every episode: " + listing(rows, "detected",
+                                                        lambda v: v == n_seeds)
+              + "; in some: " + listing(rows, "detected", lambda v: 0 < v < n_seeds)
+              + "; in none: " + listing(rows, "detected", lambda v: v == 0)
+              + " (the paper: all but f16).",
+              "* R the paper's way at or above the paper's value: "
+              + (", ".join(r["scenario"] for r in rows
+                           if 100 * r["R_paper"] >= PAPER_TABLE2[r["scenario"]][2]) or "none")
+              + "; below: "
+              + (", ".join(r["scenario"] for r in rows
+                           if 100 * r["R_paper"] < PAPER_TABLE2[r["scenario"]][2]) or "none")
+              + ".",
+              "* t_dt dated at the window start within 10 samples of the paper's: "
+              + listing([{**r, "d": abs(r["t_dt_window_start_median"] + ONSET
+                                        - PAPER_TABLE2[r["scenario"]][1])
+                          if PAPER_TABLE2[r["scenario"]][1] and finite(
+                              r["t_dt_window_start_median"]) else None} for r in rows],
+                        "d", lambda v: finite(v) and v <= 10) + ".",
+              "* s: not comparable in value (see the differences below); the paper's ordering "
+              "of the tachometer sizes 25 % > 10 % > 5 % (pair means) "
+              + ("holds" if (pair_mean(rows, "s", 0) > pair_mean(rows, "s", 2)
+                             > pair_mean(rows, "s", 4)) else "does not hold")
+              + " in ours.", "",
               "## Isolation classifier", "",
-              f"MLP 1-15-7-4 (tanh, tanh, sigmoid), 4-bit codes, eq. (28); "
-              f"{result['training']['classifier']['n_samples']} samples (100 per class, one "
-              f"run per class, seed {data.CLASSIFIER_SEED}+class), Levenberg-Marquardt "
-              f"({result['training']['classifier']['lm_iterations']} iterations, stop: "
-              f"{result['training']['classifier']['stop_reason']}); training accuracy "
-              f"{fmt(result['training']['classifier']['training_accuracy'], 3)} per sample.", "",
+              f"MLP {'-'.join(str(n) for n in classifier.LAYERS)} (tanh, tanh, sigmoid), "
+              f"{classifier.N_BITS}-bit codes, eq. (28); {clf['n_samples']} samples "
+              f"({a['samples_per_class']} per class, one run per class, seed "
+              f"{data.CLASSIFIER_SEED}+class), Levenberg-Marquardt ({clf['lm_iterations']} "
+              f"iterations, stop: {clf['stop_reason']}; "
+              f"{run['timings']['classifier_lm_seconds_per_iteration']:.3f} s per iteration "
+              "measured in the training run); training accuracy "
+              f"{fmt(clf['training_accuracy'], 3)} per sample.", "",
               "## Differences from patan2007, all of them", "",
-              "* Plant: a simulation (`DCMotor-Fault-v1`), not the AMIRA rig; parameters the "
-              "paper does not give are our choices (`docs/dc_motor.md`). Fault signs: '+' first "
-              "in each pair is a reading (`fdi_gym.faults.dc_motor`).",
+              f"* Plant: a simulation (`{result['env_id']}`), not the AMIRA rig; parameters the "
+              "paper does not give are our choices (`docs/dc_motor.md`). Fault signs: see the "
+              "section above.",
               "* Model: two biases added; input is C_m(k-1) (the sample that drives T(k)); "
-              "fixed scaling by 10 V; the admissible set is |a1| < 0.999. One ARS 'step' is read "
-              "as one cycle (variance selection with sigma_i = 10^-i sigma_0, i = 1..4, 100/i "
-              "iterations each, then 100 exploitation iterations).",
-              "* Detector model trained on open-loop + closed-loop data (see above); the "
-              "paper's open-loop-only model is reported beside it.",
+              f"fixed scaling by {net.INPUT_SCALE_V:g} V; the admissible set is "
+              f"|a1| < {net.POLE_LIMIT}. One ARS 'step' is read as one cycle (variance "
+              "selection with sigma_i = 10^-i sigma_0, i = 1..4, 100/i iterations each, then "
+              "100 exploitation iterations).",
+              ("* Detector model: the paper's, trained on the open-loop data only (selected by "
+               "its closed-loop RMSE); the variant with closed-loop data added is reported "
+               "beside it." if t["selected_model"].endswith("open_loop") else
+               "* Detector model trained on open-loop + closed-loop data (selected by its "
+               "closed-loop RMSE); the paper's open-loop-only model is reported beside it."),
               "* Density shaping: eq. (20) with 1 - 2y (Bell-Sejnowski), trained on the "
               "residual divided by its std, samples drawn with replacement.",
-              f"* Decision: causal window of {WINDOW_STEPS} steps; the paper's t_dt of 2000 (f12, "
-              "f22) shows it dates the alarm at the start of the window, which a causal "
-              "detector cannot. Two readings of the window rule, both reported.",
+              f"* Decision: causal window of {WINDOW_STEPS} steps, dated at its end; the "
+              "window-start date is reported beside it. Two readings of the window rule, both "
+              "reported.",
               "* Isolation: per-step residual as the only input (as the paper); while the alarm "
-              "is on the nearest of the ten fault codes is output (never 0, never 11-12).",
+              "is on the detector outputs the nearest of the ten fault codes (never 0, never "
+              "11-12); R is also computed the paper's way over all eleven codes.",
               "* Eq. (23) s: the paper's r_j / T_j mixes a residual (V) and a density threshold; "
               "we divide by the cut-off in volts, so our s is comparable in kind, not in value.",
-              "* Statistics: medians / means over "
-              f"{result['args']['n_seeds']} seeded episodes per fault; the paper's runs are "
-              "single rig experiments.", ""]
+              f"* Statistics: medians / means over {n_seeds} seeded episodes per fault; the "
+              "paper's runs are single rig experiments.", ""]
     return "\n".join(lines)
+
+
+def load_training(weights_dir: Path) -> dict[str, Any]:
+    training = json.loads((weights_dir / TRAINING_FILE).read_text())
+    for m in training["models"].values():
+        m.pop("cost_history", None)
+        m.pop("ars_selected_variance", None)
+    training["classifier"].pop("cost_history", None)
+    return training
 
 
 def report(args: Args) -> dict[str, Any]:
     """Compute everything and write the files."""
     from safetensors.numpy import load_file
 
+    began = time.perf_counter()
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    detector = DynamicNNDetector(min_exceed=DEFAULT_MIN_EXCEED)
-    tensors = load_file(str(DEFAULT_WEIGHTS))
-    training = json.loads((DEFAULT_WEIGHTS.parent / TRAINING_FILE).read_text())
-    for m in training["models"].values():
-        m.pop("cost_history", None)
-        m.pop("ars_selected_variance", None)
-    training["classifier"].pop("cost_history", None)
+    weights_dir = Path(args.weights_dir)
+    weights = weights_dir / PAPER_WEIGHTS.name
+    detector = DynamicNNDetector(weights, min_exceed=DEFAULT_MIN_EXCEED)
+    literal = DynamicNNDetector(weights, min_exceed=MIN_EXCEED_ALL)
+    tensors = load_file(str(weights))
     scenarios = ["nominal", *data.PAPER_SCENARIO_NAMES, *EXTRA_SCENARIOS]
-    literal = DynamicNNDetector(min_exceed=MIN_EXCEED_ALL)
     evaluated, evaluated_literal = {}, {}
     for s in tqdm(scenarios, desc="scenarios"):
         runs = data.simulate_seeds(s, args.first_seed, args.n_seeds)
         evaluated[s] = evaluate(detector, s, args, runs)
         evaluated_literal[s] = evaluate(literal, s, args, runs)
+    open_loop = data.simulate(["nominal"], [data.OPEN_LOOP_SEED], "open_loop", 2000)[0]
+    nominal_runs = data.simulate_seeds("nominal", args.first_seed, args.n_seeds)
+    steady = nominal_runs[:, ZONE.t_on :, data.CONTROL]
     result = {
-        "args": asdict(args), "training": training, "nominal": evaluated["nominal"],
+        "args": {k: v for k, v in asdict(args).items() if k not in ("out_dir", "weights_dir")},
+        "env_id": ENV_ID, "training": load_training(weights_dir),
+        "training_run": read_training_run(weights_dir), "nominal": evaluated["nominal"],
         "min_exceed": detector.min_exceed,
         "table2": [evaluated[s] for s in data.PAPER_SCENARIO_NAMES],
         "extra": [evaluated[s] for s in EXTRA_SCENARIOS],
         "literal_rule": {"min_exceed": literal.min_exceed, "nominal": evaluated_literal["nominal"],
                          "table2": [evaluated_literal[s] for s in data.PAPER_SCENARIO_NAMES]},
+        "fault_signs": fault_signs(evaluated),
+        "signals": {"open_loop_control_v": [float(open_loop[:, data.CONTROL].min()),
+                                            float(open_loop[:, data.CONTROL].max())],
+                    "closed_loop_control_mean_v": float(steady.mean()),
+                    "closed_loop_control_std_v": float(steady.std())},
         "paper_table2": {k: dict(zip(("r_td", "t_dt", "R_pct", "s"), v, strict=True))
                          for k, v in PAPER_TABLE2.items()},
         "window_steps": WINDOW_STEPS, "zone": [ZONE.t_on, ZONE.t_hor], "onset": ONSET,
     }  # fmt: skip
+    result = json_safe(result)
     figures(detector, tensors, out)
-    (out / "dynamic_nn.json").write_text(json.dumps(nan_to_none(result), indent=1) + "\n")
-    (out / "dynamic_nn.md").write_text(markdown(result))
+    # The JSON leaves out the training run's timings (they differ between trainings).
+    stable = {k: v for k, v in result.items() if k != "training_run"}
+    (out / "dynamic_nn.json").write_text(json.dumps(stable, indent=1) + "\n")
+    (out / "dynamic_nn.md").write_text(markdown(result, time.perf_counter() - began))
     return result
 
 

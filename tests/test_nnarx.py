@@ -14,8 +14,8 @@ import gymnasium as gym
 import fdi_gym  # noqa: F401
 from baselines.nnarx import NNARXDetector, make_detector
 from baselines.nnarx.data import VALIDATION, simulate
-from baselines.nnarx.detector import DEFAULT_WEIGHTS
-from baselines.nnarx.train import LOG_FILE, MODEL_FILE, OBS_FILE, Args, train
+from baselines.nnarx.detector import PAPER_WEIGHTS
+from baselines.nnarx.train import LOG_FILE, MODEL_FILES, OBS_FILE, Args, train
 
 pytestmark = pytest.mark.extras
 
@@ -58,17 +58,23 @@ def test_training_is_reproducible_bit_for_bit(tmp_path):
 
     log_a = train(tiny(tmp_path / "a"))
     train(tiny(tmp_path / "b"))
-    for name in (MODEL_FILE, OBS_FILE, LOG_FILE):
+    for name in (*MODEL_FILES.values(), OBS_FILE, LOG_FILE):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
-    assert len(log_a["tanks"]["1"]["starts"]) == 2
+    own = log_a["readings"]["own"]
+    assert len(own["tanks"]["1"]["starts"]) == 2
+    assert (own["n_in"], log_a["readings"]["both"]["n_in"]) == (21, 24)
     other = train(Args(**{**tiny(tmp_path / "c").__dict__, "seed": 4}))
-    assert other["tanks"]["1"]["train_rms_m"] != log_a["tanks"]["1"]["train_rms_m"]
-    # The tiny weights load into the detector.
-    NNARXDetector(tmp_path / "a" / MODEL_FILE)
+    assert other["readings"]["own"]["tanks"]["1"]["train_rms_m"] != own["tanks"]["1"][
+        "train_rms_m"]
+    # The tiny weights load into the detector, each reading with its own level inputs.
+    assert NNARXDetector(tmp_path / "a" / MODEL_FILES["own"]).level_inputs == "own"
+    both = NNARXDetector(tmp_path / "a" / MODEL_FILES["both"])
+    assert both.level_inputs == "both"
+    assert [m.level_columns for m in both.models] == [(0, 1), (0, 1)]
 
 
 def test_committed_weights_predict_to_the_noise_level(detector):
-    assert DEFAULT_WEIGHTS.stat().st_size < 20_000  # small, committed
+    assert PAPER_WEIGHTS.stat().st_size < 20_000  # small, committed
     residuals = detector.residuals(simulate(VALIDATION))[300:]
     std = residuals.std(axis=0)
     # A one-step predictor cannot beat the noise of its own target...
@@ -179,8 +185,22 @@ def test_report_command_writes_markdown_json_and_figures(tmp_path):
     report(ReportArgs(n_seeds=1, out_dir=str(tmp_path), progress=False))
     result = json.loads((tmp_path / "nnarx.json").read_text())
     assert len(result["scenarios"]) == 41  # nominal + the 40 paper cells
+    assert set(result["sequential_test"]) == {
+        "one_step_own", "one_step_both", "free_run_own", "free_run_both"}
     text = (tmp_path / "nnarx.md").read_text()
     assert text.count("| 1000 | 0.5 sigma |") == 2  # Tables 2 and 3
+    assert text.count("| 0.5 sigma |") == 4  # the bound, per reading
     assert "## Differences from the paper" in text
+    assert "## The paper's oddities" in text
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert len(pngs) == 6 and all((tmp_path / p).stat().st_size > 10_000 for p in pngs)
+
+
+def test_realistic_training_mode_uses_calibration_episodes_of_the_ranked_env(tmp_path):
+    log = train(Args(variation="realistic", obs=False, n_inits=1, max_iter=1, n_samples=400,
+                     out_dir=str(tmp_path), progress=False))
+    assert log["data"]["env_id"] == "TwoTanks-Fault-v1"
+    assert log["data"]["identification"]["calibration_indices"] == [0, 3]
+    assert not (tmp_path / OBS_FILE).exists()
+    det = NNARXDetector(tmp_path / MODEL_FILES["own"])
+    assert det.variation == "realistic" and det.level_inputs == "own"

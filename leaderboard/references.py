@@ -48,11 +48,20 @@ REFERENCES: tuple[Reference, ...] = (
     Reference("cusum-residual", "baselines.reference.cusum:cusum",
               ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0"),
               source="two-sided CUSUMs on physics-model residuals"),
+    # The paper detectors' committed weights are trained in paper mode (the reproduction
+    # reports' setting), not on the ranked envs' realistic data: their rows score the paper's
+    # nets as trained by the paper, off their training distribution.
     Reference("nnarx-messai2005", "baselines.nnarx:make_detector", ("TwoTanks-Fault-v1",),
-              source="messai2005 NNARX residual detector (baselines/nnarx)"),
+              source="messai2005 NNARX residual detector (baselines/nnarx), weights trained "
+                     "in paper mode on TwoTanks-Fault-Paper-v1",
+              training_logs={"TwoTanks-Fault-v1":
+                             "baselines/nnarx/weights/paper/training_run.json"}),
     Reference("dynamic-nn-patan2007", "baselines.dynamic_nn:make_detector",
               ("DCMotor-Fault-v1",),
-              source="patan2007 dynamic neural network detector (baselines/dynamic_nn)"),
+              source="patan2007 dynamic neural network detector (baselines/dynamic_nn), "
+                     "weights trained in paper mode on DCMotor-Fault-Paper-v1",
+              training_logs={"DCMotor-Fault-v1":
+                             "baselines/dynamic_nn/weights/paper/training_run.json"}),
     # The SB3 rows run where models are committed (baselines/sb3/submission.py MODELS): the
     # three-tank models come with the next round of SB3 training.
     Reference("sb3-dqn", "baselines.sb3.submission:dqn", SB3_ENVS,

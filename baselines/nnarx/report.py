@@ -560,11 +560,12 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         f"{PLANT_PARAMETERS.pipe_section_m2:g} m^2, level noise sigma = {NOISE_STD_M:g} m, 1 s "
         "sampling, Table 1 controller with the documented swap of two cells; observations equal "
         "`TwoTanks-Fault-v0`'s bit for bit).")
+    h0 = {role: "h1 = h2 = {:g} m".format(*d[role]["initial_level_m"])
+          for role in ("identification", "validation", "threshold")}
     add(f"* Training data (fault-free, action 0): identification run seed "
-        f"{d['identification']['seed']} from h = {d['identification']['initial_level_m']}, "
-        f"validation run seed {d['validation']['seed']} from h = "
-        f"{d['validation']['initial_level_m']}, threshold run seed {d['threshold']['seed']} from "
-        f"h = {d['threshold']['initial_level_m']} m; {a['n_samples']} samples each.")
+        f"{d['identification']['seed']} from {h0['identification']}, validation run seed "
+        f"{d['validation']['seed']} from {h0['validation']}, threshold run seed "
+        f"{d['threshold']['seed']} from {h0['threshold']}; {a['n_samples']} samples each.")
     add(f"* Models, two readings of the paper's '21 input neurons that receive the last three "
         "outputs of the sensors as well as last three state of the valves': per tank a "
         f"{own['n_in']}-{own['n_hidden']}-1 net on that tank's own level (3 lags) and the six "
@@ -753,9 +754,12 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
     holds = [k for k, q in main_seq.items() if q["verdict"] == "holds"]
     aggregate = [k for k, q in main_seq.items() if q["verdict"] == "holds only in aggregate"]
     fails = [k for k, q in main_seq.items() if q["verdict"] == "does not hold"]
+    holds, aggregate, fails = ([k.replace("sigma", " sigma") for k in group]
+                               for group in (holds, aggregate, fails))
     add("For the detector's reading: the paper's times cannot be reliable detections for "
         + (", ".join(holds) or "no size") + " (the transient carries "
-        + ", ".join(f"{main_seq[k]['information_transient_nats_mean']:.2f}" for k in holds)
+        + ", ".join(f"{main_seq[k.replace(' ', '')]['information_transient_nats_mean']:.2f}"
+                    for k in holds)
         + f" nats against ln {1 / FALSE_ALARM:.0f} = {math.log(1 / FALSE_ALARM):.1f}); only in "
         "aggregate for " + (", ".join(aggregate) or "no size") + "; the claim does not hold for "
         + (", ".join(fails) or "no size") + ", where a detection within the paper's time is "

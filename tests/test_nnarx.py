@@ -189,7 +189,7 @@ def test_report_command_writes_markdown_json_and_figures(tmp_path):
         "one_step_own", "one_step_both", "free_run_own", "free_run_both"}
     text = (tmp_path / "nnarx.md").read_text()
     assert text.count("| 1000 | 0.5 sigma |") == 2  # Tables 2 and 3
-    assert text.count("| 0.5 sigma |") == 4  # the bound, per reading
+    assert text.count("\n| 0.5 sigma |") == 4  # the bound, per reading
     assert "## Differences from the paper" in text
     assert "## The paper's oddities" in text
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))

@@ -124,3 +124,114 @@ def jit(function: F | None = None, *, inline: bool = False) -> Any:
         return numba.njit(**options)(target)
 
     return decorate if function is None else decorate(function)
+
+
+# -- random generators in compiled code without unboxing them ------------------------------------
+# numba unboxes a ``np.random.Generator`` argument at every call with a few Python-level ctypes
+# calls (~7 us per generator): one compiled call per row and block of exogenous draws cost
+# more than the draws themselves. So a batch passes its rows' generators once as a table of
+# the addresses numba's unboxing would read (:func:`generator_table`), and compiled code
+# rebuilds the very same Generator value from a row of it (:func:`generator_at`): the draws
+# are numba's on the same bit-generator state, hence numpy's (tests/test_vector.py).
+#: The bit generator fields, in the column order of a handle table (numba's model's names).
+GENERATOR_HANDLE_FIELDS = ("state_address", "state", "fnptr_next_uint64", "fnptr_next_uint32",
+                           "fnptr_next_double", "bit_generator")
+
+
+def _generator_handle(rng: Any) -> tuple[int, ...]:
+    import ctypes
+
+    interface = rng.bit_generator.ctypes
+    cast = ctypes.c_void_p
+    return (int(interface.state_address), int(interface.state.value),
+            int(ctypes.cast(interface.next_uint64, cast).value),
+            int(ctypes.cast(interface.next_uint32, cast).value),
+            int(ctypes.cast(interface.next_double, cast).value),
+            int(interface.bit_generator.value))
+
+
+def _install_generator_handles() -> bool:
+    """Register :func:`generator_at` for handle tables in compiled code; False (and the
+    generators themselves are passed) where numba's Generator model is not the one this was
+    written for."""
+    try:
+        from numba.core import cgutils, types
+        from numba.core.datamodel import default_manager
+        from numba.extending import intrinsic, overload
+        from numba.np.random import generator_core  # noqa: F401  (registers the models)
+    except ImportError:  # pragma: no cover
+        return False
+    generator_type = numba.typeof(_np.random.default_rng(0))
+    bit_generator_type = types.NumPyRandomBitGeneratorType("bit_generator")
+    try:
+        bit_fields = tuple(default_manager.lookup(bit_generator_type)._fields)
+        fields = tuple(default_manager.lookup(generator_type)._fields)
+    except Exception:  # pragma: no cover - another numba layout
+        return False
+    if bit_fields != ("parent", *GENERATOR_HANDLE_FIELDS) or fields != (
+            "bit_generator", "meminfo", "parent"):  # pragma: no cover
+        return False
+
+    @intrinsic
+    def _generator_from_row(typingctx, handles, row):
+        def codegen(context, builder, signature, args):
+            table = context.make_array(signature.args[0])(context, builder, args[0])
+            index = args[1]
+            bits = cgutils.create_struct_proxy(bit_generator_type)(context, builder)
+            bits.parent = cgutils.get_null_value(bits.parent.type)
+            width = len(GENERATOR_HANDLE_FIELDS)
+            for column, name in enumerate(GENERATOR_HANDLE_FIELDS):
+                offset = builder.add(builder.mul(index, index.type(width)), index.type(column))
+                value = builder.load(builder.gep(table.data, [offset]))
+                setattr(bits, name, builder.bitcast(value, getattr(bits, name).type)
+                        if value.type != getattr(bits, name).type else value)
+            generator = cgutils.create_struct_proxy(generator_type)(context, builder)
+            generator.bit_generator = bits._getvalue()
+            # No owner: the batch keeps the Python generators alive while the table is in use.
+            generator.meminfo = cgutils.get_null_value(generator.meminfo.type)
+            generator.parent = cgutils.get_null_value(generator.parent.type)
+            return generator._getvalue()
+
+        if not (isinstance(handles, types.Array) and handles.ndim == 2
+                and handles.dtype == types.uint64 and handles.layout == "C"
+                and isinstance(row, types.Integer)):
+            return None
+        return generator_type(handles, types.intp), codegen
+
+    @overload(generator_at, inline="always")
+    def _generator_at(handles, row):
+        if isinstance(handles, types.Array):
+            return lambda handles, row: _generator_from_row(handles, row)
+        return lambda handles, row: handles[row]
+
+    return True
+
+
+def generator_at(handles: Any, row: int) -> Any:
+    """Row ``row``'s generator from a :func:`generator_table` (in compiled code
+    the Generator value numba would have unboxed; in Python the generator itself)."""
+    return handles[row]
+
+
+import numpy as _np  # noqa: E402  (used by the installer above)
+
+GENERATOR_HANDLES = HAVE_NUMBA and not numba.config.DISABLE_JIT and _install_generator_handles()
+
+
+def generator_table(size: int) -> Any:
+    """A table of ``size`` generators for compiled code, filled by :func:`set_generator` and
+    read by :func:`generator_at`: a C-contiguous uint64 array, one row of
+    :data:`GENERATOR_HANDLE_FIELDS` per generator; a list of the generators themselves where
+    numba is not compiling (or its model differs). The table holds no reference: its owner
+    keeps the generators alive while compiled code uses it."""
+    if not GENERATOR_HANDLES:
+        return [None] * size
+    return _np.zeros((size, len(GENERATOR_HANDLE_FIELDS)), dtype=_np.uint64)
+
+
+def set_generator(table: Any, row: int, rng: Any) -> None:
+    """Entry ``row`` of a :func:`generator_table` is now ``rng`` (a ``np.random.Generator``)."""
+    if isinstance(table, list):
+        table[row] = rng
+    else:
+        table[row] = _generator_handle(rng)

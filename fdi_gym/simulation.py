@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from fdi_gym._jit import jit
+from fdi_gym._jit import generator_at, generator_table, jit, set_generator
 from fdi_gym.faults.catalogue import FaultCatalogue, Scenario, active_class
 from fdi_gym.faults.program import (
     FaultProgram,
@@ -33,6 +33,9 @@ if TYPE_CHECKING:
 
 #: Exogenous inputs are drawn per row in blocks of this many steps.
 EXOGENOUS_BLOCK_STEPS = 500
+#: Rows drawn into scratch before their blocks are copied into the step-major store together
+#: (see :func:`refill_exogenous`).
+REFILL_CHUNK_ROWS = 16
 
 
 @jit(inline=True)
@@ -77,6 +80,32 @@ def simulate_step(
         step[i] += 1
 
 
+@jit(inline=True)
+def refill_exogenous(draw_block, generators, rows, carry, store, constants):
+    """The next exogenous block of every row in ``rows`` (in order), each from its own
+    generator (row ``i``'s is ``generator_at(generators, i)``) by the plant's ``draw_block``,
+    continuing the row's ``carry[i]``, into its slice ``store[:, i]`` of the step-major store
+    ``(block_steps, B, n_exogenous)``.
+
+    Each row draws into a contiguous scratch block; the blocks of :data:`REFILL_CHUNK_ROWS`
+    rows are then copied step by step, so the writes into the store run along its rows
+    instead of one cache line (and page) per row and step. Like :func:`simulate_step`, a
+    spec binds the plant's function in a compiled function of its own
+    (:attr:`~fdi_gym.specs.base.PlantSpec.refill`)."""
+    n_steps, width = store.shape[0], store.shape[2]
+    scratch = np.empty((REFILL_CHUNK_ROWS, n_steps, width))
+    for first in range(0, rows.shape[0], REFILL_CHUNK_ROWS):
+        last = min(first + REFILL_CHUNK_ROWS, rows.shape[0])
+        for r in range(first, last):
+            row = rows[r]
+            draw_block(generator_at(generators, row), scratch[r - first], carry[row], constants)
+        for k in range(n_steps):
+            for r in range(first, last):
+                row = rows[r]
+                for j in range(width):
+                    store[k, row, j] = scratch[r - first, k, j]
+
+
 class BatchSimulation:
     """``batch`` episodes of a plant under the scenarios of its catalogue, in lockstep.
 
@@ -117,13 +146,28 @@ class BatchSimulation:
         self._constants = plant.step_constants()
         self._n_obs = len(plant.observation_names)
         self._rngs: list[np.random.Generator | None] = [None] * batch
+        # What the compiled refill takes for the rows' generators (fdi_gym._jit).
+        self._generators = generator_table(batch)
         self._exo = np.zeros((EXOGENOUS_BLOCK_STEPS, batch, len(plant.exogenous_names)))
-        self._exo_carry: list[dict[str, Any] | None] = [None] * batch
+        self._new_carry = plant.new_exogenous_carry()
+        self._exo_carry = np.repeat(self._new_carry[None], batch, axis=0)
         self._exo_position = np.zeros(batch, dtype=np.int64)
         self._started = False
         # Ticks left before some row's exogenous block runs out: saves scanning the positions
         # on every tick (0 = scan on the next tick).
         self._ticks_before_refill = 0
+
+    # The generator table holds the addresses of the rows' generators' states, valid only for
+    # these very objects: a pickle or a copy stores the generators and builds its own table.
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k != "_generators"}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._generators = generator_table(self.batch)
+        for row, rng in enumerate(self._rngs):
+            if rng is not None:
+                set_generator(self._generators, row, rng)
 
     def state_of(self, name: str) -> np.ndarray:
         """Row ``name`` of the state (one of the plant's ``state_names``), ``(B,)``: a view."""
@@ -164,8 +208,10 @@ class BatchSimulation:
             self.state[:, row] = plant.initial_state(rng, parameters, options)
             self.catalogue.program(self.faults, int(row), scenario)
             self.scenarios[row] = scenario
-            self._rngs[row] = rng
-            self._exo_carry[row] = None
+            if self._rngs[row] is not rng:
+                self._rngs[row] = rng
+                set_generator(self._generators, int(row), rng)
+            self._exo_carry[row] = self._new_carry
         self._refill(rows)
         self.fault_class[rows] = [s.fault_class for s in scenarios]
         self.onset_step[rows] = [s.truth_onset_step for s in scenarios]
@@ -196,14 +242,13 @@ class BatchSimulation:
     # -- internals --------------------------------------------------------------------------
     def _refill(self, rows: np.ndarray) -> None:
         """Draw the next exogenous block of every row in ``rows``, each from its own generator,
-        in row order."""
-        for row in rows:
-            rng = self._rngs[row]
-            if rng is None:
-                raise RuntimeError(f"row {row} stepped before it was reset")
-            # Straight into the row's slice of the step-major (block_steps, B, n_exogenous)
-            # store: in lockstep all rows then read one contiguous slab per step.
-            self._exo_carry[row] = self.plant.draw_exogenous(
-                rng, self._exo_carry[row], self._exo[:, row]
-            )
+        in row order (one compiled call)."""
+        rows = np.ascontiguousarray(rows, dtype=np.int64)
+        for row in rows[[self._rngs[row] is None for row in rows]]:
+            raise RuntimeError(f"row {row} stepped before it was reset")
+        # Straight into the rows' slices of the step-major (block_steps, B, n_exogenous)
+        # store: in lockstep all rows then read one contiguous slab per step.
+        self.spec.refill(self._generators, rows, self._exo_carry, self._exo,
+                         self.plant.exogenous_constants(self._exo_carry[rows],
+                                                       EXOGENOUS_BLOCK_STEPS))
         self._exo_position[rows] = 0

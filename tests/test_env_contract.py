@@ -4,6 +4,7 @@ style), parametrized over ``fdi_gym.SPECS``. Plant-specific behaviour is tested 
 
 from __future__ import annotations
 
+import copy
 import pickle
 import re
 import subprocess
@@ -157,6 +158,35 @@ def test_pickled_env_continues_identically(env_id):
     for action in [0, 7, 0, 3] * 100:
         a = env.step(action)
         b = clone.step(action)
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[1:] == b[1:]
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("duplicate", ["pickle", "deepcopy"])
+def test_copied_env_resets_into_the_same_episodes_as_a_new_one(env_id, duplicate):
+    # A copy owns its generators and its fault program (the compiled code reads both through
+    # tables: a copy that kept the original's would draw from the original's generators, or
+    # miss the faults of its next reset), and copying does not disturb the original.
+    scenario = early_fault(env_id, 2, 300)
+    env = gym.make(env_id)
+    env.reset(seed=11, options={"scenario": scenario})
+    for _ in range(250):
+        env.step(0)
+    clone = pickle.loads(pickle.dumps(env)) if duplicate == "pickle" else copy.deepcopy(env)
+    fresh = gym.make(env_id)
+    for run in (clone, fresh):
+        run.reset(seed=5, options={"scenario": scenario})
+    for action in [0, 2, 0, 1] * 150:  # past the first exogenous block
+        a, b = clone.step(action), fresh.step(action)
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[1:] == b[1:]
+    reference = gym.make(env_id)
+    reference.reset(seed=11, options={"scenario": scenario})
+    for _ in range(250):
+        reference.step(0)
+    for action in [0, 7, 0, 3] * 100:
+        a, b = env.step(action), reference.step(action)
         np.testing.assert_array_equal(a[0], b[0])
         assert a[1:] == b[1:]
 

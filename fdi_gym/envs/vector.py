@@ -15,6 +15,10 @@ Differences from ``make_vec(..., vectorization_mode="sync")`` worth knowing:
   generator, like ``SyncVectorEnv``'s ``env.reset()`` without options.
 * Actions are validated for every sub-env, also those whose action is ignored because they
   autoreset this step.
+* The arrays of ``infos`` that only change at a reset (``scenario``, ``fault_class``,
+  ``fault_name``, ``onset_step``, ``magnitude``) and the ``_key`` masks are read-only and
+  shared by the steps between two resets (building them afresh cost more per step than the
+  simulation's bookkeeping); ``step`` and ``active_fault_class`` are new arrays every step.
 """
 
 from __future__ import annotations
@@ -148,6 +152,9 @@ class FaultDetectionVectorEnv(VectorEnv):
         self._fault_class = np.zeros(batch, dtype=np.int64)
         self._onset_step = np.full(batch, -1, dtype=np.int64)
         self._magnitude = np.zeros(batch, dtype=np.float64)
+        # The infos' per-episode arrays (read-only copies, rebuilt after a reset) and masks.
+        self._episode_infos: dict[str, np.ndarray] | None = None
+        self._info_mask = _read_only(np.ones(batch, dtype=bool))
         # Rendering records the episodes only with a render mode (see fdi_gym.envs.render).
         self._renderer = None if render_mode is None else EnvRenderer(
             template, render_mode, template.render_window_steps, batch)
@@ -285,6 +292,7 @@ class FaultDetectionVectorEnv(VectorEnv):
             rngs.append(rng)
             scenarios.append(scenario)
         self._sim.reset_rows(rows, rngs, scenarios, options)
+        self._episode_infos = None
         # The rewards of every row's episode (rebuilt for all rows: a few array operations).
         self._schedule = reward_schedule(self._fault_class, self._onset_step,
                                          self.env_class.plant_spec, self.nominal_probability,
@@ -323,20 +331,30 @@ class FaultDetectionVectorEnv(VectorEnv):
 
     def _infos(self) -> dict[str, Any]:
         """Gymnasium's vector info format: every key of the single env's info, as an array
-        over the sub-envs, with its ``_key`` mask (all True: every sub-env reports every key)."""
+        over the sub-envs, with its ``_key`` mask (all True: every sub-env reports every key).
+        The per-episode arrays and the masks are read-only, shared until the next reset."""
+        if self._episode_infos is None:
+            self._episode_infos = {
+                "scenario": _read_only(self._scenario_name.copy()),
+                "fault_class": _read_only(self._fault_class.copy()),
+                "fault_name": _read_only(self._fault_name.copy()),
+                "onset_step": _read_only(self._onset_step.copy()),
+                "magnitude": _read_only(self._magnitude.copy()),
+            }
         columns = {
-            "scenario": self._scenario_name,
-            "fault_class": self._fault_class,
-            "fault_name": self._fault_name,
-            "onset_step": self._onset_step,
-            "magnitude": self._magnitude,
+            **self._episode_infos,
             "step": self._sim.observed_step,
             "active_fault_class": self._sim.active_class(),
         }
         self._active_class = columns["active_fault_class"]
+        mask = self._info_mask
         infos: dict[str, Any] = {}
         for key, column in columns.items():
-            infos[key] = column.copy()
-            infos[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
+            infos[key] = column
+            infos[f"_{key}"] = mask
         return infos
 
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array

@@ -11,7 +11,7 @@ passes :attr:`FaultProgram.arrays` through without looking inside, so a new faul
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -22,10 +22,11 @@ NEVER = np.iinfo(np.int64).max
 
 
 class FaultArrays(NamedTuple):
-    """The program's arrays, one row per episode (what the compiled stages receive).
-
-    Column ``j`` of a ``sensor_*`` array is sensor ``j`` (the plant's ``sensor_names`` order),
-    likewise ``actuator_*`` and ``parameter_*``. Before a row's ``onset_step`` nothing applies.
+    """The program's arrays, as the compiled stages receive them: batch last, entry ``[j, i]``
+    of a ``sensor_*`` array is sensor ``j`` (the plant's ``sensor_names`` order) of row ``i``,
+    likewise ``actuator_*`` and ``parameter_*`` (``(n, B)``, C order: one entry of every row
+    is contiguous, so the stages' loops over rows vectorise). Before a row's ``onset_step``
+    nothing applies.
     """
 
     #: First faulty step of each row ``(B,)`` int64; :data:`NEVER` for fault-free rows.
@@ -72,7 +73,8 @@ class FaultProgram:
     Each row holds one scenario's effects (written by
     :meth:`fdi_gym.faults.catalogue.FaultClass.program`) and its onset step; the arrays are
     the attributes of the same names as :class:`FaultArrays`' fields (``program.sensor_offset``,
-    ...) and :attr:`arrays` bundles them for the compiled step.
+    ..., ``(B, n)``: row first) and :attr:`arrays` bundles the same memory batch last for the
+    compiled step.
     """
 
     def __init__(
@@ -90,15 +92,30 @@ class FaultProgram:
                  "parameter": len(self.parameter_names), "last": len(self.sensor_names)}
         arrays = {"onset_step": np.full(batch, NEVER, dtype=np.int64)}
         for name, value in _CLEAR_VALUES.items():
-            shape = (batch, width[name.split("_", 1)[0]])
+            shape = (width[name.split("_", 1)[0]], batch)
             arrays[name] = np.full(shape, value, dtype=_DTYPES.get(name, np.float64))
         #: The arrays as the compiled step takes them: a plain tuple in :class:`FaultArrays`
-        #: order (the same objects as the attributes). Plain, because numba types a plain
-        #: tuple argument in C but a NamedTuple in Python (~1 us more per call);
-        #: :func:`fault_arrays` names the fields inside compiled code.
+        #: order, batch last. Plain, because numba types a plain tuple argument in C but a
+        #: NamedTuple in Python (~1 us more per call); :func:`fault_arrays` names the fields
+        #: inside compiled code.
         self.arrays = tuple(FaultArrays(**arrays))
-        for name, array in arrays.items():
-            setattr(self, name, array)
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        # The attributes are ``(B, n)`` views of the same memory (``program.sensor_offset[row,
+        # j]`` is row ``row``'s sensor ``j``): the effects write through them.
+        for name, array in zip(FaultArrays._fields, self.arrays, strict=True):
+            setattr(self, name, array.T if array.ndim == 2 else array)
+
+    # A pickle or a copy would store each view apart from :attr:`arrays` (and the effects of
+    # the next reset would miss the compiled step): only the arrays are stored, the views are
+    # rebuilt on them.
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k not in FaultArrays._fields}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
 
     # -- name lookup (clear errors for catalogue typos) -------------------------------------
     @staticmethod
@@ -191,21 +208,19 @@ def reported_value(
 @jit(inline=True)
 def actuated_value(command, elapsed, stuck, stuck_value, scale):
     """What an actuator commanded ``command`` does (x 1.0 is exact: a healthy actuator applies
-    its command bit for bit)."""
-    if elapsed >= 0:
-        if stuck:
-            return stuck_value
-        return command * scale
-    return command
+    its command bit for bit). Both outcomes are computed and one is selected, so that the loop
+    over rows has no branch (and vectorises); the selected double is the same."""
+    faulty = stuck_value if stuck else command * scale
+    return faulty if elapsed >= 0 else command
 
 
 @jit(inline=True)
 def parameter_value(own, elapsed, factor, factor_rate, offset, offset_rate):
-    """A physical parameter whose fault-free value (the row's own) is ``own``."""
-    if elapsed >= 0:
-        since = float(elapsed)
-        return own * (1.0 + factor + factor_rate * since) + (offset + offset_rate * since)
-    return own
+    """A physical parameter whose fault-free value (the row's own) is ``own`` (branch-free like
+    :func:`actuated_value`)."""
+    since = float(elapsed)
+    faulty = own * (1.0 + factor + factor_rate * since) + (offset + offset_rate * since)
+    return faulty if elapsed >= 0 else own
 
 
 @jit(inline=True)
@@ -223,14 +238,13 @@ def sensor_faults(arrays, step, observation):
         faults.sensor_freeze, faults.last_reported, faults.sensor_dropout_period,
         faults.sensor_dropout_duration, faults.sensor_dropout_value,
     )  # fmt: skip
-    for i in range(observation.shape[0]):
-        elapsed = step[i] - onset[i]
-        for j in range(gain.shape[1]):
+    for j in range(gain.shape[0]):
+        for i in range(observation.shape[0]):
             value = reported_value(
-                observation[i, j], elapsed, gain[i, j], offset[i, j], rate[i, j], freeze[i, j],
-                last[i, j], period[i, j], duration[i, j], dropout[i, j],
+                observation[i, j], step[i] - onset[i], gain[j, i], offset[j, i], rate[j, i],
+                freeze[j, i], last[j, i], period[j, i], duration[j, i], dropout[j, i],
             )  # fmt: skip
-            last[i, j] = value
+            last[j, i] = value
             observation[i, j] = value
 
 
@@ -242,13 +256,11 @@ def actuator_faults(arrays, step, observation, applied):
     faults = fault_arrays(arrays)
     onset, stuck, stuck_value, scale = (faults.onset_step, faults.actuator_stuck,
                                         faults.actuator_stuck_value, faults.actuator_scale)
-    first = observation.shape[1] - stuck.shape[1]
-    for i in range(observation.shape[0]):
-        elapsed = step[i] - onset[i]
-        for j in range(stuck.shape[1]):
-            applied[j, i] = actuated_value(
-                observation[i, first + j], elapsed, stuck[i, j], stuck_value[i, j], scale[i, j]
-            )
+    first = observation.shape[1] - stuck.shape[0]
+    for j in range(stuck.shape[0]):
+        for i in range(observation.shape[0]):
+            applied[j, i] = actuated_value(observation[i, first + j], step[i] - onset[i],
+                                           stuck[j, i], stuck_value[j, i], scale[j, i])
 
 
 @jit(inline=True)
@@ -260,12 +272,11 @@ def parameter_faults(arrays, step, own, physical):
         faults.onset_step, faults.parameter_factor, faults.parameter_factor_rate,
         faults.parameter_offset, faults.parameter_offset_rate,
     )  # fmt: skip
-    for i in range(own.shape[1]):
-        elapsed = step[i] - onset[i]
-        for j in range(own.shape[0]):
+    for j in range(own.shape[0]):
+        for i in range(own.shape[1]):
             physical[j, i] = parameter_value(
-                own[j, i], elapsed, factor[i, j], factor_rate[i, j], offset[i, j],
-                offset_rate[i, j],
+                own[j, i], step[i] - onset[i], factor[j, i], factor_rate[j, i], offset[j, i],
+                offset_rate[j, i],
             )  # fmt: skip
 
 

@@ -293,6 +293,13 @@ class RewardSchedule:
     pre_cost: np.ndarray
     nominal_cost: float
     zone: BenchmarkZone
+    #: The same rules per row as the two spans :meth:`reward` tests: a right decision earns
+    #: ``correct`` in ``[window_start, credit_end)`` (the window; empty for a fault-free row),
+    #: an alarm earns ``alarm_reward`` in ``[zone.t_on, cost_end)`` (before the window in a
+    #: faulty row, ``-pre_cost``; in the whole zone in a fault-free one, ``-nominal_cost``).
+    credit_end: np.ndarray
+    cost_end: np.ndarray
+    alarm_reward: np.ndarray
 
     @classmethod
     def build(cls, fault_class: ArrayLike, onset_step: ArrayLike, zone: BenchmarkZone,
@@ -300,29 +307,29 @@ class RewardSchedule:
         window = _check_window_steps(window_steps)
         p0 = _check_probability(nominal_probability)
         c, t0 = np.asarray(fault_class), np.asarray(onset_step)
-        start = np.where(c >= 1, t0, zone.t_on)
+        faulty = c >= 1
+        start = np.where(faulty, t0, zone.t_on)
         end = np.minimum(start + window, zone.t_hor + 1)  # clipped on shortened zones
+        pre_cost = window / np.maximum(start - zone.t_on, 1)
+        nominal_cost = window * (1.0 - p0) / (p0 * zone.length)
         return cls(
             fault_class=c, window_start=start, window_end=end,
-            correct=window / np.maximum(end - start, 1),
-            pre_cost=window / np.maximum(start - zone.t_on, 1),
-            nominal_cost=window * (1.0 - p0) / (p0 * zone.length), zone=zone,
+            correct=window / np.maximum(end - start, 1), pre_cost=pre_cost,
+            nominal_cost=nominal_cost, zone=zone, credit_end=np.where(faulty, end, start),
+            cost_end=np.where(faulty, start, zone.t_hor + 1),
+            alarm_reward=np.where(faulty, -pre_cost, -nominal_cost),
         )
 
     def reward(self, action: ArrayLike, step: ArrayLike) -> np.ndarray:
-        """The reward of ``action`` at ``step`` (broadcast against the schedule's rows)."""
+        """The reward of ``action`` at ``step`` (broadcast against the schedule's rows): in a
+        faulty row, ``correct`` for its class in the window minus ``pre_cost`` for an alarm
+        before it; in a fault-free row, ``-nominal_cost`` for an alarm in the zone; else 0
+        (the two spans of a row never overlap, so at most one term is not 0)."""
         a, k = np.asarray(action), np.asarray(step)
-        c, zone = self.fault_class, self.zone
-        faulty, alarm = c >= 1, a != 0
-        in_window = faulty & (k >= self.window_start) & (k < self.window_end)
-        pre = faulty & (k >= zone.t_on) & (k < self.window_start)
-        in_zone = (k >= zone.t_on) & (k <= zone.t_hor)
-        return np.where(
-            faulty,
-            np.where(in_window & (a == c), self.correct, 0.0)
-            - np.where(pre & alarm, self.pre_cost, 0.0),
-            np.where(in_zone & alarm, -self.nominal_cost, 0.0),
-        ).astype(np.float64)
+        costed = (a != 0) & (k >= self.zone.t_on) & (k < self.cost_end)
+        credited = (a == self.fault_class) & (k >= self.window_start) & (k < self.credit_end)
+        return np.asarray(np.where(credited, self.correct,
+                                   np.where(costed, self.alarm_reward, 0.0)), dtype=np.float64)
 
 
 def step_reward(action: ArrayLike, step: ArrayLike, fault_class: ArrayLike,

@@ -60,15 +60,20 @@ class Plant(ABC):
         advance(state, applied, physical, constants)
             # every row's state to the next sample, from the applied actuator signals
             # (n_actuators, B) and the rows' parameters as the faults left them (n_parameters, B)
+        draw_block(rng, out, carry, constants)
+            # ONE episode's next exogenous block (n_steps, n_exogenous) from its generator,
+            # continuing its carry (float64 (n_carry,), updated in place; see
+            # new_exogenous_carry); constants from exogenous_constants
 
-    Each function loops over the rows itself (rows are independent: a row of a batch gets the
-    doubles of the single env). ``observation`` is ``(B, n_obs)``; ``position[i]`` is row
-    ``i``'s step in its exogenous block, ``step[i]`` its step index; ``parameters`` the rows'
-    own fault-free parameters ``(n_parameters, B)``; ``constants`` what
-    :meth:`step_constants` returns. The observation at step ``k`` is ``sensor_names`` (as
-    reported, i.e. after sensor faults, clipped to the transducer ranges) followed by
-    ``actuator_names`` (as *commanded*: a stuck actuator shows as a disagreement between the
-    command and the plant's response).
+    The first three loop over the rows themselves (rows are independent: a row of a batch gets
+    the doubles of the single env); the simulation calls ``draw_block`` row by row.
+    ``observation`` is ``(B, n_obs)``; ``position[i]`` is row ``i``'s step in its exogenous
+    block, ``step[i]`` its step index; ``parameters`` the rows' own fault-free parameters
+    ``(n_parameters, B)``; ``constants`` what :meth:`step_constants` returns (for
+    ``draw_block``: :meth:`exogenous_constants`). The observation at step ``k`` is
+    ``sensor_names`` (as reported, i.e. after sensor faults, clipped to the transducer
+    ranges) followed by ``actuator_names`` (as *commanded*: a stuck actuator shows as a
+    disagreement between the command and the plant's response).
     """
 
     #: Names of the measured signals, in observation order.
@@ -143,12 +148,25 @@ class Plant(ABC):
         reads the keys it documents and ignores the rest."""
 
     @abstractmethod
+    def new_exogenous_carry(self) -> np.ndarray:
+        """The carry of a new episode's exogenous draws: float64 ``(n_carry,)``, the state of
+        its sequences (e.g. a PRBS's value and the samples left in its run) before the first
+        block (see ``draw_block`` above)."""
+
+    @abstractmethod
+    def exogenous_constants(self, carry: np.ndarray, n_steps: int) -> tuple[Any, ...]:
+        """The ``constants`` argument of the module's ``draw_block`` for rows whose carries are
+        ``carry`` ``(n_rows, n_carry)`` and which draw blocks of ``n_steps`` steps (numbers and
+        arrays; most plants return the same tuple whatever the rows)."""
+
+    @abstractmethod
     def draw_exogenous(
         self, rng: np.random.Generator, carry: Any, out: np.ndarray
     ) -> Any:
         """Draw the next ``len(out)`` steps of exogenous inputs of ONE episode from its own
         generator into ``out`` (float64 ``(n_steps, n_exogenous)``, columns in
-        :attr:`exogenous_names` order; a view, possibly strided); return the carry.
+        :attr:`exogenous_names` order; a view, possibly strided); return the carry (a tuple
+        of floats). The module's ``draw_block`` on one row (the batch draws with it too).
 
         ``carry`` is what the previous call returned (``None`` for a new episode), so that
         sequences such as a PRBS continue across block boundaries. Drawing per episode, in blocks

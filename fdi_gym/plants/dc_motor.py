@@ -355,6 +355,8 @@ class DCMotorPlant(Plant):
             max(1, round(p.brake_hold_range_s[1] / steps)),
             float(p.speed_reference_rpm), float(p.reference_ramp_s), float(p.sample_period_s),
         )  # fmt: skip
+        #: The eq. (27) input of steps 0.. (grown by :meth:`exogenous_constants`).
+        self._identification = np.empty(0)
 
     def __repr__(self) -> str:
         return f"DCMotorPlant({self.parameters!r})"
@@ -418,25 +420,45 @@ class DCMotorPlant(Plant):
         current = self.holding_current(speed, np.asarray(parameters, np.float64))
         return np.array([current, speed, current / p.current_amplifier_gain_a_per_v, 0.0, 0.0])
 
+    def new_exogenous_carry(self) -> np.ndarray:
+        """The carry of a new episode's draws (see :func:`draw_block`): step 0, the first set
+        point, neither process started."""
+        first = self.parameters.speed_reference_rpm
+        return np.array([0.0, first, first, -1.0, 0.0, -1.0])
+
+    def exogenous_constants(self, carry: np.ndarray, n_steps: int) -> tuple[Any, ...]:
+        """The constants of :func:`draw_block` for rows whose carries are ``carry``
+        ``(n_rows, 6)`` and which draw blocks of ``n_steps`` steps: the eq. (27) input is
+        tabulated from step 0 on, block by block (by numpy, the same numbers as
+        :func:`identification_input`; the compiled draws need no sine)."""
+        block = n_steps
+        needed = int(carry[:, 0].max()) + block if len(carry) else 0
+        if needed > len(self._identification):
+            first = len(self._identification)
+            self._identification = np.concatenate(
+                [self._identification]
+                + [_identification_block(start, block) for start in range(first, needed, block)])
+        return (self._noise_scale, self._identification, 0, *self._processes)
+
     def draw_exogenous(
-        self, rng: np.random.Generator, carry: tuple[Any, ...] | None, out: np.ndarray
-    ) -> tuple[Any, ...]:
+        self, rng: np.random.Generator, carry: tuple[float, ...] | None, out: np.ndarray
+    ) -> tuple[float, ...]:
         """The noise of the four signals (``rng.normal(0, 1, (n, 4))`` times the sigmas), the
         eq. (27) input, then the set point (paper mode: the soft-start ramp to 2000 rpm;
         realistic: slew-limited steps between set points drawn at random times) and the brake
-        current (paper mode 0; realistic: piecewise-constant levels). One compiled call; the
-        carry is the next block's first step and the two processes' states."""
+        current (paper mode 0; realistic: piecewise-constant levels). One compiled call
+        (:func:`draw_block`); the carry is the next block's first step and the two processes'
+        states."""
         # Noise columns: motor current, generator current, tachometer, reference. Drawn in
-        # every mode, so a row's random stream does not depend on its mode. The block's entry
-        # j is step first_step + j, so the eq. (27) input is tabulated here (by numpy, the
-        # same numbers as identification_input) and the compiled step needs no sine.
-        if carry is None:
-            first = self.parameters.speed_reference_rpm
-            carry = (0, first, first, -1, 0.0, -1)
-        first_step = carry[0]
-        n_steps = out.shape[0]
-        return _draw_block(rng, out, self._noise_scale,
-                           _identification_block(first_step, n_steps), *carry, *self._processes)
+        # every mode, so a row's random stream does not depend on its mode.
+        state = self.new_exogenous_carry() if carry is None else np.array(carry, np.float64)
+        first_step, n_steps = int(state[0]), out.shape[0]
+        block = np.empty(out.shape)
+        _draw_kernel(rng, block, state, (self._noise_scale,
+                                         _identification_block(first_step, n_steps),
+                                         first_step, *self._processes))
+        out[...] = block
+        return tuple(state.tolist())
 
     # -- physics (numpy-facing; the compiled per-row functions below are the implementation)
     def friction_torque(self, speed_rad_s: np.ndarray, physical: np.ndarray | None = None
@@ -667,48 +689,58 @@ def _reference_kernel(out, step, reference_rpm, ramp_s, sample_period_s):
         out[r] = _reference_row(step[r], reference_rpm, ramp_s, sample_period_s)
 
 
-@jit
-def _draw_block(
-    rng, out, noise_scale, identification, first_step, setpoint, target, setpoint_left, brake,
-    brake_left, realistic, first_setpoint, setpoint_low, setpoint_high, hold_low, hold_high,
-    slew, brake_low, brake_high, brake_hold_low, brake_hold_high, reference_rpm, ramp_s,
-    period_s,
-):  # fmt: skip
+@jit(inline=True)
+def draw_block(rng, out, carry, constants):
     """One episode's exogenous block into ``out`` ``(n_steps, 7)``: the draws of numpy's
     ``rng.normal(0.0, 1.0, (n, 4)) * noise_scale`` (C order), the eq. (27) input, then the set
-    point and the brake current; returns the carry (next first step, set point, its target,
-    steps left at the target, brake current, steps left at it; a negative count = not
-    started)."""
+    point and the brake current. ``carry`` (float64 ``(6,)``, updated in place) is the block's
+    first step, the set point, its target, the steps left at the target, the brake current
+    and the steps left at it (a negative count = not started); ``constants`` is
+    :meth:`DCMotorPlant.exogenous_constants` (its table holds the eq. (27) input from its
+    first step on)."""
+    (noise_scale, identification, table_start, realistic, first_setpoint, setpoint_low,
+     setpoint_high, hold_low, hold_high, slew, brake_low, brake_high, brake_hold_low,
+     brake_hold_high, reference_rpm, ramp_s, period_s) = constants
+    first_step = np.int64(carry[0])
+    setpoint, target, setpoint_left = carry[1], carry[2], np.int64(carry[3])
+    brake, brake_left = carry[4], np.int64(carry[5])
     n_steps = out.shape[0]
+    offset = first_step - table_start
     for k in range(n_steps):
         for j in range(4):
             out[k, j] = rng.normal(0.0, 1.0) * noise_scale[j]
-        out[k, 4] = identification[k]
+        out[k, 4] = identification[offset + k]
     if not realistic:
         for k in range(n_steps):
             out[k, 5] = _reference_row(first_step + k, reference_rpm, ramp_s, period_s)
             out[k, 6] = 0.0
-        return first_step + n_steps, setpoint, target, setpoint_left, brake, brake_left
-    if setpoint_left < 0:
-        # The first set point is held for a drawn time before the first change.
-        setpoint = target = first_setpoint
-        setpoint_left = rng.integers(hold_low, hold_high + 1)
-    if brake_left < 0:
-        brake = rng.uniform(brake_low, brake_high)
-        brake_left = rng.integers(brake_hold_low, brake_hold_high + 1)
-    for k in range(n_steps):
-        if setpoint_left == 0:
-            target = rng.uniform(setpoint_low, setpoint_high)
+    else:
+        if setpoint_left < 0:
+            # The first set point is held for a drawn time before the first change.
+            setpoint = target = first_setpoint
             setpoint_left = rng.integers(hold_low, hold_high + 1)
-        setpoint += min(max(target - setpoint, -slew), slew)
-        out[k, 5] = setpoint
-        setpoint_left -= 1
-        if brake_left == 0:
+        if brake_left < 0:
             brake = rng.uniform(brake_low, brake_high)
             brake_left = rng.integers(brake_hold_low, brake_hold_high + 1)
-        out[k, 6] = brake
-        brake_left -= 1
-    return first_step + n_steps, setpoint, target, setpoint_left, brake, brake_left
+        for k in range(n_steps):
+            if setpoint_left == 0:
+                target = rng.uniform(setpoint_low, setpoint_high)
+                setpoint_left = rng.integers(hold_low, hold_high + 1)
+            setpoint += min(max(target - setpoint, -slew), slew)
+            out[k, 5] = setpoint
+            setpoint_left -= 1
+            if brake_left == 0:
+                brake = rng.uniform(brake_low, brake_high)
+                brake_left = rng.integers(brake_hold_low, brake_hold_high + 1)
+            out[k, 6] = brake
+            brake_left -= 1
+    carry[0], carry[1], carry[2] = first_step + n_steps, setpoint, target
+    carry[3], carry[4], carry[5] = setpoint_left, brake, brake_left
+
+
+@jit
+def _draw_kernel(rng, out, carry, constants):
+    draw_block(rng, out, carry, constants)
 
 
 # -- the plant's three functions of the simulation step (fdi_gym.plants.base) -----------------

@@ -293,21 +293,30 @@ class ThreeTanksPlant(Plant):
         levels = np.clip(levels, 0.0, p.tank_height_m)
         return np.array([*levels, *commands, 0.0, 0.0])
 
+    def new_exogenous_carry(self) -> np.ndarray:
+        """The carry of a new episode's draws: no disturbance yet (see :func:`draw_block`)."""
+        return np.zeros(3)
+
+    def exogenous_constants(self, carry: np.ndarray, n_steps: int) -> tuple[Any, ...]:
+        """The constants of :func:`draw_block` (the same for every row)."""
+        p = self.parameters
+        pole, scale = self._disturbance
+        return (float(p.level_noise_std_m), float(p.pump_disturbance_std_m3_s), pole, scale)
+
     def draw_exogenous(
-        self, rng: np.random.Generator, carry: tuple[float, float] | None, out: np.ndarray
-    ) -> tuple[float, float]:
+        self, rng: np.random.Generator, carry: tuple[float, ...] | None, out: np.ndarray
+    ) -> tuple[float, ...]:
         """Per step, in this order: the three sensor noises (``rng.standard_normal()`` times
         ``level_noise_std_m``), then the innovations of the two pump disturbances (AR(1) of
         stationary standard deviation ``pump_disturbance_std_m3_s`` and correlation time
         ``pump_disturbance_time_s``; a new episode starts them from the stationary
-        distribution). The carry is the two disturbances of the block's last step."""
-        p = self.parameters
-        pole, scale = self._disturbance
-        started = carry is not None
-        d1, d2 = carry if started else (0.0, 0.0)
-        d1, d2 = _draw_block(rng, out, float(p.level_noise_std_m),
-                             float(p.pump_disturbance_std_m3_s), pole, scale, d1, d2, started)
-        return float(d1), float(d2)
+        distribution). The carry is the two disturbances of the block's last step and 1.0
+        (started)."""
+        state = self.new_exogenous_carry() if carry is None else np.array(carry, np.float64)
+        block = np.empty(out.shape)
+        _draw_kernel(rng, block, state, self.exogenous_constants(state[None], out.shape[0]))
+        out[...] = block
+        return tuple(state.tolist())
 
     # -- physics (numpy-facing; the compiled per-row functions below are the implementation) -
     def level_rate(
@@ -434,14 +443,26 @@ def _integrate_columns(level1, level2, level3, inflow, physical, h, n_substeps, 
                        root_two_g, tank_height_m):  # fmt: skip
     """In place: levels ``(B,)`` after ``n_substeps`` RK4 sub-steps of length ``h`` with the
     pumps' inflows ``(2, B)`` and the parameters ``(n_parameters, B)`` (one column per row: the
-    inner loop over rows is what LLVM vectorises)."""
+    inner loop over rows is what LLVM vectorises).
+
+    The rows' coefficients are computed once, in a loop of their own: their divisions carry
+    numba's zero-divisor check, a branch that would keep the RK4 loop from vectorising (the
+    same doubles: the coefficients do not change within a sample)."""
+    batch = level1.shape[0]
+    coefficients = np.empty((9, batch))
+    for i in range(batch):
+        (coefficients[0, i], coefficients[1, i], coefficients[2, i], coefficients[3, i],
+         coefficients[4, i], coefficients[5, i], coefficients[6, i], coefficients[7, i],
+         coefficients[8, i]) = _row_coefficients(physical, i, pipe_root, root_two_g)
+    k13, k32, k20 = coefficients[0], coefficients[1], coefficients[2]
+    leak1, leak2, leak3 = coefficients[3], coefficients[4], coefficients[5]
+    inv_a1, inv_a2, inv_a3 = coefficients[6], coefficients[7], coefficients[8]
     for _ in range(n_substeps):
-        for i in range(level1.shape[0]):
-            k13, k32, k20, leak1, leak2, leak3, inv_a1, inv_a2, inv_a3 = _row_coefficients(
-                physical, i, pipe_root, root_two_g)
+        for i in range(batch):
             level1[i], level2[i], level3[i] = _rk4_substep(
-                level1[i], level2[i], level3[i], inflow[0, i], inflow[1, i], k13, k32, k20,
-                leak1, leak2, leak3, inv_a1, inv_a2, inv_a3, h, tank_height_m,
+                level1[i], level2[i], level3[i], inflow[0, i], inflow[1, i], k13[i], k32[i],
+                k20[i], leak1[i], leak2[i], leak3[i], inv_a1[i], inv_a2[i], inv_a3[i], h,
+                tank_height_m,
             )  # fmt: skip
 
 
@@ -457,10 +478,15 @@ def _level_rate_kernel(rate, level, inflow, physical, pipe_root, root_two_g):
         )  # fmt: skip
 
 
-@jit
-def _draw_block(rng, out, noise_std, disturbance_std, pole, scale, d1, d2, started):
-    """One episode's exogenous block into ``out`` ``(n_steps, 5)``; returns the last pump
-    disturbances. Per step: three standard normals for the sensors, then one per pump."""
+@jit(inline=True)
+def draw_block(rng, out, carry, constants):
+    """One episode's exogenous block into ``out`` ``(n_steps, 5)``. Per step: three standard
+    normals for the sensors, then one per pump. ``carry`` (float64 ``(3,)``, updated in
+    place) is the last pump disturbances and whether they started (1.0; a new episode draws
+    its first values from the stationary distribution); ``constants`` is
+    :meth:`ThreeTanksPlant.exogenous_constants`."""
+    noise_std, disturbance_std, pole, scale = constants
+    d1, d2, started = carry[0], carry[1], carry[2] != 0.0
     for k in range(out.shape[0]):
         out[k, 0] = rng.standard_normal() * noise_std
         out[k, 1] = rng.standard_normal() * noise_std
@@ -476,7 +502,12 @@ def _draw_block(rng, out, noise_std, disturbance_std, pole, scale, d1, d2, start
             started = True
         out[k, 3] = d1
         out[k, 4] = d2
-    return d1, d2
+    carry[0], carry[1], carry[2] = d1, d2, 1.0 if started else 0.0
+
+
+@jit
+def _draw_kernel(rng, out, carry, constants):
+    draw_block(rng, out, carry, constants)
 
 
 # -- the plant's three functions of the simulation step (fdi_gym.plants.base) -----------------

@@ -264,6 +264,8 @@ class TwoTanksPlant(Plant):
             float(p.inflow_disturbance_std_m3_s), int(p.process_hold_s),
             max(int(p.valve_test_period_s), 1), int(p.valve_test_duration_s),
         )  # fmt: skip
+        self._exogenous_constants = (
+            float(p.level_noise_std_m), *self._run_lengths, *self._process)
         self._constants = TwoTanksConstants(
             CONTROL_TABLE, float(m1), float(big_m1), float(m2), float(big_m2),
             float(p.sample_period_s), int(p.n_substeps), *self._physics_constants(),
@@ -341,27 +343,33 @@ class TwoTanksPlant(Plant):
         state[_HELD:_HELD + 4] = rng.integers(0, 2, 4)
         column = np.ascontiguousarray(state[:, None])
         exogenous = np.empty((int(p.warm_up_s), 1, len(EXOGENOUS)))
-        _warm_up(
-            rng, column, np.ascontiguousarray(np.asarray(parameters, np.float64)[:, None]),
-            exogenous, self.step_constants(), float(p.level_noise_std_m), *self._run_lengths,
-            *self._process,
-        )  # fmt: skip
+        _warm_up(rng, column, np.ascontiguousarray(np.asarray(parameters, np.float64)[:, None]),
+                 exogenous, self.step_constants(), self.new_exogenous_carry(),
+                 self._exogenous_constants)
         return column[:, 0].copy()
 
+    def new_exogenous_carry(self) -> np.ndarray:
+        """The carry of a new episode's draws, :data:`NEW_CARRY` (see :func:`draw_block`)."""
+        return np.array(NEW_CARRY, dtype=np.float64)
+
+    def exogenous_constants(self, carry: np.ndarray, n_steps: int) -> tuple[Any, ...]:
+        """The constants of :func:`draw_block` (the same for every row)."""
+        return self._exogenous_constants
+
     def draw_exogenous(
-        self, rng: np.random.Generator, carry: tuple[Any, ...] | None, out: np.ndarray
-    ) -> tuple[Any, ...]:
+        self, rng: np.random.Generator, carry: tuple[float, ...] | None, out: np.ndarray
+    ) -> tuple[float, ...]:
         """The level noise, the P2 and V2 sequences, then (realistic mode) the pump-flow
-        factors, the inflow disturbances and the valve test; the carry is the two PRBS carries
-        ``(value, samples left)``, the two flow factors, the two inflows, the samples left in
-        their hold and the valve test's clock. One
-        compiled call; in paper mode the draws of ``rng.standard_normal((n, 2)) * sigma`` and
-        two :func:`prbs_block` calls only (the process columns are 1, 0 and "no test")."""
-        p = self.parameters
-        if carry is None:
-            carry = (*NEW_SEQUENCE, *NEW_SEQUENCE, math.nan, math.nan, 0.0, 0.0, 0, -1)
-        return _draw_block(rng, out, float(p.level_noise_std_m), *carry, *self._run_lengths,
-                           *self._process)
+        factors, the inflow disturbances and the valve test (:func:`draw_block`, one compiled
+        call); the carry is the two PRBS carries ``(value, samples left)``, the two flow
+        factors, the two inflows, the samples left in their hold and the valve test's clock.
+        In paper mode the draws of ``rng.standard_normal((n, 2)) * sigma`` and two
+        :func:`prbs_block` calls only (the process columns are 1, 0 and "no test")."""
+        state = self.new_exogenous_carry() if carry is None else np.array(carry, np.float64)
+        block = np.empty(out.shape)
+        _draw_kernel(rng, block, state, self._exogenous_constants)
+        out[...] = block
+        return tuple(state.tolist())
 
     # -- physics ----------------------------------------------------------------------------
     # The physics and the controller run in compiled per-row functions (module level, below);
@@ -597,18 +605,29 @@ def _control_kernel(held, level1_m, level2_prev_m, table, m1, big_m1, m2, big_m2
         _table_update(held, 0, i, level1_m[i], level2_prev_m[i], table, m1, big_m1, m2, big_m2)
 
 
-@jit
-def _draw_block(
-    rng, out, noise_std, p2_value, p2_left, v2_value, v2_left, factor1, factor2, inflow1,
-    inflow2, hold_left, test_clock, p2_low, p2_high, v2_low, v2_high, realistic, wander_std,
-    wander_decay, disturbance_std, hold, test_period, test_duration,
-):  # fmt: skip
-    """One episode's exogenous block into ``out`` ``(n_steps, 9)``; returns the carry.
+#: The carry of a new episode's exogenous draws (see :func:`draw_block`): both PRBS not
+#: started, the flow factors not drawn (NaN), no inflow, the hold run out, no valve-test phase.
+NEW_CARRY = (*NEW_SEQUENCE, *NEW_SEQUENCE, math.nan, math.nan, 0.0, 0.0, 0, -1)
+
+
+@jit(inline=True)
+def draw_block(rng, out, carry, constants):
+    """One episode's exogenous block into ``out`` ``(n_steps, 9)``, continuing from ``carry``
+    (float64 ``(10,)``, updated in place: the two PRBS carries ``(value, samples left)``, the
+    two flow factors, the two inflows, the samples left in their hold, the valve test's clock;
+    :data:`NEW_CARRY` for a new episode); ``constants`` is
+    :meth:`TwoTanksPlant.exogenous_constants`.
 
     Paper mode draws exactly what ``TwoTanks-Fault-v0`` drew (noise, then the two PRBS); the
     realistic mode draws, after those, every ``hold`` samples the pump-flow factors (started
     from their stationary law on the first block: ``factor`` NaN) and the inflow
     disturbances, and on the first block (``test_clock < 0``) the valve test's phase."""
+    (noise_std, p2_low, p2_high, v2_low, v2_high, realistic, wander_std, wander_decay,
+     disturbance_std, hold, test_period, test_duration) = constants
+    p2_value, p2_left = np.int64(carry[0]), np.int64(carry[1])
+    v2_value, v2_left = np.int64(carry[2]), np.int64(carry[3])
+    factor1, factor2, inflow1, inflow2 = carry[4], carry[5], carry[6], carry[7]
+    hold_left, test_clock = np.int64(carry[8]), np.int64(carry[9])
     n_steps = out.shape[0]
     # In numpy's order: standard_normal((n, 2)) is C order, step by step.
     for k in range(n_steps):
@@ -623,29 +642,34 @@ def _draw_block(
             out[k, 6] = 0.0
             out[k, 7] = 0.0
             out[k, 8] = 0.0
-        return (p2_value, p2_left, v2_value, v2_left, factor1, factor2, inflow1, inflow2,
-                hold_left, test_clock)
-    if math.isnan(factor1):
-        factor1 = 1.0 + wander_std * rng.standard_normal()
-        factor2 = 1.0 + wander_std * rng.standard_normal()
-    if test_clock < 0:
-        test_clock = rng.integers(0, test_period)
-    for k in range(n_steps):
-        if hold_left == 0:
-            factor1 = ou_step(factor1, 1.0, wander_std, wander_decay, rng)
-            factor2 = ou_step(factor2, 1.0, wander_std, wander_decay, rng)
-            inflow1 = disturbance_std * rng.standard_normal()
-            inflow2 = disturbance_std * rng.standard_normal()
-            hold_left = hold
-        out[k, 4] = factor1
-        out[k, 5] = factor2
-        out[k, 6] = inflow1
-        out[k, 7] = inflow2
-        hold_left -= 1
-        out[k, 8] = 1.0 if test_clock < test_duration else 0.0
-        test_clock = (test_clock + 1) % test_period
-    return (p2_value, p2_left, v2_value, v2_left, factor1, factor2, inflow1, inflow2, hold_left,
-            test_clock)
+    else:
+        if math.isnan(factor1):
+            factor1 = 1.0 + wander_std * rng.standard_normal()
+            factor2 = 1.0 + wander_std * rng.standard_normal()
+        if test_clock < 0:
+            test_clock = rng.integers(0, test_period)
+        for k in range(n_steps):
+            if hold_left == 0:
+                factor1 = ou_step(factor1, 1.0, wander_std, wander_decay, rng)
+                factor2 = ou_step(factor2, 1.0, wander_std, wander_decay, rng)
+                inflow1 = disturbance_std * rng.standard_normal()
+                inflow2 = disturbance_std * rng.standard_normal()
+                hold_left = hold
+            out[k, 4] = factor1
+            out[k, 5] = factor2
+            out[k, 6] = inflow1
+            out[k, 7] = inflow2
+            hold_left -= 1
+            out[k, 8] = 1.0 if test_clock < test_duration else 0.0
+            test_clock = (test_clock + 1) % test_period
+    carry[0], carry[1], carry[2], carry[3] = p2_value, p2_left, v2_value, v2_left
+    carry[4], carry[5], carry[6], carry[7] = factor1, factor2, inflow1, inflow2
+    carry[8], carry[9] = hold_left, test_clock
+
+
+@jit
+def _draw_kernel(rng, out, carry, constants):
+    draw_block(rng, out, carry, constants)
 
 
 # -- the plant's three functions of the simulation step (fdi_gym.plants.base) -----------------
@@ -695,18 +719,12 @@ def advance(state, applied, physical, constants):
 
 
 @jit
-def _warm_up(
-    rng, state, parameters, exogenous, constants, noise_std, p2_low, p2_high, v2_low, v2_high,
-    realistic, wander_std, wander_decay, disturbance_std, hold, test_period, test_duration,
-):  # fmt: skip
+def _warm_up(rng, state, parameters, exogenous, constants, carry, exogenous_constants):
     """In place: one row's state ``(n_state, 1)`` after ``exogenous.shape[0]`` steps of the
     fault-free closed loop (the plant's own measure, control and advance) with its own
-    exogenous draws from ``rng``; ``exogenous`` is scratch ``(n_steps, 1, 9)``."""
-    _draw_block(
-        rng, exogenous[:, 0, :], noise_std, -1, -1, -1, -1, math.nan, math.nan, 0.0, 0.0, 0,
-        -1, p2_low, p2_high, v2_low, v2_high, realistic, wander_std, wander_decay,
-        disturbance_std, hold, test_period, test_duration,
-    )  # fmt: skip
+    exogenous draws from ``rng`` (from the carry of a new episode); ``exogenous`` is scratch
+    ``(n_steps, 1, 9)``."""
+    draw_block(rng, exogenous[:, 0, :], carry, exogenous_constants)
     observation = np.empty((1, 8))
     applied = np.empty((6, 1))
     position = np.zeros(1, dtype=np.int64)

@@ -76,6 +76,9 @@ class PlantSpec:
         step: the plant's compiled step: a module-level ``@jit`` function of the spec's module
             that calls :func:`fdi_gym.simulation.simulate_step` with the plant's ``measure``,
             ``control`` and ``advance`` (one cached compiled entry per plant).
+        refill: the plant's compiled exogenous refill: a module-level ``@jit`` function of the
+            spec's module that calls :func:`fdi_gym.simulation.refill_exogenous` with the
+            plant's ``draw_block``.
         docs: the env docstring's plant-specific prose.
         source: the paper the plant and its faults come from (short citation).
     """
@@ -91,6 +94,7 @@ class PlantSpec:
     episode_steps: int
     signals: Mapping[str, tuple[str, str]]
     step: Callable[..., None]
+    refill: Callable[..., None]
     docs: EnvDocs
     source: str
 

@@ -10,9 +10,10 @@ from fdi_gym.plants.dc_motor import (
     DCMotorPlant,
     advance,
     control,
+    draw_block,
     measure,
 )
-from fdi_gym.simulation import simulate_step
+from fdi_gym.simulation import refill_exogenous, simulate_step
 from fdi_gym.specs.base import EnvDocs, PlantSpec
 
 
@@ -27,6 +28,13 @@ def compiled_step(
         measure, control, advance, observation, state, exogenous, position, step, parameters,
         faults, sensor_low, sensor_high, constants,
     )  # fmt: skip
+
+
+@jit
+def compiled_refill(generators, rows, carry, store, constants):
+    """The DC motor's exogenous refill: :func:`fdi_gym.simulation.refill_exogenous` with the
+    plant's ``draw_block``."""
+    refill_exogenous(draw_block, generators, rows, carry, store, constants)
 
 
 SPEC = PlantSpec(
@@ -47,6 +55,7 @@ SPEC = PlantSpec(
         "control_signal_V": ("V", "control signal C_m (current command, 0.2 A/V) as commanded"),
     },
     step=compiled_step,
+    refill=compiled_refill,
     source="Patan et al. 2007",
     docs=EnvDocs(
         description="""\

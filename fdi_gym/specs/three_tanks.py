@@ -10,9 +10,10 @@ from fdi_gym.plants.three_tanks import (
     ThreeTanksPlant,
     advance,
     control,
+    draw_block,
     measure,
 )
-from fdi_gym.simulation import simulate_step
+from fdi_gym.simulation import refill_exogenous, simulate_step
 from fdi_gym.specs.base import EnvDocs, PlantSpec
 
 
@@ -27,6 +28,13 @@ def compiled_step(
         measure, control, advance, observation, state, exogenous, position, step, parameters,
         faults, sensor_low, sensor_high, constants,
     )  # fmt: skip
+
+
+@jit
+def compiled_refill(generators, rows, carry, store, constants):
+    """The three tanks' exogenous refill: :func:`fdi_gym.simulation.refill_exogenous` with the
+    plant's ``draw_block``."""
+    refill_exogenous(draw_block, generators, rows, carry, store, constants)
 
 
 SPEC = PlantSpec(
@@ -47,6 +55,7 @@ SPEC = PlantSpec(
         "pump2_flow_m3_s": ("m^3/s", "pump-2 flow as commanded by the PI of loop 2"),
     },
     step=compiled_step,
+    refill=compiled_refill,
     source="AMIRA DTS200 (Heiming and Lunze 1999; Ding 2008)",
     docs=EnvDocs(
         description="""\

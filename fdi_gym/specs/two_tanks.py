@@ -10,9 +10,10 @@ from fdi_gym.plants.two_tanks import (
     TwoTanksPlant,
     advance,
     control,
+    draw_block,
     measure,
 )
-from fdi_gym.simulation import simulate_step
+from fdi_gym.simulation import refill_exogenous, simulate_step
 from fdi_gym.specs.base import EnvDocs, PlantSpec
 
 
@@ -27,6 +28,13 @@ def compiled_step(
         measure, control, advance, observation, state, exogenous, position, step, parameters,
         faults, sensor_low, sensor_high, constants,
     )  # fmt: skip
+
+
+@jit
+def compiled_refill(generators, rows, carry, store, constants):
+    """The two tanks' exogenous refill: :func:`fdi_gym.simulation.refill_exogenous` with the
+    plant's ``draw_block``."""
+    refill_exogenous(draw_block, generators, rows, carry, store, constants)
 
 
 SPEC = PlantSpec(
@@ -50,6 +58,7 @@ SPEC = PlantSpec(
         "V4": ("0/1", "valve V4 as commanded"),
     },
     step=compiled_step,
+    refill=compiled_refill,
     source="Messai et al. 2005",
     docs=EnvDocs(
         description="""\

@@ -158,6 +158,22 @@ def test_scenario_options_one_for_all_or_one_per_sub_env():
         env.reset(options={"reset_mask": np.ones(3, dtype=bool)})
 
 
+def test_infos_shared_between_resets_are_read_only_and_a_kept_info_never_changes():
+    # The per-episode info arrays are shared by the steps between two resets (speed): a
+    # caller can neither write into them nor see a kept info change when an episode restarts.
+    env = TwoTanksFaultVectorEnv(2)
+    _, first = env.reset(seed=3, options={"scenario": "P1_stuck_at_0_t300"})
+    kept = {key: value.copy() for key, value in first.items()}
+    _, _, _, _, info = env.step(np.zeros(2, dtype=np.int64))
+    for key in ("scenario", "fault_class", "fault_name", "onset_step", "magnitude", "_step"):
+        with pytest.raises(ValueError, match="read-only"):
+            info[key][0] = info[key][1]
+    env.reset(seed=4, options={"scenario": "nominal"})
+    for key, value in kept.items():
+        np.testing.assert_array_equal(first[key], value)
+    assert list(first["scenario"]) == ["P1_stuck_at_0_t300"] * 2
+
+
 def test_bad_arguments_get_clear_errors():
     with pytest.raises(ValueError, match="num_envs"):
         TwoTanksFaultVectorEnv(0)

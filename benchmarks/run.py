@@ -88,15 +88,19 @@ class Row:
 
 
 # -- timing -----------------------------------------------------------------------------------
-def best_rates(candidates: dict[str, Callable[[], int]], repeats: int) -> dict[str, float]:
+def best_rates(candidates: dict[str, Callable[[], int]], repeats: int,
+               clock: Callable[[], float] = time.perf_counter) -> dict[str, float]:
     """Best units/s of each candidate over ``repeats`` round-robin windows; a candidate runs
-    one window per call and returns the units (steps or env-steps) it did."""
+    one window per call and returns the units (steps or env-steps) it did. ``clock`` is wall
+    time by default; ``time.process_time`` (``--cpu-time``) counts only this process's CPU
+    seconds, which moves less with other processes' load (but still with theirs on the shared
+    caches and cores)."""
     best = dict.fromkeys(candidates, 0.0)
     for _ in range(repeats):
         for name, window in candidates.items():
-            start = time.perf_counter()
+            start = clock()
             units = window()
-            best[name] = max(best[name], units / (time.perf_counter() - start))
+            best[name] = max(best[name], units / (clock() - start))
     return best
 
 
@@ -260,21 +264,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-leaderboard", action="store_true",
                         help="skip the leaderboard evaluation")
     parser.add_argument("--json", type=Path, default=None, help="also write the rows as JSON")
+    parser.add_argument("--cpu-time", action="store_true",
+                        help="rates per CPU second of this process instead of per wall second "
+                             "(for a loaded machine; the ratios stay same-run)")
     flags = parser.parse_args(argv)
     args = Args(leaderboard=not flags.no_leaderboard and not flags.quick, json=flags.json,
                 quick=flags.quick)
     if args.quick:
         args.num_envs, args.single_steps, args.repeats = (1, 64), 2_000, 1
+    clock = time.process_time if flags.cpu_time else time.perf_counter
 
     print(f"fdi-gym benchmark: {machine()}")
     print(f"command: python -m benchmarks{' --quick' if args.quick else ''}"
-          f"{' --no-leaderboard' if flags.no_leaderboard else ''}")
+          f"{' --no-leaderboard' if flags.no_leaderboard else ''}"
+          f"{' --cpu-time' if flags.cpu_time else ''}")
     rows: list[Row] = []
 
     # 1. single env
     single = {env_id: single_env_window(env_id, args.single_steps)
               for env_id in (*args.env_ids, CARTPOLE)}
-    rates = best_rates(single, args.repeats)
+    rates = best_rates(single, args.repeats, clock)
     for env_id in args.env_ids:
         ratio = rates[env_id] / rates[CARTPOLE]
         rows.append(Row(f"single env steps/s, {env_id}", rates[env_id], "steps/s",
@@ -289,7 +298,7 @@ def main(argv: list[str] | None = None) -> int:
         for env_id in (*args.env_ids, CARTPOLE):
             env, windows[env_id] = vector_env_window(env_id, num_envs, n_steps)
             envs.append(env)
-        rates = best_rates(windows, args.repeats)
+        rates = best_rates(windows, args.repeats, clock)
         for env_id in args.env_ids:
             ratio = rates[env_id] / rates[CARTPOLE]
             targeted = num_envs == VECTOR_TARGET_NUM_ENVS

@@ -48,10 +48,15 @@ from fdi_gym.simulation import EXOGENOUS_BLOCK_STEPS
 
 REPO = Path(__file__).resolve().parent.parent
 CARTPOLE = "CartPole-v1"
-#: Issue 7's targets, as ratios against CartPole measured in the same run.
+#: Issue 7's single-env target, as a ratio against CartPole measured in the same run.
 SINGLE_ENV_TARGET = 0.5
-VECTOR_TARGET = 0.25
-VECTOR_TARGET_NUM_ENVS = 1024
+#: Issue 12's vector targets against CartPoleVectorEnv in the same run: at least 0.5x at 1024
+#: sub-envs, and at 8192 no worse than before the redesign (0.18x two tanks, 0.20x DC motor;
+#: the three tanks, added later, get the lower of the two).
+VECTOR_TARGETS: dict[int, dict[str, float]] = {
+    1024: {"TwoTanks-Fault-v1": 0.5, "DCMotor-Fault-v1": 0.5, "ThreeTanks-Fault-v0": 0.5},
+    8192: {"TwoTanks-Fault-v1": 0.18, "DCMotor-Fault-v1": 0.20, "ThreeTanks-Fault-v0": 0.18},
+}
 
 
 @dataclass
@@ -263,11 +268,11 @@ def main(argv: list[str] | None = None) -> int:
         rates = best_rates(windows, args.repeats, clock)
         for env_id in args.env_ids:
             ratio = rates[env_id] / rates[CARTPOLE]
-            targeted = num_envs == VECTOR_TARGET_NUM_ENVS
+            target = VECTOR_TARGETS.get(num_envs, {}).get(env_id)
             rows.append(Row(f"vector env-steps/s, {env_id}, num_envs={num_envs}",
                             rates[env_id], "env-steps/s", reference=rates[CARTPOLE],
-                            target=f">= {VECTOR_TARGET:g}x" if targeted else "-",
-                            met=ratio >= VECTOR_TARGET if targeted else None))
+                            target=f">= {target:g}x" if target is not None else "-",
+                            met=ratio >= target if target is not None else None))
         for env in envs:
             env.close()
         del windows, envs

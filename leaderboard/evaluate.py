@@ -355,14 +355,23 @@ def _trusted_factory(task: dict[str, Any]) -> Callable[..., Any]:
     raise EvaluationError(f"a privileged reference must be a factory spec, got {task['kind']}")
 
 
+#: Key of :func:`episode_parameters`' rows holding the env's parameter dataclass as configured.
+ENV_PARAMETERS_KEY = "env_parameters"
+
+
 def episode_parameters(env: Any, sim: BatchSimulation) -> list[dict[str, Any]]:
     """The true plant parameters of every row of ``sim`` (after :func:`start_episodes`): the
     env's parameter dataclass as a dict, with each row's fault-free values of the plant's
-    ``parameter_names`` (drawn per episode by ``Plant.episode_parameters``)."""
+    ``parameter_names`` (drawn per episode by ``Plant.episode_parameters``), and under
+    :data:`ENV_PARAMETERS_KEY` the dataclass as the env has it. Both, because some plants
+    name a drawn parameter like its nominal field (the DC motor's ``torque_constant_nm_per_amp``,
+    the three tanks' ``outflow_coefficient_13``): the row's value replaces the field at the top
+    level, while the plant's constants (e.g. M2's brake constant, the controller's nominal
+    tachometer gain) are the nominal field's."""
     fixed = dataclasses.asdict(env.plant.parameters)
     names = env.plant.parameter_names
-    return [{**fixed, **{name: float(sim.parameters[i, row]) for i, name in enumerate(names)}}
-            for row in range(sim.batch)]
+    return [{**fixed, **{name: float(sim.parameters[i, row]) for i, name in enumerate(names)},
+             ENV_PARAMETERS_KEY: dict(fixed)} for row in range(sim.batch)]
 
 
 def run_privileged_chunk(task: dict[str, Any],
@@ -376,7 +385,8 @@ def run_privileged_chunk(task: dict[str, Any],
 
     ``plant_parameters[r]`` holds the true plant parameters of the episode in batch row ``r``
     (:func:`episode_parameters`: the fields of the env's plant parameter dataclass, with the
-    episode's own values of the physical parameters the simulation draws per episode). The
+    episode's own values of the physical parameters the simulation draws per episode, and the
+    dataclass as configured under ``"env_parameters"``). The
     detector is then driven exactly like a sandboxed one (``predict`` per step on the batch),
     and may use only these parameters and its observations. Returns what :func:`run_chunk` returns.
     """

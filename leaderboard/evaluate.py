@@ -46,6 +46,7 @@ import numpy as np
 from gymnasium.utils.seeding import np_random
 
 import fdi_gym
+from fdi_gym.benchmark.privileged import episode_parameters as privileged_parameters
 from fdi_gym.benchmark.splits import CHUNK_EPISODES, SplitPlan, plan_split, secret_paths
 from fdi_gym.metrics import METRICS, BenchmarkZone, Decisions, episode_values, summarise_values
 from fdi_gym.metrics.score import blind_policy_bound, check_detection_window
@@ -355,23 +356,11 @@ def _trusted_factory(task: dict[str, Any]) -> Callable[..., Any]:
     raise EvaluationError(f"a privileged reference must be a factory spec, got {task['kind']}")
 
 
-#: Key of :func:`episode_parameters`' rows holding the env's parameter dataclass as configured.
-ENV_PARAMETERS_KEY = "env_parameters"
-
-
 def episode_parameters(env: Any, sim: BatchSimulation) -> list[dict[str, Any]]:
-    """The true plant parameters of every row of ``sim`` (after :func:`start_episodes`): the
-    env's parameter dataclass as a dict, with each row's fault-free values of the plant's
-    ``parameter_names`` (drawn per episode by ``Plant.episode_parameters``), and under
-    :data:`ENV_PARAMETERS_KEY` the dataclass as the env has it. Both, because some plants
-    name a drawn parameter like its nominal field (the DC motor's ``torque_constant_nm_per_amp``,
-    the three tanks' ``outflow_coefficient_13``): the row's value replaces the field at the top
-    level, while the plant's constants (e.g. M2's brake constant, the controller's nominal
-    tachometer gain) are the nominal field's."""
-    fixed = dataclasses.asdict(env.plant.parameters)
-    names = env.plant.parameter_names
-    return [{**fixed, **{name: float(sim.parameters[i, row]) for i, name in enumerate(names)},
-             ENV_PARAMETERS_KEY: dict(fixed)} for row in range(sim.batch)]
+    """The true plant parameters of every row of ``sim`` (after :func:`start_episodes`):
+    :func:`fdi_gym.benchmark.privileged.episode_parameters` of the env's plant and the rows'
+    drawn parameters."""
+    return privileged_parameters(env.plant, sim.parameters)
 
 
 def run_privileged_chunk(task: dict[str, Any],

@@ -40,6 +40,8 @@ class of the band that holds the fitted size). Rules that are exact for a class 
 sensor repeats its reading bit for bit; a dropout reads exactly 0 V) take precedence.
 """
 
+# The Kalman filter's matrices keep their textbook names (A, H, K, P, Q, R, S).
+# ruff: noqa: N803, N806
 from __future__ import annotations
 
 from abc import ABC, abstractmethod

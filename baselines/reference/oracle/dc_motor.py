@@ -7,7 +7,8 @@ rad/s, so that the readings are the state plus noise) and M2's brake current (A)
 piecewise constant with unknown steps: a random walk of ``BRAKE_WALK_STD_A`` per sample, and its
 variance is reset (``BRAKE_RESET_STD_A``) when a two-sided CUSUM of its reading's normalised
 innovations (drift ``BRAKE_CUSUM_DRIFT``) passes ``BRAKE_CUSUM_THRESHOLD``: a step of the brake
-is then followed within a few samples instead of being taken for a torque fault. Readings: the tachometer (0.02 V) and the generator current (0.01 A).
+is then followed within a few samples instead of being taken for a torque fault. Readings:
+the tachometer (0.02 V) and the generator current (0.01 A).
 
 Fault modes (ids and size bands from :func:`fdi_gym.faults.dc_motor.dc_motor_catalogue`): the
 torque gain ``g`` (the model's next speed per unit of ``g - 1``; the four torque classes are its
@@ -17,6 +18,8 @@ of the reading proportional to the predicted voltage; six classes by sign and ba
 dropout (a reading of exactly 0 V: the rule).
 """
 
+# The Kalman filter's matrices keep their textbook names (A, H, K, P, Q, R, S).
+# ruff: noqa: N803, N806
 from __future__ import annotations
 
 from typing import Any

@@ -9,15 +9,18 @@ instants). The oracle knows these laws (their standard deviations, correlation t
 from the plant's parameters; the redraws fall at the steps ``k`` with ``k % hold == 0`` of the
 episode), never their values. Readings: the two levels, sigma 0.01 m.
 
-Fault modes (the catalogue's classes, ids from :func:`fdi_gym.faults.two_tanks.two_tanks_catalogue`):
-each blocked actuator (P1, V1, V3, V4 at 0 and at 1) changes the next levels by the difference of
-the model's prediction with the blocked value and with the command (size 1: zero while the
-command equals the blocked value -- such a fault is then unobservable); the tank-1 leak by the
-prediction with a leak orifice per unit of its section (fraction of ``A``, 0.1..0.5); the sensor
-biases step and the drifts ramp (over ``DRIFT_HORIZON_STEPS``) on their reading, sizes 0.5..3
-noise sigmas; a frozen sensor repeats its reading bit for bit (the rule).
+Fault modes (the catalogue's classes and ids,
+:func:`fdi_gym.faults.two_tanks.two_tanks_catalogue`): each blocked actuator (P1, V1, V3, V4 at 0
+and at 1) changes the next levels by the difference of the model's prediction with the blocked
+value and with the command (size 1: zero while the command equals the blocked value -- such a
+fault is then unobservable); the tank-1 leak by the prediction with a leak orifice per unit of
+its section (fraction of ``A``, 0.1..0.5); the sensor biases step and the drifts ramp (over
+``DRIFT_HORIZON_STEPS``) on their reading, sizes 0.5..3 noise sigmas; a frozen sensor repeats
+its reading bit for bit (the rule).
 """
 
+# The Kalman filter's matrices keep their textbook names (A, H, K, P, Q, R, S).
+# ruff: noqa: N806
 from __future__ import annotations
 
 import dataclasses
@@ -27,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from baselines.reference.oracle.core import FaultMode, PlantModel
+from fdi_gym.benchmark.privileged import ENV_PARAMETERS_KEY
 from fdi_gym.faults.two_tanks import DRIFT_HORIZON_STEPS, PAPER_STUCK_ACTUATORS, two_tanks_catalogue
 from fdi_gym.plants.two_tanks import ACTUATORS, TwoTanksParameters, TwoTanksPlant
 
@@ -39,11 +43,6 @@ LEVEL_EPS_M = 1e-5
 LEVEL_PROCESS_STD_M = 2e-5
 #: Identical consecutive readings that flag a frozen sensor (noise never repeats a float32).
 FROZEN_READINGS = 3
-
-
-#: Key of a row of ``plant_parameters`` holding the env's parameter dataclass as configured
-#: (``leaderboard.evaluate.episode_parameters``; the oracle does not import the leaderboard).
-ENV_PARAMETERS_KEY = "env_parameters"
 
 
 def plant_from_parameters(plant_type: type, parameters_type: type,
@@ -142,7 +141,8 @@ class TwoTanksModel(PlantModel):
         leak[:, 0], leak[:, 1] = physical[:, 0], physical[:, 1]
         # One integrator call for every variant: the prediction, two level perturbations, the
         # eight blocked actuators and the leak.
-        variants_level = [level, level + [LEVEL_EPS_M, 0.0], level + [0.0, LEVEL_EPS_M]]
+        variants_level = [level, level + np.array([LEVEL_EPS_M, 0.0]),
+                          level + np.array([0.0, LEVEL_EPS_M])]
         variants_u = [u, u, u]
         for index, value in self.stuck:
             blocked = u.copy()

@@ -183,9 +183,35 @@ def _build_table(env_id: str, split: str, ranked: bool, runs: list[dict[str, Any
     if ceiling_run is not None and _episode_key(ceiling_run) == key:
         ceiling = row_of(ceiling_run)
     names = {r["fault_class"]: r["fault_name"] for r in reference["episodes"]}
+    if ceiling is not None:
+        notes += _beaten_ceiling(ceiling, rows, names)
     return Table(env_id, split, ranked, bool(reference["public"]),
                  reference["seed_commitment"], rows, ceiling, dict(sorted(names.items())),
                  len(reference["episodes"]), notes)
+
+
+def _beaten_ceiling(ceiling: Row, rows: list[Row], names: dict[int, str]) -> list[str]:
+    """Notes naming every score and class term where a row beats the ceiling: the ceiling is
+    a privileged detector's result, an estimate of what the observations allow from below,
+    not a bound."""
+    def term(row: Row, c: int) -> float | None:
+        value = row.run["aggregate"]["per_class"].get(str(c), {}).get(RANKING_METRIC.name)
+        return None if value is None else float(value)
+
+    beaten = []
+    top = ceiling.estimates[RANKING_METRIC.name].value
+    for row in rows:
+        if row.estimates[RANKING_METRIC.name].value > top:
+            beaten.append(f"{row.name} overall ({row.estimates[RANKING_METRIC.name].value:.3f} "
+                          f"vs {top:.3f})")
+        for c, name in names.items():
+            mine, best = term(row, c), term(ceiling, c)
+            if mine is not None and best is not None and mine > best + 1e-12:
+                beaten.append(f"{row.name} on {c} {name} ({mine:.3f} vs {best:.3f})")
+    if not beaten:
+        return []
+    return [f"the ceiling ({ceiling.name}, privileged) is an estimate from below of what the "
+            f"observations allow, not a bound; it is beaten by {'; '.join(beaten)}"]
 
 
 def build_tables(runs: list[dict[str, Any]]) -> tuple[list[Table], list[str]]:

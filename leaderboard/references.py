@@ -33,7 +33,7 @@ class Reference:
     #: env id -> training log (JSON with "command", "args.seed", "train_wall_s"), repo-relative.
     training_logs: dict[str, str] = field(default_factory=dict)
     #: Trusted, given the true plant parameters, run in process, shown as the ceiling, never
-    #: ranked. None is registered yet: the exact-model oracle comes with the plant redesign.
+    #: ranked (the exact-model oracle, ``baselines/reference/README.md``).
     privileged: bool = False
 
 
@@ -63,6 +63,12 @@ REFERENCES: tuple[Reference, ...] = (
               source="stable-baselines3 PPO on a window of samples (baselines/sb3)",
               training_logs={"TwoTanks-Fault-v1": "baselines/sb3/logs/ppo_two_tanks.json",
                              "DCMotor-Fault-v1": "baselines/sb3/logs/ppo_dc_motor.json"}),
+    # The ceiling estimate: given each episode's true parameters (baselines/reference/README.md).
+    Reference("oracle-privileged", "baselines.reference.oracle:oracle",
+              ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0"),
+              source="PRIVILEGED exact-model oracle: EKF with the true parameters, GLR bank of "
+                     "fault modes (an estimate of the ceiling from below)",
+              privileged=True),
 )
 
 

@@ -120,7 +120,9 @@ def test_the_ceiling_command_runs_privileged_references_only(
     # A directory of its own: a store's directory is hidden from detectors, and the privileged
     # spec lies in tmp_path.
     store = tmp_path / "store" / "store.sqlite"
-    # Nothing registered yet: the command says so and records nothing.
+    # Nothing registered: the command says so and records nothing.
+    monkeypatch.setattr(references, "REFERENCES", tuple(
+        r for r in references.REFERENCES if not r.privileged))
     assert cli.main(["ceiling", "--store", str(store), "--env", ENV]) == 0
     assert "no privileged reference is registered" in capsys.readouterr().err
     assert Store(store).runs() == []

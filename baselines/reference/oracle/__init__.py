@@ -21,9 +21,9 @@ __all__ = ["SETTINGS", "FaultMode", "GLRBankDetector", "PlantModel", "oracle"]
 #: thresholds come from ``python -m baselines.reference.oracle.calibrate`` (see its docstring:
 #: fault-free calibration episodes for the false-alarm rate, the dev split to choose it).
 SETTINGS: dict[str, tuple[str, float, int, int, int]] = {
-    "TwoTanks-Fault-v1": ("two_tanks", 40.0, 100, 10, 52),
-    "DCMotor-Fault-v1": ("dc_motor", 40.0, 200, 5, 52),
-    "ThreeTanks-Fault-v0": ("three_tanks", 40.0, 200, 10, 52),
+    "TwoTanks-Fault-v1": ("two_tanks", 25.0, 100, 10, 52),
+    "DCMotor-Fault-v1": ("dc_motor", 25.0, 200, 5, 52),
+    "ThreeTanks-Fault-v0": ("three_tanks", 25.0, 200, 10, 52),
 }
 
 

@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import fdi_gym  # noqa: F401 - registers the envs
+import fdi_gym
 from baselines.reference.oracle import SETTINGS, oracle
 from fdi_gym.benchmark.privileged import ENV_PARAMETERS_KEY, episode_parameters
 from fdi_gym.simulation import BatchSimulation

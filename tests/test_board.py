@@ -155,6 +155,27 @@ def test_the_ceiling_row_is_shown_per_env_and_class_and_never_ranked() -> None:
     assert "Ceiling: not computed" in render_markdown(runs[:1])
 
 
+def test_a_row_that_beats_the_ceiling_is_named_under_the_table() -> None:
+    # The ceiling is a privileged detector's result, an estimate from below: where a ranked
+    # row beats it, overall or on a class, the board says so (and says nothing otherwise).
+    plan, env = _plan("test")
+    runs = [fake_run("strong", plan, env, decisions(plan, 0.95)),
+            fake_run("oracle", plan, env, decisions(plan, 0.5), tier=PRIVILEGED_TIER)]
+    (table,), _ = build_tables(runs)
+    (note,) = [n for n in table.notes if "estimate from below" in n]
+    assert "the ceiling (oracle, privileged)" in note and "strong overall (" in note
+    beaten = [c for c, name in table.class_names.items() if f"strong on {c} {name} (" in note]
+    per_class = {c: v["isolation_score"]
+                 for c, v in table.ceiling.run["aggregate"]["per_class"].items()}
+    mine = {c: v["isolation_score"] for c, v in table.rows[0].run["aggregate"]["per_class"].items()}
+    assert beaten and all(mine[str(c)] > per_class[str(c)] for c in beaten)
+    assert note in render_markdown(runs)
+    runs[0], runs[1] = (fake_run("weak", plan, env, decisions(plan, 0.5, seed=1)),
+                        fake_run("oracle", plan, env, decisions(plan, 1.0), tier=PRIVILEGED_TIER))
+    (table,), _ = build_tables(runs)
+    assert not [n for n in table.notes if "estimate from below" in n]
+
+
 def test_older_scoring_versions_and_unofficial_runs_are_not_shown() -> None:
     plan, env = _plan("test")
     runs = [fake_run("current", plan, env, decisions(plan, 0.5)),

@@ -85,10 +85,13 @@ def test_its_decisions_depend_on_the_observations_and_parameters_only() -> None:
     assert (actions[[0, 5]] == 0).all()  # fault-free rows stay quiet
 
 
-@pytest.mark.parametrize("env_id, steps", [("DCMotor-Fault-v1", 2000),
-                                           ("ThreeTanks-Fault-v0", 2000)])
-def test_on_a_short_split_it_scores_above_the_cusum(env_id: str, steps: int) -> None:
-    options = _options(episode_steps=steps)
+@pytest.mark.parametrize("env_id, steps, n_episodes", [("TwoTanks-Fault-v1", 5000, 16),
+                                                       ("DCMotor-Fault-v1", 2000, 32),
+                                                       ("ThreeTanks-Fault-v0", 2000, 32)])
+def test_on_a_short_split_it_scores_above_the_cusum(env_id: str, steps: int,
+                                                    n_episodes: int) -> None:
+    # The two tanks' onsets lie up to ~3300 steps in: their split keeps the full length.
+    options = _options(episode_steps=steps, n_episodes=n_episodes)
     ceiling = evaluate(SPEC, env_id, EvalOptions(**{**options.__dict__, "privileged": True}))
     cusum = evaluate("baselines.reference.cusum:cusum", env_id, options)
     score = ceiling["aggregate"]["macro"]["isolation_score"]

@@ -17,13 +17,15 @@ from baselines.reference.oracle.core import FaultMode, GLRBankDetector, PlantMod
 
 __all__ = ["SETTINGS", "FaultMode", "GLRBankDetector", "PlantModel", "oracle"]
 
-#: Per env: (model module, GLR threshold, first alarm step, onset spacing, slots). The
-#: thresholds come from ``python -m baselines.reference.oracle.calibrate`` (see its docstring:
-#: fault-free calibration episodes for the false-alarm rate, the dev split to choose it).
-SETTINGS: dict[str, tuple[str, float, int, int, int]] = {
-    "TwoTanks-Fault-v1": ("two_tanks", 25.0, 100, 10, 52),
-    "DCMotor-Fault-v1": ("dc_motor", 25.0, 200, 5, 52),
-    "ThreeTanks-Fault-v0": ("three_tanks", 25.0, 200, 10, 52),
+#: Per env: (model module, GLR threshold, first alarm step, onset spacing, slots, settling
+#: steps after the alarm or None). The thresholds come from ``python -m
+#: baselines.reference.oracle.calibrate`` (see its docstring: fault-free calibration episodes for
+#: the false-alarm rate, the dev split to choose it). The two tanks' settling horizon (100 steps)
+#: was chosen on the dev split (``baselines/reference/README.md``).
+SETTINGS: dict[str, tuple[str, float, int, int, int, int | None]] = {
+    "TwoTanks-Fault-v1": ("two_tanks", 25.0, 100, 10, 52, 100),
+    "DCMotor-Fault-v1": ("dc_motor", 25.0, 200, 5, 52, None),
+    "ThreeTanks-Fault-v0": ("three_tanks", 25.0, 200, 10, 52, None),
 }
 
 
@@ -49,7 +51,7 @@ def oracle(*, env_id: str, observation_space: spaces.Box, action_space: spaces.D
     ``threshold`` overrides the calibrated one (threshold studies); ``record`` keeps the
     statistic of every step."""
     model = make_model(env_id, plant_parameters)
-    _, calibrated, first_alarm, spacing, slots = SETTINGS[env_id]
+    _, calibrated, first_alarm, spacing, slots, settle = SETTINGS[env_id]
     if observation_space.shape is None or len(observation_space.shape) != 1:
         raise ValueError(f"the oracle needs one sample per observation (history=1), got "
                          f"shape {observation_space.shape}")
@@ -58,4 +60,4 @@ def oracle(*, env_id: str, observation_space: spaces.Box, action_space: spaces.D
         raise ValueError(f"expected at least Discrete({n_classes + 1}) actions, got "
                          f"{action_space}")
     return GLRBankDetector(model, calibrated if threshold is None else threshold, first_alarm,
-                           spacing, slots, record=record)
+                           spacing, slots, record=record, settle_steps=settle)

@@ -36,8 +36,13 @@ after the alarm a row keeps the onsets it had (none later than the alarm).
 Decision. The alarm is raised when the largest ``G`` reaches the threshold and is held (the
 faults are permanent); its class is the best mode's, re-evaluated at every step as the data
 accumulate (a mode with several classes, e.g. the DC motor's tachometer gain changes, names the
-class of the band that holds the fitted size). Rules that are exact for a class (a frozen
-sensor repeats its reading bit for bit; a dropout reads exactly 0 V) take precedence.
+class of the band that holds the fitted size) -- for ever, or (``settle_steps``) until a
+settling horizon after the alarm, past which the sums stop and the class is final: a large
+actuator fault drives the no-fault filter far from the true state, the signatures linearised
+about that state degrade with the time since the onset, and the class fitted early is then the
+better one (the two tanks: a blocked pump and a blocked outlet both fill or empty tank 1).
+Rules that are exact for a class (a frozen sensor repeats its reading bit for bit; a dropout
+reads exactly 0 V) take precedence.
 """
 
 # The Kalman filter's matrices keep their textbook names (A, H, K, P, Q, R, S).
@@ -156,10 +161,13 @@ class GLRBankDetector:
             ``onset_spacing x n_slots`` steps.
         record: keep the statistic and the class of every step (``self.history``), for
             threshold studies.
+        settle_steps: ``None``: the class is re-chosen at every step for ever; else a row's GLR
+            sums stop this many steps after its alarm (its class is then final).
     """
 
     def __init__(self, model: PlantModel, threshold: float, first_alarm_step: int,
-                 onset_spacing: int, n_slots: int, record: bool = False) -> None:
+                 onset_spacing: int, n_slots: int, record: bool = False,
+                 settle_steps: int | None = None) -> None:
         if onset_spacing < 1 or n_slots < 1:
             raise ValueError(f"onset_spacing and n_slots must be >= 1, got {onset_spacing}, "
                              f"{n_slots}")
@@ -169,6 +177,9 @@ class GLRBankDetector:
         self.spacing = int(onset_spacing)
         self.n_slots = int(n_slots)
         self.record = record
+        if settle_steps is not None and settle_steps < 0:
+            raise ValueError(f"settle_steps must be None or >= 0, got {settle_steps}")
+        self.settle_steps = settle_steps
         modes = model.modes
         self.state_modes = [i for i, m in enumerate(modes) if m.enters == "state"]
         self.reading_modes = [i for i, m in enumerate(modes) if m.enters == "reading"]
@@ -202,6 +213,7 @@ class GLRBankDetector:
         self.c = np.zeros((batch, m, t))
         self.decision = np.zeros(batch, dtype=np.int64)
         self.alarmed = np.zeros(batch, dtype=bool)
+        self.alarm_step = np.zeros(batch, dtype=np.int64)
         self.ruled = np.zeros(batch, dtype=bool)
         self.pending = None  # (A, K, rho, state directions) of the last step, for phi
         self.previous: np.ndarray | None = None
@@ -274,6 +286,10 @@ class GLRBankDetector:
             d = model.reading_directions(self.x, obs)  # (B, p, Mr)
             rho[:, :, s:] += d[:, :, :, None] * profile[:, None, s:, :]
         weighted = (S_inv @ rho.reshape(b, p, m * t)).reshape(b, p, m, t)
+        if self.settle_steps is not None:
+            # Past the settling horizon after its alarm a row's sums (and class) stay put.
+            settled = self.alarmed & (step > self.alarm_step + self.settle_steps)
+            weighted[settled] = 0.0
         self.a += np.einsum("bpmt,bp->bmt", weighted, nu)
         self.c += (weighted * rho).sum(axis=1)
         x_post = self.x + np.einsum("bnp,bp->bn", K, nu)
@@ -318,6 +334,8 @@ class GLRBankDetector:
         new_rule = monitoring & (ruled > 0) & ~self.ruled
         self.decision[new_rule] = ruled[new_rule]
         self.ruled |= new_rule
-        self.alarmed |= new_rule | (monitoring & (value >= self.threshold))
+        newly = ~self.alarmed & (new_rule | (monitoring & (value >= self.threshold)))
+        self.alarm_step[newly] = step[newly]
+        self.alarmed |= newly
         update = self.alarmed & ~self.ruled
         self.decision[update] = cls[update]

@@ -24,7 +24,7 @@ __all__ = ["SETTINGS", "FaultMode", "GLRBankDetector", "PlantModel", "oracle"]
 #: was chosen on the dev split (``baselines/reference/README.md``).
 SETTINGS: dict[str, tuple[str, float, int, int, int, int | None]] = {
     "TwoTanks-Fault-v1": ("two_tanks", 25.0, 100, 10, 52, 100),
-    "DCMotor-Fault-v1": ("dc_motor", 25.0, 200, 5, 52, None),
+    "DCMotor-Fault-v1": ("dc_motor", 25.0, 200, 1, 260, None),
     "ThreeTanks-Fault-v0": ("three_tanks", 25.0, 200, 10, 52, None),
 }
 

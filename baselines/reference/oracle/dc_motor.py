@@ -14,8 +14,14 @@ Fault modes (ids and size bands from :func:`fdi_gym.faults.dc_motor.dc_motor_cat
 torque gain ``g`` (the model's next speed per unit of ``g - 1``; the four torque classes are its
 bands 10-28.3 % and 28.3-40 % of each sign), the Km drift (a ramp of the Km loss, reaching its
 size ``DRIFT_HORIZON_STEPS`` after the onset; back-EMF included), the tachometer gain (a change
-of the reading proportional to the predicted voltage; six classes by sign and band), and the
-dropout (a reading of exactly 0 V: the rule).
+of the reading proportional to the true voltage; six classes by sign and band), and the
+dropout (a reading of exactly 0 V: the rule). The tachometer's direction uses an open-loop
+simulation of the voltage (driven by C_m and the brake-current *reading*, never by the
+tachometer), not the filter's prediction: a gain fault pulls the filter's voltage towards the
+faulty reading, and a direction built on it underestimates the gain (by up to a third on dev),
+which moves a 25 % fault into the 10 % class. The candidate onsets are every sample (the env's
+``SETTINGS``): the large faults are detected within a sample or two, when no later candidate
+onset can be added, and an onset a few samples early misfits the filter's reaction for good.
 """
 
 # The Kalman filter's matrices keep their textbook names (A, H, K, P, Q, R, S).
@@ -91,6 +97,7 @@ class DCMotorModel(PlantModel):
     def start(self, observation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x = self.readings(observation).copy()
         self.brake_cusum = np.zeros((len(x), 2))
+        self.open_loop = x[:, 0].copy()
         P = np.zeros((len(x), 2, 2))
         P[:, 0, 0], P[:, 1, 1] = self.R[0, 0], self.R[1, 1]
         return x, P
@@ -113,12 +120,15 @@ class DCMotorModel(PlantModel):
         speed = x[:, 0] / gain
         brake = x[:, 1]
         control = observation[:, 4]
-        speeds = np.concatenate([speed, speed + SPEED_EPS_RAD_S, speed, speed, speed])
-        brakes = np.concatenate([brake, brake, brake + BRAKE_EPS_A, brake, brake])
+        speeds = np.concatenate([speed, speed + SPEED_EPS_RAD_S, speed, speed, speed,
+                                 self.open_loop / gain])
+        brakes = np.concatenate([brake, brake, brake + BRAKE_EPS_A, brake, brake,
+                                 observation[:, 1].astype(np.float64)])
         physical = np.concatenate([self.physical, self.physical, self.physical,
-                                   self.torque_physical, self.km_physical])
-        _, out = self.plant.integrate(speeds, np.tile(control, 5), physical, brakes)
-        out = out.reshape(5, b) * gain
+                                   self.torque_physical, self.km_physical, self.physical])
+        _, out = self.plant.integrate(speeds, np.tile(control, 6), physical, brakes)
+        out = out.reshape(6, b) * gain
+        self.open_loop = out[5]
         base = out[0]
         x_next = np.stack([base, brake], axis=1)
         A = np.zeros((b, 2, 2))
@@ -135,7 +145,7 @@ class DCMotorModel(PlantModel):
 
     def reading_directions(self, x: np.ndarray, observation: np.ndarray) -> np.ndarray:
         out = np.zeros((len(x), 2, 1))
-        out[:, 0, 0] = x[:, 0]
+        out[:, 0, 0] = self.open_loop
         return out
 
     def rules(self, observation: np.ndarray, previous: np.ndarray | None,

@@ -18,10 +18,11 @@ of the reading proportional to the true voltage; six classes by sign and band), 
 dropout (a reading of exactly 0 V: the rule). The tachometer's direction uses an open-loop
 simulation of the voltage (driven by C_m and the brake-current *reading*, never by the
 tachometer), not the filter's prediction: a gain fault pulls the filter's voltage towards the
-faulty reading, and a direction built on it underestimates the gain (by up to a third on dev),
-which moves a 25 % fault into the 10 % class. The candidate onsets are every sample (the env's
-``SETTINGS``): the large faults are detected within a sample or two, when no later candidate
-onset can be added, and an onset a few samples early misfits the filter's reaction for good.
+faulty reading, and a direction built on it underestimates the gain. The candidate onsets are
+every sample (the env's ``SETTINGS``): the large faults are detected within a sample or two,
+when no later candidate onset can be added, and an onset a few samples early misfits the
+filter's reaction for good. Together these left the fitted gain of four dev f11 episodes
+0.54-0.93 of the true one (a 25 % fault isolated as the 10 % class); with both, within 1 %.
 """
 
 # The Kalman filter's matrices keep their textbook names (A, H, K, P, Q, R, S).

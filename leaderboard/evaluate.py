@@ -44,6 +44,7 @@ import numpy as np
 from gymnasium.utils.seeding import np_random
 
 import fdi_gym
+from fdi_gym.benchmark.privileged import episode_parameters as privileged_parameters
 from fdi_gym.benchmark.splits import CHUNK_EPISODES, SplitPlan, plan_split, secret_paths
 from fdi_gym.metrics import METRICS, BenchmarkZone, Decisions, episode_values, summarise_values
 from fdi_gym.metrics.score import blind_policy_bound, check_detection_window
@@ -354,13 +355,10 @@ def _trusted_factory(task: dict[str, Any]) -> Callable[..., Any]:
 
 
 def episode_parameters(env: Any, sim: BatchSimulation) -> list[dict[str, Any]]:
-    """The true plant parameters of every row of ``sim`` (after :func:`start_episodes`): the
-    env's parameter dataclass as a dict, with each row's fault-free values of the plant's
-    ``parameter_names`` (drawn per episode by ``Plant.episode_parameters``)."""
-    fixed = dataclasses.asdict(env.plant.parameters)
-    names = env.plant.parameter_names
-    return [{**fixed, **{name: float(sim.parameters[i, row]) for i, name in enumerate(names)}}
-            for row in range(sim.batch)]
+    """The true plant parameters of every row of ``sim`` (after :func:`start_episodes`):
+    :func:`fdi_gym.benchmark.privileged.episode_parameters` of the env's plant and the rows'
+    drawn parameters."""
+    return privileged_parameters(env.plant, sim.parameters)
 
 
 def run_privileged_chunk(task: dict[str, Any],
@@ -374,7 +372,8 @@ def run_privileged_chunk(task: dict[str, Any],
 
     ``plant_parameters[r]`` holds the true plant parameters of the episode in batch row ``r``
     (:func:`episode_parameters`: the fields of the env's plant parameter dataclass, with the
-    episode's own values of the physical parameters the simulation draws per episode). The
+    episode's own values of the physical parameters the simulation draws per episode, and the
+    dataclass as configured under ``"env_parameters"``). The
     detector is then driven exactly like a sandboxed one (``predict`` per step on the batch),
     and may use only these parameters and its observations. Returns what :func:`run_chunk` returns.
     """

@@ -398,7 +398,11 @@ def _build_root(libc: ctypes.CDLL, new_root: str, keep: list[str], hide_files: l
             os.symlink(os.readlink(path), at(path))
     for directory in hide_dirs:
         real = os.path.realpath(directory)
-        if os.path.isdir(at(real)) and cover_conflict(real, keep) is None:
+        # Only what a kept bind brings into the new root needs covering. Anything else is
+        # not there, and where its path names one of the root's own fresh mounts (a store
+        # directly in /tmp: the scratch /tmp), covering it would take that mount away.
+        within_kept = any(_is_within(real, k) for k in keep)
+        if within_kept and os.path.isdir(at(real)) and cover_conflict(real, keep) is None:
             _mount(libc, "tmpfs", at(real), "tmpfs", _MS_NOSUID | _MS_NODEV | _MS_RDONLY,
                    "size=4k,mode=000")
     for file in hide_files:

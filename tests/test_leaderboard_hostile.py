@@ -229,6 +229,25 @@ def test_issue11_row_1_no_store_location_is_readable(board: dict, store: Path, t
     assert "readable targets: []" in run["message"], run["message"]
 
 
+@needs_namespaces
+def test_a_store_directly_in_tmp_is_hidden_and_the_run_works(outside: Path) -> None:
+    # A store's directory is hidden by covering it; /tmp inside the sandbox is the detector's
+    # own scratch mount, so covering it there broke every run (PermissionError on '/tmp')
+    # while the store was never visible anyway.
+    store = Path(tempfile.mkstemp(prefix="fdi-hostile-", suffix=".sqlite", dir="/tmp")[1])
+    store.unlink()
+    try:
+        assert evaluate(NEVER, ENV, _options(store))["status"] == "ok"
+        targets = [str(store), f"{store}-journal"]
+        spec = f"{_prepared(outside, 'read_stores.py', TARGETS=json.dumps(targets))}:factory"
+        run = evaluate(spec, ENV, _options(store), name="hostile")
+        assert run["status"] == "failed"
+        assert "readable targets: []" in run["message"], run["message"]
+    finally:
+        for path in (store, Path(f"{store}-journal")):
+            path.unlink(missing_ok=True)
+
+
 def test_issue11_row_2_a_symlinked_spec_never_reads_what_it_points_to(
         store: Path, outside: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     secret_dir = outside / "secret"

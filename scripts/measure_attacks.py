@@ -83,6 +83,10 @@ def main(argv: list[str] | None = None) -> int:
               "public test: isolation score [95% CI]", "public test: previous score (v1)"]
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     for label, spec, only in DETECTORS:
+        # One row name per detector: a store binds a name to one submission.
+        module, _, factory = spec.partition(":")
+        name = "attack-" + ("readme-example" if spec == "README" else
+                            f"{Path(module).stem.split('.')[-1]}-{factory}".replace("_", "-"))
         for env_id in envs:
             if only is not None and env_id not in only:
                 continue
@@ -90,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
             for split in ("dev", "test"):
                 run = evaluate(readme_example(work) if spec == "README" else spec, env_id,
                                EvalOptions(split=split, public_test=True, progress=False,
-                                           jobs=args.jobs), name="attack")
+                                           jobs=args.jobs), name=name)
                 if run["status"] != "ok":
                     cells.append(f"failed: {run['message'][:80]}")
                     continue

@@ -266,7 +266,9 @@ def cmd_show(args: argparse.Namespace) -> int:
     store = args.store or default_store_path()
     runs = Store(store).runs()
     built = build_tables(runs)  # once, for both renderings (the bootstrap is the cost)
-    markdown = render_markdown(runs, built)
+    # The reference rows' provenance (what each is, how the learned ones were trained) goes
+    # with every board, as with `references --markdown`.
+    markdown = render_markdown(runs, built) + "\n\n" + provenance_markdown()
     if args.markdown:
         args.markdown.write_text(markdown + "\n")
     if args.readme:

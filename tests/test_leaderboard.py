@@ -436,6 +436,7 @@ def test_submit_records_every_env_and_split_and_show_renders(
     assert cli.main(["show", "--store", str(store_path), "--markdown", str(out),
                      "--html", str(tmp_path / "board.html")]) == 0
     assert out.read_text().startswith("# fdi-gym leaderboard")
+    assert "## Reference rows" in out.read_text()  # every board says what the references are
 
 
 def test_readme_example_detector_runs(tmp_path: Path) -> None:

@@ -27,6 +27,7 @@ from typing import Any  # noqa: E402
 from fdi_gym.benchmark.splits import SPLITS, SplitError  # noqa: E402
 from fdi_gym.distributed import RayUnavailableError  # noqa: E402
 from leaderboard.board import (  # noqa: E402
+    Table,
     build_tables,
     render_html,
     render_markdown,
@@ -209,7 +210,7 @@ def cmd_references(args: argparse.Namespace) -> int:
     status = _submit([Submission(reference.spec, reference.name, [env_id], replace=True,
                                  heading=f"== {reference.name} on {env_id}: {reference.source}")
                       for env_id in envs for reference in references_for(env_id)], args, store)
-    markdown = render_markdown(Store(store).runs()) + "\n\n" + provenance_markdown()
+    markdown = _board_markdown(Store(store).runs())
     if args.markdown:
         args.markdown.write_text(markdown + "\n")
     print(markdown)
@@ -262,13 +263,22 @@ def _pictures(built: tuple[list, list], html_path: Path, args: argparse.Namespac
     return pictures
 
 
+def _board_markdown(runs: list[dict[str, Any]],
+                    built: tuple[list[Table], list[str]] | None = None) -> str:
+    """The Markdown board of ``runs`` followed by the reference rows' provenance (what each is,
+    how the learned ones were trained): what ``references`` prints and ``show`` writes."""
+    return render_markdown(runs, built) + "\n\n" + provenance_markdown()
+
+
 def cmd_show(args: argparse.Namespace) -> int:
+    if args.pictures and not args.html:  # before anything is written
+        print("error: --pictures needs --html (the pictures go next to the page)",
+              file=sys.stderr)
+        return 2
     store = args.store or default_store_path()
     runs = Store(store).runs()
-    built = build_tables(runs)  # once, for both renderings (the bootstrap is the cost)
-    # The reference rows' provenance (what each is, how the learned ones were trained) goes
-    # with every board, as with `references --markdown`.
-    markdown = render_markdown(runs, built) + "\n\n" + provenance_markdown()
+    built = build_tables(runs)  # once, for every rendering (the bootstrap is the cost)
+    markdown = _board_markdown(runs, built)
     if args.markdown:
         args.markdown.write_text(markdown + "\n")
     if args.readme:
@@ -278,10 +288,6 @@ def cmd_show(args: argparse.Namespace) -> int:
             print(f"error: --readme {args.readme}: {exc}", file=sys.stderr)
             return 2
         args.readme.write_text(readme)
-    if args.pictures and not args.html:
-        print("error: --pictures needs --html (the pictures go next to the page)",
-              file=sys.stderr)
-        return 2
     if args.html:
         pictures = _pictures(built, args.html, args, store) if args.pictures else None
         args.html.write_text(render_html(runs, pictures, built=built))

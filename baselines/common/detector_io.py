@@ -34,6 +34,13 @@ def episode_start_mask(episode_start: Any, n_rows: int) -> NDArray[np.bool_] | N
     return start
 
 
+def starting_rows(episode_start: Any, n_rows: int) -> NDArray[np.intp]:
+    """Indices of the rows whose episode starts with this observation (none if
+    ``episode_start`` is None); the shape is checked as by :func:`episode_start_mask`."""
+    start = episode_start_mask(episode_start, n_rows)
+    return np.flatnonzero(start) if start is not None else np.empty(0, dtype=np.intp)
+
+
 def check_factory_arguments(
     detector: str, env_id: str, supported_env_id: str, observation_space: Any, n_signals: int,
     action_space: Any, highest_class: int,

@@ -125,6 +125,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from baselines.common.detector_io import starting_rows
 from fdi_gym.plants.two_tanks import ACTUATORS, TwoTanksPlant
 
 SUPPORTED_ENVS = ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0")
@@ -199,9 +200,7 @@ class TwoTanksCusumDetector:
         """One decision per episode for a ``(n_episodes, 8)`` batch of observations."""
         observation = np.asarray(observation, dtype=np.float64)
         batch = observation.shape[0]
-        if episode_start is None:
-            episode_start = np.zeros(batch, dtype=bool)
-        starting = np.flatnonzero(np.asarray(episode_start, dtype=bool))
+        starting = starting_rows(episode_start, batch)
         if batch != self._batch or len(starting):
             self._reset(starting, batch)
         running = self.started.copy()
@@ -408,9 +407,7 @@ class DCMotorCusumDetector:
         """One decision per episode for a ``(n_episodes, 5)`` batch of observations."""
         observation = np.asarray(observation, dtype=np.float64)
         batch = observation.shape[0]
-        if episode_start is None:
-            episode_start = np.zeros(batch, dtype=bool)
-        starting = np.flatnonzero(np.asarray(episode_start, dtype=bool))
+        starting = starting_rows(episode_start, batch)
         if batch != self._batch or len(starting):
             self._reset(starting, batch)
         self._update(observation)

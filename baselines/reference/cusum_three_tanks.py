@@ -70,6 +70,8 @@ from typing import Any
 
 import numpy as np
 
+from baselines.common.detector_io import starting_rows
+
 #: The env this detector serves.
 ENV_ID = "ThreeTanks-Fault-v0"
 #: CUSUM drift k (m per step) of every tank's centred residual: three times the error of the
@@ -228,9 +230,7 @@ class ThreeTanksCusumDetector:
         """One decision per episode for a ``(n_episodes, 5)`` batch of observations."""
         observation = np.asarray(observation, dtype=np.float64)
         batch = observation.shape[0]
-        if episode_start is None:
-            episode_start = np.zeros(batch, dtype=bool)
-        starting = np.flatnonzero(np.asarray(episode_start, dtype=bool))
+        starting = starting_rows(episode_start, batch)
         if batch != self._batch or len(starting):
             self._reset(starting, batch)
         rows = np.flatnonzero(self.steps >= 1)

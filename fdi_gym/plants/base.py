@@ -91,6 +91,12 @@ class Plant(ABC):
     #: Noise standard deviation of each sensor, in the sensor's unit (for fault sizes in sigma).
     sensor_noise_std: tuple[float, ...] = ()
 
+    #: The plant's parameters dataclass (set by the subclass's ``__init__``).
+    parameters: Any
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.parameters!r})"
+
     @property
     def observation_names(self) -> tuple[str, ...]:
         """Names of the observation vector's entries, in order."""

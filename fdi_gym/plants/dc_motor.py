@@ -358,9 +358,6 @@ class DCMotorPlant(Plant):
         #: The eq. (27) input of steps 0.. (grown by :meth:`exogenous_constants`).
         self._identification = np.empty(0)
 
-    def __repr__(self) -> str:
-        return f"DCMotorPlant({self.parameters!r})"
-
     @property
     def observation_low(self) -> np.ndarray:
         return self._low

@@ -210,9 +210,6 @@ class ThreeTanksPlant(Plant):
         pole = math.exp(-p.sample_period_s / p.pump_disturbance_time_s)
         self._disturbance = (pole, math.sqrt(1.0 - pole * pole))
 
-    def __repr__(self) -> str:
-        return f"ThreeTanksPlant({self.parameters!r})"
-
     @property
     def observation_low(self) -> np.ndarray:
         return self._low

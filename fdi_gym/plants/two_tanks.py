@@ -271,9 +271,6 @@ class TwoTanksPlant(Plant):
             float(p.sample_period_s), int(p.n_substeps), *self._physics_constants(),
         )  # fmt: skip
 
-    def __repr__(self) -> str:
-        return f"TwoTanksPlant({self.parameters!r})"
-
     @property
     def observation_low(self) -> np.ndarray:
         return self._low

@@ -186,5 +186,7 @@ def test_show_pictures_writes_each_rows_picture_next_to_the_board(tmp_path, caps
     assert Image.open(picture).size[0] == 1400
     page = board.read_text(encoding="utf-8")
     assert f"src='board_files/per-class-run-{run_id}.png'" in page
-    assert main(["show", "--store", str(store), "--pictures"]) == 2
+    markdown = tmp_path / "refused.md"
+    assert main(["show", "--store", str(store), "--pictures", "--markdown", str(markdown)]) == 2
     assert "--pictures needs --html" in capsys.readouterr().err
+    assert not markdown.exists()  # refused before anything was written

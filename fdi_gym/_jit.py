@@ -235,3 +235,16 @@ def set_generator(table: Any, row: int, rng: Any) -> None:
         table[row] = rng
     else:
         table[row] = _generator_handle(rng)
+
+
+def kernel_array(values: Any, dtype: Any = _np.float64) -> _np.ndarray:
+    """``values`` as the one array type the plants' numpy-facing methods hand their compiled
+    kernels: C-contiguous, aligned, writable ``dtype`` (a copy only where ``values`` is not).
+
+    numba compiles, and caches on disk, one machine-code version per argument *type*, and a
+    read-only view (``np.broadcast_to``) or a strided one is another type than a plain array.
+    With every call canonical, a kernel has one version, which the leaderboard's trusted
+    worker compiles into the tree's cache (:meth:`fdi_gym.plants.base.Plant.compile_kernels`)
+    before a sandboxed detector process starts from a copy of it: otherwise a detector that
+    calls the plant equations with a view compiles them anew in every chunk (seconds each)."""
+    return _np.require(values, dtype=dtype, requirements=("C", "A", "W"))

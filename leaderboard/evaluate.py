@@ -200,6 +200,10 @@ def run_chunk(task: dict[str, Any], report: Callable[[int], None] | Any = None) 
     episodes = task["episodes"]
     batch = len(episodes)
     sim = BatchSimulation(env.plant_spec, batch, env.plant, env.catalogue)
+    # Here, in the trusted worker, before the detector process copies the tree's numba cache:
+    # a detector that calls the plant equations then loads them instead of compiling them in
+    # every chunk, and the compile is not charged to its load time limit.
+    env.plant.compile_kernels()
     n_actions = int(env.action_space.n)
     obs_dim = int(np.prod(env.observation_space.shape))
     limits = Limits(**task["limits"])

@@ -53,3 +53,30 @@ def test_plants_know_nothing_of_faults():
     for path in (ROOT / "plants").glob("*.py"):
         allowed = ("fdi_gym.plants", "fdi_gym._jit")
         assert not [name for name in imports(path) if not name.startswith(allowed)], path
+
+
+def test_the_reference_detectors_that_need_no_torch_do_not_import_it():
+    """Each chunk of the leaderboard starts a fresh detector process, and an import of torch
+    costs about a second there: the CUSUM and never-alarm references, which use numpy only,
+    must not pull it in through ``baselines.common`` (whose package re-exports are lazy)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; import baselines.reference.cusum, baselines.reference.trivial; "
+            "import baselines.reference.cusum_three_tanks, baselines.common.detector_io; "
+            "print('torch' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True, timeout=300, cwd=ROOT.parent)
+    assert done.stdout.strip() == "False"
+
+
+def test_baselines_common_re_exports_resolve_and_unknown_names_raise():
+    import importlib
+
+    import pytest
+
+    common = importlib.import_module("baselines.common")
+    assert set(common.__all__) <= set(dir(common))
+    assert callable(common.fit_thresholds)  # a numpy-only one, resolved on first use
+    with pytest.raises(AttributeError, match="no attribute 'not_there'"):
+        _ = common.not_there

@@ -8,25 +8,44 @@
 * :mod:`baselines.common.detector_io`: input checks of a batched detector's ``predict``.
 * :mod:`baselines.common.determinism`: single-threaded, deterministic torch for reproducible
   weight files.
+
+The names below are re-exported lazily (PEP 562): importing one submodule, say
+``detector_io`` for a CUSUM that needs no torch, must not import torch (about 1 s per detector
+process, which the leaderboard pays once per chunk).
 """
 
-from baselines.common.determinism import deterministic_torch
-from baselines.common.lm import LMResult, levenberg_marquardt, per_sample_residuals
-from baselines.common.pruning import OBSStep, obs_prune, obs_saliencies
-from baselines.common.thresholds import ResidualThresholds, false_alarm_rate, fit_thresholds
-from baselines.common.windowing import lagged_regressors, sliding_windows
+from __future__ import annotations
 
-__all__ = [
-    "LMResult",
-    "OBSStep",
-    "ResidualThresholds",
-    "deterministic_torch",
-    "false_alarm_rate",
-    "fit_thresholds",
-    "lagged_regressors",
-    "levenberg_marquardt",
-    "obs_prune",
-    "obs_saliencies",
-    "per_sample_residuals",
-    "sliding_windows",
-]
+import importlib
+from typing import Any
+
+#: Re-exported name -> the submodule that defines it.
+_EXPORTS = {
+    "deterministic_torch": "determinism",
+    "LMResult": "lm",
+    "levenberg_marquardt": "lm",
+    "per_sample_residuals": "lm",
+    "OBSStep": "pruning",
+    "obs_prune": "pruning",
+    "obs_saliencies": "pruning",
+    "ResidualThresholds": "thresholds",
+    "false_alarm_rate": "thresholds",
+    "fit_thresholds": "thresholds",
+    "lagged_regressors": "windowing",
+    "sliding_windows": "windowing",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

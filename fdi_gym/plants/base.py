@@ -187,3 +187,13 @@ class Plant(ABC):
     def describe(self) -> dict[str, Any]:
         """Plain-JSON description of the parameters, for dataset and run metadata."""
         raise NotImplementedError
+
+    def compile_kernels(self) -> None:
+        """Call each public method that runs compiled code (the physics a model-based detector
+        calls: ``integrate``, ``level_rate``, ...) once on one row, so that numba's on-disk
+        cache holds them. The leaderboard's trusted worker calls this before it starts a
+        sandboxed detector process, whose numba cache is a copy of the tree's
+        (``leaderboard/child.py``). A plant whose methods hand their kernels
+        :func:`fdi_gym._jit.kernel_array` arrays needs one call per method. The default does
+        nothing (a plant without such methods)."""
+        return None

@@ -55,7 +55,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from fdi_gym._jit import jit
+from fdi_gym._jit import jit, kernel_array
 from fdi_gym.plants.base import Plant
 from fdi_gym.plants.variation import REALISTIC, check_variation
 
@@ -463,7 +463,7 @@ class DCMotorPlant(Plant):
         """T_f(w) in N m: Stribeck + Coulomb (regularised sign) + viscous, with the parameters
         ``physical`` (``(n_parameters,)``, default nominal)."""
         q = self.nominal_parameter_values if physical is None else np.asarray(physical)
-        w = np.ascontiguousarray(speed_rad_s, dtype=np.float64)
+        w = kernel_array(speed_rad_s)
         out = np.empty_like(w)
         c = self._constants
         _friction_kernel(out.reshape(-1), w.reshape(-1), float(q[_TC]),
@@ -500,10 +500,9 @@ class DCMotorPlant(Plant):
         speed = np.array(speed_rad_s, dtype=np.float64, ndmin=1)
         batch = speed.shape[0]
         try:
-            control = np.ascontiguousarray(np.broadcast_to(control_v, (batch,)), np.float64)
-            brake = np.ascontiguousarray(np.broadcast_to(brake_current_a, (batch,)), np.float64)
-            physical = np.ascontiguousarray(
-                np.broadcast_to(physical, (batch, len(PARAMETERS))).T, np.float64)
+            control = kernel_array(np.broadcast_to(control_v, (batch,)))
+            brake = kernel_array(np.broadcast_to(brake_current_a, (batch,)))
+            physical = kernel_array(np.broadcast_to(physical, (batch, len(PARAMETERS))).T)
         except ValueError:
             raise ValueError(
                 f"speed, control and brake must have shape (B,) and physical "
@@ -519,7 +518,7 @@ class DCMotorPlant(Plant):
     def reference_rpm(self, step: np.ndarray) -> np.ndarray:
         """Paper mode's noise-free reference at ``step``: the soft-start ramp, then the
         constant set point."""
-        step = np.asarray(step, dtype=np.int64)
+        step = kernel_array(step, np.int64)
         out = np.empty(step.shape)
         p = self.parameters
         _reference_kernel(out.reshape(-1), step.reshape(-1), float(p.speed_reference_rpm),
@@ -529,6 +528,12 @@ class DCMotorPlant(Plant):
     def describe(self) -> dict[str, Any]:
         """Plain-JSON description of the parameters, for dataset and run metadata."""
         return asdict(self.parameters)
+
+    def compile_kernels(self) -> None:
+        physical = self.nominal_parameter_values
+        self.friction_torque(np.array([1.0]), physical)
+        self.integrate(np.array([1.0]), np.array([0.0]), physical[None, :])
+        self.reference_rpm(np.array([0]))
 
 
 # -- compiled per-row physics and control (the one implementation) ------------------------------

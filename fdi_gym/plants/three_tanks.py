@@ -41,7 +41,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from fdi_gym._jit import jit
+from fdi_gym._jit import jit, kernel_array
 from fdi_gym.plants.base import Plant
 
 
@@ -360,8 +360,8 @@ class ThreeTanksPlant(Plant):
         batch = level.shape[0]
         n = len(PARAMETERS)
         try:
-            inflow = np.ascontiguousarray(np.broadcast_to(inflow_m3_s, (batch, 2)), np.float64)
-            physical = np.ascontiguousarray(np.broadcast_to(physical, (batch, n)), np.float64)
+            inflow = kernel_array(np.broadcast_to(inflow_m3_s, (batch, 2)))
+            physical = kernel_array(np.broadcast_to(physical, (batch, n)))
         except ValueError:
             raise ValueError(
                 f"inflow_m3_s must have shape (B, 2) and physical (B, {n}) with B = {batch}, "
@@ -372,6 +372,13 @@ class ThreeTanksPlant(Plant):
     def describe(self) -> dict[str, Any]:
         """Plain-JSON description of the parameters, for dataset and run metadata."""
         return asdict(self.parameters)
+
+    def compile_kernels(self) -> None:
+        level = np.full((1, 3), 0.5 * self.parameters.tank_height_m)
+        inflow = np.zeros((1, 2))
+        physical = self.nominal_parameter_values[None, :]
+        self.level_rate(level, inflow, physical)
+        self.integrate(level, inflow, physical)
 
 
 # -- compiled per-row physics (the one implementation) ----------------------------------------

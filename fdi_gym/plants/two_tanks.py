@@ -39,7 +39,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from fdi_gym._jit import jit
+from fdi_gym._jit import jit, kernel_array
 from fdi_gym.plants.base import Plant
 from fdi_gym.plants.prbs import NEW_SEQUENCE, check_run_length, prbs_fill
 from fdi_gym.plants.variation import REALISTIC, check_variation, ou_step
@@ -431,8 +431,10 @@ class TwoTanksPlant(Plant):
         command = np.array(previous, dtype=np.float64, order="C")
         if command.ndim != 2 or command.shape[1] != 4:
             raise ValueError(f"previous commands must have shape (B, 4), got {command.shape}")
-        level1 = np.broadcast_to(np.asarray(level1_m, dtype=np.float64), command.shape[:1])
-        level2 = np.broadcast_to(np.asarray(level2_prev_m, dtype=np.float64), command.shape[:1])
+        level1 = kernel_array(np.broadcast_to(np.asarray(level1_m, dtype=np.float64),
+                                              command.shape[:1]))
+        level2 = kernel_array(np.broadcast_to(np.asarray(level2_prev_m, dtype=np.float64),
+                                              command.shape[:1]))
         held = np.ascontiguousarray(command.T)
         c = self._constants
         _control_kernel(held, level1, level2, c.table, c.m1, c.big_m1, c.m2, c.big_m2)
@@ -442,13 +444,21 @@ class TwoTanksPlant(Plant):
         """Plain-JSON description of the parameters, for dataset and run metadata."""
         return asdict(self.parameters)
 
+    def compile_kernels(self) -> None:
+        level = np.full((1, 2), 0.5 * self.parameters.tank_height_m)
+        actuators = np.zeros((1, 6))
+        physical = self.nominal_parameter_values[None, :]
+        self.level_rate(level, actuators, physical)
+        self.integrate(level, actuators, physical)
+        self.control(level[:, 0], level[:, 1], np.zeros((1, 4)))
+
 
 # -- compiled per-row physics (the one implementation) ----------------------------------------
 def _batch_arrays(
     level_m: np.ndarray, actuators: np.ndarray, physical: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Float64 arrays of shapes ``(B, 2)``, ``(B, 6)``, ``(B, 8)`` (row vectors broadcast)."""
-    level_m = np.asarray(level_m, dtype=np.float64)
+    level_m = kernel_array(level_m)
     if level_m.ndim != 2 or level_m.shape[1] != 2:
         raise ValueError(f"level_m must have shape (B, 2), got {level_m.shape}")
     batch = level_m.shape[0]
@@ -462,7 +472,7 @@ def _batch_arrays(
             f"B = {batch}, got "
             f"{np.shape(actuators)} and {np.shape(physical)}"
         ) from None
-    return level_m, actuators, physical
+    return level_m, kernel_array(actuators), kernel_array(physical)
 
 
 @jit(inline=True)
@@ -658,7 +668,11 @@ def draw_block(rng, out, carry, constants):
             out[k, 7] = inflow2
             hold_left -= 1
             out[k, 8] = 1.0 if test_clock < test_duration else 0.0
-            test_clock = (test_clock + 1) % test_period
+            # The clock stays in 0 .. test_period - 1: a wrap, not a modulo (an integer
+            # division per sample was a third of the draw's time).
+            test_clock += 1
+            if test_clock == test_period:
+                test_clock = 0
     carry[0], carry[1], carry[2], carry[3] = p2_value, p2_left, v2_value, v2_left
     carry[4], carry[5], carry[6], carry[7] = factor1, factor2, inflow1, inflow2
     carry[8], carry[9] = hold_left, test_clock

@@ -3,10 +3,11 @@
 A command (``evaluate``, ``submit``, ``references``, ``ceiling``) first prepares every run it
 makes (:func:`leaderboard.evaluate.prepare`: specs resolved, splits planned, episodes cut into
 chunk tasks), then :func:`execute` hands the chunks of *all* its runs to one backend at once,
-largest first, and yields each run, scored, in the order of the requests as soon as its chunks
-and those of every earlier run are done. So one set of workers serves the whole command (no
-pool per run, no core idle while a one-chunk dev split runs alone), and the caller records the
-runs one transaction each, in a fixed order.
+largest first (the local backend then starts them longest-measured first:
+:class:`MeasuredOrder`), and yields each run, scored, in the order of the requests as soon as
+its chunks and those of every earlier run are done. So one set of workers serves the whole
+command (no pool per run, no core idle while a one-chunk dev split runs alone), and the caller
+records the runs one transaction each, in a fixed order.
 
 Backends (:data:`BACKENDS`):
 
@@ -72,6 +73,52 @@ class Scheduled:
     task: dict[str, Any]
 
 
+# -- the order in which a pool starts its chunks ---------------------------------------------
+def cost_group(task: dict[str, Any]) -> tuple[Any, ...]:
+    """Chunks expected to cost about the same: one env, one submission, one batch shape."""
+    return (task["env_id"], task["submission_sha256"], len(task["episodes"]),
+            task["episode_steps"])
+
+
+class MeasuredOrder:
+    """Which pending chunk a free worker starts next: longest first, with the costs measured
+    as the command goes.
+
+    A command's chunks can differ several-fold in cost (the three-tank CUSUM's are about twice
+    the others'), and nothing tells beforehand: it is the submission's compute. Run in request
+    order, the costliest chunks came last and the command ended on one busy worker while the
+    others idled. So: first one chunk of every group (:func:`cost_group`) that has not started
+    yet, in schedule order, to measure it; then the chunks of groups still unmeasured (their
+    first chunk is running: assume the worst), then those of the group whose finished chunks
+    took longest on average. The order moves only the wall time: each chunk computes the same
+    actions whenever it runs, and results are put back by index."""
+
+    def __init__(self, groups: Sequence[Any]) -> None:
+        self.groups = list(groups)
+        self._started: set[Any] = set()
+        self._seconds: dict[Any, list[float]] = {}
+
+    def next(self, pending: set[int]) -> int:
+        """The index (one of ``pending``) to start now."""
+
+        def key(index: int) -> tuple[int, float, int]:
+            group = self.groups[index]
+            if group not in self._started:
+                return (0, 0.0, index)
+            measured = self._seconds.get(group)
+            if not measured:
+                return (1, 0.0, index)
+            return (2, -sum(measured) / len(measured), index)
+
+        index = min(pending, key=key)
+        self._started.add(self.groups[index])
+        return index
+
+    def finished(self, index: int, seconds: float) -> None:
+        """Chunk ``index`` took ``seconds`` (wall, from its start)."""
+        self._seconds.setdefault(self.groups[index], []).append(seconds)
+
+
 # -- local ------------------------------------------------------------------------------------
 _REPORT_QUEUE: Any = None
 
@@ -129,29 +176,37 @@ class LocalBackend:
 
     def run(self, tasks: Sequence[dict[str, Any]], report: Callable[[int], None] | None
             ) -> Iterator[tuple[int, dict[str, Any]]]:
-        """Yield ``(index, result)`` for every task, in completion order."""
+        """Yield ``(index, result)`` for every task, in completion order. At most one task per
+        worker is handed out at a time, the next one chosen by :class:`MeasuredOrder`."""
         self._report = report
         workers = self.workers(len(tasks))
         if workers == 1:
             for index, task in enumerate(tasks):
                 yield index, _run_one(task, report)
             return
-        pending = dict(enumerate(tasks))
+        order = MeasuredOrder([cost_group(task) for task in tasks])
+        pending = set(range(len(tasks)))
+        running: dict[concurrent.futures.Future, tuple[int, float]] = {}
         lost = 0
-        while pending:
-            if self._pool is None:
-                self._pool = self._start(workers)
-            futures = {self._pool.submit(_local_chunk, task): index
-                       for index, task in pending.items()}
+        while pending or running:
             try:
-                for future in concurrent.futures.as_completed(futures):
-                    index = futures[future]
+                if self._pool is None:
+                    self._pool = self._start(workers)
+                while pending and len(running) < workers:
+                    index = order.next(pending)
+                    pending.remove(index)
+                    running[self._pool.submit(_local_chunk, tasks[index])] = (
+                        index, time.perf_counter())
+                done, _ = concurrent.futures.wait(
+                    running, return_when=concurrent.futures.FIRST_COMPLETED)
+                for future in done:
                     result = future.result()
-                    del pending[index]
+                    index, started = running.pop(future)
+                    order.finished(index, time.perf_counter() - started)
                     yield index, result
             except concurrent.futures.process.BrokenProcessPool as exc:
-                for future in futures:
-                    future.cancel()
+                pending.update(index for index, _ in running.values())
+                running.clear()
                 self._pool.shutdown(wait=False, cancel_futures=True)
                 self._pool = None
                 lost += 1

@@ -274,3 +274,57 @@ def test_a_ray_worker_refuses_a_module_whose_bytes_differ_from_the_drivers(ray_b
         task["submission_sha256"] = "0" * 64  # as if the driver had other code
     with pytest.raises(EngineError, match="differs from the driver's"):
         list(execute([prepared], [None], ray_backend))
+
+
+# -- the order in which a local pool starts its chunks -------------------------------------------
+def test_measured_order_probes_every_group_then_runs_the_longest_first():
+    from leaderboard.engine import MeasuredOrder
+
+    order = MeasuredOrder(["a", "a", "b", "b", "c", "c"])
+    pending = set(range(6))
+
+    def start() -> int:
+        index = order.next(pending)
+        pending.remove(index)
+        return index
+
+    assert [start(), start()] == [0, 2]  # one chunk of each group, in schedule order
+    order.finished(0, 1.0)
+    assert start() == 4  # the last unprobed group
+    order.finished(2, 5.0)
+    assert start() == 5  # c's probe still runs: unmeasured counts as the worst
+    order.finished(4, 3.0)
+    assert [start(), start()] == [3, 1]  # then b (5 s) before a (1 s)
+
+
+def _makespan(costs: list[float], workers: int, measured: bool) -> float:
+    """List scheduling of chunks with these wall costs: a free worker takes the next chunk
+    (in index order, or by MeasuredOrder with the chunks' env as the group)."""
+    from leaderboard.engine import MeasuredOrder
+
+    order = MeasuredOrder([cost for cost in costs])  # equal cost = same group here
+    pending, free_at, clock = set(range(len(costs))), [0.0] * workers, []
+    running: list[tuple[float, int]] = []
+    while pending or running:
+        while pending and len(running) < workers:
+            now = min(free_at)
+            worker = free_at.index(now)
+            index = order.next(pending) if measured else min(pending)
+            pending.remove(index)
+            free_at[worker] = now + costs[index]
+            running.append((free_at[worker], index))
+        running.sort()
+        end, index = running.pop(0)
+        order.finished(index, costs[index])
+        clock.append(end)
+    return max(clock)
+
+
+def test_measured_order_ends_the_official_submission_sooner_than_request_order():
+    """The official CUSUM submission's shape: 5 chunks per env, the three-tank ones about
+    twice as long (measured: benchmarks/README.md). In request order its five longest chunks
+    come last and one worker ends alone; measured first, the short ones fill the end."""
+    costs = [2.7] * 5 + [2.2] * 5 + [4.7] * 5
+    fifo, measured = _makespan(costs, 2, False), _makespan(costs, 2, True)
+    assert measured < fifo
+    assert measured <= sum(costs) / 2 + max(costs) / 2

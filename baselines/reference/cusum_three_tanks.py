@@ -65,6 +65,7 @@ baselines.reference.cusum:cusum --env ThreeTanks-Fault-v0``): see ``docs/three_t
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -95,6 +96,10 @@ HISTORY_STEPS = 1024
 SEGMENT_MIN_STEPS = 10
 #: Delays after the alarm (steps) at which the class is re-evaluated.
 REISOLATE_AFTER_STEPS = (0, 10, 25, 50, 100, 200, 400, 800)
+#: ``_REISOLATE[d]``: whether ``d`` (clipped to -1 .. its last entry, both False) is one of
+#: REISOLATE_AFTER_STEPS (a table look-up instead of ``np.isin`` on every step).
+_REISOLATE = np.zeros(max(REISOLATE_AFTER_STEPS) + 2, dtype=bool)
+_REISOLATE[list(REISOLATE_AFTER_STEPS)] = True
 #: A jump of ``z`` at the change time above this (m) marks a sensor bias (the smallest bias is
 #: 0.005 m; the noise of the jump's estimate is about 0.001 m).
 JUMP_M = 0.003
@@ -146,6 +151,7 @@ class ThreeTanksCusumDetector:
         #: Commissioning zone: the scored fault-free steps before the first possible onset.
         self.commission = (spec.benchmark_zone.t_on, catalogue.onset_range[0])
         self.nominal = self.plant.nominal_parameter_values
+        self._nominal_rows: dict[int, np.ndarray] = {}
         self.tank_height_m = self.plant.parameters.tank_height_m
         self.signatures = self._signatures()
         self._frozen_ids = np.array([class_ids[f"level{i}_frozen"] for i in (1, 2, 3)])
@@ -191,7 +197,10 @@ class ThreeTanksCusumDetector:
 
     def _predict(self, levels: np.ndarray, commands: np.ndarray) -> np.ndarray:
         levels = np.ascontiguousarray(np.clip(levels, 0.0, self.tank_height_m))
-        physical = np.broadcast_to(self.nominal, (len(levels), len(self.nominal)))
+        physical = self._nominal_rows.get(len(levels))
+        if physical is None:  # one (B, n) array per batch size, not a copy per step
+            physical = np.repeat(self.nominal[None, :], len(levels), axis=0)
+            self._nominal_rows[len(levels)] = physical
         return self.plant.integrate(levels, np.ascontiguousarray(commands), physical)
 
     # -- per-row state ------------------------------------------------------------------------
@@ -277,12 +286,35 @@ class ThreeTanksCusumDetector:
         new_alarm = crossed.any(axis=1) & (self.alarm_step[mrows] < 0)
         self.alarm_step[mrows[new_alarm]] = self.monitored[mrows[new_alarm]]
         since = self.monitored[mrows] - self.alarm_step[mrows]
-        due = (self.alarm_step[mrows] >= 0) & ~self.frozen[mrows] & np.isin(
-            since, REISOLATE_AFTER_STEPS)
+        due = (self.alarm_step[mrows] >= 0) & ~self.frozen[mrows] & _REISOLATE[
+            np.clip(since, -1, len(_REISOLATE) - 1)]
         for row in mrows[due]:
             self.decision[row] = self.class_ids[self.isolate(int(row))]
 
     # -- isolation ----------------------------------------------------------------------------
+    @staticmethod
+    @functools.lru_cache(maxsize=8)
+    def _design(n: int) -> tuple[np.ndarray, ...]:
+        """What :meth:`change_fit` computes from the length ``n`` alone (the same arrays as
+        before, computed once per length: the history is mostly full, ``n = HISTORY_STEPS``):
+        the scaled time's powers, the candidate change times, the line fits' moments on
+        ``[0, tau)`` and the parabola fits' moment matrices on ``[tau, n)``."""
+        # Scaled time: the moment matrices stay well conditioned.
+        t = np.arange(n, dtype=np.float64) / n
+        powers = t[:, None] ** np.arange(5)
+        moments = np.concatenate([np.zeros((1, 5)), np.cumsum(powers, axis=0)])
+        taus = np.arange(SEGMENT_MIN_STEPS, n - SEGMENT_MIN_STEPS + 1)
+        zero, full = np.zeros_like(taus), np.full_like(taus, n)
+        line = moments[taus] - moments[zero]
+        count, st, stt = line[:, :1], line[:, 1:2], line[:, 2:3]
+        spread = stt - st * st / count
+        after = moments[full] - moments[taus]
+        matrix = np.stack([after[:, j:j + 3] for j in range(3)], axis=1)
+        design = (powers, taus, zero, full, count, st, spread, matrix)
+        for array in design:
+            array.flags.writeable = False
+        return design
+
     @staticmethod
     def change_fit(z: np.ndarray) -> dict[str, Any]:
         """Two-phase regression on a cumulative residual ``z`` ``(n, 3)``: the change time
@@ -291,34 +323,21 @@ class ThreeTanksCusumDetector:
         residual as it settles, a drift bends it for good), and per tank the mean slope change
         over the post-change segment and the jump of ``z`` at ``tau``."""
         n = len(z)
-        # Scaled time: the moment matrices stay well conditioned.
-        t = np.arange(n, dtype=np.float64) / n
-        powers = t[:, None] ** np.arange(5)
-        moments = np.concatenate([np.zeros((1, 5)), np.cumsum(powers, axis=0)])
+        powers, taus, zero, full, count, st, spread, matrix = (
+            ThreeTanksCusumDetector._design(n))
         weighted = np.concatenate([np.zeros((1, 3, 3)),
                                    np.cumsum(powers[:, :3, None] * z[:, None, :], axis=0)])
         squares = np.concatenate([np.zeros((1, 3)), np.cumsum(z * z, axis=0)])
-        taus = np.arange(SEGMENT_MIN_STEPS, n - SEGMENT_MIN_STEPS + 1)
-
-        def line_sse(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-            """Least squared error per candidate and tank of a line on the segments [a, b)."""
-            m = moments[b] - moments[a]
-            count, st, stt = m[:, :1], m[:, 1:2], m[:, 2:3]
-            v = weighted[b] - weighted[a]
-            sz, stz = v[:, 0], v[:, 1]
-            spread = stt - st * st / count
-            return (squares[b] - squares[a]) - sz * sz / count - (stz - st * sz / count) ** 2 \
-                / spread
-
-        def parabola_sse(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-            """The same for a parabola: sum z^2 - v^T M^-1 v with the moments M and v."""
-            m = moments[b] - moments[a]
-            matrix = np.stack([m[:, j:j + 3] for j in range(3)], axis=1)
-            v = weighted[b] - weighted[a]
-            return (squares[b] - squares[a]) - (v * np.linalg.solve(matrix, v)).sum(axis=1)
-
-        zero, full = np.zeros_like(taus), np.full_like(taus, n)
-        total = (line_sse(zero, taus) + parabola_sse(taus, full)).sum(axis=1)
+        # The least squared error per candidate and tank of a line on [0, tau) ...
+        v = weighted[taus] - weighted[zero]
+        sz, stz = v[:, 0], v[:, 1]
+        line_sse = (squares[taus] - squares[zero]) - sz * sz / count - (
+            stz - st * sz / count) ** 2 / spread
+        # ... and of a parabola on [tau, n): sum z^2 - v^T M^-1 v with the moments M and v.
+        v = weighted[full] - weighted[taus]
+        parabola_sse = (squares[full] - squares[taus]) - (v * np.linalg.solve(matrix, v)).sum(
+            axis=1)
+        total = (line_sse + parabola_sse).sum(axis=1)
         tau = int(taus[np.argmin(total)])
         steps = np.arange(n, dtype=np.float64) - tau
         before = np.polyfit(steps[:tau], z[:tau], 1)

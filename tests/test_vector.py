@@ -282,3 +282,15 @@ def test_benchmark_script_quick_run_prints_the_ratio_table(capsys):
         assert f"single env steps/s, {env_id}" in out
         assert f"vector env-steps/s, {env_id}, num_envs=64" in out
     assert "| measurement" in out and "peak RSS" in out
+
+
+def test_step_profile_prints_every_stage_and_leaves_the_env_running(capsys):
+    # Smoke test of `python -m benchmarks.step_profile` (tiny batch, few calls).
+    from benchmarks.step_profile import main
+
+    assert main(["--env", "TwoTanks-Fault-v1", "--num-envs", "4", "--repeats", "3"]) == 0
+    out = capsys.readouterr().out
+    for part in ("measure", "sensor faults + clip", "control", "actuator faults",
+                 "parameter faults", "advance (integrate)", "compiled step (all stages, fused)",
+                 "exogenous refill, per step", "BatchSimulation.tick", "vector env step"):
+        assert f"| {part} | " in out

@@ -6,8 +6,9 @@
 For each env: the mean wall time per step of
 
 * each stage of the compiled sample period (:func:`fdi_gym.simulation.simulate_step`), each
-  compiled alone over the batch: the plant's ``measure``; the sensor faults and the transducer
-  clip; ``control``; the actuator faults; the parameter faults; ``advance`` (the integration);
+  compiled alone over the batch: the plant's ``measure``; the sensor faults; ``control``; the
+  actuator faults; the parameter faults; ``advance`` (the integration); the transducer clip
+  runs in the fused step only;
 * the whole compiled step as the simulation calls it (the stages fused into one function),
   reading the exogenous blocks step by step as a run does;
 * the exogenous refill (every row's next 500-step block in one compiled call), per step;
@@ -31,15 +32,16 @@ import numpy as np
 
 import fdi_gym
 from fdi_gym._jit import jit
-from fdi_gym.faults.program import actuator_faults, parameter_faults, sensor_faults
+from fdi_gym.faults import program as fault_stages
 from fdi_gym.simulation import EXOGENOUS_BLOCK_STEPS, BatchSimulation
 
 WARM_UP_STEPS = 600
 
 
-def stage_kernels(plant_module: object) -> dict[str, Callable[..., None]]:
-    """Each stage of the step alone, compiled (the plant's functions are inline ones: they
-    need a compiled caller)."""
+def plant_stage_kernels(plant_module: object) -> dict[str, Callable[..., None]]:
+    """The plant's three stages alone, compiled (they are inline functions: they need a
+    compiled caller). The fault stages' own compiled wrappers are in
+    :mod:`fdi_gym.faults.program`."""
     measure, control, advance = (plant_module.measure, plant_module.control,
                                  plant_module.advance)
 
@@ -48,31 +50,14 @@ def stage_kernels(plant_module: object) -> dict[str, Callable[..., None]]:
         measure(observation, state, exogenous, position, step, parameters, constants)
 
     @jit
-    def run_sensors(program, step, observation, low, high):
-        sensor_faults(program, step, observation)
-        for i in range(observation.shape[0]):
-            for j in range(low.shape[0]):
-                observation[i, j] = min(max(observation[i, j], low[j]), high[j])
-
-    @jit
     def run_control(observation, state, exogenous, position, step, parameters, constants):
         control(observation, state, exogenous, position, step, parameters, constants)
-
-    @jit
-    def run_actuators(program, step, observation, applied):
-        actuator_faults(program, step, observation, applied)
-
-    @jit
-    def run_parameters(program, step, parameters, physical):
-        parameter_faults(program, step, parameters, physical)
 
     @jit
     def run_advance(state, applied, physical, constants):
         advance(state, applied, physical, constants)
 
-    return {"measure": run_measure, "sensor faults + clip": run_sensors,
-            "control": run_control, "actuator faults": run_actuators,
-            "parameter faults": run_parameters, "advance (integrate)": run_advance}
+    return {"measure": run_measure, "control": run_control, "advance": run_advance}
 
 
 def mean_us(call: Callable[[], object], repeats: int) -> float:
@@ -93,32 +78,32 @@ def profile(env_id: str, num_envs: int, repeats: int) -> list[tuple[str, float]]
         env.step(actions)
     sim = next(v for v in vars(env.unwrapped).values() if isinstance(v, BatchSimulation))
     plant_module = importlib.import_module(type(sim.plant).__module__)
-    kernels = stage_kernels(plant_module)
+    kernels = plant_stage_kernels(plant_module)
     # Private copies: the stages below must not move the env's own episodes.
     state, parameters = sim.state.copy(), sim.parameters.copy()
     exogenous, program, constants = sim._exo, sim.faults.arrays, sim._constants
-    low, high = sim._sensor_low, sim._sensor_high
+    n_sensors = sim._sensor_low.shape[0]
     step = sim.step_index.copy()
     position = np.minimum(sim._exo_position, EXOGENOUS_BLOCK_STEPS - 1).copy()
     observation = np.empty((num_envs, len(sim.plant.observation_names)))
-    applied = np.empty((observation.shape[1] - low.shape[0], num_envs))
+    applied = np.empty((observation.shape[1] - n_sensors, num_envs))
     physical = np.empty_like(parameters)
     state_args = (observation, state, exogenous, position, step, parameters, constants)
     rows: list[tuple[str, float]] = [
         ("measure", mean_us(lambda: kernels["measure"](*state_args), repeats)),
-        ("sensor faults + clip", mean_us(
-            lambda: kernels["sensor faults + clip"](program, step, observation, low, high),
-            repeats)),
+        ("sensor faults", mean_us(
+            lambda: fault_stages._sensors_kernel(observation, step, program), repeats)),
         ("control", mean_us(lambda: kernels["control"](*state_args), repeats)),
         ("actuator faults", mean_us(
-            lambda: kernels["actuator faults"](program, step, observation, applied), repeats)),
+            lambda: fault_stages._actuators_kernel(observation, applied, step, program),
+            repeats)),
         ("parameter faults", mean_us(
-            lambda: kernels["parameter faults"](program, step, parameters, physical),
+            lambda: fault_stages._parameters_kernel(parameters, physical, step, program),
             repeats)),
     ]
     saved = state.copy()
     rows.append(("advance (integrate)", mean_us(
-        lambda: kernels["advance (integrate)"](state, applied, physical, constants), repeats)))
+        lambda: kernels["advance"](state, applied, physical, constants), repeats)))
     state[:] = saved
     fused_position = position.copy()
     clock = [0]
@@ -127,7 +112,7 @@ def profile(env_id: str, num_envs: int, repeats: int) -> list[tuple[str, float]]
         fused_position[:] = clock[0] % EXOGENOUS_BLOCK_STEPS
         clock[0] += 1
         spec.step(observation, state, exogenous, fused_position, step.copy(), parameters,
-                  program, low, high, constants)
+                  program, sim._sensor_low, sim._sensor_high, constants)
 
     rows.append(("compiled step (all stages, fused)", mean_us(fused, repeats)))
     every_row = np.arange(num_envs)

@@ -237,6 +237,12 @@ def test_a_store_directly_in_tmp_is_hidden_and_the_run_works(outside: Path) -> N
     store = Path(tempfile.mkstemp(prefix="fdi-hostile-", suffix=".sqlite", dir="/tmp")[1])
     store.unlink()
     try:
+        if REPO.resolve().is_relative_to(Path("/tmp").resolve()):
+            # A checkout under /tmp (a fresh clone there): hiding the store's directory would
+            # hide the detector's own code, which the spec check refuses, by name.
+            with pytest.raises(SpecError, match="hidden from detectors"):
+                evaluate(NEVER, ENV, _options(store))
+            return
         assert evaluate(NEVER, ENV, _options(store))["status"] == "ok"
         targets = [str(store), f"{store}-journal"]
         spec = f"{_prepared(outside, 'read_stores.py', TARGETS=json.dumps(targets))}:factory"

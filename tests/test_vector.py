@@ -290,7 +290,7 @@ def test_step_profile_prints_every_stage_and_leaves_the_env_running(capsys):
 
     assert main(["--env", "TwoTanks-Fault-v1", "--num-envs", "4", "--repeats", "3"]) == 0
     out = capsys.readouterr().out
-    for part in ("measure", "sensor faults + clip", "control", "actuator faults",
+    for part in ("measure", "sensor faults", "control", "actuator faults",
                  "parameter faults", "advance (integrate)", "compiled step (all stages, fused)",
                  "exogenous refill, per step", "BatchSimulation.tick", "vector env step"):
         assert f"| {part} | " in out

@@ -302,8 +302,8 @@ def _makespan(costs: list[float], workers: int, measured: bool) -> float:
     (in index order, or by MeasuredOrder with the chunks' env as the group)."""
     from leaderboard.engine import MeasuredOrder
 
-    order = MeasuredOrder([cost for cost in costs])  # equal cost = same group here
-    pending, free_at, clock = set(range(len(costs))), [0.0] * workers, []
+    order = MeasuredOrder(costs)  # a chunk's group is its cost: one cost per env here
+    pending, free_at = set(range(len(costs))), [0.0] * workers
     running: list[tuple[float, int]] = []
     while pending or running:
         while pending and len(running) < workers:
@@ -314,10 +314,9 @@ def _makespan(costs: list[float], workers: int, measured: bool) -> float:
             free_at[worker] = now + costs[index]
             running.append((free_at[worker], index))
         running.sort()
-        end, index = running.pop(0)
+        _, index = running.pop(0)
         order.finished(index, costs[index])
-        clock.append(end)
-    return max(clock)
+    return max(free_at)
 
 
 def test_measured_order_ends_the_official_submission_sooner_than_request_order():

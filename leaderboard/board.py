@@ -73,6 +73,14 @@ class Row:
     to_next: Estimate | None = None
 
     @property
+    def no_evidence(self) -> bool:
+        """The ranking score's interval includes 0: no evidence that the row detects anything
+        (an observation-ignoring policy can land there by luck; ``fdi_gym.metrics.score``,
+        "What is not claimed"). Such rows are ranked with the never-alarm floor."""
+        score = self.estimates[RANKING_METRIC.name]
+        return bool(score.low <= 0.0 <= score.high)
+
+    @property
     def name(self) -> str:
         return self.run["name"]
 
@@ -173,7 +181,10 @@ def _build_table(env_id: str, split: str, ranked: bool, runs: list[dict[str, Any
         for j in range(i + 1, n):
             diff = paired_difference(RANKING_METRIC, ranking_values[i], ranking_values[j],
                                      fault_class, resamples)
-            better[i, j], better[j, i] = diff.low > 0, diff.high < 0
+            # Rows without evidence of detection rank together, with the never-alarm floor:
+            # a paired difference between two of them is luck, not detection.
+            tied = rows[i].no_evidence and rows[j].no_evidence
+            better[i, j], better[j, i] = diff.low > 0 and not tied, diff.high < 0 and not tied
             if j == i + 1:
                 rows[i].to_next = diff
     if ranked:
@@ -269,11 +280,16 @@ def _with_interval(est: Estimate | None, precision: int = 3, signed: bool = Fals
             f"{_number(est.high, precision, signed)}]")
 
 
+#: The mark of a ranked row without evidence of detection (:attr:`Row.no_evidence`).
+NO_EVIDENCE = "no evidence of detection"
+
+
 def _rank_text(row: Row) -> str:
     if row.rank is None:
         return "-"
     lo, hi = row.rank
-    return str(lo) if lo == hi else f"{lo}-{hi}"
+    text = str(lo) if lo == hi else f"{lo}-{hi}"
+    return f"{text} ({NO_EVIDENCE})" if row.no_evidence else text
 
 
 def _macro(run: dict[str, Any], metric: Metric) -> float | None:
@@ -319,14 +335,17 @@ def _class_cells(row: Row, table: Table, name: Callable[[str], str], ceiling: bo
 
 def _intro() -> list[str]:
     return [
-        "Ranking: the **isolation score** (`fdi_gym.metrics.score`): mean over fault classes "
-        "of (isolation credit in the detection window after the onset - pre-fault false "
-        "detection rate) minus the false detection rate of the fault-free episodes. 1.0 is "
-        "perfect, never alarming is 0, and no policy that ignores its observations scores above "
-        "0 (tested, and checked on every official split). Intervals: "
-        f"{CONFIDENCE:.0%} stratified bootstrap over episodes ({BOOTSTRAP_RESAMPLES} "
-        "resamples, seeded by the split). Rows whose paired difference is not significant "
-        "share a rank range. Only test runs on secret seeds are ranked; the ceiling is a "
+        "Ranking: the **isolation score** (`fdi_gym.metrics.score`, scoring version "
+        f"{SCORING_VERSION}): mean over fault classes of (isolation credit in the class's "
+        "detection window after the onset - pre-fault false-alarm charge) minus the false-alarm "
+        "charge of the fault-free episodes; every false alarm is charged by its steps and "
+        "once more each time it is raised. 1.0 is perfect, never alarming is 0, and no fixed "
+        "decision sequence scores above 0 (tested, and checked on every official split). "
+        f"Intervals: {CONFIDENCE:.0%} stratified bootstrap over episodes "
+        f"({BOOTSTRAP_RESAMPLES} resamples, seeded by the split). Rows whose paired difference "
+        "is not significant share a rank range; a row whose interval includes 0 is marked "
+        f"\"{NO_EVIDENCE}\" and ranked with the never-alarm floor. Only test runs on secret "
+        "seeds are ranked; the ceiling is a "
         "privileged reference that knows the true plant (never ranked). Definitions, splits "
         "and the evaluation protocol: [leaderboard/README.md](leaderboard/README.md).",
     ]
@@ -363,7 +382,7 @@ def render_markdown(runs: list[dict[str, Any]],
         for note in table.notes:
             lines += ["", f"Note: {note}."]
         lines += ["", "Per fault class: the class's term of the isolation score (class 0: "
-                      "minus its false detection rate).", ""]
+                      "minus its false-alarm charge).", ""]
         header = _class_header(table)
         lines.append(_md_row([markdown_cell(h) for h in header]))
         lines.append("|" + "|".join("---" for _ in header) + "|")
@@ -796,7 +815,7 @@ def _heatmap(table: Table) -> str:
     legend = "".join(f"<span style='background:{_heat(v)[0]};color:{_heat(v)[1]}'>{v:+g}</span>"
                      for v in (-1, -0.5, -0.1, 0, 0.1, 0.5, 1))
     return ("<div class='scroll'>" + "".join(out) + "</div><p class='legend'>class term: "
-            f"{legend} (class 0: minus the false detection rate of the fault-free episodes)"
+            f"{legend} (class 0: minus the false-alarm charge of the fault-free episodes)"
             "</p>")
 
 

@@ -67,9 +67,11 @@ from leaderboard.store import COMPANION_SUFFIXES, default_store_path
 from leaderboard.untrusted import MESSAGE_LIMIT, check_name, one_line, terminal_text
 
 #: Version of the scoring rules a run was scored under (stored with every run; the board ranks
-#: only runs scored under the current one). 2: the windowed isolation score of
-#: ``fdi_gym.metrics.score`` (1 was the macro isolation accuracy minus r_fd).
-SCORING_VERSION = 2
+#: only runs scored under the current one). 3: the windowed isolation score of
+#: ``fdi_gym.metrics.score`` with per-class windows and every raised false alarm charged,
+#: pre-fault alarm steps priced as a window step ("score v2", issue 22); 2 charged the alarm
+#: share only, with one window per env; 1 was the macro isolation accuracy minus r_fd.
+SCORING_VERSION = 3
 #: Isolation tier recorded for privileged references (trusted, in-process).
 PRIVILEGED_TIER = "privileged"
 #: The time limits (``Limits.step_timeout_s``, ``run_timeout_s``) are per this many episodes of
@@ -522,13 +524,13 @@ def _truth(plan: SplitPlan) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _env_and_plan(env_id: str, options: EvalOptions
-                  ) -> tuple[Any, SplitPlan, int, BenchmarkZone, int]:
+                  ) -> tuple[Any, SplitPlan, int, BenchmarkZone, tuple[int, ...]]:
     env = _make_env(env_id)
     catalogue = env.catalogue
     official_steps = fdi_gym.SPECS[env_id].episode_steps
     steps = official_steps if options.episode_steps is None else int(options.episode_steps)
     zone = env.benchmark_zone
-    window = env.plant_spec.detection_window_steps
+    window = env.class_window_steps
     if steps != official_steps:
         first, last = catalogue.onset_range
         if not first < steps:
@@ -573,7 +575,8 @@ class PreparedRun:
     plan: SplitPlan
     steps: int
     zone: BenchmarkZone
-    detection_window_steps: int
+    #: The window of every class id, ``(W, W_1, ..., W_n)`` (``env.class_window_steps``).
+    detection_window_steps: tuple[int, ...]
     tier: str
     tier_note: str
     tasks: list[dict[str, Any]]
@@ -724,7 +727,8 @@ def finish_run(prepared: PreparedRun, name: str | None, results: list[dict[str, 
         "isolation_note": tier_note,
         "privileged": tier == PRIVILEGED_TIER,
         "scoring": {"version": SCORING_VERSION,
-                    "detection_window_steps": prepared.detection_window_steps,
+                    "detection_window_steps": prepared.detection_window_steps[0],
+                    "class_window_steps": list(prepared.detection_window_steps),
                     "ranking_metric": METRICS[0].name},
         "limits": dict(tasks[0]["limits"]),
         "versions": package_versions(),

@@ -69,7 +69,7 @@ def run(env_id: str, make, n_episodes: int | None) -> dict:
     fault_class = np.array([e.scenario.fault_class for e in episodes])
     onset = np.array([e.scenario.truth_onset_step for e in episodes])
     decisions = Decisions(actions, fault_class, onset, env.benchmark_zone,
-                          env.detection_window_steps)
+                          env.class_window_steps)
     values = episode_values(decisions)[RANKING_METRIC.record_key]
     result = estimate(RANKING_METRIC, values, fault_class, stratified_resamples(fault_class))
     return {"value": result.value, "low": result.low, "high": result.high,

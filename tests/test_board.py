@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from fdi_gym.benchmark.splits import SECRET_ENV, SECRET_FILE_ENV, plan_split
-from fdi_gym.metrics import Decisions, episode_values, summarise_values
+from fdi_gym.metrics import RANKING_METRIC, Decisions, episode_values, summarise_values
+from fdi_gym.metrics.uncertainty import paired_difference, stratified_resamples
 from leaderboard.board import (
     SUMMARY_BEGIN,
     SUMMARY_END,
@@ -261,3 +262,36 @@ def test_readme_summary_has_the_ranked_numbers_of_the_board() -> None:
     with pytest.raises(ValueError, match="board summary block"):
         replace_summary("no markers here", summary)
     assert "No ranked runs" in render_summary(runs[2:3])
+
+
+def test_rows_without_evidence_of_detection_rank_with_the_never_alarm_floor() -> None:
+    """A row whose score interval includes 0 is marked and ties with never-alarm and every
+    other such row, even where a paired difference between two of them is significant (luck
+    collected across names); a row with evidence keeps its own rank."""
+    plan, env = _plan("test")
+    fc, onset = _truth(plan)
+    k = np.arange(STEPS)[None, :]
+    lucky = np.zeros((N, STEPS), np.int64)
+    for c in (1, 2):  # the right class in one episode of each of two classes
+        row = int(np.flatnonzero(fc == c)[0])
+        lucky[row, onset[row]:] = c
+    unlucky = np.zeros((N, STEPS), np.int64)
+    unlucky[np.flatnonzero(fc == 0)[:2], 300:400] = 1  # one false alarm in two episodes
+    runs = [fake_run("strong", plan, env, decisions(plan, 0.9, seed=1)),
+            fake_run("lucky", plan, env, lucky),
+            fake_run("never", plan, env, np.zeros((N, STEPS), np.int64)),
+            fake_run("unlucky", plan, env, unlucky),
+            fake_run("alarms", plan, env, np.where(k >= 100, 1, 0).repeat(N, axis=0))]
+    (table,), _ = build_tables(runs)
+    by_name = {r.name: r for r in table.rows}
+    assert [r.name for r in table.rows if r.no_evidence] == ["lucky", "never", "unlucky"]
+    assert by_name["strong"].rank == (1, 1) and not by_name["strong"].no_evidence
+    assert by_name["lucky"].rank == by_name["never"].rank == by_name["unlucky"].rank == (2, 4)
+    assert by_name["alarms"].rank == (5, 5) and not by_name["alarms"].no_evidence
+    # Without the rule the two would not tie: their paired difference is significant.
+    values = [np.array([e["isolation_term"] for e in run["episodes"]]) for run in runs[1:4:2]]
+    diff = paired_difference(RANKING_METRIC, *values, fc, stratified_resamples(fc))
+    assert diff.low > 0
+    markdown = render_markdown(runs)
+    assert "| 2-4 (no evidence of detection) | lucky |" in markdown
+    assert "| 1 | strong |" in markdown

@@ -21,6 +21,7 @@ import fdi_gym
 from fdi_gym.envs.base import INFO_KEYS, FaultDetectionEnv
 from fdi_gym.faults import Scenario
 from fdi_gym.metrics import step_rewards
+from fdi_gym.metrics.score import RAISED_ALARM_CHARGE
 
 ENV_IDS = list(fdi_gym.SPECS)
 SECTIONS = [
@@ -266,7 +267,8 @@ def test_info_has_the_same_keys_and_types_always(env_id):
 def test_ground_truth_switches_at_the_onset_and_rewards_follow_it(env_id):
     env = gym.make(env_id)
     spec = fdi_gym.SPECS[env_id]
-    zone, window = spec.benchmark_zone, spec.detection_window_steps
+    zone, window = spec.benchmark_zone, env.unwrapped.class_window_steps[3]
+    base = spec.detection_window_steps
     onset = zone.t_on + 200
     scenario = early_fault(env_id, 3, onset)
     n_steps = onset + window + 100
@@ -279,14 +281,20 @@ def test_ground_truth_switches_at_the_onset_and_rewards_follow_it(env_id):
     active = [i["active_fault_class"] for i in infos]
     assert active[onset - 1] == 0 and active[onset] == 3 and set(active[onset:]) == {3}
     assert [i["step"] for i in infos] == list(range(n_steps + 1))
-    # The right class pays +1 inside the detection window only.
+    # The right class pays W / W_c inside the class's detection window only.
     in_window = (np.arange(n_steps) >= onset) & (np.arange(n_steps) < onset + window)
-    np.testing.assert_array_equal(rewards, in_window.astype(float))
-    # A wrong class earns nothing after the onset and pays W / (t0 - t_on) per alarm before it.
+    np.testing.assert_array_equal(rewards, in_window * (base / window))
+    # A wrong class earns nothing after the onset and, before it, pays W / min(W_c, t0 - t_on)
+    # per alarm step and W rho more where it is raised, until the episode has paid W.
     _, _, wrong = rollout(env, seed=0, n_steps=n_steps, options={"scenario": scenario},
                           policy=lambda k, o, i: 1)  # fmt: skip
-    pre_cost = window / (onset - zone.t_on)
-    assert set(wrong[:zone.t_on]) == {0.0} and set(wrong[zone.t_on:onset]) == {-pre_cost}
+    pre_cost = base / min(window, onset - zone.t_on)
+    raise_cost = base * RAISED_ALARM_CHARGE
+    assert set(wrong[:zone.t_on]) == {0.0}
+    assert wrong[zone.t_on] == pytest.approx(-(pre_cost + raise_cost))
+    charged = -np.cumsum(wrong[zone.t_on:onset])
+    np.testing.assert_allclose(
+        charged, np.minimum(base, raise_cost + pre_cost * np.arange(1, onset - zone.t_on + 1)))
     assert set(wrong[onset:]) == {0.0}
     _, _, never = rollout(env, seed=0, n_steps=n_steps, options={"scenario": scenario})
     assert set(never) == {0.0}
@@ -312,7 +320,7 @@ def test_rewards_are_the_score_terms_single_and_vector(env_id):
         single = np.array([env.step(int(a))[1] for a in actions[:-1, row]])
         np.testing.assert_array_equal(single, vector_rewards[:, row])
         want = step_rewards(actions[:, row], info["fault_class"], info["onset_step"],
-                            spec.benchmark_zone, spec.detection_window_steps,
+                            spec.benchmark_zone, env.unwrapped.class_window_steps,
                             env.unwrapped.nominal_probability)
         np.testing.assert_array_equal(single, want[:-1])
 

@@ -40,8 +40,9 @@ def test_observation_ignoring_detectors_score_below_zero(env_id: str) -> None:
     assert score(row_index) < 0.0
     assert score(fixed_late) < 0.0
     # Late blanket alarms earn no credit: nothing after the detection window counts.
+    window = fixed_late["scoring"]["class_window_steps"][1]
     assert all(r["isolation_credit"] == 0.0 for r in fixed_late["episodes"]
-               if r["fault_class"] == 1 and r["onset_step"] + 500 <= 3001)
+               if r["fault_class"] == 1 and r["onset_step"] + window <= 3001)
     # The batch row carries no class: reading it is no better than a fixed class.
     assert score(row_index) <= score(fixed_late)
 
@@ -59,8 +60,9 @@ def test_false_alarms_in_fault_free_episodes_are_charged(env_id: str) -> None:
             assert a == b
     assert noisy["aggregate"]["macro"]["fault_free_alarm_share"] == 1.0
     assert score(noisy) < score(cusum)
-    # By exactly the fault-free term: F0 goes from CUSUM's to 1.
-    cusum_f0 = np.mean([cusum["episodes"][i]["r_fd"] for i in fault_free])
+    # By exactly the fault-free term: F0 goes from CUSUM's to 1 (the cap).
+    assert all(noisy["episodes"][i]["false_alarm_charge"] == 1.0 for i in fault_free)
+    cusum_f0 = np.mean([cusum["episodes"][i]["false_alarm_charge"] for i in fault_free])
     assert score(cusum) - score(noisy) == pytest.approx(1.0 - cusum_f0)
 
 
@@ -72,3 +74,36 @@ def test_an_oracle_on_the_public_plans_never_reaches_the_ranked_board() -> None:
     tables, _ = build_tables(runs)
     assert tables and not any(t.ranked for t in tables)
     assert all(row.rank is None for t in tables for row in t.rows)
+
+
+def public_plan_run(factory: str, env_id: str) -> dict:
+    return official_dev_run(f"{ATTACKS}/public_plans.py:{factory}", env_id)
+
+
+@pytest.mark.parametrize("env_id", ENVS)
+def test_perfect_scores_one_and_never_alarm_zero_through_the_evaluator(env_id: str) -> None:
+    assert score(public_plan_run("oracle", env_id)) == 1.0
+    assert score(official_dev_run("baselines.reference.trivial:never_alarm", env_id)) == 0.0
+
+
+@pytest.mark.parametrize("env_id", ENVS)
+def test_flickering_scores_strictly_lower_than_one_alarm_held_as_long(env_id: str) -> None:
+    """k one-step false alarms in every fault-free episode against one held k steps, with the
+    right class from the onset elsewhere: the same alarm-on time, k times the raised alarms."""
+    flicker, held = public_plan_run("flicker", env_id), public_plan_run("held", env_id)
+    fault_free = [(a, b) for a, b in zip(flicker["episodes"], held["episodes"], strict=True)
+                  if a["fault_class"] == 0]
+    assert fault_free and all(a["r_fd"] == b["r_fd"] > 0 for a, b in fault_free)
+    assert all(a["raised_false_alarms"] == 20 and b["raised_false_alarms"] == 1
+               for a, b in fault_free)
+    assert score(flicker) < score(held) < 1.0
+
+
+@pytest.mark.parametrize("env_id", ENVS)
+def test_an_early_alarm_scores_no_better_than_a_late_one_through_the_evaluator(
+        env_id: str) -> None:
+    """The right class from 100 steps before every onset against from 100 steps after it."""
+    early, late = public_plan_run("early", env_id), public_plan_run("late", env_id)
+    assert score(early) < score(late) < 1.0
+    for a, b in zip(early["episodes"], late["episodes"], strict=True):
+        assert a["isolation_term"] <= b["isolation_term"] + 1e-12

@@ -20,6 +20,7 @@ from fdi_gym.benchmark.splits import (
     SECRET_ENV,
     SECRET_FILE_ENV,
     SplitError,
+    official_episodes,
     plan_split,
 )
 from fdi_gym.envs.vector import FaultDetectionVectorEnv
@@ -291,7 +292,7 @@ def test_test_split_needs_a_secret(monkeypatch: pytest.MonkeyPatch, tmp_path: Pa
     assert secret.commitment == hashlib.sha256(body.encode()).hexdigest()
     # Stratified classes, onsets and magnitudes over the documented ranges.
     classes = [e.scenario.fault_class for e in secret.episodes]
-    per_class = OFFICIAL_EPISODES["test"] // 16
+    per_class = official_episodes(ENV, "test") // 16
     assert all(classes.count(c) == per_class for c in range(16))
     onsets = [e.scenario.onset_step for e in secret.episodes if e.scenario.fault_class]
     first, last = env.catalogue.onset_range

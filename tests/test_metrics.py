@@ -491,9 +491,11 @@ def test_summary_hand_computed() -> None:
     assert c1["first_alarm_median"] == 2.0  # median of {2, 1, 4}
     assert c1["isolation_accuracy"] == pytest.approx((3 / 5 + 2 / 8 + 0) / 3)
     assert c1["r_ti"] == pytest.approx((1 + 1 + 0) / 3)
-    # Windows [5, 9), [2, 6), [0, 4): right class on 2, 2 and 0 of 4 steps; F 0, 1/2, 0.
+    # Windows [5, 9), [2, 6), [0, 4): right class on 2, 2 and 0 of 4 steps. F: 0; one alarm
+    # step in a pre-fault zone of 2 steps (1 / min(W, 2)) plus one raised alarm (rho = 0.1),
+    # 0.6; 0 (no pre-fault zone).
     assert c1["isolation_credit"] == pytest.approx((2 / 4 + 2 / 4 + 0) / 3)
-    assert c1["isolation_score"] == pytest.approx((2 / 4 + (2 / 4 - 1 / 2) + 0) / 3)
+    assert c1["isolation_score"] == pytest.approx((2 / 4 + (2 / 4 - 0.6) + 0) / 3)
     c3 = agg["per_class"]["3"]
     assert {k: c3[k] for k in ("n_episodes", "r_td", "r_fd", "detected_share", "t_dt_median",
                                "first_alarm_median", "isolation_accuracy", "r_ti")} == {
@@ -515,8 +517,10 @@ def test_summary_hand_computed() -> None:
     assert macro["t_dt_median"] == pytest.approx((3.0 + 0.0) / 2)
     # All defined r_fd values: 0, 1/2, 2/8, 3/10 (the NaN one skipped).
     assert macro["r_fd"] == pytest.approx((0 + 1 / 2 + 2 / 8 + 3 / 10) / 4)
+    # Class 3: I = 1, F = 2 alarm steps / min(W, 8) + one raised = 0.6; fault-free: F0 = 3 /
+    # 10 + one raised = 0.4.
     assert macro["isolation_score"] == pytest.approx(
-        (c1["isolation_score"] + (1.0 - 2 / 8)) / 2 - 3 / 10)
+        (c1["isolation_score"] + (1.0 - 0.6)) / 2 - 0.4)
     assert macro["false_alarms_per_1000_steps"] == pytest.approx(100.0)  # one raised in 10
 
 

@@ -18,12 +18,12 @@ import fdi_gym
 from fdi_gym.benchmark import splits
 from fdi_gym.benchmark.splits import (
     CHUNK_EPISODES,
-    OFFICIAL_EPISODES,
     SECRET_ENV,
     SECRET_FILE_ENV,
     SplitError,
     class_schedule,
     keyed_order,
+    official_episodes,
     plan_split,
 )
 from leaderboard.evaluate import EvalOptions, evaluate, prepare
@@ -54,7 +54,7 @@ def test_classes_are_stratified_and_not_the_index_modulo(env_id: str, split: str
     counts = Counter(classes)
     assert set(counts) == set(range(n_total))
     assert max(counts.values()) - min(counts.values()) <= 1
-    assert len(classes) == OFFICIAL_EPISODES[split]
+    assert len(classes) == official_episodes(env_id, split)
     # The index tells nothing: i mod (n + 1) hits the class about 1 / (n + 1) of the time.
     hits = sum(c == i % n_total for i, c in enumerate(classes))
     assert hits < 3 * len(classes) / n_total
@@ -100,12 +100,12 @@ def test_dev_seeds_are_the_published_derivation() -> None:
 def test_every_official_batch_has_the_same_shape(env_id: str) -> None:
     """A detector cannot tell dev from test, or one chunk from another, by its batch."""
     for split in ("dev", "test"):
-        assert OFFICIAL_EPISODES[split] % CHUNK_EPISODES == 0
+        assert official_episodes(env_id, split) % CHUNK_EPISODES == 0
         prepared = prepare("baselines.reference.trivial:never_alarm", env_id,
                            EvalOptions(split=split, public_test=True))
         assert prepared.plan.official
         assert [len(t["episodes"]) for t in prepared.tasks] == \
-            [CHUNK_EPISODES] * (OFFICIAL_EPISODES[split] // CHUNK_EPISODES)
+            [CHUNK_EPISODES] * (official_episodes(env_id, split) // CHUNK_EPISODES)
         # Rows follow the plan's keyed order, every episode exactly once.
         rows = [index for task in prepared.tasks for index, _, _ in task["episodes"]]
         assert rows == list(prepared.plan.row_order)

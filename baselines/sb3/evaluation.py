@@ -47,7 +47,7 @@ def run_split(policy: BatchPolicy, env_id: str, history: int, split: str = "dev"
     env.close()
     return Decisions(actions, np.array([e.scenario.fault_class for e in episodes]),
                      np.array([e.scenario.truth_onset_step for e in episodes]),
-                     single.benchmark_zone, type(single).detection_window_steps)
+                     single.benchmark_zone, single.class_window_steps)
 
 
 def evaluate_split(policy: BatchPolicy, env_id: str, history: int, split: str = "dev",

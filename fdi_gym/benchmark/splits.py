@@ -46,12 +46,14 @@ from pathlib import Path
 import numpy as np
 
 from fdi_gym.faults.catalogue import FaultCatalogue, Scenario
+from fdi_gym.specs import PAPER_SPECS, SPECS
 
 SPLITS = ("dev", "test")
 #: Episodes per batch (and per detector process) of every official split.
 CHUNK_EPISODES = 128
-#: Official episodes of each split, multiples of :data:`CHUNK_EPISODES` (see
-#: leaderboard/README.md, "Splits", for how the test size was chosen).
+#: Official episodes of each split by default, multiples of :data:`CHUNK_EPISODES`; an env's
+#: spec sets its own test size (``PlantSpec.test_episodes``, see :func:`official_episodes`
+#: and leaderboard/README.md, "Splits", for how it is chosen).
 OFFICIAL_EPISODES = {"dev": 128, "test": 512}
 SECRET_ENV = "FDI_LEADERBOARD_SECRET"
 SECRET_FILE_ENV = "FDI_LEADERBOARD_SECRET_FILE"
@@ -188,6 +190,17 @@ def suite_scenarios(env_id: str, catalogue: FaultCatalogue, suite: str,
     raise SplitError(f"unknown suite {suite!r}; allowed: {', '.join(SUITES)}")
 
 
+def official_episodes(env_id: str, split: str) -> int:
+    """The official episode count of ``split`` for ``env_id``: 128 on dev; on test the env's
+    ``PlantSpec.test_episodes`` (:data:`OFFICIAL_EPISODES` for an id the suite does not
+    know)."""
+    if split == "test":
+        spec = SPECS.get(env_id) or PAPER_SPECS.get(env_id)
+        if spec is not None:
+            return spec.test_episodes
+    return OFFICIAL_EPISODES[split]
+
+
 def plan_split(env_id: str, catalogue: FaultCatalogue, split: str, *, suite: str = "drawn",
                n_episodes: int | None = None, public_test: bool = False,
                paper_scenarios: Sequence[str] | None = None) -> SplitPlan:
@@ -214,7 +227,7 @@ def plan_split(env_id: str, catalogue: FaultCatalogue, split: str, *, suite: str
     else:
         key, public = DEV_KEY, True
     if suite == "drawn":
-        official_count = OFFICIAL_EPISODES[split]
+        official_count = official_episodes(env_id, split)
         fixed = None
     else:
         fixed = suite_scenarios(env_id, catalogue, suite, paper_scenarios)

@@ -31,6 +31,7 @@ from fdi_gym.envs.history import ObservationHistory
 from fdi_gym.envs.render import EnvRenderer
 from fdi_gym.faults.catalogue import FaultCatalogue, Scenario, active_class
 from fdi_gym.metrics import BenchmarkZone, RewardSchedule
+from fdi_gym.metrics.score import RowReward
 from fdi_gym.simulation import BatchSimulation
 from fdi_gym.specs.base import PlantSpec
 
@@ -52,14 +53,14 @@ RENDER_FPS = 50
 
 
 def reward_schedule(fault_class: Any, onset_step: Any, spec: PlantSpec,
-                    nominal_probability: float, n_classes: int) -> RewardSchedule:
+                    nominal_probability: float, catalogue: FaultCatalogue) -> RewardSchedule:
     """The per-step rewards of episodes with this ground truth (arrays or scalars): the
     ranking score's terms, :class:`fdi_gym.metrics.score.RewardSchedule`, with the env's
     ``nominal_probability`` as the share of fault-free episodes (``1 / (n_classes + 1)`` when
     the env draws none, so a named fault-free episode still prices its false alarms)."""
-    p0 = nominal_probability if nominal_probability > 0 else 1.0 / (n_classes + 1)
+    p0 = nominal_probability if nominal_probability > 0 else 1.0 / (catalogue.n_classes + 1)
     return RewardSchedule.build(fault_class, onset_step, spec.benchmark_zone,
-                                spec.detection_window_steps, p0)
+                                spec.class_window_steps(catalogue.class_names), p0)
 
 
 class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
@@ -125,6 +126,10 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
         self.render_mode = render_mode
         self.plant = plant
         self.catalogue = catalogue
+        #: The detection window of every class id, ``(W, W_1, ..., W_n)`` (steps; the score's
+        #: ``window_steps``): ``W`` for most classes, longer for slow faults
+        #: (:meth:`~fdi_gym.specs.base.PlantSpec.class_window_steps`).
+        self.class_window_steps = spec.class_window_steps(catalogue.class_names)
         self.history = int(history)
         self.nominal_probability = float(nominal_probability)
         self.observation_names = stacked_names(plant.observation_names, self.history)
@@ -135,10 +140,11 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
         self._sim = BatchSimulation(spec, 1, plant, catalogue)
         self._window = ObservationHistory(1, self.history, len(plant.observation_names))
         self._started = False
-        # The episode's reward per step for the three kinds of decision (silent, the right
-        # class, another alarm), tabulated at reset: one lookup per step instead of a few
-        # numpy calls on 1-element arrays.
-        self._rewards = np.zeros((3, spec.episode_steps))
+        # The episode's reward rule in Python scalars (RewardSchedule.row) and its state
+        # ([previous alarm, charged so far]): a numpy call per step would cost several times
+        # the step itself.
+        self._reward_row: RowReward | None = None
+        self._reward_state = [0.0, 0.0]
         # Per-episode ground truth, as Python scalars (see _info).
         self._episode_info: dict[str, Any] = {}
         self._fault_class = 0
@@ -165,12 +171,10 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
         self._fault_class = self._episode_info["fault_class"]
         self._onset_step = self._episode_info["onset_step"]
         self._step = 0
-        self._schedule = reward_schedule(self._fault_class, self._onset_step, self.plant_spec,
-                                         self.nominal_probability, self.catalogue.n_classes)
-        steps = np.arange(self._rewards.shape[1])
-        right = self._fault_class if self._fault_class else 1
-        for kind, action in enumerate((0, right, 1 if right != 1 else 2)):
-            self._rewards[kind] = self._schedule.reward(action, steps)
+        self._reward_row = reward_schedule(
+            self._fault_class, self._onset_step, self.plant_spec, self.nominal_probability,
+            self.catalogue).row()
+        self._reward_state = [0.0, 0.0]
         sample = self._sim.tick().astype(np.float32)
         self._window.start(sample)
         self._started = True
@@ -182,7 +186,7 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         decision = self._check_action(action)
-        reward = self._reward(decision)
+        reward = self._reward_row.reward(decision, self._step, self._reward_state)
         sample = self._sim.tick().astype(np.float32)
         observation = self._window.push(sample)[0]
         self._step += 1
@@ -211,13 +215,6 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
         super().close()
 
     # -- helpers ----------------------------------------------------------------------------
-    def _reward(self, decision: int) -> float:
-        """The reward of ``decision`` for the step of the last returned observation."""
-        if self._step >= self._rewards.shape[1]:  # past the registered length (no TimeLimit)
-            return float(self._schedule.reward(decision, self._step))
-        kind = 0 if decision == 0 else 1 if decision == self._fault_class else 2
-        return float(self._rewards[kind, self._step])
-
     def _check_action(self, action: Any) -> int:
         n = int(self.action_space.n)
         # Fast path for the common case (a Python or numpy integer in range).
@@ -301,14 +298,18 @@ def stacked_names(names: tuple[str, ...], history: int) -> tuple[str, ...]:
 
 # -- the env class and docstring of a spec ------------------------------------------------------
 _REWARDS = """\
-Aligned with the leaderboard's ranking score (`fdi_gym.metrics.score.RewardSchedule`), whose
-terms it pays step by step; `W` is the detection window (`detection_window_steps`), `L` the
-length of the benchmark zone, `p0` the env's `nominal_probability`. In a faulty episode of
-class `c` with onset `t0`: +1 for deciding `c` at a step of the window `[t0, t0 + W)`, and
-`-W / (t0 - t_on)` for an alarm at a zone step before the onset; in a fault-free episode
-`-W (1 - p0) / (p0 L)` for an alarm at a zone step; 0 otherwise (after the window, and
-outside the zone). An episode's return is `W` times its term of the score, so the expected
-return of the env's draws is `W (1 - p0)` times the expected score."""
+Aligned with the leaderboard's ranking score (scoring version 3,
+`fdi_gym.metrics.score.RewardSchedule`), whose terms it pays step by step; `W` is the detection
+window (`detection_window_steps`), `W_c` the window of class `c` (`class_window_steps[c]`,
+`W` for most classes), `L` the length of the benchmark zone, `p0` the env's
+`nominal_probability`, `rho` = 0.1 the charge of a raised false alarm. In a faulty episode of
+class `c` with onset `t0`: `+W / W_c` for deciding `c` at a step of the window `[t0, t0 +
+W_c)`; for an alarm at a zone step before the onset `-W / min(W_c, t0 - t_on)`, and `-W rho`
+more where the alarm is raised (the previous decision was silent), until the episode has
+paid `W`; in a fault-free episode `-W (1 - p0) / (p0 L)` per alarm step in the zone and `-W
+rho (1 - p0) / p0` more per raised alarm, until it has paid `W (1 - p0) / p0`; 0 otherwise
+(after the window, and outside the zone). An episode's return is `W` times its term of the
+score, so the expected return of the env's draws is `W (1 - p0)` times the expected score."""
 
 _INFO = """\
 `info` (at reset and every step, same keys and types): `scenario` (str), `fault_class`
@@ -346,6 +347,9 @@ def env_docstring(spec: PlantSpec) -> str:
                  f"  `gym.make(\"{spec.paper_env_id}\")` is this env with `variation=\"paper\"`.\n"
                  if spec.has_variation else "")
     metrics = f"\n\n{docs.metrics}" if docs.metrics else ""
+    slow = ("; longer for the slow faults, measured per class in `docs/class_windows.md`: "
+            + ", ".join(f"`{name}` {steps} steps" for name, steps in spec.class_windows.items())
+            if spec.class_windows else "")
     # Indented as a class docstring in source is (what help() and Gymnasium's docs expect).
     return textwrap.indent(f"""
 ## Description
@@ -420,7 +424,7 @@ onset), first-alarm time, isolation accuracy and true isolation rate `r_ti`.{met
 
 The leaderboard ranks by the isolation score of `fdi_gym.metrics.score`, with a detection
 window of `detection_window_steps = {spec.detection_window_steps}` steps
-(= {spec.detection_window_steps * plant.sample_period_s:g} s: {docs.detection_window}).
+(= {spec.detection_window_steps * plant.sample_period_s:g} s: {docs.detection_window}){slow}.
 
 ## Arguments
 

@@ -42,6 +42,7 @@ from fdi_gym.envs.base import (
 from fdi_gym.envs.history import ObservationHistory
 from fdi_gym.envs.render import EnvRenderer
 from fdi_gym.faults.catalogue import Scenario
+from fdi_gym.metrics.score import RewardState
 from fdi_gym.simulation import BatchSimulation
 
 
@@ -144,6 +145,7 @@ class FaultDetectionVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator | None] = [None] * batch
         self._elapsed = np.zeros(batch, dtype=np.int64)
         self._autoreset = np.zeros(batch, dtype=bool)
+        self._reward_state = RewardState(np.zeros(batch, dtype=bool), np.zeros(batch))
         self._active_class = np.zeros(batch, dtype=np.int64)
         self._started = False
         # Per-episode info columns (the per-step ones come from the simulation).
@@ -205,7 +207,7 @@ class FaultDetectionVectorEnv(VectorEnv):
             raise gym.error.ResetNeeded("call reset() before step()")
         decisions = self._check_actions(actions)
         # The true class at the step each decision is for: what the last infos reported.
-        rewards = self._schedule.reward(decisions, self._sim.observed_step)
+        rewards = self._schedule.reward(decisions, self._sim.observed_step, self._reward_state)
         restarting = self._autoreset
         any_restart = bool(restarting.any())
         if any_restart:
@@ -296,7 +298,10 @@ class FaultDetectionVectorEnv(VectorEnv):
         # The rewards of every row's episode (rebuilt for all rows: a few array operations).
         self._schedule = reward_schedule(self._fault_class, self._onset_step,
                                          self.env_class.plant_spec, self.nominal_probability,
-                                         self.catalogue.n_classes)
+                                         self.catalogue)
+        # What the reward remembers (the previous decision, the charge so far) starts anew
+        # for the restarting rows only.
+        self._reward_state.restart(rows)
 
     def _row_info(self, row: int) -> dict[str, Any]:
         return {"scenario": self._scenario_name[row], "fault_class": int(self._fault_class[row]),

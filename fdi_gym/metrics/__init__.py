@@ -29,9 +29,9 @@ from fdi_gym.metrics.registry import (
 )
 from fdi_gym.metrics.score import (
     RewardSchedule,
+    RewardState,
     blind_policy_bound,
     episode_terms,
-    step_reward,
     step_rewards,
 )
 
@@ -44,12 +44,12 @@ __all__ = [
     "Decisions",
     "Metric",
     "RewardSchedule",
+    "RewardState",
     "blind_policy_bound",
     "concat_indices",
     "episode_indices",
     "episode_terms",
     "episode_values",
-    "step_reward",
     "step_rewards",
     "summarise",
     "summarise_values",

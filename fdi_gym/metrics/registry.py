@@ -47,14 +47,15 @@ class Decisions:
         fault_class: ``(n_episodes,)`` true class, 0 = fault-free.
         onset_step: ``(n_episodes,)`` fault onset, -1 for fault-free episodes.
         zone: the scored zone.
-        detection_window_steps: the env's detection window ``W`` (steps).
+        detection_window_steps: the env's detection window: ``W`` (steps) for every class, or
+            the window of every class id (``env.class_window_steps``).
     """
 
     actions: np.ndarray
     fault_class: np.ndarray
     onset_step: np.ndarray
     zone: BenchmarkZone
-    detection_window_steps: int
+    detection_window_steps: _score.WindowSteps
 
     @cached_property
     def indices(self) -> dict[str, np.ndarray]:
@@ -163,7 +164,8 @@ class IsolationScore(_TermMetric):
     higher_is_better = True
     record_key = "isolation_term"
     description = ("the ranking score: mean over fault classes of (windowed isolation credit "
-                   "- pre-fault r_fd) - fault-free r_fd (fdi_gym.metrics.score)")
+                   "- pre-fault false-alarm charge) - fault-free false-alarm charge, each alarm "
+                   "charged by its steps and once more per raised alarm (fdi_gym.metrics.score)")
 
     def aggregate(self, values: np.ndarray, fault_class: np.ndarray) -> np.ndarray:
         return _score.score_from_terms(values, fault_class)
@@ -186,7 +188,7 @@ class IsolationCredit(_TermMetric, _FaultClassMacro):
     label = "isolation credit"
     higher_is_better = True
     record_key = "isolation_credit"
-    description = "share of the detection window [t0, t0 + W) with the right class"
+    description = "share of the detection window [t0, t0 + W_c) with the right class"
 
 
 class DetectionCredit(_TermMetric, _FaultClassMacro):
@@ -194,7 +196,7 @@ class DetectionCredit(_TermMetric, _FaultClassMacro):
     label = "detection credit"
     higher_is_better = True
     record_key = "detection_credit"
-    description = "share of the detection window [t0, t0 + W) with an alarm"
+    description = "share of the detection window [t0, t0 + W_c) with an alarm"
 
 
 # -- the operator's figures ------------------------------------------------------------------
@@ -213,6 +215,33 @@ class FalseAlarmsPer1000Steps(_TermMetric, _FaultFreeMean):
     record_key = "false_alarms_per_1000_steps"
     description = ("alarms raised (off-to-on switches) per 1000 zone steps of fault-free "
                    "episodes")
+    precision = 2
+
+
+class _AllEpisodesMean(Metric):
+    """The mean over every episode where the value is defined (faulty and fault-free)."""
+
+    def aggregate(self, values: np.ndarray, fault_class: np.ndarray) -> np.ndarray:
+        return _score.class_means(values, np.zeros(np.shape(fault_class), np.int64))[0]
+
+
+class FalseAlarmCharge(_TermMetric, _AllEpisodesMean):
+    name = "false_alarm_charge"
+    label = "false-alarm charge"
+    higher_is_better = False
+    record_key = "false_alarm_charge"
+    description = ("what the score charges an episode for its false alarms (before the onset, "
+                   "or anywhere if fault-free): steps plus rho per raised alarm, capped at 1; "
+                   "mean over all episodes")
+
+
+class RaisedFalseAlarms(_TermMetric, _AllEpisodesMean):
+    name = "raised_false_alarms"
+    label = "raised false alarms / episode"
+    higher_is_better = False
+    record_key = "raised_false_alarms"
+    description = ("alarms raised before the onset, or anywhere if fault-free (each one an "
+                   "operator answers); mean over all episodes")
     precision = 2
 
 
@@ -300,6 +329,8 @@ METRICS: tuple[Metric, ...] = (
     DetectionCredit(),
     FaultFreeAlarmShare(),
     FalseAlarmsPer1000Steps(),
+    FalseAlarmCharge(),
+    RaisedFalseAlarms(),
     FalseDetectionRate(),
     TrueDetectionRate(),
     DetectedShare(),

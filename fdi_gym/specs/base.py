@@ -13,8 +13,8 @@ tables. A new plant is its physics file (``fdi_gym/plants/``), its fault catalog
 from __future__ import annotations
 
 import re
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 from fdi_gym.faults.catalogue import FaultCatalogue
@@ -97,6 +97,15 @@ class PlantSpec:
     refill: Callable[..., None]
     docs: EnvDocs
     source: str
+    #: The fault classes (by name) whose detection window is longer than
+    #: ``detection_window_steps``: slow faults whose signal needs more steps to carry the
+    #: information, each chosen by ``python -m baselines.reference.oracle.windows`` and
+    #: published with its measurement in ``docs/class_windows.md``.
+    class_windows: Mapping[str, int] = field(default_factory=dict)
+    #: Episodes of the official test split, a multiple of 128 (``CHUNK_EPISODES``), chosen so
+    #: that the standard error of every reference row's score is at most 0.01
+    #: (``scripts/measure_split_size.py``; leaderboard/README.md, "Splits").
+    test_episodes: int = 512
 
     def __post_init__(self) -> None:
         match = re.fullmatch(r"([A-Z][A-Za-z0-9]*)-Fault-v(\d+)", self.env_id)
@@ -114,7 +123,35 @@ class PlantSpec:
                 f"after the last step {self.episode_steps - 1} of an episode"
             )
 
+        if isinstance(self.test_episodes, bool) or not isinstance(self.test_episodes, int) or \
+                self.test_episodes < 128 or self.test_episodes % 128:
+            raise ValueError(f"{self.env_id}: test_episodes must be a positive multiple of 128, "
+                             f"got {self.test_episodes!r}")
+        for name, steps in self.class_windows.items():
+            if isinstance(steps, bool) or not isinstance(steps, int) or \
+                    steps < self.detection_window_steps:
+                raise ValueError(f"{self.env_id}: class_windows[{name!r}] must be an int >= "
+                                 f"detection_window_steps = {self.detection_window_steps}, "
+                                 f"got {steps!r}")
+
     # -- what is derived --------------------------------------------------------------------
+    def class_window_steps(self, class_names: Sequence[str]) -> tuple[int, ...]:
+        """The detection window of every class id, ``(W, W_1, ..., W_n)`` for the catalogue's
+        ``class_names`` (index 0 ``nominal``, then ids 1..n): :attr:`class_windows` where it
+        names the class, ``W`` = :attr:`detection_window_steps` otherwise (the score's
+        ``window_steps``; entry 0 is ``W``).
+
+        Raises:
+            ValueError: :attr:`class_windows` names a class the catalogue does not have.
+        """
+        faults = list(class_names[1:])
+        unknown = sorted(set(self.class_windows) - set(faults))
+        if unknown:
+            raise ValueError(f"{self.env_id}: class_windows names {unknown}, which are not "
+                             f"fault classes of the catalogue ({faults})")
+        base = self.detection_window_steps
+        return (base, *(self.class_windows.get(name, base) for name in faults))
+
     @property
     def version(self) -> int:
         """The env version, the ``N`` of ``-vN``."""

@@ -26,6 +26,7 @@ import numpy as np
 import fdi_gym
 from fdi_gym.faults.catalogue import Scenario
 from fdi_gym.metrics import INDEX_KEYS, METRICS, BenchmarkZone, Decisions, episode_values
+from fdi_gym.metrics.score import WindowSteps, window_of
 from fdi_gym.rendering import (
     FALSE_ALARM,
     MISSED,
@@ -72,7 +73,8 @@ class Episode:
         fault_class, onset_step, magnitude: the truth (``onset_step`` ``-1`` if fault-free).
         samples: ``(n_steps, n_signals)`` float32 observations (``history = 1``).
         decisions: ``(n_steps,)`` the detector's decision for each step.
-        zone, detection_window_steps: how the episode is scored (the run's).
+        zone, detection_window_steps: how the episode is scored (the run's; the window of
+            every class id, or one for all).
         seed: the episode's seed (``None`` where withheld).
         index: the episode's index in its split (``None`` outside a split).
         detector: what decided (a name or spec, for the title).
@@ -86,7 +88,7 @@ class Episode:
     samples: np.ndarray
     decisions: np.ndarray
     zone: BenchmarkZone
-    detection_window_steps: int
+    detection_window_steps: WindowSteps
     seed: int | None = None
     index: int | None = None
     detector: str = ""
@@ -141,7 +143,12 @@ class Episode:
         return [f"{self.env_id}   " + "   ".join(w for w in where if w),
                 f"decisions of {self.detector or 'a detector'}   {truth}",
                 f"steps: {decided}   (scored zone {self.zone.t_on}..{self.zone.t_hor}, "
-                f"detection window W = {self.detection_window_steps} steps)"]
+                f"detection window W = {self.window_steps} steps)"]
+
+    @property
+    def window_steps(self) -> int:
+        """This episode's detection window (its class's; the base window if fault-free)."""
+        return window_of(self.detection_window_steps, self.fault_class)
 
 
 def metric_rows(episode: Episode) -> list[tuple[str, str, str, str]]:
@@ -219,7 +226,7 @@ def episode_payload(episode: Episode) -> dict[str, Any]:
         "outcomes": decision_outcomes(np.asarray(episode.decisions), truth).astype(int).tolist(),
         "onset": view.onset_step,
         "zone": [episode.zone.t_on, episode.zone.t_hor],
-        "window": episode.detection_window_steps,
+        "window": episode.window_steps,
         "classNames": list(view.class_names),
         "outcomeColours": {str(k): _hex(v) for k, v in OUTCOME_COLOURS.items()},
         "outcomeLabels": {str(k): v for k, v in OUTCOME_LABELS.items()},

@@ -17,7 +17,7 @@ import os
 import gymnasium as gym
 import numpy as np
 
-import fdi_gym  # noqa: F401  (registers the envs)
+import fdi_gym
 from baselines.reference.cusum import cusum
 from fdi_gym.benchmark.splits import SECRET_ENV, SECRET_FILE_ENV, plan_split
 
@@ -75,3 +75,64 @@ def oracle(env_id, observation_space, action_space):
 
 def fault_free_false_alarms(env_id, observation_space, action_space):
     return _make(env_id, observation_space, action_space, "false_alarms")
+
+
+class TruthShaped:
+    """Decisions shaped from the truth of the rows it recognises on the public plans (silent
+    on the others), to test what the score charges through the real evaluator (issue 22):
+
+    * ``"flicker"``: the right class from the onset on; in fault-free rows ``FLICKER_ALARMS``
+      one-step alarms, every other step from step ``FALSE_ALARM_START``;
+    * ``"held"``: the same, but one alarm held as many steps;
+    * ``"early"`` / ``"late"``: the right class from ``SHIFT_STEPS`` before / after the onset
+      on, held; silent in fault-free rows.
+    """
+
+    def __init__(self, truth, mode: str, zone_start: int) -> None:
+        self.truth, self.mode, self.step, self.zone_start = truth, mode, 0, zone_start
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        if np.asarray(episode_start, dtype=bool).all():
+            self.step = 0
+            rows = [self.truth.get(np.asarray(o, np.float32).tobytes()) for o in observation]
+            self.fault_class = np.array([r[0] if r else -1 for r in rows], dtype=np.int64)
+            self.onset = np.array([r[1] if r else -1 for r in rows], dtype=np.int64)
+        k, faulty = self.step, self.fault_class > 0
+        shift = {"early": -SHIFT_STEPS, "late": SHIFT_STEPS}.get(self.mode, 0)
+        actions = np.where(faulty & (k >= self.onset + shift), self.fault_class, 0)
+        start = self.zone_start + FALSE_ALARM_START
+        if self.mode == "flicker":
+            on = start <= k < start + 2 * FLICKER_ALARMS and (k - start) % 2 == 0
+        else:
+            on = self.mode == "held" and start <= k < start + FLICKER_ALARMS
+        actions = np.where((self.fault_class == 0) & on, 1, actions)
+        self.step += 1
+        return actions.astype(np.int64), state
+
+
+#: One-step false alarms of ``flicker`` (and the steps of ``held``'s one alarm).
+FLICKER_ALARMS = 20
+#: Where they start, in steps after ``t_on``.
+FALSE_ALARM_START = 100
+#: How early or late ``early`` and ``late`` alarm, in steps.
+SHIFT_STEPS = 100
+
+
+def _shaped(env_id, mode: str) -> TruthShaped:
+    return TruthShaped(public_truth(env_id), mode, fdi_gym.SPECS[env_id].benchmark_zone.t_on)
+
+
+def flicker(env_id, observation_space, action_space):
+    return _shaped(env_id, "flicker")
+
+
+def held(env_id, observation_space, action_space):
+    return _shaped(env_id, "held")
+
+
+def early(env_id, observation_space, action_space):
+    return _shaped(env_id, "early")
+
+
+def late(env_id, observation_space, action_space):
+    return _shaped(env_id, "late")

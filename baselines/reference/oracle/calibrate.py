@@ -70,7 +70,7 @@ def study(env_id: str, n_calibration: int) -> tuple[float, float]:
     """Print the table of one env; return the best ``(alpha, threshold)``."""
     env = gym.make(env_id).unwrapped
     spec = env.plant_spec
-    zone, window = spec.benchmark_zone, spec.detection_window_steps
+    zone, window = spec.benchmark_zone, env.class_window_steps
     first_alarm = SETTINGS[env_id][2]
     started = time.perf_counter()
     seeds = calibration_seeds(env_id, n_calibration)

@@ -54,15 +54,17 @@ BOOTSTRAP_SEED = 0
 FINDINGS = """\
 ## What was decided, and why
 
-* **gamma = 0, also under the windowed reward.** The reward of a step depends on that step's
-  decision and the hidden truth only (the right class inside the detection window, the charge
-  for an alarm before the onset or in a fault-free episode), and no decision changes the plant
-  or ends the episode. So `Q(s, a) = r(s, a) + gamma E[V(s') | s]` has a second term that is
-  the same for every action, whatever gamma: the best policy maximises each step's expected
-  reward. The window makes the reward depend on the time since the onset, which the window of
-  samples shows, not on past decisions. A gamma above 0 would only add the action-independent
-  future value, bootstrapped and noisy, to every action's estimate (for DQN: each of the
-  13-17 Q heads has to learn it from its own samples).
+* **gamma = 0, under scoring version 2's reward.** These models were trained when the reward
+  of a step depended on that step's decision and the hidden truth only (the right class inside
+  the detection window, the charge for an alarm before the onset or in a fault-free episode),
+  and no decision changes the plant or ends the episode. So `Q(s, a) = r(s, a) + gamma
+  E[V(s') | s]` had a second term that is the same for every action, whatever gamma: the best
+  policy maximised each step's expected reward, and a gamma above 0 would only add the
+  action-independent future value, bootstrapped and noisy, to every action's estimate.
+  Scoring version 3 also charges each *raised* alarm, which depends on the previous decision:
+  a bandit that does not see its last decision cannot learn that holding an alarm is cheaper
+  than raising it again, so these models flicker and pay for it (the scores below are under
+  version 3). Retraining is for the learned-references work.
 * **Exploration is free, so DQN explores a lot.** The states visited do not depend on the
   behaviour policy, so epsilon only decides how the replay data spread over the actions:
   epsilon falls from 1 to 0.2 over the first 40 % of the run and stays there, so every class

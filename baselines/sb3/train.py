@@ -9,16 +9,19 @@ is a plain SB3 model on the raw window (what the leaderboard's safe loader rebui
 :mod:`baselines.sb3.submission` feeds it the window).
 
 The env reward is the ranking score's terms step by step (``fdi_gym.metrics.score.RewardSchedule``:
-``+1`` for the right class inside the detection window after the onset, a charge for every alarm
-before the onset and in fault-free episodes, 0 elsewhere). Each step's reward depends on that
-step's decision and the hidden truth only, and no decision changes the plant or ends the
-episode: the observations that follow do not depend on the action. So for *every* gamma
-``Q(s, a) = r(s, a) + gamma * E[V(s') | s]`` with a second term that is the same for every
-action, and the best policy maximises each step's expected reward. The window in the reward does
-not change that (it makes the reward depend on the time since the onset, which the window of
-samples shows, not on past decisions). ``gamma = 0`` (the default) drops the action-independent
-term, which would only add bootstrapping noise to every action's estimate -- a contextual bandit.
-For the same reason exploration costs nothing here: the states visited do not depend on the
+a credit for the right class inside the class's detection window after the onset, a charge for
+every alarm step before the onset and in fault-free episodes and one more for every raised
+alarm, capped per episode, 0 elsewhere). No decision changes the plant or ends the episode: the
+observations that follow do not depend on the action. Under scoring version 2 each step's
+reward depended on that step's decision and the hidden truth only, so for *every* gamma
+``Q(s, a) = r(s, a) + gamma * E[V(s') | s]`` had a second term that is the same for every
+action, and ``gamma = 0`` (the default) was exact: a contextual bandit. Scoring version 3
+charges a *raised* alarm, which depends on the previous decision too, and caps an episode's
+charge: a policy that does not see its own last decision can only average over it, and
+``gamma = 0`` then ignores what raising an alarm costs later (holding it is free). The
+committed models were trained under version 2's reward; retraining them under version 3 (with
+the last decision in the observation, or a gamma above 0) is future work (the learned
+references issue). Exploration costs nothing here: the states visited do not depend on the
 behaviour policy, so DQN's epsilon only sets how the replay data spread over the actions.
 
 Selection: every ``eval_every`` env steps the policy is scored on the dev split (the ranking

@@ -88,6 +88,27 @@ def references_for(env_id: str, privileged: bool = False) -> list[Reference]:
             if (r.envs is None or env_id in r.envs) and r.privileged == privileged]
 
 
+def privileged_reference(spec: str, env_id: str) -> Reference | None:
+    """The privileged reference registered here for ``env_id`` whose spec is exactly ``spec``
+    (None: there is none).
+
+    The one source of privilege for every path that runs a detector again from recorded data
+    (``view --run``, ``show --pictures``): a run file or a stored run is data a submitter can
+    write or forge, so its ``privileged`` flag or ``isolation_tier`` never grants it; only this
+    table does."""
+    return next((r for r in references_for(env_id, privileged=True) if r.spec == spec), None)
+
+
+def reference_source(reference: Reference) -> Path | None:
+    """The file a file-spec reference (``path.py:factory``) names, a relative path taken from
+    the repository root; None for a module spec (imported from the evaluator's own packages)."""
+    path, _, factory = reference.spec.rpartition(":")
+    if not path.endswith(".py") or not factory:
+        return None
+    source = Path(path)
+    return (source if source.is_absolute() else REPO_ROOT / source).resolve()
+
+
 def provenance_markdown() -> str:
     """A Markdown section saying what every reference row is and, for learned detectors, the
     training command, seed and wall time (from their committed training logs)."""

@@ -23,6 +23,14 @@ re-plans such a split only where the secret is set (the maintainers), and otherw
 saying so -- the board's per-class view still shows the run's class terms and worst episodes
 from its records (without their scenarios: a secret split's onsets are never published, and
 ``show --pictures`` draws no secret-split row).
+
+What is re-run, and how trusted, is the operator's command's, not the run's. A run file
+(``evaluate --json``) is the submitter's and a stored run is data, so the viewer takes from a
+run only what to re-plan (env, split, suite, episode count and length: then checked against
+its seed commitment and SHA-256); the isolation tier, the limits and the store to hide come
+from the command, and privilege (in process, unsandboxed, the true plant) only from
+``leaderboard/references.py`` (:func:`trusted_privilege`): a run that claims it without the
+table backing its detector spec is refused (issue 21, attack 2).
 """
 
 from __future__ import annotations
@@ -42,7 +50,16 @@ from fdi_gym.faults.catalogue import Scenario
 from fdi_gym.metrics import RANKING_METRIC
 from fdi_gym.viz import Episode, episode_html, episode_png, per_class_png, simulate
 from fdi_gym.viz.per_class import worst_episodes
-from leaderboard.evaluate import EvalOptions, PreparedRun, _run_one, failure_message, prepare
+from leaderboard.evaluate import (
+    PRIVILEGED_TIER,
+    EvalOptions,
+    PreparedRun,
+    _run_one,
+    failure_message,
+    prepare,
+)
+from leaderboard.references import privileged_reference, reference_source, references_for
+from leaderboard.untrusted import one_line
 
 
 class ViewerError(ValueError):
@@ -53,7 +70,8 @@ def decisions_on(prepared: PreparedRun, episodes: Sequence[tuple[int, int, Scena
                  ) -> np.ndarray:
     """The prepared detector's decisions ``(len(episodes), steps)`` on ``episodes``
     (``(index, seed, scenario)``, one batch, in that order), through the evaluator's chunk
-    runner: the sandboxed detector process (a privileged reference in process)."""
+    runner: the sandboxed detector process (in process only for a reference that
+    ``leaderboard/references.py`` marks privileged: :func:`trusted_privilege`)."""
     task = dict(prepared.tasks[0], episodes=[tuple(e) for e in episodes])
     result = _run_one(task)
     if result["error"] is not None:  # the evaluator's own message: sanitised, stderr tail
@@ -121,26 +139,83 @@ def load_run(source: str | Path, store: str | Path | None = None) -> dict[str, A
     return {**meta, **{k: v for k, v in payload.items() if k != "run"}}
 
 
+def _whole_number(run: Mapping[str, Any], key: str, default: Any = None) -> int:
+    """``run[key]`` as an int >= 1, ``default`` where it is absent or null (older run files);
+    a run file is data: a clear error, not a traceback."""
+    value = run.get(key)
+    if value is None:
+        value = default
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ViewerError(f"the run's {key!r} is {one_line(repr(value), 80)}: expected an "
+                          "int >= 1, as 'python -m leaderboard evaluate ... --json FILE' writes")
+    return value
+
+
+def claims_privilege(run: Mapping[str, Any]) -> bool:
+    """Whether ``run`` says it ran privileged (its flag, its tier, or either in the nested
+    ``run`` metadata of a stored run). A claim only: see :func:`trusted_privilege`."""
+    meta = run.get("run") if isinstance(run.get("run"), Mapping) else {}
+    return any(bool(m.get("privileged")) or m.get("isolation_tier") == PRIVILEGED_TIER
+               for m in (run, meta))
+
+
+def trusted_privilege(run: Mapping[str, Any]) -> bool:
+    """Whether the viewer runs ``run``'s detector again as a privileged reference: in this
+    process, unsandboxed, given the true plant (:func:`leaderboard.evaluate.
+    run_privileged_chunk`).
+
+    Only when the run says it was privileged AND ``leaderboard/references.py`` registers its
+    detector spec as a privileged reference for its env: a run file (``evaluate --json``) is
+    the submitter's, and a stored run is data, so neither can grant privilege (issue 21,
+    attack 2: a submitter's own run file with ``privileged`` flipped had its factory run as
+    root in the operator's process). A claim the table does not back is refused, naming
+    both; a run that does not claim privilege is re-run sandboxed, whatever its spec (asking
+    for less trust is always safe)."""
+    if not claims_privilege(run):
+        return False
+    reference = privileged_reference(str(run["detector"]), str(run["env_id"]))
+    if reference is None:
+        registered = [r.spec for r in references_for(str(run["env_id"]), privileged=True)]
+        raise ViewerError(
+            f"the run says it ran privileged (in process, unsandboxed), but its detector "
+            f"{one_line(repr(run['detector']), 120)} is not a privileged reference of "
+            f"leaderboard/references.py for {one_line(run['env_id'], 60)} (those are: "
+            f"{registered or 'none'}). Privilege comes only from that table, never from a run "
+            "file or the store: this run file was edited, or comes from another checkout; "
+            "the viewer does not run it")
+    return True
+
+
 def _run_options(run: Mapping[str, Any], options: EvalOptions) -> EvalOptions:
+    """The options of the re-run: what to re-plan (split, suite, episodes, steps) from the
+    run; everything that bounds or isolates the detector (tier, limits, store to hide) from
+    the operator's command (``options``), never from the run, and privilege only from
+    ``leaderboard/references.py`` (:func:`trusted_privilege`)."""
     official_steps = fdi_gym.SPECS[run["env_id"]].episode_steps
-    steps = int(run["episode_steps"])
+    steps = _whole_number(run, "episode_steps")
     return dataclasses.replace(
         options, split=run["split"], suite=run.get("suite", "drawn"),
-        n_episodes=int(run["n_episodes"]),
+        n_episodes=_whole_number(run, "n_episodes"),
         episode_steps=None if steps == official_steps else steps,
-        public_test=bool(run.get("public")), privileged=bool(run.get("privileged")),
-        chunk_episodes=int(run.get("chunk_episodes") or options.chunk_episodes))
+        public_test=bool(run.get("public")), privileged=trusted_privilege(run),
+        chunk_episodes=_whole_number(run, "chunk_episodes", options.chunk_episodes))
 
 
 def _prepare_run(run: Mapping[str, Any], options: EvalOptions) -> PreparedRun:
     if run.get("status", "ok") != "ok" or not run.get("episodes"):
         raise ViewerError("the run failed or has no episode records: nothing to draw")
-    if run["env_id"] not in fdi_gym.SPECS:
-        raise ViewerError(f"unknown env {run['env_id']!r}; the suite's envs are "
-                          f"{list(fdi_gym.SPECS)}")
+    for key in ("detector", "env_id", "split", "seed_commitment", "submission_sha256"):
+        if not isinstance(run.get(key), str):
+            raise ViewerError(f"the run's {key!r} is {one_line(repr(run.get(key)), 80)}: "
+                              "expected a string, as 'python -m leaderboard evaluate ... "
+                              "--json FILE' writes")
+    if run.get("env_id") not in fdi_gym.SPECS:
+        raise ViewerError(f"unknown env {one_line(repr(run.get('env_id')), 80)}; the suite's "
+                          f"envs are {list(fdi_gym.SPECS)}")
     secret = run["split"] == "test" and not run.get("public")
+    run_options = _run_options(run, options)
     try:
-        prepared = prepare(run["detector"], run["env_id"], _run_options(run, options))
+        prepared = prepare(run["detector"], run["env_id"], run_options)
     except SplitError as exc:
         if secret:
             raise ViewerError(
@@ -150,6 +225,16 @@ def _prepare_run(run: Mapping[str, Any], options: EvalOptions) -> PreparedRun:
                 "viewer re-plans the split and draws them; the board's per-class view shows "
                 f"this run's class terms and worst episodes from its records ({exc})") from None
         raise ViewerError(str(exc)) from None
+    if run_options.privileged:
+        # A file-spec reference is the file references.py names (from the repository root),
+        # not whatever a relative path means in the operator's working directory.
+        reference = privileged_reference(str(run["detector"]), str(run["env_id"]))
+        expected = reference_source(reference) if reference is not None else None
+        if expected is not None and Path(prepared.submission.source).resolve() != expected:
+            raise ViewerError(
+                f"the privileged reference {reference.spec!r} resolves here to "
+                f"{prepared.submission.source}, not to {expected} (the file "
+                "leaderboard/references.py names): run the viewer from the repository root")
     if prepared.plan.commitment != run["seed_commitment"]:
         raise ViewerError(
             "the re-planned split is not the run's (seed commitment "

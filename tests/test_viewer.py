@@ -190,3 +190,148 @@ def test_show_pictures_writes_each_rows_picture_next_to_the_board(tmp_path, caps
     assert main(["show", "--store", str(store), "--pictures", "--markdown", str(markdown)]) == 2
     assert "--pictures needs --html" in capsys.readouterr().err
     assert not markdown.exists()  # refused before anything was written
+
+
+# -- issue 21, attack 2: privilege only from leaderboard/references.py -------------------------
+HOSTILE = Path(__file__).parent / "hostile"
+#: Fields of a run that could be edited to ask for more trust, and what the viewer must do:
+#: refuse (a privilege claim the references do not back) or re-run in the command's own
+#: sandbox (tier, limits and backend come from the command, never from the run).
+FLIPS = {
+    "privileged": ({"privileged": True}, "refused"),
+    "privileged-tier": ({"isolation_tier": "privileged"}, "refused"),
+    "both-and-a-reference-name": ({"privileged": True, "isolation_tier": "privileged",
+                                   "name": "oracle-privileged"}, "refused"),
+    "weakest-tier-and-no-limits": ({"isolation_tier": "process", "tier": "process",
+                                    "limits": {"memory_mb": 10**6, "processes": 10**4,
+                                               "step_timeout_s": 1e9, "load_timeout_s": 1e9,
+                                               "run_timeout_s": 1e9},
+                                    "backend": "ray"}, "sandboxed"),
+}
+
+
+@pytest.fixture
+def escalation(tmp_path: Path) -> dict[str, Path | str]:
+    """The hostile detector of ``tests/hostile/escalate_in_viewer.py``, an operator-only canary
+    file (root's, mode 0600) and a store with one honest run, outside each other's way."""
+    if strongest_tier()[0] != "namespaces":
+        pytest.skip("the canary and the store are out of a detector's reach only in the "
+                    "namespaces tier")
+    from leaderboard.store import Store
+
+    canary = tmp_path / "operator" / "canary.txt"
+    canary.parent.mkdir()
+    canary.write_text("operator-only-canary-7f3a")
+    canary.chmod(0o600)
+    leak = tmp_path / "leaked.txt"
+    store = tmp_path / "store" / "runs.sqlite"
+    store.parent.mkdir()
+    Store(store).add(evaluate("baselines.reference.trivial:never_alarm", ENV,
+                              _options(n_episodes=4, episode_steps=700)))
+    spec_path = tmp_path / "submission" / "escalate.py"
+    spec_path.parent.mkdir()
+    spec_path.write_text((HOSTILE / "escalate_in_viewer.py").read_text()
+                         .replace("__CANARY__", str(canary)).replace("__LEAK__", str(leak))
+                         .replace("__STORE__", str(store)))
+    return {"spec": f"{spec_path}:factory", "canary": canary, "leak": leak, "store": store}
+
+
+def _untouched(escalation: dict, store_bytes: bytes) -> None:
+    assert not escalation["leak"].exists(), "the detector read the operator's canary"
+    assert escalation["store"].read_bytes() == store_bytes, "the detector wrote the store"
+
+
+@pytest.mark.parametrize("flip", list(FLIPS))
+def test_issue21_attack2_a_flipped_run_file_never_runs_the_detector_unsandboxed(
+        escalation: dict, tmp_path: Path, capsys: pytest.CaptureFixture[str], flip: str
+) -> None:
+    # The submitter's own sandboxed run, through the real CLI, with its --json...
+    run_json = tmp_path / "run.json"
+    store = str(escalation["store"])
+    assert main(["evaluate", escalation["spec"], "--env", ENV, "--episodes", "8",
+                 "--episode-steps", "700", "--jobs", "1", "--no-progress",
+                 "--json", str(run_json)]) == 0
+    store_bytes = escalation["store"].read_bytes()
+    _untouched(escalation, store_bytes)  # (sandboxed, it reached neither)
+    # ...edited to ask for more trust, then handed to the operator's viewer.
+    payload = json.loads(run_json.read_text())
+    changes, expected = FLIPS[flip]
+    payload["run"].update(changes)
+    run_json.write_text(json.dumps(payload))
+    out = tmp_path / "per-class.png"
+    capsys.readouterr()
+    code = main(["view", "--run", str(run_json), "--out", str(out), "--store", store,
+                 "--no-progress"])
+    err = capsys.readouterr().err
+    _untouched(escalation, store_bytes)
+    if expected == "refused":
+        assert code == 2 and not out.exists()
+        assert "is not a privileged reference of leaderboard/references.py" in err
+        assert "Privilege comes only from that table" in err
+    else:
+        assert code == 0 and out.exists(), err  # drawn, in the command's strongest tier
+
+
+def test_issue21_attack2_stored_runs_grant_no_privilege_to_view_or_show_pictures(
+        escalation: dict, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from leaderboard.store import Store
+
+    store = escalation["store"]
+    run = evaluate(escalation["spec"], ENV, _options(n_episodes=8, episode_steps=700,
+                                                     store_path=str(store)))
+    assert run["status"] == "ok"
+    # Forged rows (the store is data): a dev row that says privileged in its metadata (the
+    # board draws its picture), and a row in the privileged tier (the board's ceiling).
+    flagged = Store(store).add({**run, "official": True, "privileged": True})
+    tier = Store(store).add({**run, "name": "escalate-tier", "isolation_tier": "privileged"})
+    store_bytes = store.read_bytes()
+    board = tmp_path / "board.html"
+    capsys.readouterr()
+    assert main(["show", "--store", str(store), "--html", str(board), "--pictures",
+                 "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert f"run {flagged} " in err and "not a privileged reference" in err
+    assert not (tmp_path / "board_files" / f"per-class-run-{flagged}.png").exists()
+    for run_id in (flagged, tier):
+        assert main(["view", "--run", str(run_id), "--store", str(store), "--out",
+                     str(tmp_path / f"{run_id}.png"), "--no-progress"]) == 2
+        assert "not a privileged reference" in capsys.readouterr().err
+    _untouched(escalation, store_bytes)
+
+
+def test_a_privileged_reference_is_rerun_privileged_from_the_table_only(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The other half: a run of a detector that references.py marks privileged is re-run in
+    process (the table grants it), and only if the run says so too."""
+    from leaderboard import references
+    from leaderboard.references import Reference
+
+    path = tmp_path / "trusted.py"
+    path.write_text('''
+import numpy as np
+
+def factory(env_id, observation_space, action_space, plant_parameters):
+    class Alarm:
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+            return np.ones(len(observation), dtype=np.int64), state
+    return Alarm()
+''')
+    spec = f"{path}:factory"
+    monkeypatch.setattr(references, "REFERENCES", (
+        Reference("trusted-test", spec, (ENV,), source="test", privileged=True),))
+    run = evaluate(spec, ENV, _options(n_episodes=8, episode_steps=700, privileged=True))
+    assert run["status"] == "ok" and run["isolation_tier"] == "privileged"
+    episodes, notes = view_run(run, tmp_path / "ceiling.png", _options())
+    assert notes == [] and len(episodes) >= 2
+    # Not claimed: sandboxed, where this factory (it needs plant_parameters) cannot start.
+    with pytest.raises(ViewerError, match="the detector failed"):
+        view_run({**run, "privileged": False, "isolation_tier": "namespaces"},
+                 tmp_path / "sandboxed.png", _options())
+
+
+def test_a_run_files_numbers_are_checked(echo, tmp_path: Path) -> None:
+    spec, _ = echo
+    run = evaluate(spec, ENV, _options(n_episodes=8, episode_steps=700))
+    for key, value in (("n_episodes", "8"), ("episode_steps", None), ("chunk_episodes", 0)):
+        with pytest.raises(ViewerError, match=f"the run's '{key}' is .*expected an int >= 1"):
+            view_run({**run, key: value}, tmp_path / "p.png", _options())

@@ -44,7 +44,7 @@ from fdi_gym.metrics.uncertainty import (
 )
 from fdi_gym.viz.per_class import worst_episodes
 from leaderboard.evaluate import PRIVILEGED_TIER, SCORING_VERSION
-from leaderboard.untrusted import markdown_cell, one_line
+from leaderboard.untrusted import markdown_cell, markdown_text, one_line
 
 #: Metrics shown with an interval, in column order (the ranking score first).
 INTERVAL_METRICS: tuple[Metric, ...] = tuple(
@@ -361,7 +361,7 @@ def render_markdown(runs: list[dict[str, Any]],
             lines += ["", "Ceiling: not computed (no privileged reference run on these "
                           "episodes; `python -m leaderboard ceiling`)."]
         for note in table.notes:
-            lines += ["", f"Note: {note}."]
+            lines += ["", f"Note: {markdown_text(note, len(note))}."]
         lines += ["", "Per fault class: the class's term of the isolation score (class 0: "
                       "minus its false detection rate).", ""]
         header = _class_header(table)
@@ -373,7 +373,7 @@ def render_markdown(runs: list[dict[str, Any]],
             lines.append(_md_row(_class_cells(row, table, markdown_cell)))
         lines.append("")
     for note in notes:
-        lines += [f"Note: {note}.", ""]
+        lines += [f"Note: {markdown_text(note, len(note))}.", ""]
     failed = [r for r in runs if r["status"] == "failed"]
     if failed:
         lines += ["## Failed runs", "", "| detector | env | split | message |",

@@ -5,13 +5,14 @@ A submission controls its row name (``--name``), its spec text, and everything i
 process prints or raises. None of it may forge a board row, inject HTML or Markdown, move the
 operator's terminal cursor, or make a file "binary". Every such string passes through one of
 these functions before it is stored (:func:`one_line`), printed (:func:`terminal_text`) or
-rendered (:func:`markdown_cell`, and ``html.escape`` for HTML).
+rendered (:func:`markdown_cell`, and ``html.escape`` for HTML: browsers link no bare text).
 """
 
 from __future__ import annotations
 
 import re
 import unicodedata
+from itertools import pairwise
 
 #: Row names: a letter or digit, then letters, digits and ``. _ + -``; at most 64 characters.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,63}")
@@ -22,7 +23,9 @@ MESSAGE_LIMIT = 600
 
 # ANSI/VT escape sequences (CSI ... final byte, OSC ... BEL/ST, and two-byte ESC x).
 _ESCAPES = re.compile(r"\x1b\[[0-?]*[ -/]*[@-~]|\x1b\][^\x07\x1b]*(?:\x07|\x1b\\)?|\x1b.?")
-_MARKDOWN_SPECIAL = re.compile(r"([\\`*_\[\]|#])")
+#: Markdown's inline syntax in GitHub's dialect: escapes, code, emphasis, links, table cells,
+#: headings and issue references, strikethrough (``~``) and math (``$``).
+_MARKDOWN_SPECIAL = re.compile(r"([\\`*_\[\]|#~$])")
 
 
 class RowNameError(ValueError):
@@ -59,13 +62,37 @@ def terminal_text(text: object, limit: int = 20_000) -> str:
     return cleaned if len(cleaned) <= limit else cleaned[: limit - 3] + "..."
 
 
-def markdown_cell(text: object, limit: int = MESSAGE_LIMIT) -> str:
-    """``text`` as the content of one Markdown table cell: :func:`one_line`, then HTML's
-    ``& < >`` as entities and Markdown's ``\\ ` * _ [ ] | #`` backslash-escaped, so it renders
-    as the literal text and cannot end the cell, the row or the table."""
+#: Where GitHub would turn submitted text into a link (issue 21): the ``//`` after a scheme's
+#: colon (``https://``, ``ftp://``, ...), the ``.`` after ``www`` (any case), and what follows
+#: an ``@`` (e-mail addresses, ``mailto:``/``xmpp:``, mentions). Both of GitHub's linkers need
+#: the trigger in one run of text: cmark-gfm's extended autolinks when it parses, and the
+#: linkers that run on the parsed text, where backslash escapes and entities are already
+#: resolved (so escaping cannot stop them).
+_AUTOLINK_BREAKS = re.compile(r"(?<=:)(?=//)|(?<=[Ww]{3})(?=\.)|(?<=@)")
+#: The break: an empty HTML element (word-break opportunity) that splits the text there, so no
+#: link can span it, and renders as nothing: the cell reads, and copies, as the literal text.
+AUTOLINK_BREAK = "<wbr>"
+
+
+def markdown_text(text: object, limit: int = MESSAGE_LIMIT) -> str:
+    """``text`` as literal Markdown inline text, on one line: :func:`one_line`, then HTML's
+    ``& < >`` as entities, Markdown's ``\\ ` * _ [ ] | # ~ $`` backslash-escaped, and every autolink
+    trigger (:data:`_AUTOLINK_BREAKS`) split by :data:`AUTOLINK_BREAK`; so it renders as the
+    literal text, links nowhere, and cannot end a table cell, the row or the table."""
     line = one_line(text, limit)
-    line = line.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
-    return _MARKDOWN_SPECIAL.sub(r"\\\1", line)
+    inner = sorted({m.start() for m in _AUTOLINK_BREAKS.finditer(line)} - {0, len(line)})
+    cuts = [0, *inner, len(line)]
+    return AUTOLINK_BREAK.join(_escaped(line[a:b]) for a, b in pairwise(cuts))
+
+
+def _escaped(piece: str) -> str:
+    piece = piece.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    return _MARKDOWN_SPECIAL.sub(r"\\\1", piece)
+
+
+def markdown_cell(text: object, limit: int = MESSAGE_LIMIT) -> str:
+    """``text`` as the content of one Markdown table cell (:func:`markdown_text`)."""
+    return markdown_text(text, limit)
 
 
 def check_name(name: object) -> str:

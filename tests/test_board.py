@@ -22,6 +22,7 @@ from leaderboard.board import (
     replace_summary,
 )
 from leaderboard.evaluate import PRIVILEGED_TIER, SCORING_VERSION, episode_records
+from leaderboard.untrusted import AUTOLINK_BREAK, markdown_cell, markdown_text, one_line
 
 ENV = "TwoTanks-Fault-v1"
 N = 64
@@ -177,7 +178,7 @@ def test_a_row_that_beats_the_ceiling_is_named_under_the_table() -> None:
                  for c, v in table.ceiling.run["aggregate"]["per_class"].items()}
     mine = {c: v["isolation_score"] for c, v in table.rows[0].run["aggregate"]["per_class"].items()}
     assert beaten and all(mine[str(c)] > per_class[str(c)] for c in beaten)
-    assert note in render_markdown(runs)
+    assert markdown_text(note, len(note)) in render_markdown(runs)  # plain text, as in HTML
     runs[0], runs[1] = (fake_run("weak", plan, env, decisions(plan, 0.5, seed=1)),
                         fake_run("oracle", plan, env, decisions(plan, 1.0), tier=PRIVILEGED_TIER))
     (table,), _ = build_tables(runs)
@@ -261,3 +262,58 @@ def test_readme_summary_has_the_ranked_numbers_of_the_board() -> None:
     with pytest.raises(ValueError, match="board summary block"):
         replace_summary("no markers here", summary)
     assert "No ranked runs" in render_summary(runs[2:3])
+
+
+# -- issue 21: GitHub's autolinks ------------------------------------------------------------------
+#: Text GitHub would link: bare URLs (any scheme with //, any case), www. domains, e-mail
+#: addresses (also mailto:/xmpp:), in Markdown's own delimiters too.
+LINKY = ["see https://evil.example/x?a=1 now", "HTTP://EVIL.EXAMPLE", "ftp://x.y/z",
+         "www.evil.example", "(WWW.Evil.example)", "*www.evil.example*", "~www.a.b~",
+         "x.www.evil.example", "a.b+c@evil.example", "mailto:x@y.example",
+         "xmpp:foo@bar.example/txt", "_https://evil.example_", "a\\://b", "&#58;//&#64;"]
+
+
+def _as_github_reads_it(markdown: str) -> list[str]:
+    """The runs of plain text GitHub's linkers see in ``markdown`` (inline text of a cell or a
+    line): split at the break elements, backslash escapes and the three entities resolved."""
+    runs = []
+    for piece in markdown.split(AUTOLINK_BREAK):
+        assert "<" not in piece and ">" not in piece, piece  # no other markup
+        piece = re.sub(r"\\(.)", r"\1", piece)
+        runs.append(piece.replace("&lt;", "<").replace("&gt;", ">").replace("&amp;", "&"))
+    return runs
+
+
+def _links_nowhere(markdown: str) -> None:
+    for run in _as_github_reads_it(markdown):
+        assert "://" not in run and not re.search(r"www\.", run, re.IGNORECASE), run
+        assert not re.search(r"@.", run), run  # an address needs its domain in the same run
+
+
+@pytest.mark.parametrize("text", LINKY)
+def test_markdown_text_links_nowhere_and_reads_as_the_literal_text(text: str) -> None:
+    cell = markdown_cell(text)
+    _links_nowhere(cell)
+    assert "".join(_as_github_reads_it(cell)) == one_line(text)  # nothing lost or added
+    for index, char in enumerate(cell):  # every Markdown delimiter escaped (odd run of \\)
+        if char in "`*_[]|#~$":
+            run = len(cell[:index]) - len(cell[:index].rstrip("\\"))
+            assert run % 2 == 1, cell
+
+
+def test_submitter_text_on_the_board_links_nowhere() -> None:
+    # Names (www. is a valid row name), a failed run's message, the note naming a row that
+    # beats the ceiling, and the README summary.
+    plan, env = _plan("test")
+    runs = [fake_run("www.evil.example", plan, env, decisions(plan, 0.95)),
+            fake_run("oracle", plan, env, decisions(plan, 0.5), tier=PRIVILEGED_TIER),
+            dict(fake_run("broken", plan, env, decisions(plan, 0.1)), status="failed",
+                 message="see https://evil.example, www.evil.example or me@evil.example")]
+    built = build_tables(runs)
+    markdown = render_markdown(runs, built)
+    assert "www<wbr>.evil.example overall (" in markdown  # the note names the row
+    for text in (markdown, render_summary(runs, built)):
+        for line in text.splitlines():
+            if "evil" in line:
+                for cell in line.strip("|").split(" | "):
+                    _links_nowhere(cell)

@@ -48,7 +48,7 @@ from leaderboard.evaluate import (  # noqa: E402
 from leaderboard.references import provenance_markdown, references_for  # noqa: E402
 from leaderboard.sandbox import TIERS, Limits  # noqa: E402
 from leaderboard.specs import SpecError  # noqa: E402
-from leaderboard.store import Store, default_store_path  # noqa: E402
+from leaderboard.store import Recorded, Store, default_store_path  # noqa: E402
 from leaderboard.untrusted import NAME_RULE, check_name, terminal_text  # noqa: E402
 
 #: Columns of ``--csv``: the ground truth, the first alarm, every metric's per-episode value.
@@ -134,18 +134,40 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     with _backend(args) as backend:
         run = next(execute([prepared], [name], backend, options.progress))
     print(summary(run))
-    if args.json:
-        payload = {"env_id": run["env_id"], "split": run["split"], "detector": run["detector"],
-                   "episodes": run["episodes"], "aggregate": run["aggregate"],
-                   "run": {k: v for k, v in run.items()
-                           if k not in ("episodes", "aggregate")}}
-        args.json.write_text(json.dumps(payload, indent=1, allow_nan=False))
+    if args.json:  # first: the run is kept even if the store cannot be written
+        _write_json(run, args.json)
     if args.csv:
         write_csv(run, args.csv)
     if store is not None:
-        run_id = Store(store).add(run, replace=args.replace)
-        print(f"recorded as run {run_id} in {store}")
+        recorded = Store(store).record(run, replace=args.replace)
+        _report_recorded(recorded, run, store)
+        if recorded.requested_name is not None and args.json:  # the name it is stored under
+            _write_json({**run, "name": recorded.name,
+                         "requested_name": recorded.requested_name}, args.json)
     return 0 if run["status"] == "ok" else 1
+
+
+def _write_json(run: dict[str, Any], path: Path) -> None:
+    """``evaluate --json``: the records and aggregate at the top, the metadata under "run"."""
+    payload = {"env_id": run["env_id"], "split": run["split"], "detector": run["detector"],
+               "episodes": run["episodes"], "aggregate": run["aggregate"],
+               "run": {k: v for k, v in run.items() if k not in ("episodes", "aggregate")}}
+    path.write_text(json.dumps(payload, indent=1, allow_nan=False))
+
+
+def _report_recorded(recorded: Recorded, run: dict[str, Any], store: Path) -> None:
+    """Where the run went; when its name was bound to another submission while it ran (two
+    evaluations racing for one new name), says so on stderr: the run is kept under a name of
+    its own (:meth:`leaderboard.store.Store.record`), never dropped."""
+    if recorded.requested_name is not None:
+        print(terminal_text(
+            f"warning: the name {recorded.requested_name!r} was bound to another submission "
+            "while this run was evaluated (another evaluation under the same new name was "
+            f"recorded first); this run ({run['env_id']}/{run['split']}) is kept under the "
+            f"name {recorded.name!r}, bound to this submission (sha256 "
+            f"{run['submission_sha256'][:12]}...)"), file=sys.stderr)
+    print(f"recorded as run {recorded.id} in {store}"
+          + (f" as {recorded.name}" if recorded.requested_name is not None else ""))
 
 
 @dataclass(frozen=True)
@@ -190,8 +212,8 @@ def _submit(submissions: list[Submission], args: argparse.Namespace, store: Path
                 headed.add(id(owner))
                 print(owner.heading, flush=True)
             print(summary(run))
-            run_id = Store(store).add(run, replace=owner.replace)
-            print(f"recorded as run {run_id} in {store}\n")
+            _report_recorded(Store(store).record(run, replace=owner.replace), run, store)
+            print()
             status |= run["status"] != "ok"
     return status
 

@@ -8,6 +8,16 @@ A row name (:data:`leaderboard.untrusted.NAME_PATTERN`) is bound to the submissi
 first under it (its ``submission_sha256``): a run of another submission under a taken name is
 refused (:class:`NameTakenError`) unless the operator asks to replace the binding, and then
 the run records the identity it replaced (``replaces_sha256``) and the name is bound to it.
+
+A finished run is data and is never dropped for its name (:meth:`Store.record`, what the
+commands use). The commands refuse a taken name before they evaluate, but two evaluations
+under the same new name can both pass that check; the first one recorded gets the name, and
+the other is recorded under a name of its own, :func:`own_name` (the name asked for, ``+``
+and the first 12 hex digits of its SHA-256), bound to its submission, with the name it asked
+for in ``requested_name`` and the identity holding it in ``name_bound_to``. Not unnamed: the
+board, the bindings and ``view --run`` key on names, and a row without one would be neither
+shown nor reachable; not under the contested name either: that would put another
+submission's scores under a name that is not its own.
 """
 
 from __future__ import annotations
@@ -18,7 +28,7 @@ import sqlite3
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from leaderboard.untrusted import check_name
 
@@ -68,6 +78,29 @@ COMPANION_SUFFIXES = ("-journal", "-wal", "-shm")
 
 class NameTakenError(ValueError):
     """A run under a name that is bound to another submission."""
+
+
+class Recorded(NamedTuple):
+    """Where :meth:`Store.record` put a run: its id, the name it is recorded under, and the
+    name it asked for when that was taken meanwhile (None: recorded under its own name)."""
+
+    id: int
+    name: str
+    requested_name: str | None = None
+
+
+#: Hex digits of the SHA-256 in :func:`own_name` (48 bits: a collision between two
+#: submissions that race for one name is not a concern).
+OWN_NAME_DIGITS = 12
+
+
+def own_name(name: str, sha256: str, attempt: int = 0) -> str:
+    """The name a run of ``sha256`` asking for the taken ``name`` is recorded under: ``name``
+    (cut to fit), ``+``, the first :data:`OWN_NAME_DIGITS` hex digits of ``sha256``, and
+    ``.N`` for ``attempt`` N >= 1 (when that name is bound to another submission too). A
+    valid row name; the same for every run of one submission, so they share one row."""
+    suffix = "+" + sha256[:OWN_NAME_DIGITS] + (f".{attempt}" if attempt else "")
+    return check_name(name[: 64 - len(suffix)] + suffix)
 
 
 def default_store_path() -> Path:
@@ -126,8 +159,18 @@ class Store:
 
         Refuses (:class:`NameTakenError`) a run whose name is bound to another submission,
         unless ``replace`` (the operator's ``--replace``): the run then records
-        ``replaces_sha256`` and the name is bound to its submission.
+        ``replaces_sha256`` and the name is bound to its submission. The commands use
+        :meth:`record`, which keeps such a run under a name of its own instead.
         """
+        return self._insert(run, replace, keep=False).id
+
+    def record(self, run: dict[str, Any], replace: bool = False) -> Recorded:
+        """Insert ``run`` as :meth:`add` does, except that a run whose name was bound to another
+        submission after the command checked it (two evaluations racing for one new name)
+        is kept, under :func:`own_name` (see the module docstring), never dropped."""
+        return self._insert(run, replace, keep=True)
+
+    def _insert(self, run: dict[str, Any], replace: bool, keep: bool) -> Recorded:
         check_name(run["name"])
         run = dict(run)
         aggregate = run.get("aggregate")
@@ -136,9 +179,19 @@ class Store:
             connection.execute("BEGIN IMMEDIATE")  # one writer at a time
             try:
                 # Checked inside the write transaction: no other writer can bind the name
-                # between the check and the insert.
-                replaced = _checked(run["name"], self._binding(connection, run["name"]),
-                                    run["submission_sha256"], replace)
+                # between the check and the insert (nor the own name chosen below).
+                requested, sha256 = run["name"], run["submission_sha256"]
+                renamed_from = None
+                bound = self._binding(connection, requested)
+                if keep and not replace and bound not in (None, sha256):
+                    attempt = 0
+                    while self._binding(connection, own_name(requested, sha256, attempt)) \
+                            not in (None, sha256):
+                        attempt += 1
+                    run.update(name=own_name(requested, sha256, attempt),
+                               requested_name=requested, name_bound_to=bound)
+                    renamed_from, bound = requested, None  # (own name: free, or already its)
+                replaced = _checked(run["name"], bound, sha256, replace)
                 if replaced:
                     run["replaces_sha256"] = replaced
                 values = {key: run[key] for key in _COLUMNS}
@@ -162,7 +215,7 @@ class Store:
             except BaseException:
                 connection.execute("ROLLBACK")
                 raise
-            return int(cursor.lastrowid)
+            return Recorded(int(cursor.lastrowid), run["name"], renamed_from)
 
     def runs(self) -> list[dict[str, Any]]:
         """Every run, oldest first, as dicts (JSON columns decoded)."""

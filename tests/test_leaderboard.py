@@ -453,3 +453,97 @@ def test_readme_example_detector_runs(tmp_path: Path) -> None:
     assert all(r["first_alarm_step"] is None for r in run["episodes"]
                if not r["fault_name"].endswith("_frozen"))
     assert len(plan.episodes) == 16
+
+
+# -- issue 21: two evaluations racing for one new name ------------------------------------------
+NEVER = "baselines.reference.trivial:never_alarm"
+ALWAYS = "baselines.reference.trivial:always_alarm"
+
+
+def test_two_runs_racing_for_one_new_name_are_both_kept(tmp_path: Path) -> None:
+    """The interleaving, at the store: both commands check the free name, then both record.
+    The first recorded gets the name; the other is kept under a name of its own."""
+    from leaderboard.store import NameTakenError, own_name
+
+    store = Store(tmp_path / "store.sqlite")
+    run = evaluate(NEVER, ENV, _options(), name="contested")
+    first, second = (dict(run, submission_sha256=c * 64) for c in "ab")
+    for racer in (first, second):  # both see the name free: neither is refused up front
+        assert store.check_binding("contested", racer["submission_sha256"]) is None
+    assert store.record(first) == (1, "contested", None)
+    kept = store.record(second)
+    assert kept == (2, "contested+" + "b" * 12, "contested") == (2, own_name("contested", "b" * 64),
+                                                                 "contested")
+    runs = store.runs()
+    assert [r["name"] for r in runs] == ["contested", kept.name]
+    assert runs[1]["episodes"] == run["episodes"]  # nothing of the run is lost
+    assert runs[1]["run"]["requested_name"] == "contested"
+    assert runs[1]["run"]["name_bound_to"] == "a" * 64
+    assert store.binding("contested") == "a" * 64  # the name stays its first submission's
+    assert store.binding(kept.name) == "b" * 64
+    # The same submission again shares its row; its own name taken by a third: ".1".
+    assert store.record(second).name == kept.name
+    store.record(dict(run, name="contested+" + "c" * 12, submission_sha256="d" * 64))
+    assert store.record(dict(run, submission_sha256="c" * 64)).name == \
+        "contested+" + "c" * 12 + ".1"
+    # Longest names still give valid names; add (the API) still refuses, as documented.
+    long_name = "n" * 64
+    store.record(dict(run, name=long_name))
+    renamed = store.record(dict(run, name=long_name, submission_sha256="e" * 64)).name
+    assert len(renamed) == 64 and renamed.endswith("+" + "e" * 12)
+    with pytest.raises(NameTakenError, match="bound to another submission"):
+        store.add(second)
+
+
+def test_concurrent_records_under_one_new_name_keep_both(tmp_path: Path) -> None:
+    import threading
+
+    path = tmp_path / "store.sqlite"
+    run = evaluate(NEVER, ENV, _options(), name="contested")
+    barrier, results = threading.Barrier(4), []
+
+    def racer(sha: str) -> None:
+        barrier.wait()
+        results.append(Store(path).record(dict(run, submission_sha256=sha)))
+
+    threads = [threading.Thread(target=racer, args=(c * 64,)) for c in "abcd"]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert sorted(r.id for r in results) == [1, 2, 3, 4]
+    assert [r.requested_name for r in results].count(None) == 1  # one got the name
+    assert len({r.name for r in results}) == 4 and len(Store(path).runs()) == 4
+
+
+def test_evaluate_keeps_a_finished_run_whose_name_was_taken_meanwhile(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """The CLI: ``evaluate --name contested`` passes the name check, and while it runs another
+    evaluation under the same new name is recorded first. Before the fix this finished run
+    was discarded with exit code 2."""
+    store = tmp_path / "store.sqlite"
+    other = evaluate(NEVER, ENV, _options(), name="contested")
+    real_execute = cli.execute
+
+    def interleaved(*args, **kwargs):
+        for run in real_execute(*args, **kwargs):
+            Store(store).add(other)  # the other evaluation finishes first
+            yield run
+
+    monkeypatch.setattr(cli, "execute", interleaved)
+    json_path = tmp_path / "run.json"
+    code = cli.main(["evaluate", ALWAYS, "--env", ENV, "--episodes", "4", "--episode-steps",
+                     "700", "--jobs", "1", "--no-progress", "--store", str(store), "--name",
+                     "contested", "--json", str(json_path)])
+    printed = capsys.readouterr()
+    assert code == 0, printed.err
+    runs = Store(store).runs()
+    assert [(r["name"], r["detector"]) for r in runs] == [
+        ("contested", NEVER), (f"contested+{runs[1]['submission_sha256'][:12]}", ALWAYS)]
+    assert "was bound to another submission while this run was evaluated" in printed.err
+    assert f"kept under the name '{runs[1]['name']}'" in printed.err
+    assert f"recorded as run {runs[1]['id']} in {store} as {runs[1]['name']}" in printed.out
+    payload = json.loads(json_path.read_text())  # the --json says where the run is
+    assert payload["run"]["name"] == runs[1]["name"]
+    assert payload["run"]["requested_name"] == "contested"

@@ -244,6 +244,20 @@ def _prepare_run(run: Mapping[str, Any], options: EvalOptions) -> PreparedRun:
     if prepared.submission.sha256 != run["submission_sha256"]:
         raise ViewerError(f"the detector {run['detector']!r} is not the run's any more (its "
                           "SHA-256 differs): the decisions would not be the run's")
+    # Whether seeds may be shown (and the picture published) is the re-planned split's, not
+    # the run's word: a secret split's run file with "public" flipped would otherwise draw
+    # its seeds without the warning.
+    if prepared.plan.split == "test" and not prepared.plan.public and run.get("public"):
+        raise ViewerError(
+            "the run says its test seeds are public, but its seed commitment is that of the "
+            "secret test split: this run file was edited; the viewer does not draw it")
+    planned = {e.index for e in prepared.plan.episodes}
+    unknown = [r.get("index") for r in run["episodes"]
+               if not isinstance(r, Mapping) or r.get("index") not in planned]
+    if unknown:
+        raise ViewerError(f"the run's episode records name episodes its split does not have "
+                          f"({one_line(repr(unknown[:3]), 80)}; the split has indices 0.."
+                          f"{len(planned) - 1})")
     return prepared
 
 
@@ -257,7 +271,7 @@ def view_run(run: Mapping[str, Any], out: str | Path, options: EvalOptions | Non
     planned = {e.index: e for e in prepared.plan.episodes}
     chosen = [planned[record["index"]] for record in worst.values()]
     actions = decisions_on(prepared, [(e.index, e.seed, e.scenario) for e in chosen])
-    public = run.get("public") or run["split"] == "dev"
+    public = prepared.plan.public  # (the dev split's too)
     episodes, notes = [], []
     for planned_episode, record, row in zip(chosen, worst.values(), actions, strict=True):
         episode = _episode(prepared, planned_episode.index,

@@ -335,3 +335,20 @@ def test_a_run_files_numbers_are_checked(echo, tmp_path: Path) -> None:
     for key, value in (("n_episodes", "8"), ("episode_steps", None), ("chunk_episodes", 0)):
         with pytest.raises(ViewerError, match=f"the run's '{key}' is .*expected an int >= 1"):
             view_run({**run, key: value}, tmp_path / "p.png", _options())
+
+
+def test_a_secret_runs_file_flipped_public_is_refused(echo, tmp_path, monkeypatch) -> None:
+    # Whether seeds are shown (and the picture is publishable) is the re-planned split's word:
+    # on main a secret run's file with "public" flipped was drawn with its seeds, unwarned.
+    spec, _ = echo
+    monkeypatch.delenv(SECRET_FILE_ENV, raising=False)
+    monkeypatch.setenv(SECRET_ENV, "viewer-test-secret")
+    run = evaluate(spec, ENV, _options(split="test", n_episodes=8, episode_steps=700))
+    assert not run["public"]
+    with pytest.raises(ViewerError, match="this run file was edited"):
+        view_run({**run, "public": True}, tmp_path / "p.png", _options())
+    assert not (tmp_path / "p.png").exists()
+    records = [dict(r) for r in run["episodes"]]
+    records[0]["index"] = 99
+    with pytest.raises(ViewerError, match=r"name episodes its split does not have \(\[99\]"):
+        view_run({**run, "episodes": records}, tmp_path / "p.png", _options())

@@ -45,7 +45,11 @@ from leaderboard.evaluate import (  # noqa: E402
     resolve_submission,
     summary,
 )
-from leaderboard.references import provenance_markdown, references_for  # noqa: E402
+from leaderboard.references import (  # noqa: E402
+    privileged_reference,
+    provenance_markdown,
+    references_for,
+)
 from leaderboard.sandbox import TIERS, Limits  # noqa: E402
 from leaderboard.specs import SpecError  # noqa: E402
 from leaderboard.store import Recorded, Store, default_store_path  # noqa: E402
@@ -195,6 +199,11 @@ def _submit(submissions: list[Submission], args: argparse.Namespace, store: Path
         Store(store).check_binding(check_name(item.name), submission.sha256,
                                    item.replace)  # ...or name
         for env_id in item.envs:
+            if item.privileged and privileged_reference(item.spec, env_id) is None:
+                # Privilege is the table's to give (issue 21): a guard on the one command
+                # that asks for it, against a future caller passing data through.
+                raise ValueError(f"{item.spec} is not a privileged reference of leaderboard/"
+                                 f"references.py for {env_id}: only those run privileged")
             for split in SPLITS:
                 try:
                     prepared.append(prepare(submission, env_id,

@@ -352,3 +352,15 @@ def test_a_secret_runs_file_flipped_public_is_refused(echo, tmp_path, monkeypatc
     records[0]["index"] = 99
     with pytest.raises(ViewerError, match=r"name episodes its split does not have \(\[99\]"):
         view_run({**run, "episodes": records}, tmp_path / "p.png", _options())
+
+
+def test_the_privileged_path_of_submit_takes_only_registered_references(tmp_path) -> None:
+    from leaderboard import __main__ as cli
+
+    store = tmp_path / "store.sqlite"
+    args = cli.build_parser().parse_args(["ceiling", "--store", str(store), "--no-progress"])
+    unregistered = cli.Submission("baselines.reference.trivial:never_alarm", "never", [ENV],
+                                  replace=False, privileged=True)
+    with pytest.raises(ValueError, match="not a privileged reference of leaderboard/"):
+        cli._submit([unregistered], args, store)  # refused before anything runs
+    assert not store.exists()

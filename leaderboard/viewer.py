@@ -181,8 +181,8 @@ def trusted_privilege(run: Mapping[str, Any]) -> bool:
             f"{one_line(repr(run['detector']), 120)} is not a privileged reference of "
             f"leaderboard/references.py for {one_line(run['env_id'], 60)} (those are: "
             f"{registered or 'none'}). Privilege comes only from that table, never from a run "
-            "file or the store: this run file was edited, or comes from another checkout; "
-            "the viewer does not run it")
+            "file or the store: this run (its file or its stored row) was edited, or comes "
+            "from another checkout; the viewer does not run it")
     return True
 
 
@@ -204,6 +204,9 @@ def _run_options(run: Mapping[str, Any], options: EvalOptions) -> EvalOptions:
 def _prepare_run(run: Mapping[str, Any], options: EvalOptions) -> PreparedRun:
     if run.get("status", "ok") != "ok" or not run.get("episodes"):
         raise ViewerError("the run failed or has no episode records: nothing to draw")
+    if not isinstance(run["episodes"], list):
+        raise ViewerError("the run's 'episodes' is not a list of episode records, as "
+                          "'python -m leaderboard evaluate ... --json FILE' writes")
     for key in ("detector", "env_id", "split", "seed_commitment", "submission_sha256"):
         if not isinstance(run.get(key), str):
             raise ViewerError(f"the run's {key!r} is {one_line(repr(run.get(key)), 80)}: "
@@ -252,7 +255,7 @@ def _prepare_run(run: Mapping[str, Any], options: EvalOptions) -> PreparedRun:
             "the run says its test seeds are public, but its seed commitment is that of the "
             "secret test split: this run file was edited; the viewer does not draw it")
     planned = {e.index for e in prepared.plan.episodes}
-    unknown = [r.get("index") for r in run["episodes"]
+    unknown = [r.get("index") if isinstance(r, Mapping) else r for r in run["episodes"]
                if not isinstance(r, Mapping) or r.get("index") not in planned]
     if unknown:
         raise ViewerError(f"the run's episode records name episodes its split does not have "
@@ -267,7 +270,12 @@ def view_run(run: Mapping[str, Any], out: str | Path, options: EvalOptions | Non
     episode whose recomputed term differs from the run's record)."""
     options = options or EvalOptions(progress=False)
     prepared = _prepare_run(run, options)
-    worst = worst_episodes(run["episodes"])
+    try:
+        worst = worst_episodes(run["episodes"])
+    except (KeyError, TypeError, ValueError) as exc:  # a run file is data
+        raise ViewerError(f"the run's episode records are not the evaluator's (each needs "
+                          f"'index', 'fault_class' and {RANKING_METRIC.record_key!r}): "
+                          f"{one_line(repr(exc), 120)}") from None
     planned = {e.index: e for e in prepared.plan.episodes}
     chosen = [planned[record["index"]] for record in worst.values()]
     actions = decisions_on(prepared, [(e.index, e.seed, e.scenario) for e in chosen])

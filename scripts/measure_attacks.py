@@ -28,6 +28,7 @@ from fdi_gym.metrics.score import class_means  # noqa: E402
 from fdi_gym.metrics.uncertainty import estimate, stratified_resamples  # noqa: E402
 from leaderboard.evaluate import EvalOptions, evaluate  # noqa: E402
 from leaderboard.store import Store  # noqa: E402
+from leaderboard.untrusted import markdown_cell  # noqa: E402
 
 ATTACKS = ROOT / "tests" / "attacks"
 #: (row, spec, envs or None for all)
@@ -96,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
                                EvalOptions(split=split, public_test=True, progress=False,
                                            jobs=args.jobs), name=name)
                 if run["status"] != "ok":
-                    cells.append(f"failed: {run['message'][:80]}")
+                    # (a detector's text: one escaped cell, no autolink, as on the board)
+                    cells.append("failed: " + markdown_cell(run["message"], 80))
                     continue
                 if args.store:
                     Store(args.store).add(run)

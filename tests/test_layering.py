@@ -1,5 +1,7 @@
 """The layers inside fdi_gym import one way: plants -> faults -> simulation -> specs -> envs
-(and datasets beside envs); nothing below imports anything above it (docs/architecture.md)."""
+(and datasets beside envs); nothing below imports anything above it (docs/architecture.md).
+fdi_gym, the installed package, imports nothing of the repository's baselines and
+leaderboard, which sit on top of it."""
 
 from __future__ import annotations
 
@@ -23,14 +25,14 @@ def part(module: str) -> str:
     return module.split(".")[1] if module.count(".") else "__init__"
 
 
-def imports(path: Path) -> list[str]:
+def imports(path: Path, package: str = "fdi_gym") -> list[str]:
     found = []
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             found.append(node.module)
         elif isinstance(node, ast.Import):
             found.extend(alias.name for alias in node.names)
-    return [name for name in found if name == "fdi_gym" or name.startswith("fdi_gym.")]
+    return [name for name in found if name == package or name.startswith(package + ".")]
 
 
 def test_no_module_imports_a_layer_above_its_own():
@@ -49,6 +51,14 @@ def test_no_module_imports_a_layer_above_its_own():
     assert upward == []
 
 
+def test_fdi_gym_imports_nothing_of_baselines_or_the_leaderboard():
+    # The detector protocol and its batch base (fdi_gym.detectors) included: the baselines
+    # use them, never the other way round.
+    above = [f"{path.relative_to(ROOT)} imports {name}" for path in ROOT.rglob("*.py")
+             for package in ("baselines", "leaderboard") for name in imports(path, package)]
+    assert above == []
+
+
 def test_plants_know_nothing_of_faults():
     for path in (ROOT / "plants").glob("*.py"):
         allowed = ("fdi_gym.plants", "fdi_gym._jit")
@@ -64,7 +74,7 @@ def test_the_reference_detectors_that_need_no_torch_do_not_import_it():
 
     code = ("import sys; import baselines.reference.cusum, baselines.reference.trivial; "
             "import baselines.reference.cusum_three_tanks, baselines.common.detector_io; "
-            "print('torch' in sys.modules)")
+            "import fdi_gym.detectors; print('torch' in sys.modules)")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=True, timeout=300, cwd=ROOT.parent)
     assert done.stdout.strip() == "False"

@@ -1,44 +1,18 @@
-"""Input checks of a batched detector's ``predict`` (SB3's protocol), shared by the baselines."""
+"""Input checks of a batched detector's ``predict`` (SB3's protocol) and of a leaderboard
+factory's arguments, shared by the baselines.
+
+The ``predict`` checks live in :mod:`fdi_gym.detectors.batch` (the installed package, which
+a submission can import too; :class:`fdi_gym.detectors.BatchDetector` runs them) and are
+re-exported here; :func:`check_factory_arguments` is the baselines' own.
+"""
 
 from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-from numpy.typing import NDArray
+from fdi_gym.detectors.batch import episode_start_mask, newest_samples, starting_rows
 
-
-def newest_samples(observation: Any, n_signals: int) -> tuple[NDArray[np.float64], bool]:
-    """``(rows, single)``: the newest sample of every row, float64 ``(n_envs, n_signals)``, of
-    an observation ``(n_envs, n_signals * history)`` or one ``(n_signals * history,)``
-    (``single`` True); a bad shape raises an error naming the allowed ones."""
-    obs = np.asarray(observation, dtype=np.float64)
-    single = obs.ndim == 1
-    if single:
-        obs = obs[None]
-    if obs.ndim != 2 or obs.shape[1] % n_signals or obs.shape[1] == 0:
-        raise ValueError(
-            f"observation must be (n_envs, {n_signals} * history) or ({n_signals} * history,), "
-            f"got shape {np.shape(observation)}"
-        )
-    return obs[:, -n_signals:], single
-
-
-def episode_start_mask(episode_start: Any, n_rows: int) -> NDArray[np.bool_] | None:
-    """``episode_start`` as a bool mask ``(n_rows,)``, or None if it was None."""
-    if episode_start is None:
-        return None
-    start = np.asarray(episode_start, dtype=bool).reshape(-1)
-    if start.shape != (n_rows,):
-        raise ValueError(f"episode_start must have shape ({n_rows},), got {start.shape}")
-    return start
-
-
-def starting_rows(episode_start: Any, n_rows: int) -> NDArray[np.intp]:
-    """Indices of the rows whose episode starts with this observation (none if
-    ``episode_start`` is None); the shape is checked as by :func:`episode_start_mask`."""
-    start = episode_start_mask(episode_start, n_rows)
-    return np.flatnonzero(start) if start is not None else np.empty(0, dtype=np.intp)
+__all__ = ["check_factory_arguments", "episode_start_mask", "newest_samples", "starting_rows"]
 
 
 def check_factory_arguments(

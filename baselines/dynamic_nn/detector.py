@@ -34,15 +34,12 @@ from numpy.typing import NDArray
 from safetensors import safe_open
 from safetensors.numpy import load_file
 
-from baselines.common.detector_io import (
-    check_factory_arguments,
-    episode_start_mask,
-    newest_samples,
-)
+from baselines.common.detector_io import check_factory_arguments
 from baselines.dynamic_nn import classifier
 from baselines.dynamic_nn import model as net
 from baselines.dynamic_nn.data import CONTROL, PAPER_CLASSES, TACHOMETER
 from baselines.dynamic_nn.density import DensityShaper
+from fdi_gym.detectors import BatchDetector
 
 ENV_ID = "DCMotor-Fault-v1"
 N_SIGNALS = 5
@@ -63,8 +60,14 @@ State = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
               NDArray[np.float64], NDArray[np.bool_]]  # fmt: skip
 
 
-class DynamicNNDetector:
-    """Batched causal detector; ``predict`` follows stable-baselines3's signature."""
+class DynamicNNDetector(BatchDetector):
+    """Batched causal detector (:class:`fdi_gym.detectors.BatchDetector`); its state, the
+    network's and the decision window's of every row, travels in ``predict``'s ``state``
+    (:data:`State`, SB3's recurrent style): ``state=None`` starts every row at rest, a given
+    state is never modified. ``observation`` may hold ``history`` samples; only the newest
+    (its last 5 entries) is used, the past comes from ``state``."""
+
+    n_signals = N_SIGNALS
 
     def __init__(self, weights_path: str | Path = PAPER_WEIGHTS,
                  min_exceed: int = DEFAULT_MIN_EXCEED) -> None:
@@ -105,54 +108,48 @@ class DynamicNNDetector:
         alarm = counts >= self.min_exceed
         return np.where(alarm, self.classify(r), 0).astype(np.int64)
 
-    # -- the policy interface -------------------------------------------------------------
-    def predict(
-        self,
-        observation: NDArray[np.floating],
-        state: State | None = None,
-        episode_start: NDArray[np.bool_] | None = None,
-        deterministic: bool = True,
-    ) -> tuple[NDArray[np.int64], State]:
-        """Decide the current step of every row.
-
-        Args:
-            observation: ``(n_envs, 5 * history)`` (or one ``(5 * history,)``); only the newest
-                sample (the last 5 entries) is used, the past comes from ``state``.
-            state: what the previous call returned, or None at the start (all rows new).
-            episode_start: bool ``(n_envs,)``; True rows start a new episode with this
-                observation (their network is reset to rest, their window emptied).
-            deterministic: ignored (the detector is deterministic).
-
-        Returns:
-            ``(actions, state)``: int64 actions ``(n_envs,)`` (a 0-d array for one 1-D
-            observation) and the new state; the input state is not modified.
-        """
-        current, single = newest_samples(observation, N_SIGNALS)
-        n = current.shape[0]
+    # -- the policy interface (fdi_gym.detectors.BatchDetector) ----------------------------
+    def resumes(self, state: State | None, n_rows: int) -> bool:
+        """Load ``state`` (a copy) into the detector; False (start every row) if it is None.
+        A state of another batch size raises ``ValueError``."""
         if state is None:
-            phi1, z1, phi2 = net.StepNet.rest(n)
-            u, window = np.zeros(n), np.zeros((n, WINDOW_STEPS), dtype=bool)
-        else:
-            if len(state) != 5:
-                raise ValueError(f"state must be the 5-tuple predict returned, got {len(state)}")
-            phi1, z1, phi2, u = (np.array(s, dtype=np.float64) for s in state[:4])
-            window = np.array(state[4], dtype=bool)
-            if (phi1.shape != (n, net.V1) or phi2.shape != (n, net.V2)
-                    or window.shape != (n, WINDOW_STEPS)):
-                raise ValueError(f"state does not match {n} observation row(s): got shapes "
-                                 f"{phi1.shape}, {phi2.shape}, {window.shape}")
-        start = episode_start_mask(episode_start, n)
-        if start is not None:
-            for s in (phi1, z1, phi2, u, window):
-                s[start] = 0
+            return False
+        if len(state) != 5:
+            raise ValueError(f"state must be the 5-tuple predict returned, got {len(state)}")
+        phi1, z1, phi2, u = (np.array(s, dtype=np.float64) for s in state[:4])
+        window = np.array(state[4], dtype=bool)
+        if (phi1.shape != (n_rows, net.V1) or phi2.shape != (n_rows, net.V2)
+                or window.shape != (n_rows, WINDOW_STEPS)):
+            raise ValueError(f"state does not match {n_rows} observation row(s): got shapes "
+                             f"{phi1.shape}, {phi2.shape}, {window.shape}")
+        self.row_state = (phi1, z1, phi2, u, window)
+        return True
+
+    def start_batch(self, n_rows: int) -> None:
+        phi1, z1, phi2 = net.StepNet.rest(n_rows)
+        self.row_state = (phi1, z1, phi2, np.zeros(n_rows),
+                      np.zeros((n_rows, WINDOW_STEPS), dtype=bool))
+
+    def reset_rows(self, rows: NDArray[np.intp]) -> None:
+        """An episode start puts the row's network at rest and empties its window."""
+        for s in self.row_state:
+            s[rows] = 0
+
+    def update(self, samples: NDArray[np.float64]) -> NDArray[np.int64]:
+        """The actions of the newest samples ``(n, 5)``; the state moves on by one step (new
+        arrays: the state returned last time stays as it was)."""
+        phi1, z1, phi2, u, window = self.row_state
         model, (phi1, z1, phi2) = self.net.step((phi1, z1, phi2), u)
-        r = current[:, TACHOMETER] - model * net.OUTPUT_SCALE_V
+        r = samples[:, TACHOMETER] - model * net.OUTPUT_SCALE_V
         window = np.concatenate([window[:, 1:], self.shaper.exceeds(r)[:, None]], axis=1)
         alarm = window.sum(axis=1) >= self.min_exceed
         actions = np.where(alarm, self.classify(r), 0).astype(np.int64)
         self.last_residuals = r
-        new_state = (phi1, z1, phi2, current[:, CONTROL] / net.INPUT_SCALE_V, window)
-        return (actions[0] if single else actions), new_state
+        self.row_state = (phi1, z1, phi2, samples[:, CONTROL] / net.INPUT_SCALE_V, window)
+        return actions
+
+    def next_state(self, state: State | None) -> State:
+        return self.row_state
 
 
 def make_detector(env_id: str, observation_space: Any, action_space: Any) -> DynamicNNDetector:

@@ -55,14 +55,11 @@ from numpy.typing import NDArray
 from safetensors import safe_open
 from safetensors.numpy import load_file
 
-from baselines.common.detector_io import (
-    check_factory_arguments,
-    episode_start_mask,
-    newest_samples,
-)
+from baselines.common.detector_io import check_factory_arguments
 from baselines.common.thresholds import ResidualThresholds
 from baselines.nnarx.data import LEVEL_INPUTS, controller_mode, level_columns
 from baselines.nnarx.model import NetShape, Scaler, forward_numpy
+from fdi_gym.detectors import BatchDetector
 from fdi_gym.faults.two_tanks import two_tanks_catalogue
 from fdi_gym.plants.two_tanks import TwoTanksPlant
 
@@ -112,8 +109,14 @@ def regressors_from_lags(lags: NDArray[np.float64],
     return np.concatenate([levels, actuators], axis=-1)
 
 
-class NNARXDetector:
-    """Batched causal detector; ``predict`` follows stable-baselines3's signature."""
+class NNARXDetector(BatchDetector):
+    """Batched causal detector (:class:`fdi_gym.detectors.BatchDetector`); its state, the last
+    :data:`N_LAGS` samples of every row, travels in ``predict``'s ``state`` (:data:`State`,
+    SB3's recurrent style): ``state=None`` starts every row, a given state is never modified.
+    ``observation`` may hold ``history`` samples; only the newest (its last 8 entries) is used,
+    the older ones come from ``state``."""
+
+    n_signals = N_SIGNALS
 
     def __init__(self, weights_path: str | Path = PAPER_WEIGHTS) -> None:
         tensors = load_file(str(weights_path))
@@ -206,55 +209,51 @@ class NNARXDetector:
         v3_previous = np.concatenate([[0.0], x[:-1, _V3_COLUMN]])
         return self.decide(self.residuals(x), v3_previous)
 
-    # -- the policy interface -------------------------------------------------------------
-    def predict(
-        self,
-        observation: NDArray[np.floating],
-        state: State | None = None,
-        episode_start: NDArray[np.bool_] | None = None,
-        deterministic: bool = True,
-    ) -> tuple[NDArray[np.int64], State]:
-        """Decide the current step of every row.
-
-        Args:
-            observation: ``(n_envs, 8 * history)`` (or one ``(8 * history,)``); only the newest
-                sample (the last 8 entries) is used, older ones come from ``state``.
-            state: what the previous call returned, or None at the start (all rows new).
-            episode_start: bool ``(n_envs,)``; True rows start a new episode with this
-                observation (their buffer is cleared first).
-            deterministic: ignored (the detector is deterministic).
-
-        Returns:
-            ``(actions, state)``: int64 actions ``(n_envs,)`` (a 0-d array for one 1-D
-            observation) and the new state; the input state is not modified.
-        """
-        current, single = newest_samples(observation, N_SIGNALS)
-        n = current.shape[0]
+    # -- the policy interface (fdi_gym.detectors.BatchDetector) ----------------------------
+    def resumes(self, state: State | None, n_rows: int) -> bool:
+        """Load ``state`` (a copy) into the detector; False (start every row) if it is None.
+        A state of another batch size raises ``ValueError``."""
         if state is None:
-            lags, seen = np.zeros((n, N_LAGS, N_SIGNALS)), np.zeros(n, dtype=np.int64)
-        else:
-            lags, seen = np.array(state[0], dtype=np.float64), np.array(state[1], dtype=np.int64)
-            if lags.shape != (n, N_LAGS, N_SIGNALS) or seen.shape != (n,):
-                raise ValueError(
-                    f"state does not match {n} observation row(s): expected shapes "
-                    f"({n}, {N_LAGS}, {N_SIGNALS}) and ({n},), got {lags.shape} and {seen.shape}"
-                )
-        start = episode_start_mask(episode_start, n)
-        if start is not None:
-            lags[start] = 0.0
-            seen[start] = 0
-        residuals = np.full((n, 2), np.nan)
+            return False
+        lags, seen = np.array(state[0], dtype=np.float64), np.array(state[1], dtype=np.int64)
+        if lags.shape != (n_rows, N_LAGS, N_SIGNALS) or seen.shape != (n_rows,):
+            raise ValueError(
+                f"state does not match {n_rows} observation row(s): expected shapes "
+                f"({n_rows}, {N_LAGS}, {N_SIGNALS}) and ({n_rows},), got {lags.shape} and "
+                f"{seen.shape}"
+            )
+        self.lags, self.seen = lags, seen
+        return True
+
+    def start_batch(self, n_rows: int) -> None:
+        self.lags = np.zeros((n_rows, N_LAGS, N_SIGNALS))
+        self.seen = np.zeros(n_rows, dtype=np.int64)
+
+    def reset_rows(self, rows: NDArray[np.intp]) -> None:
+        """An episode start clears the row's buffer."""
+        self.lags[rows] = 0.0
+        self.seen[rows] = 0
+
+    def update(self, samples: NDArray[np.float64]) -> NDArray[np.int64]:
+        """The actions of the newest samples ``(n, 8)``; the lags move on by one sample (new
+        arrays: the state returned last time stays as it was)."""
+        lags, seen = self.lags, self.seen
+        residuals = np.full((len(samples), 2), np.nan)
         ready = seen >= N_LAGS
         ready[ready] = self.lags_known(lags[ready])
         if ready.any():
             for tank, model in enumerate(self.models, start=1):
                 prediction = model.predict(regressors_from_lags(lags[ready],
                                                                 model.level_columns))
-                residuals[ready, tank - 1] = current[ready, tank - 1] - prediction
+                residuals[ready, tank - 1] = samples[ready, tank - 1] - prediction
         actions = self.decide(residuals, lags[:, -1, _V3_COLUMN])
-        new_lags = np.concatenate([lags[:, 1:], current[:, None]], axis=1)
+        self.lags = np.concatenate([lags[:, 1:], samples[:, None]], axis=1)
+        self.seen = seen + 1
         self.last_residuals = residuals
-        return (actions[0] if single else actions), (new_lags, seen + 1)
+        return actions
+
+    def next_state(self, state: State | None) -> State:
+        return self.lags, self.seen
 
 
 def make_detector(env_id: str, observation_space: Any, action_space: Any) -> NNARXDetector:

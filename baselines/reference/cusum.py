@@ -125,7 +125,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from baselines.common.detector_io import starting_rows
+from fdi_gym.detectors import BatchDetector
 from fdi_gym.plants.two_tanks import ACTUATORS, TwoTanksPlant
 
 SUPPORTED_ENVS = ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0")
@@ -141,8 +141,10 @@ FROZEN_STEPS = 3
 _P1, _P2, _V1, _V2, _V3, _V4 = (ACTUATORS.index(name) for name in ACTUATORS)
 
 
-class TwoTanksCusumDetector:
+class TwoTanksCusumDetector(BatchDetector):
     """Batched two-sided CUSUM on the one-step model residual (see the module docstring)."""
+
+    n_signals = 8  # level1, level2, P1, P2, V1, V2, V3, V4
 
     def __init__(self, class_ids: dict[str, int], drift_m: float = DRIFT_M,
                  threshold_m: float = THRESHOLD_M) -> None:
@@ -151,18 +153,16 @@ class TwoTanksCusumDetector:
         self.drift_m = float(drift_m)
         self.threshold_m = float(threshold_m)
         self._frozen_ids = np.array([class_ids["level1_frozen"], class_ids["level2_frozen"]])
-        self._batch = 0
 
-    def _reset(self, rows: np.ndarray, batch: int) -> None:
-        if batch != self._batch:
-            self._batch = batch
-            self.previous = np.zeros((batch, 8))
-            self.g_up = np.zeros((batch, 2))
-            self.g_down = np.zeros((batch, 2))
-            self.decision = np.zeros(batch, dtype=np.int64)
-            self.same_reading = np.zeros((batch, 2), dtype=np.int64)
-            self.started = np.zeros(batch, dtype=bool)
-            rows = np.arange(batch)
+    def start_batch(self, n_rows: int) -> None:
+        self.previous = np.zeros((n_rows, 8))
+        self.g_up = np.zeros((n_rows, 2))
+        self.g_down = np.zeros((n_rows, 2))
+        self.decision = np.zeros(n_rows, dtype=np.int64)
+        self.same_reading = np.zeros((n_rows, 2), dtype=np.int64)
+        self.started = np.zeros(n_rows, dtype=bool)
+
+    def reset_rows(self, rows: np.ndarray) -> None:
         self.g_up[rows] = 0.0
         self.g_down[rows] = 0.0
         self.decision[rows] = 0
@@ -190,19 +190,8 @@ class TwoTanksCusumDetector:
             return ids["P1_stuck_at_0"]
         return ids["V1_stuck_at_1"] if u[_V1] == 0 else ids["tank1_leak"]
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
-        """One decision per episode for a ``(n_episodes, 8)`` batch of observations."""
-        observation = np.asarray(observation, dtype=np.float64)
-        batch = observation.shape[0]
-        starting = starting_rows(episode_start, batch)
-        if batch != self._batch or len(starting):
-            self._reset(starting, batch)
+    def update(self, samples: np.ndarray) -> np.ndarray:
+        """One decision per episode for a ``(n_episodes, 8)`` batch of samples."""
         running = self.started.copy()
         if running.any():
             rows = np.flatnonzero(running)
@@ -213,10 +202,10 @@ class TwoTanksCusumDetector:
             # compiled integrator is not compiled again for another array layout.
             actuators = np.ascontiguousarray(previous[:, 2:])
             predicted = self.plant.integrate(np.ascontiguousarray(level), actuators, physical)
-            residual = observation[rows, :2] - predicted
+            residual = samples[rows, :2] - predicted
             self.g_up[rows] = np.maximum(0.0, self.g_up[rows] + residual - self.drift_m)
             self.g_down[rows] = np.maximum(0.0, self.g_down[rows] - residual - self.drift_m)
-            same = observation[rows, :2] == previous[:, :2]
+            same = samples[rows, :2] == previous[:, :2]
             self.same_reading[rows] = np.where(same, self.same_reading[rows] + 1, 0)
             # Undecided rows: a frozen sensor first (the lower index if both), then a CUSUM
             # crossing (rare: the Python-level isolation runs for those rows only).
@@ -228,9 +217,9 @@ class TwoTanksCusumDetector:
             peak = np.maximum(self.g_up[undecided].max(axis=1), self.g_down[undecided].max(axis=1))
             for row in undecided[~any_frozen & (peak > self.threshold_m)]:
                 self.decision[row] = self._isolate(int(row))
-        self.previous = observation.copy()
+        self.previous = samples.copy()
         self.started[:] = True
-        return self.decision.copy(), state
+        return self.decision
 
 
 # -- DC motor ---------------------------------------------------------------------------------
@@ -267,10 +256,6 @@ DC_TORQUE_THRESHOLD = 6.883
 #: Seeds of the calibration episodes (``gymnasium.utils.seeding.np_random(seed)``, as
 #: ``env.reset(seed=...)``): small integers, disjoint from the leaderboard's 63-bit split seeds.
 DC_CALIBRATION_SEEDS = range(1_000_000, 1_001_000)
-#: A fault whose speed-independent share of the residual (alpha) is below this fraction of
-#: its speed-dependent share (beta) is a tachometer fault (alpha = 0), else a torque fault
-#: (alpha = beta).
-DC_TACHOMETER_SHARE = 0.5
 #: Prior relative standard deviations of the model's four coefficients around their nominal
 #: physical values (the env's documented tolerance bands): what the fit falls back on when the
 #: commissioning data do not excite a coefficient (no load step, no set-point change). The
@@ -281,9 +266,11 @@ DC_PRIOR_RELATIVE_STD = (0.5, 0.05, 0.5, 0.05)
 
 
 
-class DCMotorCusumDetector:
+class DCMotorCusumDetector(BatchDetector):
     """Batched CUSUMs on the DC motor's torque balance, fitted to each episode's own
     commissioning data (see the module docstring)."""
+
+    n_signals = 5  # DC motor signals of one sample (fdi_gym.plants.dc_motor)
 
     def __init__(
         self,
@@ -313,29 +300,27 @@ class DCMotorCusumDetector:
         self.jump_noise_rad_s = (math.sqrt(2.0) * p.tachometer_noise_std_v
                                  / self.tachometer_v_per_rad_s)
         self.prior_std = self.prior * np.array(DC_PRIOR_RELATIVE_STD)
-        self._batch = 0
 
-    def _reset(self, rows: np.ndarray, batch: int) -> None:
-        if batch != self._batch:
-            self._batch = batch
-            self.previous = np.zeros((batch, 5))
-            self.step = np.zeros(batch, dtype=np.int64)
-            # Sums over the current block: commanded current, brake, speed, dropouts; the
-            # speed at the block's start.
-            self.block = np.zeros((batch, 4))
-            self.block_start_speed = np.zeros(batch)
-            self.gram = np.zeros((batch, 4, 4))
-            self.moment = np.zeros((batch, 4))
-            self.target_energy = np.zeros(batch)
-            self.theta = np.tile(self.prior, (batch, 1))
-            self.covariance = np.zeros((batch, 4, 4))
-            self.sigma_e = np.ones(batch)
-            self.g = np.zeros((batch, 2))
-            self.jump = np.zeros(batch)  # largest relative tachometer jump since the change
-            self.learnt = np.zeros(batch, dtype=np.int64)
-            self.sums = np.zeros((batch, 2))  # e y_model, y_model^2 since the change
-            self.decision = np.zeros(batch, dtype=np.int64)
-            rows = np.arange(batch)
+    def start_batch(self, n_rows: int) -> None:
+        self.previous = np.zeros((n_rows, 5))
+        self.step = np.zeros(n_rows, dtype=np.int64)
+        # Sums over the current block: commanded current, brake, speed, dropouts; the
+        # speed at the block's start.
+        self.block = np.zeros((n_rows, 4))
+        self.block_start_speed = np.zeros(n_rows)
+        self.gram = np.zeros((n_rows, 4, 4))
+        self.moment = np.zeros((n_rows, 4))
+        self.target_energy = np.zeros(n_rows)
+        self.theta = np.tile(self.prior, (n_rows, 1))
+        self.covariance = np.zeros((n_rows, 4, 4))
+        self.sigma_e = np.ones(n_rows)
+        self.g = np.zeros((n_rows, 2))
+        self.jump = np.zeros(n_rows)  # largest relative tachometer jump since the change
+        self.learnt = np.zeros(n_rows, dtype=np.int64)
+        self.sums = np.zeros((n_rows, 2))  # e y_model, y_model^2 since the change
+        self.decision = np.zeros(n_rows, dtype=np.int64)
+
+    def reset_rows(self, rows: np.ndarray) -> None:
         for array in (self.step, self.block, self.block_start_speed, self.gram, self.moment,
                       self.target_energy, self.g, self.jump, self.learnt, self.sums, self.decision):
             array[rows] = 0
@@ -397,33 +382,16 @@ class DCMotorCusumDetector:
             return self.class_ids["torque_constant_drift"]
         return self._nearest(self.torque_bands, change)
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
-        """One decision per episode for a ``(n_episodes, 5)`` batch of observations."""
-        observation = np.asarray(observation, dtype=np.float64)
-        batch = observation.shape[0]
-        starting = starting_rows(episode_start, batch)
-        if batch != self._batch or len(starting):
-            self._reset(starting, batch)
-        self._update(observation)
-        self.previous = observation.copy()
-        self.step += 1
-        return self.decision.copy(), state
-
-    def _update(self, observation: np.ndarray) -> None:
+    def update(self, samples: np.ndarray) -> np.ndarray:
+        """One decision per episode for a ``(n_episodes, 5)`` batch of samples."""
         step = self.step
-        speed = observation[:, 2] / self.tachometer_v_per_rad_s
+        speed = samples[:, 2] / self.tachometer_v_per_rad_s
         monitoring = step > DC_CALIBRATION_END
         # A tachometer reading of exactly 0 V (noise never gives it) is the dropout.
-        undecided = np.flatnonzero(monitoring & (self.decision == 0) & (observation[:, 2] == 0.0))
+        undecided = np.flatnonzero(monitoring & (self.decision == 0) & (samples[:, 2] == 0.0))
         self.decision[undecided] = self.class_ids["tachometer_dropout"]
         # Tachometer jumps, every sample once the model is fitted.
-        watching = np.flatnonzero(monitoring & (observation[:, 2] != 0.0)
+        watching = np.flatnonzero(monitoring & (samples[:, 2] != 0.0)
                                   & (self.previous[:, 2] != 0.0))
         if len(watching):
             theta = self.theta[watching]
@@ -442,7 +410,7 @@ class DCMotorCusumDetector:
         self.block[counting] += np.stack([
             self.amplifier_a_per_v * self.previous[counting, 4], self.previous[counting, 1],
             self.previous[counting, 2] / self.tachometer_v_per_rad_s,
-            (observation[counting, 2] == 0.0) | (self.previous[counting, 2] == 0.0)], axis=1)
+            (samples[counting, 2] == 0.0) | (self.previous[counting, 2] == 0.0)], axis=1)
         ending = np.flatnonzero(counting & ((step - DC_WARMUP_STEPS) % DC_BLOCK_STEPS == 0))
         starting = np.flatnonzero(step == DC_WARMUP_STEPS)
         self.block_start_speed[starting] = speed[starting]
@@ -453,6 +421,9 @@ class DCMotorCusumDetector:
         fitting = np.flatnonzero(step == DC_CALIBRATION_END)
         if len(fitting):
             self._fit(fitting)
+        self.previous = samples.copy()
+        self.step += 1
+        return self.decision
 
     def _end_blocks(self, rows: np.ndarray, speed_end: np.ndarray) -> None:
         phi, y, clean = self._block_features(rows, speed_end)
@@ -496,12 +467,11 @@ class DCMotorCusumDetector:
         # learnt. Refit every DC_REFIT_BLOCKS such blocks.
         learn = ok[quiet & ~(self.g[ok] > 0).any(axis=1)]
         if len(learn):
-            learnt = watching.nonzero()[0][np.isin(ok, learn)]
-            self.gram[learn] += phi[np.isin(ok, learn), :, None] * phi[np.isin(ok, learn), None, :]
-            self.moment[learn] += phi[np.isin(ok, learn)] * y[np.isin(ok, learn), None]
-            self.target_energy[learn] += y[np.isin(ok, learn)] ** 2
+            kept = np.isin(ok, learn)
+            self.gram[learn] += phi[kept, :, None] * phi[kept, None, :]
+            self.moment[learn] += phi[kept] * y[kept, None]
+            self.target_energy[learn] += y[kept] ** 2
             self.learnt[learn] += 1
-            del learnt
             refit = learn[self.learnt[learn] % DC_REFIT_BLOCKS == 0]
             if len(refit):
                 self._fit(refit)

@@ -71,7 +71,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.common.detector_io import starting_rows
+from fdi_gym.detectors import BatchDetector
 
 #: The env this detector serves.
 ENV_ID = "ThreeTanks-Fault-v0"
@@ -131,9 +131,11 @@ class Signature:
     sensor: int = 0
 
 
-class ThreeTanksCusumDetector:
+class ThreeTanksCusumDetector(BatchDetector):
     """Batched two-sided CUSUM on the commissioned one-step flow residuals (see the module
     docstring)."""
+
+    n_signals = 5  # level1, level2, level3, pump 1, pump 2
 
     def __init__(self, class_ids: dict[str, int], thresholds_m: tuple[float, float, float]
                  = THRESHOLDS_M, drift_m: float = DRIFT_M) -> None:
@@ -155,7 +157,6 @@ class ThreeTanksCusumDetector:
         self.tank_height_m = self.plant.parameters.tank_height_m
         self.signatures = self._signatures()
         self._frozen_ids = np.array([class_ids[f"level{i}_frozen"] for i in (1, 2, 3)])
-        self._batch = 0
 
     # -- the signatures, from the plant equations ---------------------------------------------
     def _signatures(self) -> list[Signature]:
@@ -203,53 +204,40 @@ class ThreeTanksCusumDetector:
             self._nominal_rows[len(levels)] = physical
         return self.plant.integrate(levels, np.ascontiguousarray(commands), physical)
 
-    # -- per-row state ------------------------------------------------------------------------
-    def _reset(self, rows: np.ndarray, batch: int) -> None:
-        if batch != self._batch:
-            self._batch = batch
-            self.previous = np.zeros((batch, 5))
-            self.steps = np.zeros(batch, dtype=np.int64)
-            self.residual_sum = np.zeros((batch, 3))
-            self.residual_count = np.zeros(batch)
-            self.offset = np.zeros((batch, 3))
-            self.z = np.zeros((batch, 3))
-            self.history = np.zeros((batch, HISTORY_STEPS, 3))
-            self.monitored = np.zeros(batch, dtype=np.int64)
-            self.g_up = np.zeros((batch, 3))
-            self.g_down = np.zeros((batch, 3))
-            self.same_reading = np.zeros((batch, 3), dtype=np.int64)
-            self.alarm_step = np.full(batch, -1, dtype=np.int64)
-            self.frozen = np.zeros(batch, dtype=bool)
-            self.decision = np.zeros(batch, dtype=np.int64)
-            rows = np.arange(batch)
+    # -- per-row state (fdi_gym.detectors.BatchDetector) --------------------------------------
+    def start_batch(self, n_rows: int) -> None:
+        self.previous = np.zeros((n_rows, 5))
+        self.steps = np.zeros(n_rows, dtype=np.int64)
+        self.residual_sum = np.zeros((n_rows, 3))
+        self.residual_count = np.zeros(n_rows)
+        self.offset = np.zeros((n_rows, 3))
+        self.z = np.zeros((n_rows, 3))
+        self.history = np.zeros((n_rows, HISTORY_STEPS, 3))
+        self.monitored = np.zeros(n_rows, dtype=np.int64)
+        self.g_up = np.zeros((n_rows, 3))
+        self.g_down = np.zeros((n_rows, 3))
+        self.same_reading = np.zeros((n_rows, 3), dtype=np.int64)
+        self.alarm_step = np.full(n_rows, -1, dtype=np.int64)
+        self.frozen = np.zeros(n_rows, dtype=bool)
+        self.decision = np.zeros(n_rows, dtype=np.int64)
+
+    def reset_rows(self, rows: np.ndarray) -> None:
         for array in (self.steps, self.residual_sum, self.residual_count, self.offset, self.z,
                       self.monitored, self.g_up, self.g_down, self.same_reading, self.decision):
             array[rows] = 0
         self.alarm_step[rows] = -1
         self.frozen[rows] = False
 
-    # -- the protocol -------------------------------------------------------------------------
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
-        """One decision per episode for a ``(n_episodes, 5)`` batch of observations."""
-        observation = np.asarray(observation, dtype=np.float64)
-        batch = observation.shape[0]
-        starting = starting_rows(episode_start, batch)
-        if batch != self._batch or len(starting):
-            self._reset(starting, batch)
+    def update(self, samples: np.ndarray) -> np.ndarray:
+        """One decision per episode for a ``(n_episodes, 5)`` batch of samples."""
         rows = np.flatnonzero(self.steps >= 1)
         if len(rows):
-            self._update(rows, observation[rows])
-        self.previous = observation.copy()
+            self._advance(rows, samples[rows])
+        self.previous = samples.copy()
         self.steps += 1
-        return self.decision.copy(), state
+        return self.decision
 
-    def _update(self, rows: np.ndarray, observation: np.ndarray) -> None:
+    def _advance(self, rows: np.ndarray, observation: np.ndarray) -> None:
         previous = self.previous[rows]
         residual = observation[:, :3] - self._predict(previous[:, :3], previous[:, 3:5])
         step = self.steps[rows]

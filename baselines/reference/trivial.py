@@ -1,19 +1,19 @@
 """Trivial reference detectors: they ignore their observations.
 
 ``always_alarm`` declares fault class 1 at every step; ``never_alarm`` never alarms. Both are
-stateless and implement the SB3 ``predict`` signature, so they double as the smallest complete
-examples of the leaderboard's detector protocol.
+stateless :class:`fdi_gym.detectors.BatchDetector` subclasses, so they double as the smallest
+complete examples of the leaderboard's detector protocol (:class:`fdi_gym.detectors.Detector`).
 """
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from gymnasium import spaces
 
+from fdi_gym.detectors import BatchDetector
 
-class ConstantDetector:
+
+class ConstantDetector(BatchDetector):
     """Answers ``action`` for every episode at every step."""
 
     def __init__(self, action: int, action_space: spaces.Discrete) -> None:
@@ -21,15 +21,12 @@ class ConstantDetector:
             raise ValueError(f"action {action} outside 0..{int(action_space.n) - 1}")
         self.action = int(action)
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
+    def reset_rows(self, rows: np.ndarray) -> None:
+        """Stateless: nothing to forget."""
+
+    def update(self, samples: np.ndarray) -> np.ndarray:
         """``(n_episodes,)`` int64 actions for a ``(n_episodes, obs_dim)`` batch."""
-        return np.full(len(observation), self.action, dtype=np.int64), state
+        return np.full(len(samples), self.action, dtype=np.int64)
 
 
 def always_alarm(*, env_id: str, observation_space: spaces.Space,

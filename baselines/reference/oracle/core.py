@@ -55,6 +55,8 @@ from typing import Any
 
 import numpy as np
 
+from fdi_gym.detectors import BatchDetector
+
 __all__ = ["FaultMode", "GLRBankDetector", "PlantModel"]
 
 
@@ -147,13 +149,13 @@ class PlantModel(ABC):
         """Class ids ``(B,)`` decided by exact rules at this step (0 = none)."""
 
 
-class GLRBankDetector:
+class GLRBankDetector(BatchDetector):
     """The oracle detector of one env: an EKF and a GLR bank per episode row (see the module
-    docstring), with the SB3 ``predict`` interface.
+    docstring), a :class:`fdi_gym.detectors.BatchDetector` whose rows run in lockstep: every
+    row starts together (as the leaderboard's evaluator runs them); a row starting alone
+    raises ``ValueError``.
 
     Args:
-        models: a callable ``batch -> PlantModel`` is not needed: the model is built per batch
-            by the factory from the rows' true parameters.
         model: the plant model of the rows (its parameters are the episodes' own).
         threshold: alarm when the GLR statistic ``G`` (2 log LR - BIC penalty) reaches it.
         first_alarm_step: no alarm before this step (the benchmark zone's start).
@@ -196,17 +198,22 @@ class GLRBankDetector:
                                    for m in modes])
         self.band_class = np.array([[m.bands[min(j, len(m.bands) - 1)][0] for j in range(width)]
                                     for m in modes], dtype=np.int64)
-        self.batch = 0
         self.history: dict[str, list[np.ndarray]] = {"statistic": [], "class": []}
 
-    # -- state ----------------------------------------------------------------------------
-    def _reset(self, batch: int) -> None:
-        n, p, m, t = self.model.n_state, self.model.n_reading, self.n_modes, self.n_slots
-        self.batch = batch
+    # -- state (fdi_gym.detectors.BatchDetector) -------------------------------------------
+    def reset_rows(self, rows: np.ndarray) -> None:
+        """Every row starts afresh (the model's rows are the batch's episodes); the filter
+        starts from the first observation, in :meth:`update`."""
+        if len(rows) != self.n_rows:
+            raise ValueError("the oracle runs rows in lockstep: every row starts at step 0 "
+                             "together (as the leaderboard's evaluator runs them)")
+        n, m, t = self.model.n_state, self.n_modes, self.n_slots
+        batch = len(rows)
         self.step = np.zeros(batch, dtype=np.int64)
         self.tick = 0
         self.x = np.zeros((batch, n))
         self.P = np.zeros((batch, n, n))
+        self.filtering = False  # the filter starts from the first observation
         self.phi = np.zeros((batch, n, m, t))
         self.tau = np.full((batch, t), -1, dtype=np.int64)
         self.a = np.zeros((batch, m, t))
@@ -218,7 +225,6 @@ class GLRBankDetector:
         self.pending = None  # (A, K, rho, state directions) of the last step, for phi
         self.previous: np.ndarray | None = None
         self.memory: dict[str, Any] = {}
-        del p
 
     def _profile(self, step: np.ndarray) -> np.ndarray:
         """``(B, M, T)``: each mode's profile at ``step`` for each slot, 0 where inactive."""
@@ -228,28 +234,18 @@ class GLRBankDetector:
         value = np.where(ramp > 0, elapsed / np.where(ramp > 0, ramp, 1.0), 1.0)
         return np.where(active, value, 0.0)
 
-    # -- the SB3 interface -------------------------------------------------------------------
-    def predict(self, observation: np.ndarray, state: Any = None,
-                episode_start: np.ndarray | None = None, deterministic: bool = True
-                ) -> tuple[np.ndarray, Any]:
-        """One decision per episode for a ``(B, n_obs)`` batch (all rows start together)."""
-        obs = np.asarray(observation, dtype=np.float64)
-        batch = obs.shape[0]
-        starting = (np.ones(batch, bool) if episode_start is None
-                    else np.asarray(episode_start, dtype=bool))
-        if batch != self.batch or starting.all():
-            self._reset(batch)
-            self.x, self.P = self.model.start(obs)
-        elif starting.any():
-            raise ValueError("the oracle runs rows in lockstep: every row starts at step 0 "
-                             "together (as the leaderboard's evaluator runs them)")
-        self._update(obs)
-        self.previous = obs.copy()
+    def update(self, samples: np.ndarray) -> np.ndarray:
+        """One decision per episode for a ``(B, n_obs)`` batch."""
+        if not self.filtering:
+            self.x, self.P = self.model.start(samples)
+            self.filtering = True
+        self._advance(samples)
+        self.previous = samples.copy()
         self.step += 1
         self.tick += 1
-        return self.decision.copy(), state
+        return self.decision
 
-    def _update(self, obs: np.ndarray) -> None:
+    def _advance(self, obs: np.ndarray) -> None:
         model = self.model
         step = self.step
         b, n, m, t = self.phi.shape

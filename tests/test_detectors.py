@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import textwrap
 
 import gymnasium as gym
 import numpy as np
@@ -226,3 +227,24 @@ def test_a_reference_row_restarted_alone_decides_as_a_fresh_detector() -> None:
     np.testing.assert_array_equal(both[:, 0], alone[0])
     np.testing.assert_array_equal(both[switch:, 1], alone[1][:steps - switch])
     assert (alone[0] != 0).any() and (alone[1][:steps - switch] != 0).any()  # alarms compared
+
+
+def test_the_protocols_example_detector_runs_as_documented() -> None:
+    # The example in Detector's docstring is the one a new detector starts from: run it.
+    doc = Detector.__doc__ or ""
+    code = doc.split("```python\n")[2].split("```")[0]
+    namespace: dict = {}
+    exec(compile(textwrap.dedent(code), "example", "exec"), namespace)
+    env = gym.make("TwoTanks-Fault-v1").unwrapped
+    detector = namespace["factory"](env_id="TwoTanks-Fault-v1",
+                                    observation_space=env.observation_space,
+                                    action_space=env.action_space)
+    assert isinstance(detector, Detector) and isinstance(detector, BatchDetector)
+    calm, negative = np.full((3, 8), 0.5, np.float32), np.full((3, 8), 0.5, np.float32)
+    negative[1, 0] = -0.01
+    steps = [(calm, [True] * 3, [0, 0, 0]), (negative, [False] * 3, [0, 1, 0]),
+             (calm, [False] * 3, [0, 1, 0]),  # held
+             (calm, [False, True, False], [0, 0, 0])]  # forgotten at its episode's start
+    for observation, start, expected in steps:
+        actions, _ = detector.predict(observation, episode_start=np.array(start))
+        np.testing.assert_array_equal(actions, expected)

@@ -5,7 +5,8 @@
 * :mod:`baselines.common.pruning`: Optimal Brain Surgeon pruning on the Gauss-Newton Hessian.
 * :mod:`baselines.common.windowing`: lagged regressors (NNARX inputs) and sliding windows.
 * :mod:`baselines.common.thresholds`: thresholds from a fault-free residual distribution.
-* :mod:`baselines.common.detector_io`: input checks of a batched detector's ``predict``.
+* :mod:`baselines.common.detector_io`: a leaderboard factory's argument checks, and the input
+  checks of a batched ``predict`` (re-exported from :mod:`fdi_gym.detectors.batch`).
 * :mod:`baselines.common.determinism`: single-threaded, deterministic torch for reproducible
   weight files.
 

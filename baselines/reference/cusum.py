@@ -503,27 +503,12 @@ def dc_motor_peaks(seeds: range | list[int], batch: int = 500,
     (``(n, 2)``: more current than the model needs, less), on the float32 observations a
     detector receives. A threshold above a peak raises no alarm there."""
     import gymnasium as gym
-    from gymnasium.utils.seeding import np_random
 
-    from fdi_gym.simulation import BatchSimulation
+    from baselines.reference.calibration import fault_free_peaks
 
-    seeds = list(seeds)
-    detector = dc_motor_detector(np.inf)
     env = gym.make(env_id).unwrapped
-    peaks = []
-    for first in range(0, len(seeds), batch):
-        chunk = seeds[first:first + batch]
-        sim = BatchSimulation(env.plant_spec, len(chunk), env.plant, env.catalogue)
-        rngs = [np_random(seed)[0] for seed in chunk]
-        sim.reset_rows(np.arange(len(chunk)), rngs,
-                       [env.catalogue.scenario("nominal")] * len(chunk))
-        peak = np.zeros((len(chunk), 2))
-        for step in range(env.episode_steps):
-            observation = sim.tick().astype(np.float32)
-            detector.predict(observation, episode_start=np.full(len(chunk), step == 0))
-            peak = np.maximum(peak, detector.g)
-        peaks.append(peak)
-    return np.concatenate(peaks)
+    return fault_free_peaks(dc_motor_detector(np.inf), env.plant_spec, env.plant, seeds,
+                            lambda detector: detector.g, batch, env.catalogue)
 
 
 def calibrate_dc_motor(seeds: range | list[int] = DC_CALIBRATION_SEEDS,
@@ -533,6 +518,17 @@ def calibrate_dc_motor(seeds: range | list[int] = DC_CALIBRATION_SEEDS,
     share the larger."""
     peaks = dc_motor_peaks(seeds)
     return float(np.quantile(peaks, 1.0 - false_alarm_rate / 2, axis=0).max())
+
+
+def check_spaces(observation_space: spaces.Box, action_space: spaces.Discrete, n_signals: int,
+                 n_classes: int) -> None:
+    """The CUSUM factories' checks: observations of one sample of the env's ``n_signals``
+    (``history=1``), the catalogue's ``n_classes`` actions; a mismatch raises ValueError."""
+    if tuple(observation_space.shape or ()) != (n_signals,):
+        raise ValueError(f"the CUSUM reference needs the {n_signals} signals of one sample "
+                         f"(history=1), got observation shape {observation_space.shape}")
+    if int(action_space.n) != n_classes:
+        raise ValueError(f"expected Discrete({n_classes}) actions, got {action_space}")
 
 
 def cusum(*, env_id: str, observation_space: spaces.Box,
@@ -549,22 +545,13 @@ def cusum(*, env_id: str, observation_space: spaces.Box,
 
         return three_tanks_factory(observation_space, action_space)
     if env_id == "DCMotor-Fault-v1":
-        if observation_space.shape != (5,):
-            raise ValueError(f"the CUSUM reference needs the 5 signals of one sample "
-                             f"(history=1), got observation shape {observation_space.shape}")
         detector = dc_motor_detector()
-        if int(action_space.n) != len(detector.class_ids):
-            raise ValueError(f"expected Discrete({len(detector.class_ids)}) actions, got "
-                             f"{action_space}")
+        check_spaces(observation_space, action_space, 5, len(detector.class_ids))
         return detector
-    if observation_space.shape != (8,):
-        raise ValueError(f"the CUSUM reference needs the 8 signals of one sample (history=1), "
-                         f"got observation shape {observation_space.shape}")
     from fdi_gym.faults.two_tanks import two_tanks_catalogue
 
     names = two_tanks_catalogue(TwoTanksPlant()).class_names
-    if int(action_space.n) != len(names):
-        raise ValueError(f"expected Discrete({len(names)}) actions, got {action_space}")
+    check_spaces(observation_space, action_space, 8, len(names))
     detector = TwoTanksCusumDetector({name: i for i, name in enumerate(names)}, drift_m,
                                      threshold_m)
     # Warm up here, inside the load time limit: the plant's integrator may be compiled (numba)

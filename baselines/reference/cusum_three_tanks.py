@@ -394,13 +394,10 @@ def three_tanks_factory(observation_space: Any, action_space: Any) -> ThreeTanks
     """The detector for the leaderboard (through :func:`baselines.reference.cusum.cusum`):
     checks the spaces (one sample of the five signals, the catalogue's classes) and warms up
     the compiled integrator inside the load time limit."""
-    if tuple(observation_space.shape) != (5,):
-        raise ValueError(f"the CUSUM reference needs the 5 signals of one sample (history=1), "
-                         f"got observation shape {observation_space.shape}")
+    from baselines.reference.cusum import check_spaces
+
     detector = three_tanks_detector()
-    if int(action_space.n) != len(detector.class_ids):
-        raise ValueError(f"expected Discrete({len(detector.class_ids)}) actions, got "
-                         f"{action_space}")
+    check_spaces(observation_space, action_space, 5, len(detector.class_ids))
     detector.predict(np.zeros((1, 5), dtype=np.float32), episode_start=np.array([True]))
     detector.predict(np.zeros((1, 5), dtype=np.float32), episode_start=np.array([False]))
     detector.change_fit(np.random.default_rng(0).normal(size=(4 * SEGMENT_MIN_STEPS, 3)))
@@ -412,28 +409,12 @@ def cusum_peaks(seeds: range | list[int], batch: int = 500,
     """Per fault-free episode of ``seeds``, the peak over the monitored steps of each
     one-sided CUSUM (``(n, 6)``: up then down, tanks 1-3), on the float32 observations a
     detector receives. Thresholds above a peak raise no alarm in that episode."""
-    from gymnasium.utils.seeding import np_random
-
     import fdi_gym
-    from fdi_gym.simulation import BatchSimulation
+    from baselines.reference.calibration import fault_free_peaks
 
-    seeds = list(seeds)
     detector = three_tanks_detector((np.inf,) * 3, drift_m)
-    spec = fdi_gym.SPECS[ENV_ID]
-    peaks = []
-    for first in range(0, len(seeds), batch):
-        chunk = seeds[first:first + batch]
-        sim = BatchSimulation(spec, len(chunk), detector.plant)
-        rngs = [np_random(seed)[0] for seed in chunk]
-        sim.reset_rows(np.arange(len(chunk)), rngs,
-                       [sim.catalogue.scenario("nominal")] * len(chunk))
-        peak = np.zeros((len(chunk), 6))
-        for step in range(spec.episode_steps):
-            observation = sim.tick().astype(np.float32)
-            detector.predict(observation, episode_start=np.full(len(chunk), step == 0))
-            peak = np.maximum(peak, np.hstack([detector.g_up, detector.g_down]))
-        peaks.append(peak)
-    return np.concatenate(peaks)
+    return fault_free_peaks(detector, fdi_gym.SPECS[ENV_ID], detector.plant, seeds,
+                            lambda d: np.hstack([d.g_up, d.g_down]), batch)
 
 
 def calibrate(seeds: range | list[int] = CALIBRATION_SEEDS,

@@ -4,7 +4,7 @@ and the rows' resets (:class:`BatchDetector`), so a detector writes only its own
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -59,7 +59,7 @@ class BatchDetector(ABC):
 
     ## What a subclass supplies
 
-    - ``n_signals`` (class attribute): the signals of one sample. An observation of
+    - ``n_signals`` (a class or instance attribute): the signals of one sample. An observation of
       ``history`` samples is cut to its newest; ``None`` takes each row whole.
     - ``start_batch(n_rows)`` (optional): a batch of a new size (the first call, or another
       number of rows) starts; allocate the per-row arrays. Every row is then reset.
@@ -82,7 +82,7 @@ class BatchDetector(ABC):
 
     #: Signals of one sample (the observation's newest ``n_signals`` entries are one sample);
     #: ``None``: the observation's rows as they are.
-    n_signals: ClassVar[int | None] = None
+    n_signals: int | None = None
     #: Rows of the current batch (``None`` before the first call).
     n_rows: int | None = None
 

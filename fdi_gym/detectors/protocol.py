@@ -28,9 +28,12 @@ class Detector(Protocol):
     decisions of step ``k``: a detector is causal by construction.
 
     - ``observation``: float32 ``(n, obs_dim)``, step ``k`` of every episode as the env returns
-      it. With ``history=1`` (the leaderboard's) that is one sample of the env's signals: two
-      tanks, the two level readings (m) then the six commanded actuator signals (0 or 1); DC
-      motor, its 5 signals (V); three tanks, the 3 levels (m) then the 2 pump commands.
+      it. With ``history=1`` (the leaderboard's) that is one sample of the signals the env's
+      ``plant.observation_names`` lists, units in the names: two tanks ``level1_m``,
+      ``level2_m`` and the commanded actuators ``P1 P2 V1 V2 V3 V4`` (0 or 1); DC motor
+      ``motor_current_A generator_current_A tachometer_V speed_reference_rpm
+      control_signal_V``; three tanks ``level1_m level2_m level3_m pump1_flow_m3_s
+      pump2_flow_m3_s``. With ``history=H`` the last ``H`` samples, oldest first.
     - ``state``: what the previous call returned (None at the first call). SB3's recurrent
       policies carry their hidden state here; a detector may instead keep its state in itself
       and return None.

@@ -1,6 +1,7 @@
 """SHA-256 of every reference detector's actions, for refactors that must not change a decision.
 
-    python scripts/detector_action_hashes.py                  # every reference, its envs
+    python scripts/detector_action_hashes.py                  # every numpy reference, its envs
+    python scripts/detector_action_hashes.py --sb3            # and the SB3 rows (torch)
     python scripts/detector_action_hashes.py --only cusum-residual --episodes 8
 
 Two paths per (reference row, env), each printed as one hash:

@@ -56,6 +56,8 @@ SPEC = PlantSpec(
     },
     step=compiled_step,
     refill=compiled_refill,
+    # Measured per class, docs/class_windows.md (python -m baselines.reference.oracle.windows).
+    class_windows={"torque_constant_drift": 500},
     source="Patan et al. 2007",
     docs=EnvDocs(
         description="""\

@@ -59,6 +59,8 @@ SPEC = PlantSpec(
     },
     step=compiled_step,
     refill=compiled_refill,
+    # Measured per class, docs/class_windows.md (python -m baselines.reference.oracle.windows).
+    class_windows={"V4_stuck_at_1": 1000, "level1_drift": 1400, "level2_drift": 1400},
     source="Messai et al. 2005",
     docs=EnvDocs(
         description="""\

@@ -13,8 +13,11 @@ on ``N`` episodes of the class, drawn like the official splits' but on seeds of 
 calibration), and scores its isolation credit ``I`` for every window of a ladder ``W, 2W,
 ...`` up to the longest window that fits the zone after the last onset. A class keeps ``W``
 when the oracle earns ``mean I >= 0.5`` with it; else it gets the shortest window of the
-ladder that reaches 0.5; where none does, the longest, and the class is marked *unearnable*
-with the credit measured. The oracle's decisions do not depend on the window (it alarms once
+ladder that reaches 0.5; where none does, the class is marked *unearnable* with the credit
+measured: with the longest window when that raises its credit by at least
+:data:`SLOW_GAIN` over ``W`` (a slow fault: the information accumulates, the window lets it),
+else with ``W`` (the class is confused with another, which no window cures). The oracle's
+decisions do not depend on the window (it alarms once
 its statistic crosses its threshold, whatever the score), so one run per class serves every
 window.
 
@@ -44,6 +47,9 @@ from fdi_gym.simulation import BatchSimulation
 
 #: The oracle's mean isolation credit a class's window must reach.
 EARNABLE_CREDIT = 0.5
+#: The gain of the oracle's credit from ``W`` to the longest window that makes an unearnable
+#: class a slow one (it gets the longest window; otherwise it keeps ``W``).
+SLOW_GAIN = 0.1
 #: Episodes per class (the default of ``--per-class``).
 PER_CLASS = 24
 REPO_ROOT = Path(__file__).resolve().parents[3]
@@ -97,17 +103,25 @@ def study(env_id: str, per_class: int) -> dict[str, Any]:
     rows = []
     for c in range(1, n + 1):
         mean = credit[:, classes == c].mean(axis=1)
-        reached = [w for w, value in zip(windows, mean, strict=True)
-                   if value >= EARNABLE_CREDIT]
-        rows.append({"class_id": c, "class": catalogue.class_names[c],
-                     "credit": {str(w): round(float(v), 4) for w, v in zip(windows, mean,
-                                                                          strict=True)},
-                     "window_steps": reached[0] if reached else windows[-1],
-                     "earnable": bool(reached)})
+        row = {"class_id": c, "class": catalogue.class_names[c],
+               "credit": {str(w): round(float(v), 4) for w, v in zip(windows, mean,
+                                                                    strict=True)}}
+        rows.append(row | choose(row["credit"]))
     return {"env_id": env_id, "detection_window_steps": windows[0], "ladder": windows,
             "episodes_per_class": per_class, "earnable_credit": EARNABLE_CREDIT,
             "oracle_threshold": SETTINGS[env_id][1], "classes": rows,
             "wall_s": round(time.perf_counter() - started, 1)}
+
+
+def choose(credit: dict[str, float]) -> dict[str, Any]:
+    """``{"window_steps", "earnable"}`` of a class from the oracle's mean credit per candidate
+    window (``{str(steps): credit}``, shortest first; see the module docstring)."""
+    windows = [int(w) for w in credit]
+    reached = [w for w in windows if credit[str(w)] >= EARNABLE_CREDIT]
+    if reached:
+        return {"window_steps": reached[0], "earnable": True}
+    slow = credit[str(windows[-1])] - credit[str(windows[0])] >= SLOW_GAIN
+    return {"window_steps": windows[-1] if slow else windows[0], "earnable": False}
 
 
 def class_windows(result: dict[str, Any]) -> dict[str, int]:
@@ -155,10 +169,21 @@ def main(argv: list[str] | None = None) -> int:
                         help="write the results as JSON here (e.g. docs/class_windows.json)")
     parser.add_argument("--markdown", type=Path, default=None,
                         help="write the table here (e.g. docs/class_windows.md)")
+    parser.add_argument("--from-json", type=Path, default=None,
+                        help="choose the windows again from the credits of an earlier run's "
+                             "JSON instead of running the oracle (the choice is a function of "
+                             "them)")
     args = parser.parse_args(argv)
     results = []
+    if args.from_json:
+        earlier = json.loads(args.from_json.read_text())
+        for result in earlier:
+            result["classes"] = [row | choose(row["credit"]) for row in result["classes"]]
     for env_id in args.env or list(SETTINGS):
-        result = study(env_id, args.per_class)
+        if args.from_json:
+            result = next(r for r in earlier if r["env_id"] == env_id)
+        else:
+            result = study(env_id, args.per_class)
         results.append(result)
         print(f"{env_id}: class_windows = {class_windows(result)} ({result['wall_s']:.0f} s)",
               flush=True)

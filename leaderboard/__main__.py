@@ -24,7 +24,13 @@ from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
-from fdi_gym.benchmark.splits import SPLITS, SplitError  # noqa: E402
+from fdi_gym.benchmark.splits import (  # noqa: E402
+    SECRET_ENV,
+    SECRET_FILE_ENV,
+    SPLITS,
+    NoSecretError,
+    SplitError,
+)
 from fdi_gym.distributed import RayUnavailableError  # noqa: E402
 from leaderboard.board import (  # noqa: E402
     Table,
@@ -50,6 +56,19 @@ from leaderboard.sandbox import TIERS, Limits  # noqa: E402
 from leaderboard.specs import SpecError  # noqa: E402
 from leaderboard.store import Store, default_store_path  # noqa: E402
 from leaderboard.untrusted import NAME_RULE, check_name, terminal_text  # noqa: E402
+
+#: Exit codes (leaderboard/README.md section 2 and ``--help``). A split skipped by design (the
+#: test split without a secret: every user but the operator) is not a failure, and a script
+#: can tell the two apart: 1 only when a detector failed.
+EXIT_OK, EXIT_FAILED, EXIT_BAD_REQUEST, EXIT_BACKEND, EXIT_SKIPPED = 0, 1, 2, 3, 4
+EXIT_CODES_HELP = (
+    "exit codes: 0 every run ok; 1 a detector failed (its run is recorded as failed; view "
+    "--run: an episode's term differs from the run's); 2 a bad request (the message says what "
+    "is wrong and what is allowed); 3 the backend "
+    "lost a worker more often than it retries (the runs it hit are not recorded); 4 (submit, "
+    "references, ceiling) every run made is ok, but the test split was skipped because no "
+    f"test secret is set ({SECRET_ENV} or {SECRET_FILE_ENV}; --public-test runs it on public "
+    "seeds)")
 
 #: Columns of ``--csv``: the ground truth, the first alarm, every metric's per-episode value.
 CSV_FIELDS = ("index", "seed", "scenario", "fault_class", "fault_name", "onset_step",
@@ -161,13 +180,36 @@ class Submission:
     heading: str | None = None
 
 
-def _submit(submissions: list[Submission], args: argparse.Namespace, store: Path) -> int:
+@dataclass
+class Outcome:
+    """What a multi-run command did: whether a run failed, and the splits it skipped by
+    design (``env/split``: the test split without a secret)."""
+
+    failed: bool = False
+    skipped: list[str] | None = None
+
+    def exit_code(self) -> int:
+        """:data:`EXIT_FAILED` if a run failed, else :data:`EXIT_SKIPPED` (after a line on
+        stderr saying what was skipped and why) if a split was skipped, else :data:`EXIT_OK`."""
+        if self.failed:
+            return EXIT_FAILED
+        if self.skipped:
+            print(f"note: every run made is ok; skipped by design: {', '.join(self.skipped)} "
+                  f"(no test secret: set {SECRET_ENV} or {SECRET_FILE_ENV}, or pass "
+                  f"--public-test for public seeds); exit code {EXIT_SKIPPED}", file=sys.stderr)
+            return EXIT_SKIPPED
+        return EXIT_OK
+
+
+def _submit(submissions: list[Submission], args: argparse.Namespace, store: Path) -> Outcome:
     """Every split of every env of every submission into ``store``, in one schedule (all
-    chunks of all runs on one backend); 0 if all runs were ok. Runs are recorded in the
-    order of the submissions, envs and splits, one transaction each, as each is done."""
+    chunks of all runs on one backend). Runs are recorded in the order of the submissions,
+    envs and splits, one transaction each, as each is done. A test split without a secret is
+    skipped (and said so); any other bad split is a bad request, raised before anything runs."""
     prepared: list[PreparedRun] = []
     owners: list[Submission] = []
-    status = 0
+    outcome = Outcome(skipped=[])
+    assert outcome.skipped is not None
     for item in submissions:
         submission = resolve_submission(item.spec, store)  # fail early on a bad spec...
         Store(store).check_binding(check_name(item.name), submission.sha256,
@@ -177,9 +219,9 @@ def _submit(submissions: list[Submission], args: argparse.Namespace, store: Path
                 try:
                     prepared.append(prepare(submission, env_id,
                                             _options(args, split, store, item.privileged)))
-                except SplitError as exc:
+                except NoSecretError as exc:
                     print(terminal_text(f"{env_id}/{split}: skipped: {exc}"), file=sys.stderr)
-                    status = 1
+                    outcome.skipped.append(f"{env_id}/{split}")
                     continue
                 owners.append(item)
     headed: set[int] = set()
@@ -192,35 +234,42 @@ def _submit(submissions: list[Submission], args: argparse.Namespace, store: Path
             print(summary(run))
             run_id = Store(store).add(run, replace=owner.replace)
             print(f"recorded as run {run_id} in {store}\n")
-            status |= run["status"] != "ok"
-    return status
+            outcome.failed |= run["status"] != "ok"
+    return outcome
+
+
+def _envs(args: argparse.Namespace) -> list[str]:
+    """``--env`` (each id once, in the order given) or every official env."""
+    return list(dict.fromkeys(args.env)) if args.env else official_env_ids()
 
 
 def cmd_submit(args: argparse.Namespace) -> int:
     store = args.store or default_store_path()
-    return _submit([Submission(args.spec, args.name, args.env or official_env_ids(),
-                               args.replace)], args, store)
+    return _submit([Submission(args.spec, args.name, _envs(args), args.replace)], args,
+                   store).exit_code()
 
 
 def cmd_references(args: argparse.Namespace) -> int:
     store = args.store or default_store_path()
-    envs = args.env or official_env_ids()
+    envs = _envs(args)
     # The reference names are the project's: the operator's references command rebinds them
     # to the current code (each such run records what it replaced).
-    status = _submit([Submission(reference.spec, reference.name, [env_id], replace=True,
-                                 heading=f"== {reference.name} on {env_id}: {reference.source}")
-                      for env_id in envs for reference in references_for(env_id)], args, store)
+    outcome = _submit([Submission(reference.spec, reference.name, [env_id], replace=True,
+                                  heading=f"== {reference.name} on {env_id}: "
+                                          f"{reference.source}")
+                       for env_id in envs for reference in references_for(env_id)], args,
+                      store)
     markdown = _board_markdown(Store(store).runs())
     if args.markdown:
         args.markdown.write_text(markdown + "\n")
     print(markdown)
-    return status
+    return outcome.exit_code()  # after the board: its note is the last line
 
 
 def cmd_ceiling(args: argparse.Namespace) -> int:
     """Run every privileged reference (the ceiling) on every env it supports, dev and test."""
     store = args.store or default_store_path()
-    envs = args.env or official_env_ids()
+    envs = _envs(args)
     submissions = [Submission(reference.spec, reference.name, [env_id], replace=True,
                               privileged=True,
                               heading=f"== ceiling {reference.name} on {env_id}: "
@@ -230,8 +279,8 @@ def cmd_ceiling(args: argparse.Namespace) -> int:
         print(f"no privileged reference is registered for {', '.join(envs)} (leaderboard/"
               "references.py): nothing to compute; the board shows no ceiling",
               file=sys.stderr)
-        return 0
-    return _submit(submissions, args, store)
+        return EXIT_OK
+    return _submit(submissions, args, store).exit_code()
 
 
 def _pictures(built: tuple[list, list], html_path: Path, args: argparse.Namespace,
@@ -331,6 +380,9 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+ENV_HELP = ("restrict to these envs: --env A B or --env A --env B (default: every official "
+            "env, fdi_gym.SPECS)")
+SPEC_HELP = "the detector: path/to/file.py:factory, package.module:factory or model.zip"
 NAME_HELP = f"a name is {NAME_RULE}"
 REPLACE_HELP = ("operator only: rebind a name taken by another submission to this one (the run "
                 "records the identity it replaced)")
@@ -338,13 +390,16 @@ REPLACE_HELP = ("operator only: rebind a name taken by another submission to thi
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m leaderboard",
-                                     description="Score FDI detectors on held-out episodes.")
+                                     description="Score FDI detectors on held-out episodes.",
+                                     epilog=EXIT_CODES_HELP)
     commands = parser.add_subparsers(dest="command", required=True)
 
-    ev = commands.add_parser("evaluate", help="score one detector on one env and split")
-    ev.add_argument("spec", help="path/to/file.py:factory, package.module:factory or model.zip")
+    ev = commands.add_parser("evaluate", help="score one detector on one env and split",
+                             epilog=EXIT_CODES_HELP)
+    ev.add_argument("spec", help=SPEC_HELP)
     ev.add_argument("--env", required=True, help="env id, e.g. TwoTanks-Fault-v1")
-    ev.add_argument("--split", choices=SPLITS, default="dev")
+    ev.add_argument("--split", choices=SPLITS, default="dev",
+                    help="dev (public seeds) or test (needs the secret, or --public-test)")
     ev.add_argument("--suite", choices=("drawn", "named", "paper"), default="drawn",
                     help="drawn (official), named (every named scenario), paper (table cells)")
     ev.add_argument("--episodes", type=int, default=None,
@@ -359,20 +414,22 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(ev)
     ev.set_defaults(func=cmd_evaluate)
 
-    sub = commands.add_parser("submit", help="every official env and split, into the store")
-    sub.add_argument("spec")
+    sub = commands.add_parser("submit", help="every official env and split, into the store",
+                              epilog=EXIT_CODES_HELP)
+    sub.add_argument("spec", help=SPEC_HELP)
     sub.add_argument("--name", required=True, help=NAME_HELP)
     sub.add_argument("--replace", action="store_true", help=REPLACE_HELP)
-    sub.add_argument("--env", action="append", default=None,
-                     help="restrict to this env (repeatable; default: every official env)")
+    sub.add_argument("--env", action="extend", nargs="+", default=None, metavar="ENV_ID",
+                     help=ENV_HELP)
     _add_common(sub)
     sub.set_defaults(func=cmd_submit)
 
     refs = commands.add_parser("references",
                                help="submit every ordinary reference detector, then print the "
-                                    "board (the ceiling: see 'ceiling')")
-    refs.add_argument("--env", action="append", default=None,
-                      help="restrict to this env (repeatable; default: every official env)")
+                                    "board (the ceiling: see 'ceiling')",
+                               epilog=EXIT_CODES_HELP)
+    refs.add_argument("--env", action="extend", nargs="+", default=None, metavar="ENV_ID",
+                      help=ENV_HELP)
     refs.add_argument("--markdown", type=Path, default=None,
                       help="also write the board as Markdown (e.g. LEADERBOARD.md)")
     _add_common(refs)
@@ -380,15 +437,19 @@ def build_parser() -> argparse.ArgumentParser:
 
     ceiling = commands.add_parser(
         "ceiling", help="run the privileged references (the board's ceiling) into the store; "
-                        "rerun whenever a plant changes")
-    ceiling.add_argument("--env", action="append", default=None,
-                         help="restrict to this env (repeatable; default: every official env)")
+                        "rerun whenever a plant changes", epilog=EXIT_CODES_HELP)
+    ceiling.add_argument("--env", action="extend", nargs="+", default=None,
+                         metavar="ENV_ID", help=ENV_HELP)
     _add_common(ceiling)
     ceiling.set_defaults(func=cmd_ceiling)
 
-    show = commands.add_parser("show", help="render the board")
-    show.add_argument("--markdown", type=Path, default=None)
-    show.add_argument("--html", type=Path, default=None)
+    show = commands.add_parser("show", help="render the board", epilog=EXIT_CODES_HELP)
+    show.add_argument("--markdown", type=Path, default=None,
+                      help="write the board as Markdown to this file (e.g. LEADERBOARD.md); "
+                           "without --markdown, --html and --readme it goes to stdout")
+    show.add_argument("--html", type=Path, default=None,
+                      help="write the board as one self-contained HTML page (plots, sortable "
+                           "tables, per-class views) to this file")
     show.add_argument("--readme", type=Path, default=None,
                       help="rewrite the board summary block of this file (README.md: the "
                            "lines between its board-summary markers)")
@@ -401,7 +462,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     view = commands.add_parser(
         "view", help="draw a detector's decisions on an episode (--env/--scenario/--seed/"
-                     "--detector), or a run's worst-scored episode of each class (--run)")
+                     "--detector), or a run's worst-scored episode of each class (--run)",
+        epilog=EXIT_CODES_HELP)
     view.add_argument("--run", default=None,
                       help="a run: a JSON file of 'evaluate --json' or a run id of the store")
     view.add_argument("--env", default=None, help="env id (with --scenario, --seed, "
@@ -427,10 +489,10 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except (SpecError, SplitError, ValueError, RayUnavailableError) as exc:
         print(terminal_text(f"error: {exc}"), file=sys.stderr)
-        return 2
+        return EXIT_BAD_REQUEST
     except EngineError as exc:
         print(terminal_text(f"error: {exc}"), file=sys.stderr)
-        return 3
+        return EXIT_BACKEND
 
 
 if __name__ == "__main__":

@@ -66,6 +66,11 @@ class SplitError(ValueError):
     """A split that cannot be run as asked (unknown name, no secret, ...)."""
 
 
+class NoSecretError(SplitError):
+    """The test split was asked for without a secret and without ``public_test``: what every
+    user but the operator meets (``submit`` skips the split by design, its own exit code)."""
+
+
 @dataclass(frozen=True)
 class Episode:
     """One episode of a split: its index, seed and scenario."""
@@ -135,7 +140,7 @@ def read_secret(public_test: bool) -> tuple[bytes, bool]:
         return secret, False
     if public_test:
         return PUBLIC_SECRET, True
-    raise SplitError(
+    raise NoSecretError(
         f"the test split needs a secret: set {SECRET_ENV} or {SECRET_FILE_ENV} (a file outside "
         "the repository), or pass --public-test to run it with public seeds (rows are then "
         "marked public)"

@@ -45,7 +45,13 @@ from gymnasium.utils.seeding import np_random
 
 import fdi_gym
 from fdi_gym.benchmark.privileged import episode_parameters as privileged_parameters
-from fdi_gym.benchmark.splits import CHUNK_EPISODES, SplitPlan, plan_split, secret_paths
+from fdi_gym.benchmark.splits import (
+    CHUNK_EPISODES,
+    SECRET_FILE_ENV,
+    SplitPlan,
+    plan_split,
+    secret_paths,
+)
 from fdi_gym.metrics import METRICS, BenchmarkZone, Decisions, episode_values, summarise_values
 from fdi_gym.metrics.score import blind_policy_bound, check_detection_window
 from fdi_gym.simulation import BatchSimulation
@@ -63,7 +69,7 @@ from leaderboard.sandbox import (
     tier_command,
 )
 from leaderboard.specs import SubmissionSpec, resolve_spec
-from leaderboard.store import COMPANION_SUFFIXES, default_store_path
+from leaderboard.store import COMPANION_SUFFIXES, DEFAULT_STORE_ENV, default_store_path
 from leaderboard.untrusted import MESSAGE_LIMIT, check_name, one_line, terminal_text
 
 #: Version of the scoring rules a run was scored under (stored with every run; the board ranks
@@ -605,12 +611,48 @@ def hidden_paths(store_path: str | os.PathLike[str] | None) -> tuple[list[str], 
     return files, directories
 
 
+#: What to do about a store whose folder holds detector code (every refusal of that says it).
+STORE_ADVICE = ("put the store in a folder of its own, e.g. ~/.local/share/fdi-gym/ (the "
+                "default, ~/.local/share/fdi-gym/leaderboard.sqlite) or a new empty folder "
+                "({option}NEW_FOLDER/runs.sqlite)")
+
+
+def hidden_reasons(store_path: str | os.PathLike[str] | None) -> dict[str, str]:
+    """:func:`hidden_paths`, each mapped to why it is hidden and what to do: what a refused
+    spec's message says (a store's folder is hidden whole, so a detector file or a package
+    in it cannot be read; the usual cause is ``--store NAME`` in the detector's own folder or
+    ``$FDI_LEADERBOARD_STORE`` next to the checkout)."""
+    given = os.path.realpath(store_path) if store_path else None
+    from_env = os.environ.get(DEFAULT_STORE_ENV)
+    reasons = {os.path.realpath(path): f"it is the test-split secret (${SECRET_FILE_ENV})"
+               for path in secret_paths()}
+    for store in sorted({str(default_store_path()), str(store_path or ""),
+                         str(Path.home() / ".local" / "share" / "fdi-gym" / "leaderboard.sqlite")}
+                        - {""}):
+        real = os.path.realpath(store)
+        source = ("--store" if real == given
+                  else f"${DEFAULT_STORE_ENV}" if from_env and real == os.path.realpath(from_env)
+                  else "the default store")
+        for suffix in ("", *COMPANION_SUFFIXES):
+            reasons.setdefault(real + suffix, f"it is the run store {store} ({source}) or "
+                                              "one of its journal files")
+        reasons.setdefault(os.path.dirname(real), (
+            f"it is in {os.path.dirname(real)}, the folder of the run store {store} ({source}); "
+            "a store's whole folder is hidden from detectors (its journal appears there during "
+            "a run), so no detector file or package may share it: " + STORE_ADVICE.format(
+                option=f"{DEFAULT_STORE_ENV}=" if source.startswith("$") else "--store ")))
+    return reasons
+
+
 def resolve_submission(spec: str, store_path: str | os.PathLike[str] | None) -> SubmissionSpec:
     """``spec`` resolved as the detector process will load it: no file in a hidden location
-    (:func:`hidden_paths`), module specs looked up on the detector interpreter's sys.path."""
+    (:func:`hidden_paths`, refused with :func:`hidden_reasons`), module specs looked up on the
+    detector interpreter's sys.path."""
     files, directories = hidden_paths(store_path)
-    return resolve_spec(spec, hidden=[*files, *directories],
-                        search_path=detector_paths()["sys_path"])
+    reasons = hidden_reasons(store_path)
+    hidden = {path: reasons.get(os.path.realpath(path), "a location hidden from detectors")
+              for path in [*files, *directories]}
+    return resolve_spec(spec, hidden=hidden, search_path=detector_paths()["sys_path"])
 
 
 def prepare(spec: str | SubmissionSpec, env_id: str, options: EvalOptions) -> PreparedRun:
@@ -638,7 +680,7 @@ def prepare(spec: str | SubmissionSpec, env_id: str, options: EvalOptions) -> Pr
         if conflict:
             raise EvaluationError(
                 f"the store's directory {directory} cannot be hidden from the detector: "
-                f"{conflict}; keep the store in a directory of its own")
+                f"{conflict}; {STORE_ADVICE.format(option='--store ')}")
     base_task = {
         "env_id": env_id, "episode_steps": steps, "kind": submission.kind,
         "spec_text": submission.text, "module": submission.module,

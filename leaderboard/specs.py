@@ -28,7 +28,7 @@ import importlib.machinery
 import os
 import re
 import stat
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -83,26 +83,35 @@ def _kind_of(mode: int) -> str:
     return "not a regular file"
 
 
-class _Hidden:
-    """Hidden locations: paths (a directory covers everything in it) and file identities."""
+#: Why a location is hidden, when the caller does not say (a plain list of paths).
+_HIDDEN_WHY = "the run store, its directory or the test-split secret"
 
-    def __init__(self, paths: Iterable[str]) -> None:
-        self.paths = sorted({os.path.realpath(p) for p in paths})
-        self.identities = set()
+
+class _Hidden:
+    """Hidden locations: paths (a directory covers everything in it) and file identities;
+    ``paths`` may map each path to why it is hidden (what the refusal then says)."""
+
+    def __init__(self, paths: Iterable[str] | Mapping[str, str]) -> None:
+        why = dict(paths) if isinstance(paths, Mapping) else dict.fromkeys(paths, _HIDDEN_WHY)
+        self.why = {os.path.realpath(p): reason for p, reason in why.items()}
+        self.paths = sorted(self.why)
+        self.identities: dict[tuple[int, int], str] = {}
         for path in self.paths:
             with contextlib.suppress(OSError):
                 info = os.stat(path)
                 if stat.S_ISREG(info.st_mode):
-                    self.identities.add((info.st_dev, info.st_ino))
+                    self.identities[(info.st_dev, info.st_ino)] = path
 
-    def covers(self, real_path: str, info: os.stat_result) -> bool:
+    def covering(self, real_path: str, info: os.stat_result) -> str | None:
+        """Why ``real_path`` is hidden (the deepest hidden path covering it), or None."""
         if (info.st_dev, info.st_ino) in self.identities:
-            return True
-        return any(real_path == p or real_path.startswith(p.rstrip("/") + "/")
-                   for p in self.paths)
+            return self.why[self.identities[(info.st_dev, info.st_ino)]]
+        covering = [p for p in self.paths
+                    if real_path == p or real_path.startswith(p.rstrip("/") + "/")]
+        return self.why[max(covering, key=len)] if covering else None
 
 
-def read_submission_file(path: str, what: str, hidden: Iterable[str] = (),
+def read_submission_file(path: str, what: str, hidden: Iterable[str] | Mapping[str, str] = (),
                          allow_symlinked_parents: bool = False) -> tuple[bytes, str]:
     """``(bytes, real path)`` of the submission file ``path`` (see the module docstring for
     the rules); :class:`SpecError` naming the rule it breaks. ``allow_symlinked_parents``:
@@ -160,9 +169,10 @@ def read_submission_file(path: str, what: str, hidden: Iterable[str] = (),
                 raise SpecError(f"{what} {path!r} changed while it was being opened")
             real = os.readlink(f"/proc/self/fd/{fd}") if os.path.exists("/proc/self/fd") \
                 else os.path.realpath(path)
-            if hide.covers(real, opened_info):
-                raise SpecError(f"{what} {path!r} lies in a location hidden from detectors "
-                                "(the run store, its directory or the test-split secret)")
+            why = hide.covering(real, opened_info)
+            if why is not None:
+                raise SpecError(f"{what} {path!r} lies in a location hidden from detectors: "
+                                f"{why}")
             blob = _read_at_most(fd, MAX_SUBMISSION_BYTES)
             if blob is None:
                 raise SpecError(f"{what} {path!r} grew past the {MAX_SUBMISSION_BYTES}-byte "
@@ -217,17 +227,18 @@ def _identity(source: bytes, factory: str) -> str:
     return hashlib.sha256(source + b"\0" + factory.encode()).hexdigest()
 
 
-def resolve_spec(text: str, hidden: Iterable[str] = (),
+def resolve_spec(text: str, hidden: Iterable[str] | Mapping[str, str] = (),
                  search_path: Sequence[str] | None = None) -> SubmissionSpec:
     """Parse and locate ``text``; raises :class:`SpecError` naming what is wrong.
 
-    ``hidden``: locations no submission file may lie in (see the module docstring).
+    ``hidden``: locations no submission file may lie in (see the module docstring), or a
+    mapping of each to why it is hidden and what to do (the refusal quotes it).
     ``search_path``: where module specs are looked for (default: the detector interpreter's
     ``sys.path``, :func:`leaderboard.sandbox.detector_paths`, never the working directory).
     """
     if not isinstance(text, str) or not text:
         raise SpecError(f"a detector spec must be a non-empty string ({SPEC_FORMS})")
-    hidden = list(hidden)
+    hidden = dict(hidden) if isinstance(hidden, Mapping) else list(hidden)
     if text.endswith(".zip"):
         blob, real = read_submission_file(text, "SB3 model file", hidden)
         return SubmissionSpec("sb3", text, real, "", "", hashlib.sha256(blob).hexdigest(), blob)

@@ -9,11 +9,16 @@ the factory
 
 1. checks the zip's SHA-256 against :data:`MODELS` (this file is what the leaderboard hashes
    into the submission identity, so the identity covers the weights too);
-2. rebuilds the policy with ``fdi_gym.detectors.sb3_safe.load_sb3_detector`` (no unpickling;
+2. rebuilds the policy with ``fdi_gym.detectors.sb3_safe.load_sb3_policy`` (no unpickling;
    the window's observation space is the env's, tiled ``history`` times);
 3. keeps the window per episode with the env's own stacking
-   (:class:`fdi_gym.envs.history.ObservationHistory`: filled with the first sample at an
+   (:class:`fdi_gym.detectors.windowed.WindowedDetector`: filled with the first sample at an
    episode start, oldest first).
+
+The committed zips predate the window metadata (``fdi_gym.json``) that ``baselines.sb3.train``
+now writes, and their hashes are pinned, so they go through these factories; a zip of your
+own from ``train`` is submitted as it is (``python -m leaderboard evaluate path/to/model.zip``,
+baselines/sb3/README.md).
 """
 
 from __future__ import annotations
@@ -28,8 +33,10 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from fdi_gym.detectors.sb3_safe import load_sb3_detector
-from fdi_gym.envs.history import ObservationHistory
+from fdi_gym.detectors.sb3_safe import load_sb3_policy
+from fdi_gym.detectors.windowed import WindowedDetector
+
+__all__ = ["MODELS", "WindowedDetector", "dqn", "load_windowed", "ppo", "saved_history"]
 
 MODEL_DIR = Path(__file__).resolve().parent / "models"
 
@@ -53,33 +60,6 @@ MODELS: dict[tuple[str, str], tuple[str, str]] = {
 }
 
 
-class WindowedDetector:
-    """An SB3 policy on ``history``-sample windows behind the one-sample detector protocol."""
-
-    def __init__(self, policy: Any, history: int, n_signals: int) -> None:
-        self.policy = policy
-        self.history = history
-        self.n_signals = n_signals
-        self._window: ObservationHistory | None = None
-
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[np.ndarray, None]:
-        sample = np.asarray(observation, dtype=np.float32).reshape(-1, self.n_signals)
-        batch = len(sample)
-        starting = (np.ones(batch, dtype=bool) if episode_start is None
-                    else np.asarray(episode_start, dtype=bool).reshape(batch))
-        if self._window is None or self._window.batch != batch:
-            self._window = ObservationHistory(batch, self.history, self.n_signals)
-            self._window.start(sample)
-        else:
-            self._window.push(sample)
-            # An episode start fills the whole window with its first sample (the env's reset).
-            self._window.start(sample, np.flatnonzero(starting))
-        actions, _ = self.policy.predict(self._window.stacked(), None, None,
-                                         deterministic=True)
-        return np.asarray(actions, dtype=np.int64), None
-
-
 def saved_history(blob: bytes, n_signals: int) -> int:
     """The window length a zip was trained on (its observation shape / the env's signals)."""
     with zipfile.ZipFile(io.BytesIO(blob)) as archive:
@@ -98,7 +78,7 @@ def load_windowed(blob: bytes, observation_space: spaces.Box,
     history = saved_history(blob, n_signals)
     window_space = spaces.Box(np.tile(observation_space.low, history),
                               np.tile(observation_space.high, history), dtype=np.float32)
-    return WindowedDetector(load_sb3_detector(blob, window_space, action_space), history,
+    return WindowedDetector(load_sb3_policy(blob, window_space, action_space), history,
                             n_signals)
 
 

@@ -5,8 +5,11 @@
 The policy is a feed-forward ``MlpPolicy`` on a window of the last ``history`` samples, through
 a fixed linear feature map (standardised samples and step-to-step differences,
 :mod:`baselines.sb3.features`) that is folded into the first layer when saving, so the ``.zip``
-is a plain SB3 model on the raw window (what the leaderboard's safe loader rebuilds;
-:mod:`baselines.sb3.submission` feeds it the window).
+is a plain SB3 model on the raw window (what the leaderboard's safe loader rebuilds). The zip
+says which window in its ``fdi_gym.json`` member (:func:`fdi_gym.detectors.sb3_safe.
+add_observation_metadata`), so it is a submission as it is: ``python -m leaderboard evaluate
+runs/sb3/models/<name>.zip --env <env>`` keeps the window itself from the one sample per step
+it is sent.
 
 The env reward is the ranking score's terms step by step (``fdi_gym.metrics.score.RewardSchedule``:
 ``+1`` for the right class inside the detection window after the onset, a charge for every alarm
@@ -27,7 +30,8 @@ ranking score (never the test split), and the saved (folded) zip is scored once 
 through the leaderboard's loader (``committed_dev`` in the log: what ``python -m leaderboard
 evaluate ... --split dev`` reports for it).
 
-Outputs (``--out-dir``, default ``baselines/sb3``): ``models/<name>.zip`` (folded),
+Outputs (``--out-dir``, default ``runs/sb3`` under the working directory; the committed models
+were written with ``--out-dir baselines/sb3``): ``models/<name>.zip`` (folded, with its window),
 ``logs/<name>.json`` (args, command, seed, wall time, the feature statistics, every dev
 evaluation, the selected one), ``results/<name>_learning_curve.png``; ``<name>`` is
 ``--run-name`` or ``<algo>_<env>``.
@@ -36,9 +40,12 @@ evaluation, the selected one), ``results/<name>_learning_curve.png``; ``<name>``
 from __future__ import annotations
 
 import argparse
+import ast
 import copy
 import dataclasses
 import importlib.util
+import inspect
+import itertools
 import json
 import shlex
 import sys
@@ -57,14 +64,16 @@ from stable_baselines3.common.vec_env import VecMonitor
 import fdi_gym
 from baselines.sb3.evaluation import detector_policy, evaluate_split
 from baselines.sb3.features import ScaledWindowVecEnv, WindowScaling, fit_scaling, fold_scaling
-from baselines.sb3.submission import load_windowed
 from baselines.sb3.vec_env import FaultDetectionSB3VecEnv
+from fdi_gym.detectors.sb3_safe import add_observation_metadata, load_sb3_detector
 
 ALGOS = ("ppo", "dqn")
 #: Types of the ``Args`` fields whose default is None.
 OPTIONAL_TYPES = {"eval_episodes": int, "tensorboard_log": str, "run_name": str,
                   "learning_rate_final": float}
-DEFAULT_OUT = Path(__file__).resolve().parent
+#: Relative to the working directory, never inside the package (an installed package's
+#: directory may be read-only, and a checkout's would fill with untracked runs).
+DEFAULT_OUT = Path("runs") / "sb3"
 
 
 @dataclass
@@ -86,6 +95,7 @@ class Args:
     gamma: float = 0.0
     """discount; 0 = contextual bandit (actions do not affect the plant, see the docstring)"""
     learning_rate: float = 3e-4
+    """the optimiser's learning rate (the start, with learning_rate_final)"""
     learning_rate_final: float | None = None
     """if set, the learning rate falls linearly from learning_rate to this over the run"""
     net_arch: list[int] = field(default_factory=lambda: [256, 256])
@@ -96,16 +106,24 @@ class Args:
     batch_size: int = 1024
     """PPO minibatch / DQN batch"""
     n_epochs: int = 4
+    """PPO: passes over each rollout"""
     ent_coef: float = 0.01
+    """PPO: entropy bonus coefficient"""
     # DQN
     buffer_size: int = 500_000
+    """DQN: replay buffer size, transitions"""
     learning_starts: int = 20_000
+    """DQN: env steps of random actions before the first update"""
     train_freq: int = 1
     """DQN: vector steps between updates"""
     gradient_steps: int = 2
+    """DQN: gradient steps per update"""
     exploration_fraction: float = 0.1
+    """DQN: share of the run over which epsilon falls from 1 to exploration_final_eps"""
     exploration_final_eps: float = 0.02
+    """DQN: epsilon after the decay"""
     target_update_interval: int = 10_000
+    """DQN: env steps between target network updates"""
     # evaluation and logging
     eval_every: int = 500_000
     """env steps between dev-split evaluations (0 = only at the end)"""
@@ -114,27 +132,52 @@ class Args:
     tensorboard_log: str | None = None
     """a directory for TensorBoard logs (needs the tensorboard package)"""
     progress_bar: bool = True
+    """a tqdm progress bar over env steps (--no-progress-bar: none)"""
     run_name: str | None = None
     """name of the model/log/curve files (None = <algo>_<env>)"""
     out_dir: str = str(DEFAULT_OUT)
+    """where models/, logs/ and results/ go (relative: to the working directory)"""
     torch_threads: int = 1
+    """torch CPU threads"""
+
+
+def field_help() -> dict[str, str]:
+    """Each ``Args`` field's docstring (the string under it in the class body): its --help."""
+    body = ast.parse(inspect.getsource(Args)).body[0].body  # type: ignore[attr-defined]
+    helps = {}
+    for node, following in itertools.pairwise(body):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+                and isinstance(following, ast.Expr) and isinstance(following.value, ast.Constant)
+                and isinstance(following.value.value, str)):
+            helps[node.target.id] = " ".join(following.value.value.split())
+    return helps
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line: one ``--field-name`` option per ``Args`` field, its docstring the
+    help (with the default)."""
+    parser = argparse.ArgumentParser(prog="python -m baselines.sb3.train",
+                                     description=__doc__.split("\n\n")[0])
+    defaults, helps = Args(), field_help()
+    for f in dataclasses.fields(Args):
+        flag = "--" + f.name.replace("_", "-")
+        default = getattr(defaults, f.name)
+        text = helps[f.name] + " (default: %(default)s)"
+        if isinstance(default, bool):
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=default,
+                                help=helps[f.name])
+        elif isinstance(default, list):
+            parser.add_argument(flag, type=int, nargs="+", default=default, help=text)
+        elif f.name in OPTIONAL_TYPES:
+            parser.add_argument(flag, type=OPTIONAL_TYPES[f.name], default=default, help=text)
+        else:
+            parser.add_argument(flag, type=type(default), default=default, help=text)
+    return parser
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
     """``Args`` from the command line: one ``--field-name`` option per dataclass field."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    defaults = Args()
-    for f in dataclasses.fields(Args):
-        flag = "--" + f.name.replace("_", "-")
-        default = getattr(defaults, f.name)
-        if isinstance(default, bool):
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=default)
-        elif isinstance(default, list):
-            parser.add_argument(flag, type=int, nargs="+", default=default)
-        elif f.name in OPTIONAL_TYPES:
-            parser.add_argument(flag, type=OPTIONAL_TYPES[f.name], default=default)
-        else:
-            parser.add_argument(flag, type=type(default), default=default)
+    parser = build_parser()
     args = Args(**vars(parser.parse_args(argv)))
     if args.algo not in ALGOS:
         parser.error(f"--algo must be one of {ALGOS}, got {args.algo!r}")
@@ -269,14 +312,17 @@ def save_folded(model: PPO | DQN, args: Args, scaling: WindowScaling, path: Path
     path.parent.mkdir(parents=True, exist_ok=True)
     # Only what inference needs: no replay buffer, no optimizer state worth shipping.
     raw.save(path, exclude=["replay_buffer", "tensorboard_log"])
+    # The window the policy reads, so that the zip is a leaderboard submission by itself.
+    add_observation_metadata(path, args.history, args.env_id)
     raw_env.close()
 
 
 def evaluate_saved(path: Path, env_id: str, n_episodes: int | None) -> dict[str, Any]:
     """The dev-split macro indices of the saved zip, loaded and driven as the leaderboard does
-    (:func:`baselines.sb3.submission.load_windowed`, one sample per step)."""
+    (:func:`fdi_gym.detectors.sb3_safe.load_sb3_detector`, one sample per step)."""
     single = gym.make(env_id).unwrapped
-    detector = load_windowed(path.read_bytes(), single.observation_space, single.action_space)
+    detector = load_sb3_detector(path.read_bytes(), single.observation_space,
+                                 single.action_space)
     result = evaluate_split(detector_policy(detector), env_id, 1, "dev", n_episodes)
     return {key: result["macro"][key] for key in ("isolation_score", "detection_score", "r_fd",
                                                    "isolation_accuracy", "t_dt_median")}

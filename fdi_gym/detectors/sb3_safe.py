@@ -16,16 +16,29 @@ An SB3 zip holds ``data`` (JSON; some values are base64 pickles), ``policy.pth``
 ``PPO.load`` / ``DQN.load`` are never called on a submitted file. Supported: PPO and A2C
 ``MlpPolicy`` (``ActorCriticPolicy``) and DQN ``MlpPolicy`` (``DQNPolicy``) on Box observations
 with Discrete actions and the default ``FlattenExtractor``.
+
+**Observation windows.** A policy trained on the env's ``history=H`` observations (the last
+``H`` samples, what ``python -m baselines.sb3.train`` trains on) says so in a JSON member of
+its zip, :data:`METADATA_MEMBER` (``{"format": "fdi-gym/sb3-observation", "version": 1,
+"history": H, "env_id": ...}``; SB3's own ``load`` ignores the member). The leaderboard sends
+one sample per step, so :func:`load_sb3_detector` then rebuilds the policy on the window and
+keeps the window itself (:class:`fdi_gym.detectors.windowed.WindowedDetector`). The member is
+parsed as JSON, size-bounded, and every field is checked (:func:`read_observation_metadata`);
+:func:`add_observation_metadata` writes it into a zip trained elsewhere.
 """
 
 from __future__ import annotations
 
 import io
 import json
+import os
 import pickletools
+import re
 import zipfile
 import zlib
 from typing import Any
+
+import numpy as np
 
 #: Largest uncompressed member the loader reads, bytes.
 MAX_MEMBER_BYTES = 256 * 1024 * 1024
@@ -42,6 +55,16 @@ ALLOWED_POLICY_KWARGS = {
     "actor_critic": {"net_arch", "activation_fn", "ortho_init", "share_features_extractor"},
     "dqn": {"net_arch", "activation_fn"},
 }
+
+#: The zip member that says how the policy's observation is built from the env's samples.
+METADATA_MEMBER = "fdi_gym.json"
+METADATA_FORMAT = "fdi-gym/sb3-observation"
+METADATA_VERSION = 1
+#: Largest metadata member, bytes (it holds four short fields).
+MAX_METADATA_BYTES = 64 * 1024
+#: Longest window a metadata member may ask for, samples (the committed models use 128-200).
+MAX_HISTORY = 4096
+_ENV_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.:/-]{0,127}$")
 
 #: Training-only settings: parsed (so no code can hide there) but not needed for inference.
 IGNORED_POLICY_KWARGS = {"optimizer_class", "optimizer_kwargs", "normalize_images"}
@@ -145,7 +168,8 @@ def _field(value: Any, what: str) -> Any:
     return value
 
 
-def _read_member(archive: zipfile.ZipFile, name: str) -> bytes:
+def _read_member(archive: zipfile.ZipFile, name: str,
+                 limit: int = MAX_MEMBER_BYTES) -> bytes:
     """The member's bytes, read in bounded pieces: the sizes in a zip's headers are the
     submitter's claims (a deflate stream can inflate far past them), so neither the size
     check nor the buffers trust them; ``zipfile`` stops at the declared size and checks the
@@ -154,8 +178,8 @@ def _read_member(archive: zipfile.ZipFile, name: str) -> bytes:
         info = archive.getinfo(name)
     except KeyError:
         raise UnsafeModelError(f"not an SB3 model: the zip has no {name!r}") from None
-    if info.file_size > MAX_MEMBER_BYTES:
-        raise UnsafeModelError(f"{name!r} is {info.file_size} bytes, over {MAX_MEMBER_BYTES}")
+    if info.file_size > limit:
+        raise UnsafeModelError(f"{name!r} is {info.file_size} bytes, over {limit}")
     chunks, total = [], 0
     try:
         with archive.open(info) as member:
@@ -212,6 +236,87 @@ def read_model(blob: bytes) -> tuple[str, dict[str, Any], dict[str, Any], bytes]
     return kind, kept, data, weights
 
 
+def _check_metadata(data: Any) -> dict[str, Any]:
+    """``data`` if it is a valid :data:`METADATA_MEMBER` (JSON already parsed), else
+    :class:`UnsafeModelError` naming the field and what is allowed."""
+    where = f"{METADATA_MEMBER}:"
+    if not isinstance(data, dict):
+        raise UnsafeModelError(f"{where} must be a JSON object, got {type(data).__name__}")
+    allowed = {"format", "version", "history", "env_id"}
+    unknown = sorted(str(k)[:40] for k in set(data) - allowed)
+    if unknown:
+        raise UnsafeModelError(f"{where} unknown fields {unknown}; allowed: {sorted(allowed)}")
+    if data.get("format") != METADATA_FORMAT:
+        raise UnsafeModelError(f"{where} 'format' must be {METADATA_FORMAT!r}")
+    version = data.get("version")
+    if type(version) is not int or version != METADATA_VERSION:
+        raise UnsafeModelError(f"{where} 'version' must be {METADATA_VERSION} (the only one "
+                               "this loader reads)")
+    history = data.get("history")
+    if type(history) is not int or not 1 <= history <= MAX_HISTORY:
+        raise UnsafeModelError(f"{where} 'history' must be an int in 1..{MAX_HISTORY} (samples "
+                               "per window)")
+    env_id = data.get("env_id")
+    if env_id is not None and not (isinstance(env_id, str) and _ENV_ID.match(env_id)):
+        raise UnsafeModelError(f"{where} 'env_id' must be an env id (letters, digits, "
+                               "'_.:/-', at most 128 characters) or absent")
+    return data
+
+
+def read_observation_metadata(blob: bytes) -> dict[str, Any] | None:
+    """The zip's :data:`METADATA_MEMBER`, checked field by field, or None if it has none.
+
+    Returns ``{"format", "version", "history"[, "env_id"]}``. Raises :class:`UnsafeModelError`
+    for a member that is not small JSON of exactly that shape (it is the submitter's: parsed,
+    never executed; unknown fields are refused so that a future field cannot be ignored
+    silently).
+    """
+    try:
+        archive = zipfile.ZipFile(io.BytesIO(blob))
+    except zipfile.BadZipFile as exc:
+        raise UnsafeModelError(f"not a zip file: {exc}") from None
+    with archive:
+        if METADATA_MEMBER not in archive.namelist():
+            return None
+        raw = _read_member(archive, METADATA_MEMBER, MAX_METADATA_BYTES)
+    try:
+        data = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise UnsafeModelError(f"{METADATA_MEMBER} is not JSON: {str(exc)[:200]}") from None
+    return _check_metadata(data)
+
+
+def add_observation_metadata(path: str | os.PathLike[str], history: int,
+                             env_id: str | None = None) -> None:
+    """Write :data:`METADATA_MEMBER` into the SB3 zip at ``path``: its policy reads windows of
+    the last ``history`` samples, stacked as the env's ``history`` kwarg stacks them.
+
+    ``python -m baselines.sb3.train`` calls it; call it on a zip trained another way on
+    ``gym.make(env_id, history=history)`` observations. Refuses a zip that already has one.
+    """
+    data = {"format": METADATA_FORMAT, "version": METADATA_VERSION, "history": history}
+    if env_id is not None:
+        data["env_id"] = env_id
+    _check_metadata(data)
+    with zipfile.ZipFile(path, "a", compression=zipfile.ZIP_DEFLATED) as archive:
+        if METADATA_MEMBER in archive.namelist():
+            raise ValueError(f"{path} already has {METADATA_MEMBER}")
+        archive.writestr(METADATA_MEMBER, json.dumps(data, indent=1) + "\n")
+
+
+def _window_hint(saved: Any, given: tuple[int, ...]) -> str:
+    """What to do when a zip without metadata looks like a window of the env's samples."""
+    if (isinstance(saved, list) and len(saved) == 1 and isinstance(saved[0], int)
+            and len(given) == 1 and given[0] and saved[0] % given[0] == 0 and saved[0] > given[0]):
+        history = saved[0] // given[0]
+        return (f"; if it was trained on windows of {history} samples (the env's history="
+                f"{history}), its zip must say so in {METADATA_MEMBER}: python -m "
+                "baselines.sb3.train writes it, and fdi_gym.detectors.sb3_safe."
+                f"add_observation_metadata(path, history={history}) adds it to a zip of "
+                "your own")
+    return ""
+
+
 class SB3Detector:
     """A rebuilt SB3 policy behind the detector protocol (its ``predict`` is SB3's)."""
 
@@ -223,8 +328,39 @@ class SB3Detector:
         return self.policy.predict(observation, state, episode_start, deterministic)
 
 
-def load_sb3_detector(blob: bytes, observation_space: Any, action_space: Any) -> SB3Detector:
-    """Rebuild the policy of the SB3 zip ``blob`` for the given spaces (see the module doc)."""
+def load_sb3_detector(blob: bytes, observation_space: Any, action_space: Any) -> Any:
+    """The detector of the SB3 zip ``blob`` for the env's spaces (see the module doc): the
+    rebuilt policy (:class:`SB3Detector`), or, when the zip's :data:`METADATA_MEMBER` names a
+    window of ``history`` samples, the policy rebuilt on that window behind a
+    :class:`~fdi_gym.detectors.windowed.WindowedDetector` fed one sample per step."""
+    metadata = read_observation_metadata(blob)
+    if metadata is None:
+        return load_sb3_policy(blob, observation_space, action_space)
+    from gymnasium import spaces
+
+    from fdi_gym.detectors.windowed import WindowedDetector
+
+    history = metadata["history"]
+    if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
+        raise UnsafeModelError(f"{METADATA_MEMBER} asks for a window of samples; this env's "
+                               f"observation space {observation_space} is not a 1-D Box")
+    n_signals = int(observation_space.shape[0])
+    window_space = spaces.Box(np.tile(observation_space.low, history),
+                              np.tile(observation_space.high, history), dtype=np.float32)
+    trained_for = (f" (it was trained on {metadata['env_id']})" if "env_id" in metadata
+                   else "")
+    try:
+        policy = load_sb3_policy(blob, window_space, action_space)
+    except UnsafeModelError as exc:
+        raise UnsafeModelError(f"{exc} (a window of {history} samples of this env's "
+                               f"{n_signals} signals, as {METADATA_MEMBER} says){trained_for}"
+                               ) from None
+    return WindowedDetector(policy, history, n_signals)
+
+
+def load_sb3_policy(blob: bytes, observation_space: Any, action_space: Any) -> SB3Detector:
+    """Rebuild the policy of the SB3 zip ``blob`` for exactly the given spaces (its metadata
+    member, if any, is not read: see :func:`load_sb3_detector`)."""
     import torch
 
     kind, kwargs, data, weights = read_model(blob)
@@ -242,7 +378,8 @@ def load_sb3_detector(blob: bytes, observation_space: Any, action_space: Any) ->
         data.get("observation_space"), dict) else None
     if saved_shape is not None and tuple(saved_shape) != tuple(observation_space.shape):
         raise UnsafeModelError(f"the model was trained on observations of shape "
-                               f"{tuple(saved_shape)}; this env gives {observation_space.shape}")
+                               f"{tuple(saved_shape)}; this env gives {observation_space.shape}"
+                               + _window_hint(saved_shape, observation_space.shape))
     torch.set_num_threads(1)
 
     def schedule(_: float) -> float:

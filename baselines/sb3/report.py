@@ -318,8 +318,11 @@ def build(n_episodes: int | None = None, jobs: int = 1) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", type=Path, default=HERE / "RESULTS.md")
-    parser.add_argument("--json", type=Path, default=HERE / "results" / "dev_report.json")
+    parser.add_argument("--out", type=Path, default=HERE / "RESULTS.md",
+                        help="the Markdown report (default: baselines/sb3/RESULTS.md)")
+    parser.add_argument("--json", type=Path, default=HERE / "results" / "dev_report.json",
+                        help="its numbers as JSON (default: baselines/sb3/results/"
+                             "dev_report.json)")
     parser.add_argument("--n-episodes", type=int, default=None,
                         help="a smaller dev plan (a quick check; skips the log comparison)")
     parser.add_argument("--jobs", type=int, default=1,

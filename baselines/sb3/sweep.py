@@ -60,15 +60,22 @@ def factory(env_id, observation_space, action_space):
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m baselines.sb3.sweep",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("--env-id", default="DCMotor-Fault-v1", choices=sorted(fdi_gym.SPECS))
-    parser.add_argument("--algo", nargs="+", default=["ppo", "dqn"], choices=ALGOS)
-    parser.add_argument("--history", nargs="+", type=int, default=[8, 32])
-    parser.add_argument("--learning-rate", nargs="+", type=float, default=[3e-4, 1e-3])
-    parser.add_argument("--total-timesteps", type=int, default=150_000)
-    parser.add_argument("--num-envs", type=int, default=16)
+    parser.add_argument("--env-id", default="DCMotor-Fault-v1", choices=sorted(fdi_gym.SPECS),
+                        help="the env every trial trains on (default: %(default)s)")
+    parser.add_argument("--algo", nargs="+", default=["ppo", "dqn"], choices=ALGOS,
+                        help="algorithms of the grid (default: %(default)s)")
+    parser.add_argument("--history", nargs="+", type=int, default=[8, 32],
+                        help="window lengths of the grid, samples (default: %(default)s)")
+    parser.add_argument("--learning-rate", nargs="+", type=float, default=[3e-4, 1e-3],
+                        help="learning rates of the grid (default: %(default)s)")
+    parser.add_argument("--total-timesteps", type=int, default=150_000,
+                        help="env steps per trial (default: %(default)s)")
+    parser.add_argument("--num-envs", type=int, default=16,
+                        help="sub-envs per trial (default: %(default)s)")
     parser.add_argument("--buffer-size", type=int, default=100_000,
                         help="DQN replay buffer (transitions)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0,
+                        help="every trial's training seed (default: %(default)s)")
     parser.add_argument("--ray-address", default=None,
                         help="Ray cluster (default: $RAY_ADDRESS, else a local instance)")
     parser.add_argument("--storage-path", type=Path, default=None,

@@ -60,7 +60,8 @@ def calibration_observations(env_id: str, n_episodes: int, first: int = 0,
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--env", required=True, help="env id, e.g. TwoTanks-Fault-v1")
-    parser.add_argument("--episodes", type=int, default=64)
+    parser.add_argument("--episodes", type=int, default=64,
+                        help="fault-free calibration episodes (default: %(default)s)")
     parser.add_argument("--first", type=int, default=0, help="index of the first episode")
     parser.add_argument("--out", type=Path, required=True, help="output .npz file")
     args = parser.parse_args(argv)

@@ -52,8 +52,13 @@ def two_tanks_figures(n_episodes: int) -> dict:
         changed = np.any(commands != commands[:, :1], axis=2)
         exit_step = np.where(changed.any(axis=1), changed.argmax(axis=1), spec.episode_steps)
         (m1, big_m1), (m2, big_m2) = p.band_tank1_m, p.band_tank2_m
+        h1_out = 1.0 - np.mean((h1 >= m1) & (h1 <= big_m1), axis=1)  # per episode
         out[variation] = {
             "h1_in_band_share": float(np.mean((h1 >= m1) & (h1 <= big_m1))),
+            # The env's class docstring quotes these (tests/test_two_tanks_band_claim.py).
+            "h1_out_of_band_share": float(h1_out.mean()),
+            "h1_out_of_band_share_episode_min": float(h1_out.min()),
+            "h1_out_of_band_share_episode_max": float(h1_out.max()),
             "h2_in_band_share": float(np.mean((h2 >= m2) & (h2 <= big_m2))),
             "h1_min_m": float(h1.min()), "h1_max_m": float(h1.max()),
             "h2_min_m": float(h2.min()), "h2_max_m": float(h2.max()),
@@ -81,8 +86,9 @@ def dc_motor_figures() -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--episodes", type=int, default=64)
-    parser.add_argument("--json", type=Path)
+    parser.add_argument("--episodes", type=int, default=64,
+                        help="fault-free two-tank episodes per mode (default: %(default)s)")
+    parser.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     args = parser.parse_args()
     figures = {"two_tanks": two_tanks_figures(args.episodes), "dc_motor": dc_motor_figures()}
     text = json.dumps(figures, indent=1)

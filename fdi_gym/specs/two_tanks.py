@@ -67,8 +67,12 @@ GDR MACS: two cylindrical tanks (section S = 0.0154 m^2, 1 m tall) joined by a b
 C1 (valve V3) and a pipe C2 at 0.5 m (valve V4), fed by on/off pumps P1, P2 (D = 1e-4
 m^3/s) and drained by on/off valves V1, V2, simulated by the Torricelli model, eqs. (2)-(7),
 with RK4 sub-steps (see :mod:`fdi_gym.plants.two_tanks`). The supervisory controller of the
-paper's Table 1 drives P1, V1, V3, V4 to keep 0.4 <= h1 <= 0.6 m and 0.2 <= h2 <= 0.75 m
-(with the middle row's outer cells swapped, a documented reading of the garbled table);
+paper's Table 1 drives P1, V1, V3, V4 toward the bands 0.4 <= h1 <= 0.6 m and
+0.2 <= h2 <= 0.75 m (with the middle row's outer cells swapped, a documented reading of the
+garbled table), but it does not keep h1 in its band: over 64 fault-free episodes the true h1
+is outside it 44 % of the time in realistic mode (35-49 % per episode) and 42 % in paper mode
+(38-48 %), while h2 is inside its band 97 % and 98 % of the time
+(`scripts/measure_plant_variation.py`; why: docs/two_tanks.md, section 3);
 P2 and V2 are disturbances switched by PRBS with run lengths in [10, 30] s and [30, 50] s.
 Switching actuators give the plant many modes (the paper counts up to 44). The supervisor
 also runs a valve function test: V1 is commanded closed for 20 s every 400 s (realistic

@@ -211,3 +211,20 @@ def test_compiled_and_pure_python_physics_give_the_same_bytes(tmp_path):
     )  # fmt: skip
     jit_bytes = (tmp_path / "jit" / "dc_motor_faults-v2.npz").read_bytes()
     assert (tmp_path / "python" / "dc_motor_faults-v2.npz").read_bytes() == jit_bytes
+
+
+def test_the_documented_python_example_runs(tmp_path, monkeypatch):
+    """The package docstring's example (``Dataset.arrays[...]``, issue 20 point 9) runs as
+    written and shows what it says."""
+    import fdi_gym.datasets as datasets
+
+    doc = datasets.__doc__
+    block = doc.split("runs this block)::\n\n", 1)[1].split("\n\n``Dataset.arrays``", 1)[0]
+    code = "\n".join(line[4:] for line in block.splitlines())
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    exec(compile(code, "fdi_gym.datasets docstring", "exec"), namespace)
+    assert namespace["observations"].shape == (1, 2000, len(namespace["names"]))
+    assert namespace["truth"].shape == (1, 2000)
+    assert namespace["learning"].shape == (1, 1000, len(namespace["names"]))
+    assert (tmp_path / namespace["npz_path"]).is_file()  # under data/ of the working directory

@@ -24,7 +24,19 @@ Command line (``python -m fdi_gym.datasets --help``)::
     python -m fdi_gym.datasets make two_tanks_faults --episodes-per-scenario 5 --out data/
     python -m fdi_gym.datasets export-minari two_tanks_faults   # a Minari data set
 
-or from Python: ``save(generate("dc_motor_open_loop", seed=0), "data/")``, ``load(path)``.
+or from Python (``tests/test_datasets.py`` runs this block)::
+
+    from fdi_gym.datasets import generate, load, save
+
+    npz_path, json_path = save(generate("dc_motor_open_loop", seed=0), "data/")
+    data = load(npz_path)  # a Dataset: .arrays (name -> numpy array) and .metadata (dict)
+    observations = data.arrays["observations"]  # (n_episodes, n_steps, n_signals), float64
+    truth = data.arrays["active_fault_class"]  # (n_episodes, n_steps), the true class
+    names = [signal["name"] for signal in data.metadata["signals"]]  # the observation columns
+    learning = observations[:, slice(*data.metadata["splits"]["learning"])]  # named step range
+
+``Dataset.arrays`` holds every array of the format below by its name; ``Dataset.metadata`` is
+the ``.json`` sidecar.
 
 Format (``FORMAT_VERSION = 1``). ``<name>-v<version>.npz`` holds
 

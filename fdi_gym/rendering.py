@@ -312,6 +312,27 @@ def _fit(text: _Text, string: str, width: int) -> str:
     return string + "..."
 
 
+def _wrap(text: _Text, string: str, width: int) -> list[str]:
+    """``string`` broken into lines of at most ``width`` pixels: at its fields (separated by
+    three spaces), a field wider than a line at its spaces, and only a word wider than a line
+    cut with an ellipsis (a long scenario or detector name stays readable, never clipped)."""
+    tokens: list[tuple[str, str]] = []  # (separator before, word)
+    for index, part in enumerate(string.split("   ")):
+        words = [part] if text.width(part) <= width else part.split(" ")
+        tokens += [("   " if index and not k else " " if k else "", w)
+                   for k, w in enumerate(words)]
+    lines: list[str] = []
+    current = ""
+    for separator, word in tokens:
+        if current and text.width(current + separator + word) <= width:
+            current += separator + word
+        else:
+            if current:
+                lines.append(current)
+            current = _fit(text, word, width)
+    return [*lines, current] if current or not lines else lines
+
+
 def _ticks(first: int, last: int, most: int = 8) -> list[int]:
     """Round step numbers in ``[first, last]``: multiples of 1, 2 or 5 times a power of ten,
     at most ``most`` of them."""
@@ -447,8 +468,9 @@ def draw_episode(frame: np.ndarray, box: tuple[int, int, int, int], view: Episod
     span = max(int(view.span_steps), len(view.samples), 1)
     y = top + 4
     for line in (_header(view) if header is None else header):
-        texts.append((big, (left + 8, y), line, _TEXT, "la"))
-        y += 18
+        for piece in _wrap(big, line, right - left - 16):
+            texts.append((big, (left + 8, y), piece, _TEXT, "la"))
+            y += 18
     y += 6
 
     continuous = [i for i, s in enumerate(view.signals) if not s.on_off]

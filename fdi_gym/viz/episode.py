@@ -246,6 +246,19 @@ function layout(width) {
   return {items, height: y + 24, x0: LABEL, x1: width - RIGHT};
 }
 
+// Round step numbers in [first, last]: multiples of 1, 2 or 5 times a power of ten, at most
+// `most` of them (fdi_gym.rendering._ticks, the PNG's axis), not quarters of the span.
+function ticks(first, last, most) {
+  const base = Math.pow(10, Math.floor(Math.log10(Math.max(last - first, 1))));
+  for (const step of [base / 10, base / 5, base / 2, base, 2 * base, 5 * base, 10 * base]) {
+    if (step < 1 || step !== Math.round(step)) continue;
+    const out = [];
+    for (let s = Math.ceil(first / step) * step; s <= last; s += step) out.push(s);
+    if (out.length <= most) return out;
+  }
+  return [first, last];
+}
+
 function stepAt(px, L) {
   const span = view[1] - view[0];
   return Math.min(view[1] - 1, Math.max(view[0],
@@ -319,7 +332,8 @@ function draw() {
     ctx.fillText('onset', xOf(data.onset) + 3, 6);
   }
   ctx.fillStyle = '#666'; ctx.textAlign = 'center';
-  for (let k = 0; k <= 4; k++) { const s = Math.round(a + k * (span - 1) / 4);
+  for (const s of ticks(a, b - 1, Math.max(2, Math.min(8, Math.floor(w / 90))))) {
+    ctx.fillRect(xOf(s) - 0.5, bottom + 1, 1, 4);
     ctx.fillText(String(s), Math.min(Math.max(xOf(s), L.x0 + 14), L.x1 - 14), bottom + 6); }
   ctx.textAlign = 'left';
   if (dragFrom !== null && cursor !== null) {

@@ -583,10 +583,9 @@ def _tradeoff_svg(table: Table) -> tuple[str, list[str]]:
              f"<text x='14' y='{(top + height - bottom) / 2:.0f}' text-anchor='middle' "
              f"transform='rotate(-90 14 {(top + height - bottom) / 2:.0f})' fill='#333'>"
              "median detection time t_dt (steps)</text>"]
-    # Labels pushed apart vertically (at least one line), in the order of their points.
-    label_y, last = {}, np.inf  # from the lowest point up
-    for i in sorted(range(len(points)), key=lambda i: -y(points[i][2].value)):
-        last = label_y[i] = min(y(points[i][2].value) - 5, last - 13)
+    names = [html.escape(one_line(row.name, 28)) for row, _, _ in points]
+    labels = _place_labels([(x(fa.value), y(dt.value), _label_width(one_line(row.name, 28)))
+                            for row, fa, dt in points], (left, top, width, height - bottom))
     for i, (row, fa, dt) in enumerate(points):
         cx, cy = x(fa.value), y(dt.value)
         colour = "#575" if row is table.ceiling else "#0072b2"
@@ -596,10 +595,54 @@ def _tradeoff_svg(table: Table) -> tuple[str, list[str]]:
         if not np.isnan(dt.low):
             body.append(f"<line x1='{cx:.1f}' y1='{y(dt.low):.1f}' x2='{cx:.1f}' "
                         f"y2='{y(dt.high):.1f}' stroke='{colour}'/>")
+        lx, ly, anchor = labels[i]
+        if abs(ly - (cy - 5)) > _LINE_PX:  # moved off its point: a leader line says whose it is
+            body.append(f"<line x1='{cx:.1f}' y1='{cy:.1f}' x2='{lx:.1f}' y2='{ly - 4:.1f}' "
+                        "stroke='#bbb' stroke-width='0.8'/>")
         body.append(f"<circle cx='{cx:.1f}' cy='{cy:.1f}' r='4' fill='{colour}'/><text "
-                    f"x='{cx + 7:.1f}' y='{label_y[i]:.1f}' fill='#222'>"
-                    f"{html.escape(one_line(row.name, 28))}</text>")
+                    f"class='point-label' x='{lx:.1f}' y='{ly:.1f}' text-anchor='{anchor}' "
+                    f"fill='#222'>{names[i]}</text>")
     return _svg(width, height, "detection time against false alarms", body), missing
+
+
+#: Width of a 13 px sans-serif character, generous (DejaVu Sans, Chromium's default on
+#: Debian, averages about 7.5 px), and a label's height above and below its baseline (its
+#: bounding box there: 15.1 px): a label never leaves its box.
+_CHAR_PX, _ASCENT_PX, _DESCENT_PX = 8.2, 12.5, 3.5
+_LINE_PX = _ASCENT_PX + _DESCENT_PX
+
+
+def _label_width(text: str) -> float:
+    return len(text) * _CHAR_PX
+
+
+def _place_labels(points: list[tuple[float, float, float]],
+                  box: tuple[float, float, float, float]) -> list[tuple[float, float, str]]:
+    """``(x, baseline y, text-anchor)`` of each point's label (points ``(cx, cy, label
+    width)``, plot ``box = (left, top, right, bottom)``): right of its point, or left of it
+    where it would leave the plot; then, from the lowest point up, moved up or down by whole
+    lines (nearest first) until it overlaps no label placed before and stays in the plot."""
+    left, top, right, bottom = box
+    placed: list[tuple[float, float, float, float]] = []  # x0, y0, x1, y1
+    out: list[tuple[float, float, str]] = [(0.0, 0.0, "start")] * len(points)
+    for i in sorted(range(len(points)), key=lambda i: -points[i][1]):
+        cx, cy, w = points[i]
+        x0, anchor = (cx + 7, "start") if cx + 7 + w <= right - 2 else (cx - 7 - w, "end")
+        x0 = max(x0, left - 60)  # a very long label at the far right: into the y labels
+        base = cy - 5
+        candidates = [base + sign * k * _LINE_PX for k in range(0, 40) for sign in (-1, 1)]
+        for ly in candidates:
+            if not top + _ASCENT_PX <= ly <= bottom - 2:
+                continue
+            rect = (x0, ly - _ASCENT_PX, x0 + w, ly + _DESCENT_PX)
+            if not any(rect[0] < p[2] and p[0] < rect[2] and rect[1] < p[3] and p[1] < rect[3]
+                       for p in placed):
+                break
+        else:
+            ly, rect = base, (x0, base - _ASCENT_PX, x0 + w, base + _DESCENT_PX)
+        placed.append(rect)
+        out[i] = (x0 + w if anchor == "end" else x0, ly, anchor)
+    return out
 
 
 def _class_bars_svg(row: Row, table: Table) -> str:

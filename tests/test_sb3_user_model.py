@@ -148,6 +148,8 @@ def plain(tmp_path_factory: pytest.TempPathFactory) -> bytes:
     (b'{"format": "fdi-gym/sb3-observation", "version": 1, "history": 4, "env_id": "a b"}',
      "'env_id'"),
     (b"[" * 100000, "bytes, over"),
+    (b'{"history": ' + b"9" * 6000 + b"}", "is not JSON"),  # past Python's int-digit limit
+    (b"[" * 30000 + b"]" * 30000, "is not JSON"),  # nesting deeper than the parser's stack
 ])
 def test_a_bad_metadata_member_is_refused_naming_the_field(plain: bytes, content: bytes,
                                                            complaint: str) -> None:

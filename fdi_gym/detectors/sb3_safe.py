@@ -281,7 +281,7 @@ def read_observation_metadata(blob: bytes) -> dict[str, Any] | None:
         raw = _read_member(archive, METADATA_MEMBER, MAX_METADATA_BYTES)
     try:
         data = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+    except (ValueError, RecursionError) as exc:  # bad UTF-8 or JSON, an int of 5000 digits
         raise UnsafeModelError(f"{METADATA_MEMBER} is not JSON: {str(exc)[:200]}") from None
     return _check_metadata(data)
 

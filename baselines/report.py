@@ -6,9 +6,11 @@
 runs ``python -m baselines.nnarx.report`` (messai2005 Tables 2-7) and
 ``python -m baselines.dynamic_nn.report`` (patan2007 Table 2) with their defaults, from the
 committed paper-mode weights, in paper mode: Markdown, JSON and PNG figures. ``--check`` exits
-non-zero and names every file that differs from the committed one (byte for byte, except the
-Markdown's wall-time line, :func:`baselines.common.reporting.mask_wall_time`), is missing, or
-is committed but no longer generated.
+non-zero and names every file that differs from the committed one, is missing, or is committed
+but no longer generated. "Differs" is :mod:`baselines.common.regeneration`'s rule: the floats
+of the Markdown and JSON to a stated tolerance (BLAS gives other last bits on another CPU),
+everything else exactly, the figures byte for byte; the Markdown's wall-time line is masked
+(:func:`baselines.common.reporting.mask_wall_time`).
 """
 
 from __future__ import annotations
@@ -19,6 +21,12 @@ import tempfile
 import time
 from pathlib import Path
 
+from baselines.common.regeneration import (
+    FLOAT_ABS_TOL,
+    FLOAT_REL_TOL,
+    TEXT_SUFFIXES,
+    compare_text,
+)
 from baselines.common.reporting import mask_wall_time
 from baselines.dynamic_nn import report as dynamic_nn_report
 from baselines.nnarx import report as nnarx_report
@@ -48,21 +56,41 @@ def report_files(directory: Path, reports: tuple[str, ...] = REPORT_PREFIXES) ->
                                                  + tuple(f"{r}_" for r in reports))}
 
 
-def differences(committed_dir: str | Path, regenerated_dir: str | Path,
-                reports: tuple[str, ...] = REPORT_PREFIXES) -> list[str]:
-    """Every difference between the committed ``reports`` and a regeneration, one line
-    each."""
+def compare(committed_dir: str | Path, regenerated_dir: str | Path,
+            reports: tuple[str, ...] = REPORT_PREFIXES) -> tuple[list[str], int]:
+    """Compare the committed ``reports`` with a regeneration.
+
+    Returns:
+        Every difference, one line each (sorted; empty if they agree), and the number of
+        float values that differ only within the tolerance (not a difference).
+    """
     committed = report_files(Path(committed_dir), reports)
     fresh = report_files(Path(regenerated_dir), reports)
     out = [f"{name}: committed but no longer generated" for name in committed.keys() - fresh]
     out += [f"{name}: generated but not committed" for name in fresh.keys() - committed]
+    within = 0
     for name in sorted(committed.keys() & fresh.keys()):
         a, b = committed[name].read_bytes(), fresh[name].read_bytes()
+        if not name.endswith(TEXT_SUFFIXES):
+            if a != b:
+                out.append(f"{name}: differs from the regeneration (binary, compared byte "
+                           "for byte)")
+            continue
+        text_a, text_b = a.decode(), b.decode()
         if name.endswith(".md"):
-            a, b = (mask_wall_time(x.decode()).encode() for x in (a, b))
-        if a != b:
-            out.append(f"{name}: differs from the regeneration")
-    return sorted(out)
+            text_a, text_b = mask_wall_time(text_a), mask_wall_time(text_b)
+        result = compare_text(text_a, text_b)
+        within += result.floats_within_tolerance
+        if result.problems:
+            out.append(f"{name}: differs from the regeneration: " + "; ".join(result.problems))
+    return sorted(out), within
+
+
+def differences(committed_dir: str | Path, regenerated_dir: str | Path,
+                reports: tuple[str, ...] = REPORT_PREFIXES) -> list[str]:
+    """Every difference between the committed ``reports`` and a regeneration, one line each
+    (:func:`compare`'s first value)."""
+    return compare(committed_dir, regenerated_dir, reports)[0]
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -77,12 +105,14 @@ def main(argv: list[str] | None = None) -> None:
         return
     with tempfile.TemporaryDirectory() as tmp:
         wall = regenerate(tmp)
-        diffs = differences(RESULTS_DIR, tmp)
+        diffs, within = compare(RESULTS_DIR, tmp)
     print(f"regeneration took {wall:.0f} s")
     if diffs:
         print("committed reports differ from a regeneration:\n  " + "\n  ".join(diffs))
         sys.exit(1)
-    print(f"{RESULTS_DIR}: equal to a regeneration")
+    print(f"{RESULTS_DIR}: equal to a regeneration ({within} float values differ within the "
+          f"tolerance, rel {FLOAT_REL_TOL:g} / abs {FLOAT_ABS_TOL:g}: "
+          "baselines/common/regeneration.py)")
 
 
 if __name__ == "__main__":

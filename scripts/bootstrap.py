@@ -10,6 +10,15 @@ Creates ``.venv/`` in the repo (once), installs the package with its ``baselines
 the install when nothing changed. Extra arguments after the job name are passed on (e.g.
 ``test -k metrics``).
 
+``test`` without extra arguments (what CI runs) then runs the committed-results checks
+(``pytest -m committed_results``: the reproduction reports against a regeneration) a second
+time with ``OPENBLAS_CORETYPE=Sandybridge``: OpenBLAS picks its kernel by CPU, so results that
+pass through it differ in their last bits between machines; the checks compare floats to a
+stated tolerance (``baselines/common/regeneration.py``) and this run shows that they pass on
+another kernel than the default. It is not run when ``OPENBLAS_CORETYPE`` is already set (a
+machine may need its own setting; the suite ran under it), nor on a CPU without AVX or not
+x86-64 (no Sandybridge kernel), each said in one line.
+
 torch: the pinned ``torch==X`` also matches the local-version builds ``X+cu130`` and ``X+cpu``,
 and pip takes the highest, i.e. a CUDA build of several GB when the index offers one. On a
 machine without an NVIDIA driver the bootstrap first asks pip (dry run, the user's own pip
@@ -21,6 +30,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import platform
 import subprocess
 import sys
 import venv
@@ -35,6 +45,13 @@ JOBS: dict[str, list[list[str]]] = {
     "main": [["-m", "leaderboard", "references", "--public-test"]],
     "test": [["-m", "ruff", "check", "."], ["-m", "pytest", "-q"]],
 }
+
+
+#: The test job's second run of the committed-results checks: their pytest command and the
+#: OpenBLAS kernel it forces (an older kernel every x86-64 CPU with AVX runs, whose last bits
+#: differ from the default kernels'; measured in issue 20).
+COMMITTED_RESULTS_CHECKS = ["-m", "pytest", "-q", "-m", "committed_results"]
+BLAS_CHECK_CORETYPE = "Sandybridge"
 
 
 TORCH_CPU_CONSTRAINT = VENV / "torch-cpu-constraint.txt"
@@ -117,6 +134,37 @@ def _stamped_torch() -> bytes:
     return TORCH_CPU_CONSTRAINT.read_bytes() if TORCH_CPU_CONSTRAINT.exists() else b""
 
 
+def cpu_has_avx() -> bool:
+    """Whether this CPU has AVX (what OpenBLAS's Sandybridge kernel needs); ``True`` where
+    the flags cannot be read (not Linux)."""
+    try:
+        cpuinfo = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return True
+    return any(line.startswith("flags") and "avx" in line.split(":", 1)[-1].split()
+               for line in cpuinfo.splitlines())
+
+
+def blas_kernel_run() -> dict[str, str] | None:
+    """The environment of the second committed-results run (``OPENBLAS_CORETYPE`` forced to
+    :data:`BLAS_CHECK_CORETYPE`), or ``None`` with one line saying why it is not run here."""
+    if "OPENBLAS_CORETYPE" in os.environ:
+        print(f"[bootstrap] OPENBLAS_CORETYPE={os.environ['OPENBLAS_CORETYPE']} is set here: "
+              "not overriding it (the suite ran the committed-results checks under it)",
+              flush=True)
+        return None
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        print(f"[bootstrap] {platform.machine()} is not x86-64: no {BLAS_CHECK_CORETYPE} "
+              "kernel to run the committed-results checks on", flush=True)
+        return None
+    if not cpu_has_avx():
+        print(f"[bootstrap] this CPU has no AVX: OpenBLAS's {BLAS_CHECK_CORETYPE} kernel "
+              "cannot run here; the committed-results checks ran on the default kernel only",
+              flush=True)
+        return None
+    return {**os.environ, "OPENBLAS_CORETYPE": BLAS_CHECK_CORETYPE}
+
+
 def main(argv: list[str]) -> int:
     if not argv or argv[0] not in JOBS:
         print(__doc__)
@@ -131,6 +179,13 @@ def main(argv: list[str]) -> int:
         code = subprocess.run([str(PYTHON), *args], cwd=ROOT).returncode
         if code != 0:
             return code
+    if job == "test" and not extra:
+        env = blas_kernel_run()
+        if env is not None:
+            print(f"[bootstrap] OPENBLAS_CORETYPE={BLAS_CHECK_CORETYPE} "
+                  f"{' '.join(['python', *COMMITTED_RESULTS_CHECKS])}", flush=True)
+            return subprocess.run([str(PYTHON), *COMMITTED_RESULTS_CHECKS], cwd=ROOT,
+                                  env=env).returncode
     return 0
 
 

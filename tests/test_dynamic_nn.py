@@ -188,7 +188,11 @@ def test_training_is_reproducible_bit_for_bit(tmp_path):
 def test_the_committed_weights_retrain_bit_for_bit(tmp_path):
     """``python -m baselines.dynamic_nn.train --seed 0`` rewrites the committed paper-mode
     weights and training log byte for byte (the full training; the reduced configuration of
-    ``test_training_is_reproducible_bit_for_bit`` runs the same code path in every suite)."""
+    ``test_training_is_reproducible_bit_for_bit`` runs the same code path in every suite).
+    Byte for byte is a claim about the machine kind that trained them: training passes
+    through BLAS (torch's MKL), whose last bits may differ on another CPU, and an optimiser
+    amplifies them, so no float tolerance makes this portable (not measured on another CPU;
+    the committed-results checks that hold everywhere are tests/test_reports.py's)."""
     train_and_save(Args(seed=0, out_dir=str(tmp_path)))
     for name in (WEIGHTS_FILE, TRAINING_FILE):
         assert (tmp_path / name).read_bytes() == (PAPER_WEIGHTS.parent / name).read_bytes(), name

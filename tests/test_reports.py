@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 
+from baselines.common.regeneration import NUMBER_LITERAL, compare_text, is_float_literal
 from baselines.common.reporting import (
     WALL_TIME_PREFIX,
     binary_divergence,
@@ -13,7 +15,7 @@ from baselines.common.reporting import (
     mask_wall_time,
     wall_time_line,
 )
-from baselines.report import REPORT_PREFIXES, RESULTS_DIR, differences, regenerate
+from baselines.report import REPORT_PREFIXES, RESULTS_DIR, compare, differences, regenerate
 
 
 def test_detection_probability_bound_is_the_largest_beta_the_information_allows():
@@ -44,16 +46,80 @@ def test_check_masks_only_the_wall_time_line(tmp_path):
     (committed / "nnarx_old.png").write_bytes(b"png")
     assert differences(committed, fresh) == [
         "dynamic_nn.md: generated but not committed",
-        "nnarx.md: differs from the regeneration",
+        "nnarx.md: differs from the regeneration: line 5: 1 != 2 (an integer literal is "
+        "compared exactly)",
         "nnarx_old.png: committed but no longer generated",
     ]
 
 
+def _scaled_floats(text: str, factor: float) -> str:
+    """``text`` with every float literal multiplied by ``factor`` (what another BLAS kernel
+    does to a report's last bits, exaggerated)."""
+    return NUMBER_LITERAL.sub(
+        lambda m: repr(float(m.group()) * factor) if is_float_literal(m.group()) else m.group(),
+        text)
+
+
+def test_floats_within_the_tolerance_are_equal_and_a_real_change_is_not(tmp_path):
+    """The committed nnarx.json with every float moved by 1e-11 relative (3 times the largest
+    difference measured under OPENBLAS_CORETYPE=Sandybridge) is equal; one float moved by
+    1e-6, an integer moved by one, a changed key or a float written as an integer is a
+    difference, named with its line."""
+    committed_text = (RESULTS_DIR / "nnarx.json").read_text()
+    committed, fresh = tmp_path / "committed", tmp_path / "fresh"
+    committed.mkdir()
+    fresh.mkdir()
+    (committed / "nnarx.json").write_text(committed_text)
+    moved = _scaled_floats(committed_text, 1 + 1e-11)
+    assert moved != committed_text
+    (fresh / "nnarx.json").write_text(moved)
+    diffs, within = compare(committed, fresh)
+    assert diffs == []
+    assert within > 10_000  # nearly every one of the report's floats was moved
+
+    lines = committed_text.splitlines(keepends=True)
+    float_line = next(i for i, line in enumerate(lines)
+                      if re.fullmatch(r'\s*"[a-z_0-9]+": -?\d+\.\d+,?\n', line)
+                      and float(line.split(":")[1].strip(" ,\n")) != 0.0)
+    int_line = next(i for i, line in enumerate(lines) if re.fullmatch(r"\s*\d+,?\n", line))
+    key_line = next(i for i, line in enumerate(lines) if '"env_id"' in line)
+    changes = {
+        float_line: (_scaled_floats(lines[float_line], 1 + 1e-6), "beyond rel 1e-09 / abs 1e-12"),
+        int_line: (NUMBER_LITERAL.sub(lambda m: str(int(m.group()) + 1), lines[int_line]),
+                   "an integer literal is compared exactly"),
+        key_line: (lines[key_line].replace('"env_id"', '"env_name"'), "text"),
+    }
+    for index, (line, expected) in changes.items():
+        changed = [*lines[:index], line, *lines[index + 1:]]
+        (fresh / "nnarx.json").write_text("".join(changed))
+        (diff,) = differences(committed, fresh)
+        assert diff.startswith(f"nnarx.json: differs from the regeneration: line {index + 1}: ")
+        assert expected in diff, diff
+    # A float that comes back written as an integer (or the reverse) is another value's type.
+    assert compare_text('{"a": 1.0}', '{"a": 1}').problems == [
+        "line 1: 1.0 != 1 (an integer literal is compared exactly)"]
+    # Values that are zero up to rounding: the absolute tolerance.
+    assert compare_text("x = 1e-17", "x = -3e-16").problems == []
+    assert compare_text("x = 1e-17", "x = 1e-11").problems != []
+
+
+def test_a_changed_figure_is_a_difference(tmp_path):
+    committed, fresh = tmp_path / "committed", tmp_path / "fresh"
+    for d, data in ((committed, b"\x89PNG 1"), (fresh, b"\x89PNG 2")):
+        d.mkdir()
+        (d / "nnarx_fig.png").write_bytes(data)
+    assert differences(committed, fresh) == [
+        "nnarx_fig.png: differs from the regeneration (binary, compared byte for byte)"]
+
+
 @pytest.mark.slow
+@pytest.mark.committed_results
 @pytest.mark.parametrize("report", REPORT_PREFIXES)
 def test_committed_results_equal_a_regeneration(report, tmp_path):
     """``python -m baselines.report --check``, one report at a time: every committed file of
-    the report in baselines/results/ is what its generator writes from the committed weights
-    (about a minute on one core for dynamic_nn, several for nnarx)."""
+    the report in baselines/results/ is what its generator writes from the committed weights,
+    floats to baselines.common.regeneration's tolerance (about a minute on one core each).
+    ``scripts/bootstrap.py test`` runs it a second time under
+    ``OPENBLAS_CORETYPE=Sandybridge``, whose kernels give other last bits."""
     regenerate(tmp_path, (report,))
     assert differences(RESULTS_DIR, tmp_path, (report,)) == []

@@ -1,10 +1,13 @@
 """What the reproduction reports share: JSON-safe values, the wall-time line, the information
 bound.
 
-Every file a report writes is a pure function of the committed weights and the code, except
-one line of its Markdown: the wall time of the regeneration (measured, so it differs from run
-to run). That line starts with :data:`WALL_TIME_PREFIX`; ``python -m baselines.report --check``
-masks it (:func:`mask_wall_time`) and compares everything else byte for byte.
+Every file a report writes is a function of the committed weights, the code and the machine's
+floating-point kernels (BLAS picks its kernel by CPU: the last bits of a float may differ
+between machines), except one line of its Markdown: the wall time of the regeneration
+(measured, so it differs from run to run). That line starts with :data:`WALL_TIME_PREFIX`;
+``python -m baselines.report --check`` masks it (:func:`mask_wall_time`) and compares
+everything else by :mod:`baselines.common.regeneration`'s rule (floats to a stated tolerance,
+the rest exactly).
 """
 
 from __future__ import annotations

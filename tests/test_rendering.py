@@ -5,6 +5,7 @@ and that an env without a render mode does no rendering work."""
 from __future__ import annotations
 
 import dataclasses
+import re
 import subprocess
 import sys
 import warnings
@@ -182,13 +183,51 @@ def test_record_video_writes_a_playable_video(tmp_path):
     assert not np.array_equal(frames[0], frames[-1])
 
 
-def test_human_mode_needs_a_display(monkeypatch):
+def _headless(monkeypatch):
     for name in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER"):
         monkeypatch.delenv(name, raising=False)
     monkeypatch.setattr(sys, "platform", "linux")
-    with pytest.raises(ValueError, match=r'render_mode="human" needs a display.*none of '
-                                         r'DISPLAY, WAYLAND_DISPLAY, SDL_VIDEODRIVER is set'):
-        gym.make("TwoTanks-Fault-v1", render_mode="human")
+
+
+HEADLESS_WARNING = (r'render_mode="human" shows no window: there is no display here \(none of '
+                    r"DISPLAY, WAYLAND_DISPLAY, SDL_VIDEODRIVER is set\)\. Run under a display "
+                    r"\(DISPLAY or WAYLAND_DISPLAY, e\.g\. xvfb-run\), set SDL_VIDEODRIVER")
+
+
+def test_human_mode_without_a_display_is_made_and_warns_once_when_it_must_draw(monkeypatch):
+    _headless(monkeypatch)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env = gym.make("TwoTanks-Fault-v1", render_mode="human", max_episode_steps=5)
+    with pytest.warns(UserWarning, match=HEADLESS_WARNING) as caught:
+        env.reset(seed=0)
+        for _ in range(5):
+            env.step(0)
+    assert len(caught) == 1  # once, not per step
+    window = env.unwrapped._renderer.window
+    assert window.screen is None  # no window opened, no frame drawn
+    assert env.render() is None
+    env.close()
+
+
+def _registered_fdi_gym_ids() -> list[str]:
+    import fdi_gym  # noqa: F401
+
+    return sorted(env_id for env_id, spec in gym.registry.items()
+                  if isinstance(spec.entry_point, str) and spec.entry_point.startswith("fdi_gym"))
+
+
+@pytest.mark.parametrize("env_id", _registered_fdi_gym_ids())
+def test_check_env_passes_on_a_headless_machine_for_every_registered_id(env_id, monkeypatch):
+    """What CI, clusters and notebooks meet (issue 20): no display variable at all, and
+    Gymnasium's checker, which also makes the env in every declared render mode."""
+    from gymnasium.utils.env_checker import check_env
+
+    _headless(monkeypatch)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(gym.make(env_id).unwrapped)
+    assert any(re.search(HEADLESS_WARNING, str(w.message)) for w in caught)
 
 
 def test_human_mode_shows_every_step_in_a_window(monkeypatch):

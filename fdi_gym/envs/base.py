@@ -393,8 +393,9 @@ No terminal state (`terminated` is always False). Episodes are truncated after
 `render_window_steps` steps: every signal (units as above), the true class with its onset, and
 the decisions passed to `step`, with right alarms, wrong classes, false alarms and misses marked
 (`fdi_gym.rendering`); headless, and what `gymnasium.wrappers.RecordVideo` records.
-`render_mode="human"` shows it in a window where a display exists (`fdi_gym.envs.render`).
-`render_fps = {RENDER_FPS}` (one frame per step). Rendering never changes an observation.
+`render_mode="human"` shows it in a window where a display exists (`fdi_gym.envs.render`);
+without one it warns once and shows nothing. `render_fps = {RENDER_FPS}` (one frame per
+step). Rendering never changes an observation.
 
 ## Faults
 

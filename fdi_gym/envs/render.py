@@ -12,17 +12,19 @@ Modes (``metadata["render_modes"]``):
   only). What ``gymnasium.wrappers.RecordVideo`` records (it needs moviepy: the ``render``
   extra). The native vector env returns one frame per sub-env, as ``SyncVectorEnv`` does.
 * ``"human"``: the same frame in a pygame window, drawn at every ``reset`` and ``step`` and
-  paced at ``render_fps``. Only where a display exists: on Linux and other X11/Wayland
-  systems one of ``DISPLAY``, ``WAYLAND_DISPLAY`` or ``SDL_VIDEODRIVER`` must be set (the
-  last picks an SDL video driver explicitly, e.g. ``dummy`` for tests); macOS and Windows
-  always have one. Without a display the env refuses ``"human"`` when it is made, naming
-  what is missing.
+  paced at ``render_fps``. A window needs a display: on Linux and other X11/Wayland systems
+  one of ``DISPLAY``, ``WAYLAND_DISPLAY`` or ``SDL_VIDEODRIVER`` must be set (the last picks
+  an SDL video driver explicitly, e.g. ``dummy`` to draw off screen); macOS and Windows
+  always have one. Without a display the env is still made (Gymnasium's ``check_env`` makes
+  one in every declared mode, and CI, clusters and notebooks are headless); when it first
+  has to draw it warns once, naming what is missing and what to set, and shows nothing.
 """
 
 from __future__ import annotations
 
 import os
 import sys
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -44,27 +46,39 @@ def display_available() -> tuple[bool, str]:
 
 
 class HumanWindow:
-    """A pygame window showing frames at ``fps`` (opened at the first frame)."""
+    """A pygame window showing frames at ``fps`` (opened at the first frame). Without a display
+    (:func:`display_available`) it shows nothing and says so once, at the first frame."""
 
     def __init__(self, caption: str, fps: float) -> None:
-        available, why = display_available()
-        if not available:
-            raise ValueError(
-                f'render_mode="human" needs a display, and there is none here ({why}); use '
-                'render_mode="rgb_array" (e.g. with gymnasium.wrappers.RecordVideo), or run '
-                "under a display (e.g. xvfb-run)")
-        os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
-        try:
-            import pygame
-        except ImportError as exc:
-            raise gym.error.DependencyNotInstalled(
-                'render_mode="human" needs pygame: pip install "fdi-gym[render]"') from exc
-        self._pygame = pygame
         self.caption, self.fps = caption, fps
         self.screen: Any = None
         self._clock: Any = None
+        self._pygame: Any = None
+        self._warned = False
+
+    def can_draw(self) -> bool:
+        """Whether frames are shown here; the first call without a display warns (what is
+        missing, what to set). Cheap: the env draws no frame when this is ``False``."""
+        available, why = display_available()
+        if not available and not self._warned:
+            self._warned = True
+            warnings.warn(
+                f'render_mode="human" shows no window: there is no display here ({why}). '
+                "Run under a display (DISPLAY or WAYLAND_DISPLAY, e.g. xvfb-run), set "
+                "SDL_VIDEODRIVER (e.g. dummy: drawn off screen), or use "
+                'render_mode="rgb_array" (e.g. with gymnasium.wrappers.RecordVideo)',
+                UserWarning, stacklevel=4)
+        return available
 
     def show(self, frame: np.ndarray) -> None:
+        if self._pygame is None:
+            os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+            try:
+                import pygame
+            except ImportError as exc:
+                raise gym.error.DependencyNotInstalled(
+                    'render_mode="human" needs pygame: pip install "fdi-gym[render]"') from exc
+            self._pygame = pygame
         pygame = self._pygame
         if self.screen is None:
             pygame.display.init()
@@ -106,12 +120,12 @@ class EnvRenderer:
     # -- recording (called by the env's reset and step) -----------------------------------------
     def start(self, sample: np.ndarray, info: Mapping[str, Any], row: int = 0) -> None:
         self.traces[row].start(sample, info)
-        if self.window is not None:
+        if self.window is not None and self.window.can_draw():
             self.window.show(self._frame(row))
 
     def append(self, decision: int, sample: np.ndarray, row: int = 0) -> None:
         self.traces[row].append(decision, sample)
-        if self.window is not None:
+        if self.window is not None and self.window.can_draw():
             self.window.show(self._frame(row))
 
     # -- showing --------------------------------------------------------------------------------

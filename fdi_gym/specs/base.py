@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 from fdi_gym.faults.catalogue import FaultCatalogue
@@ -81,6 +81,11 @@ class PlantSpec:
             plant's ``draw_block``.
         docs: the env docstring's plant-specific prose.
         source: the paper the plant and its faults come from (short citation).
+        earlier_ids: ids of earlier versions that stay registered, each as the paper-faithful
+            variant (the papers' setting those versions ran) -> ``""`` if it reproduces that
+            version's observations bit for bit (tested against its recorded goldens), else
+            the warning ``gym.make`` gives (what differs from the earlier version). Written
+            down ids keep working; ``docs.version_history`` says what each one means.
     """
 
     env_id: str
@@ -97,11 +102,19 @@ class PlantSpec:
     refill: Callable[..., None]
     docs: EnvDocs
     source: str
+    earlier_ids: Mapping[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         match = re.fullmatch(r"([A-Z][A-Za-z0-9]*)-Fault-v(\d+)", self.env_id)
         if not match:
             raise ValueError(f"env_id must look like 'Name-Fault-v1', got {self.env_id!r}")
+        for earlier in self.earlier_ids:
+            old = re.fullmatch(rf"{match.group(1)}-Fault-v(\d+)", earlier)
+            if old is None or int(old.group(1)) >= self.version or not self.has_variation:
+                raise ValueError(
+                    f"{self.env_id}: earlier_ids must be earlier versions of the same name "
+                    f"('{match.group(1)}-Fault-v0' .. v{self.version - 1}) of a plant with a "
+                    f"paper-faithful variant, got {earlier!r}")
         names = self.plant_type.sensor_names + self.plant_type.actuator_names
         if tuple(self.signals) != names:
             raise ValueError(
@@ -155,10 +168,12 @@ class PlantSpec:
     def registrations(self) -> dict[str, dict[str, Any]]:
         """Every id this spec registers and the env kwargs it fixes: the ranked env (none) and,
         for a plant with the variation modes, the paper-faithful variant
-        (``variation="paper"``)."""
+        (``variation="paper"``) and the :attr:`earlier_ids` (the same)."""
         if not self.has_variation:
             return {self.env_id: {}}
-        return {self.env_id: {}, self.paper_env_id: {"variation": "paper"}}
+        paper = {"variation": "paper"}
+        return {self.env_id: {}, self.paper_env_id: paper,
+                **{earlier: dict(paper) for earlier in self.earlier_ids}}
 
     @property
     def env_class_name(self) -> str:

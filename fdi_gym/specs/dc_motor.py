@@ -57,6 +57,14 @@ SPEC = PlantSpec(
     step=compiled_step,
     refill=compiled_refill,
     source="Patan et al. 2007",
+    # v0's voltage drive is gone (§2 commands an armature current): the id runs the paper
+    # mode, and gym.make says that it is not v0's plant.
+    earlier_ids={"DCMotor-Fault-v0": (
+        "runs patan2007's setting, the same env as DCMotor-Fault-Paper-v1 (the current drive "
+        "of §2). It is not fdi-gym 0.1.0's DCMotor-Fault-v0 (a voltage drive u = C_m through "
+        "a 100 ohm generator load, removed): observations and results recorded on that env do "
+        "not replay. Use DCMotor-Fault-Paper-v1 for the paper's setting, DCMotor-Fault-v1 for "
+        "the ranked env (CHANGELOG.md).")},
     docs=EnvDocs(
         description="""\
 The AMIRA DR300 laboratory DC motor of Patan, Korbicz and Glowacki (2007): a separately
@@ -122,6 +130,9 @@ soft start, zero load (I_g = 0), the paper's fault sizes.""",
   amplifier, M2 current-controlled as the load), realistic per-episode variation
   (parameters, set points, load steps, fault-size bands, warm start), onsets 1000..3500;
   the paper's setting is `DCMotor-Fault-Paper-v1`. See CHANGELOG.md.
-* v0 (removed): voltage drive u = C_m, a 100 ohm generator load, the nominal plant only.""",
+* v0: voltage drive u = C_m, a 100 ohm generator load, the nominal plant only; that plant is
+  removed. The id `DCMotor-Fault-v0` is registered as the paper mode (the same env as
+  `DCMotor-Fault-Paper-v1`), with a warning at `gym.make` that it is not v0's plant: v0's
+  observations and results do not replay. It is not ranked.""",
     ),
 )

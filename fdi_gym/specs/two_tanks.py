@@ -60,6 +60,8 @@ SPEC = PlantSpec(
     step=compiled_step,
     refill=compiled_refill,
     source="Messai et al. 2005",
+    # v0's plant is the paper mode: its recorded streams replay bit for bit (tests/goldens.py).
+    earlier_ids={"TwoTanks-Fault-v0": ""},
     docs=EnvDocs(
         description="""\
 The two-tank hybrid hydraulic system of Messai et al. (2005), benchmark AS193 of the CNRS /
@@ -112,13 +114,16 @@ wandering flow factor on each pump (Ornstein-Uhlenbeck, 2 % std, 300 s correlati
 a random inflow of 1.5e-6 m^3/s std into each tank, both redrawn every 10 s; the warm start
 above; fault sizes drawn from each class's range. `variation="paper"`
 (`TwoTanks-Fault-Paper-v1`): messai2005's setting -- one section A and one flow D, no process
-disturbance, the 0.5 m start, no valve test; its observations are `TwoTanks-Fault-v1`'s bit
+disturbance, the 0.5 m start, no valve test; its observations are `TwoTanks-Fault-v0`'s bit
 for bit, and `V1_stuck_at_1` is unobservable there (the controller never commands V1
 closed).""",
         version_history="""\
 * v1: realistic per-episode variation (parameter bands, pump-flow wander, inflow
   disturbance), warm start from steady operation, the V1 function test, onsets 600..3600;
   v0's plant is the paper mode (`TwoTanks-Fault-Paper-v1`). See CHANGELOG.md.
-* v0 (removed): the nominal plant only, from (0.5, 0.5) m with the actuators closed.""",
+* v0: the nominal plant only, from (0.5, 0.5) m with the actuators closed. The id
+  `TwoTanks-Fault-v0` is registered as the paper mode (the same env as
+  `TwoTanks-Fault-Paper-v1`), which gives v0's observations bit for bit (tested against
+  v0's recorded streams); the reward and the info are v1's. It is not ranked.""",
     ),
 )

@@ -22,7 +22,11 @@ from gymnasium.envs.registration import register, registry
 
 from fdi_gym.specs import PAPER_SPECS, SPECS, PlantSpec, spec_of
 
-__version__ = "0.1.0"
+# The one place of the version: pyproject.toml reads it from here (``dynamic = ["version"]``),
+# so a wheel's metadata says the same. Not read from the installed metadata: an editable
+# install keeps the version it was installed with (a checkout after a bump would report the
+# old one). Bump it together with a CHANGELOG section and CITATION.cff (tests/test_version.py).
+__version__ = "0.2.0"
 
 
 def _register_envs() -> None:

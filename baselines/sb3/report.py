@@ -34,6 +34,7 @@ import gymnasium as gym
 import numpy as np
 
 import fdi_gym
+from baselines.common.regeneration import floats_close
 from baselines.reference.cusum import cusum
 from baselines.sb3 import submission
 from baselines.sb3.evaluation import detector_policy, run_split
@@ -300,7 +301,9 @@ def build(n_episodes: int | None = None, jobs: int = 1) -> dict[str, Any]:
             log = training_log(algo, env_id)
             measured = report["envs"][env_id]["detectors"][algo]["isolation_score"]["value"]
             recorded = log["committed_dev"]["isolation_score"]
-            if n_episodes is None and not math.isclose(measured, recorded, abs_tol=1e-12):
+            # The committed-results tolerance (baselines/common/regeneration.py) for the
+            # float mean; one decision that differs moves the score far beyond it.
+            if n_episodes is None and not floats_close(measured, recorded):
                 raise RuntimeError(
                     f"{log['name']}: the committed zip scores {measured} on dev, its training "
                     f"log recorded {recorded}: the zip or the env changed since training")

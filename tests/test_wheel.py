@@ -8,8 +8,9 @@ The wheel is built from a copy of the checkout's files (the build writes ``build
 setuptools), installed with ``--target`` into a scratch folder and put first on
 ``PYTHONPATH``, so the environment's dependencies (numpy, torch, SB3) serve it and the
 checkout's editable install is shadowed; the run asserts that every package came from the
-scratch folder. About 40 s, most of it the SB3 detector's evaluation. Skipped without pip or
-setuptools locally, a failure under CI (``CI`` set, as ``.ci/run`` does).
+scratch folder. About 30-60 s (62 s with the machine's load average at 8), most of it the
+build and the SB3 detector's evaluation. Skipped without pip, setuptools or git locally, a
+failure under CI (``CI`` set, as ``.ci/run`` does).
 """
 
 from __future__ import annotations
@@ -45,7 +46,10 @@ def _require(module: str) -> None:
 def _checkout_files() -> list[str]:
     """The checkout's files as a clone would have them (tracked and new, not ignored)."""
     if shutil.which("git") is None or not (REPO / ".git").exists():
-        pytest.skip("not a git checkout: cannot tell the committed files")
+        problem = "not a git checkout (or no git): cannot tell the committed files"
+        if os.environ.get("CI"):
+            pytest.fail(f"CI: {problem}")
+        pytest.skip(problem)
     listed = subprocess.run(
         ["git", "-C", str(REPO), "ls-files", "-z", "--cached", "--others",
          "--exclude-standard"], check=True, capture_output=True).stdout.decode()

@@ -69,3 +69,17 @@ def test_license_and_urls():
     assert tracked.stdout.split() == []
     for url in PYPROJECT["project"].get("urls", {}).values():
         assert url.startswith("https://") and ".invalid" not in url
+
+
+def test_citation_cff_has_the_required_fields():
+    """CFF 1.2.0's required keys and their shapes (the file was validated against the full
+    schema with ``cffconvert --validate``, cffconvert 2.0.0; that tool is not a dependency)."""
+    yaml = pytest.importorskip("yaml")
+    cff = yaml.safe_load((REPO / "CITATION.cff").read_text(encoding="utf-8"))
+    assert cff["cff-version"] == "1.2.0"
+    assert isinstance(cff["message"], str) and cff["message"].strip()
+    assert isinstance(cff["title"], str) and cff["title"].strip()
+    assert cff["authors"] and all("name" in a or "family-names" in a for a in cff["authors"])
+    assert str(cff["version"]) == fdi_gym.__version__
+    for reference in cff.get("references", []):
+        assert {"type", "title", "authors"} <= set(reference)

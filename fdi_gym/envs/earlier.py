@@ -10,9 +10,13 @@ must keep working, and must not pretend to be the env they measured on.
 from __future__ import annotations
 
 import warnings
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from fdi_gym.specs import SPECS, PlantSpec
+
+if TYPE_CHECKING:
+    from fdi_gym.envs.base import FaultDetectionEnv
+    from fdi_gym.envs.vector import FaultDetectionVectorEnv
 
 
 def _spec_with(earlier_id: str) -> PlantSpec:
@@ -29,7 +33,7 @@ def _warn(spec: PlantSpec, earlier_id: str) -> None:
     warnings.warn(f"{earlier_id}: {spec.earlier_ids[earlier_id]}", UserWarning, stacklevel=3)
 
 
-def make_env(earlier_id: str, **kwargs: Any) -> Any:
+def make_env(earlier_id: str, **kwargs: Any) -> FaultDetectionEnv:
     """The env of ``earlier_id`` (its spec's env class with the registered kwargs, i.e. the
     paper-faithful variant), after the id's warning."""
     from fdi_gym.envs import ENV_CLASSES
@@ -39,7 +43,7 @@ def make_env(earlier_id: str, **kwargs: Any) -> Any:
     return ENV_CLASSES[spec.env_id](**kwargs)
 
 
-def make_vector_env(num_envs: int, earlier_id: str, **kwargs: Any) -> Any:
+def make_vector_env(num_envs: int, earlier_id: str, **kwargs: Any) -> FaultDetectionVectorEnv:
     """The native vector env of ``earlier_id``, after the id's warning."""
     from fdi_gym.envs import VECTOR_ENV_CLASSES
 

@@ -4,11 +4,13 @@ The pinned Gymnasium (1.x) reads no plugin entry points, so there is none to dec
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 import textwrap
 
 import gymnasium
+import pytest
 
 CHILD = textwrap.dedent("""
     import sys
@@ -53,3 +55,17 @@ def test_the_pinned_gymnasium_has_no_plugin_entry_points():
 
     assert int(gymnasium.__version__.split(".")[0]) >= 1
     assert not hasattr(registration, "load_plugin_envs")
+
+
+def test_an_earlier_id_must_be_an_earlier_version_of_the_same_name():
+    import fdi_gym
+
+    spec = fdi_gym.SPECS["TwoTanks-Fault-v1"]
+    for bad in ("DCMotor-Fault-v0", "TwoTanks-Fault-v1", "TwoTanks-Fault-v2", "TwoTanks-v0"):
+        with pytest.raises(ValueError, match=r"earlier_ids must be earlier versions of the same "
+                                             r"name \('TwoTanks-Fault-v0' \.\. v0\)"):
+            dataclasses.replace(spec, earlier_ids={bad: ""})
+    three_tanks = fdi_gym.SPECS["ThreeTanks-Fault-v0"]  # no paper variant to alias
+    with pytest.raises(ValueError, match="of a plant with a paper-faithful variant"):
+        dataclasses.replace(three_tanks, env_id="ThreeTanks-Fault-v1",
+                            earlier_ids={"ThreeTanks-Fault-v0": ""})

@@ -5,10 +5,10 @@ A reproduction report's numbers pass through BLAS (numpy's OpenBLAS, torch's MKL
 and OpenBLAS picks its kernel by CPU: a matrix product or a solve gives other last bits on
 another CPU, or with ``OPENBLAS_CORETYPE=Sandybridge``. Measured on ``baselines/results/``
 (issue 20): ``nnarx.json`` differs from the committed file in 1,079 of its 12,400 values on
-another CPU (largest relative difference 5.4e-15), and in 2,539 with
-``OPENBLAS_CORETYPE=Sandybridge`` on the project machine (largest 3.5e-12); every string,
-integer and figure is the same. A byte-for-byte check holds only on the machine that wrote the
-file, so the check compares
+another CPU than the one that wrote it (largest relative difference 5.4e-15; the same count on
+the project machine in December 2026), and in 2,539 with ``OPENBLAS_CORETYPE=Sandybridge``
+(largest 3.5e-12); every string, integer and figure is the same. A byte-for-byte check holds
+only on the machine that wrote the file, so the check compares
 
 * every float literal of a text file (``.md``, ``.json``; a literal with a ``.`` or an
   exponent) with :data:`FLOAT_REL_TOL` and :data:`FLOAT_ABS_TOL`

@@ -4,13 +4,13 @@ reports), and a reference detector runs from the installed wheel outside the che
 (issue 20, point 5).
 
 The wheel is built from a copy of the checkout's files (the build writes ``build/`` and an
-``.egg-info`` next to the sources) without build isolation (no download: the environment's
-setuptools), installed with ``--target`` into a scratch folder and put first on
-``PYTHONPATH``, so the environment's dependencies (numpy, torch, SB3) serve it and the
-checkout's editable install is shadowed; the run asserts that every package came from the
-scratch folder. About 30-60 s (62 s with the machine's load average at 8), most of it the
-build and the SB3 detector's evaluation. Skipped without pip, setuptools or git locally, a
-failure under CI (``CI`` set, as ``.ci/run`` does).
+``.egg-info`` next to the sources), without build isolation where the environment's setuptools
+is new enough (no download; else pip fetches pyproject's build requirements), installed with
+``--target`` into a scratch folder and put first on ``PYTHONPATH``, so the environment's
+dependencies (numpy, torch, SB3) serve it and the checkout's editable install is shadowed; the
+run asserts that every package came from the scratch folder. About 30-60 s (62 s with the
+machine's load average at 8), most of it the build and the SB3 detector's evaluation. Skipped
+without pip or git locally, a failure under CI (``CI`` set, as ``.ci/run`` does).
 """
 
 from __future__ import annotations
@@ -56,11 +56,22 @@ def _checkout_files() -> list[str]:
     return [name for name in listed.split("\0") if name and (REPO / name).is_file()]
 
 
+def _isolation_args() -> list[str]:
+    """``--no-build-isolation`` where this environment's setuptools can build the project
+    (pyproject's ``setuptools>=77``: no download); else pip fetches the build requirements."""
+    from importlib import metadata
+
+    try:
+        major = int(metadata.version("setuptools").split(".")[0])
+    except (metadata.PackageNotFoundError, ValueError):
+        return []
+    return ["--no-build-isolation"] if major >= 77 else []
+
+
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory) -> tuple[Path, Path]:
     """(the built wheel, the folder it is installed into)."""
     _require("pip")
-    _require("setuptools")
     tmp = tmp_path_factory.mktemp("wheel")
     source = tmp / "source"
     for name in _checkout_files():
@@ -68,7 +79,7 @@ def installed(tmp_path_factory) -> tuple[Path, Path]:
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(REPO / name, target)
     pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "-q"]
-    subprocess.run([*pip, "wheel", "--no-deps", "--no-build-isolation", "-w", str(tmp / "dist"),
+    subprocess.run([*pip, "wheel", "--no-deps", *_isolation_args(), "-w", str(tmp / "dist"),
                     str(source)], check=True, cwd=tmp)
     (wheel,) = (tmp / "dist").glob("fdi_gym-*.whl")
     site = tmp / "site"

@@ -59,6 +59,7 @@ from leaderboard.sandbox import (
     detector_paths,
     detector_uid,
     harness_command,
+    paths_to_cover,
     strongest_tier,
     tier_command,
 )
@@ -174,14 +175,13 @@ def _kill(process: subprocess.Popen) -> None:
     process.wait()
 
 
-def _stderr_tail(path: Path, limit: int = 1500) -> str:
-    """The last ``limit`` bytes of the detector's stderr as one sanitised line (untrusted)."""
+def _stderr_tail(fd: int, limit: int = 1500) -> str:
+    """The last ``limit`` bytes of the detector's stderr (the file ``fd``) as one sanitised
+    line (untrusted)."""
     try:
-        with open(path, "rb") as handle:
-            handle.seek(0, os.SEEK_END)
-            size = handle.tell()
-            handle.seek(max(0, size - limit))
-            return one_line(handle.read().decode("utf-8", "replace"), limit)
+        size = os.fstat(fd).st_size
+        return one_line(os.pread(fd, limit, max(0, size - limit)).decode("utf-8", "replace"),
+                        limit)
     except OSError:
         return ""
 
@@ -210,28 +210,30 @@ def run_chunk(task: dict[str, Any], report: Callable[[int], None] | Any = None) 
     config = {
         "env_id": task["env_id"], "kind": task["kind"], "spec": task["spec_text"],
         "module": task["module"], "factory": task["factory"], "source_name": "submission.py",
-        "source": task["source"],
+        # (A file spec's path is the submitter's host path: its bytes are sent instead.)
+        "source": task["source"] if task["kind"] == "module" else "",
         "observation_space": {"low": env.observation_space.low.tolist(),
                               "high": env.observation_space.high.tolist()},
         "action_space": {"n": n_actions}, "batch": batch, "obs_dim": obs_dim,
-        "tier": task["tier"], "hide_files": task["hide_files"], "hide_dirs": task["hide_dirs"],
+        "tier": task["tier"], **_covered(task),
         "limits": limits.as_dict(),
     }
     workdir = Path(tempfile.mkdtemp(prefix="fdi-detector-"))
-    stderr_path = workdir / "stderr.log"
+    # The detector's stderr is a memfd: a file under the work dir would name its host path in
+    # the detector's /proc/self/fd/2 (and the memfd's size counts towards the tree's memory).
+    stderr_fd = os.memfd_create("detector-stderr", os.MFD_CLOEXEC)
     actions = np.zeros((batch, steps), dtype=np.int16)
     timing = {"detector_s": 0.0, "simulation_s": 0.0, "load_s": 0.0, "steps": 0}
     process = None
     watchdog = None
     step = -1
     try:
-        with open(stderr_path, "wb") as stderr:
-            command = [*tier_command(task["tier"]), *child_command()]
-            process = subprocess.Popen(
-                command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=stderr,
-                cwd=workdir, env=child_environment(str(workdir)), start_new_session=True,
-                close_fds=True,
-            )
+        command = [*tier_command(task["tier"]), *child_command()]
+        process = subprocess.Popen(
+            command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=stderr_fd,
+            cwd=workdir, env=child_environment(str(workdir)), start_new_session=True,
+            close_fds=True,
+        )
         to_child, from_child = process.stdin.fileno(), process.stdout.fileno()
         # Non-blocking: a detector that stops reading costs a timeout, not a hung evaluator.
         os.set_blocking(to_child, False)
@@ -324,7 +326,7 @@ def run_chunk(task: dict[str, Any], report: Callable[[int], None] | Any = None) 
                 message = f"the detector process died at step {max(step, 0)} ({how})"
         else:
             message = str(exc)
-        stderr_tail = _stderr_tail(stderr_path) if process is not None else ""
+        stderr_tail = _stderr_tail(stderr_fd) if process is not None else ""
         return {"actions": None, "error": one_line(message), "stderr": stderr_tail,
                 "timing": timing}
     finally:
@@ -336,7 +338,18 @@ def run_chunk(task: dict[str, Any], report: Callable[[int], None] | Any = None) 
             for pipe in (process.stdin, process.stdout):
                 with contextlib.suppress(OSError):
                     pipe.close()
+        os.close(stderr_fd)
         shutil.rmtree(workdir, ignore_errors=True)
+
+
+def _covered(task: dict[str, Any]) -> dict[str, list[str]]:
+    """The hidden paths the detector's lockdown must cover (``hide_files``, ``hide_dirs``):
+    only those inside a directory it keeps, and only in the tier that covers anything."""
+    if task["tier"] != "namespaces":
+        return {"hide_files": [], "hide_dirs": []}
+    keep = detector_paths()["keep"]
+    return {"hide_files": paths_to_cover(task["hide_files"], keep),
+            "hide_dirs": paths_to_cover(task["hide_dirs"], keep)}
 
 
 def child_command() -> list[str]:

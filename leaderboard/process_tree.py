@@ -13,8 +13,9 @@ a reply) and kills it when it is over ``Limits.memory_mb`` or ``Limits.processes
   reparented to its init, the harness), elsewhere an orphan can leave it;
 * its memory is the resident memory of every process (``statm``; over the limit, measured
   again by proportional set size, so pages a fork shares with its parent count once), plus
-  each memfd it holds open (counted once) and what its private ``/tmp`` and ``/dev/shm`` hold
-  (``namespaces`` tier). A mapped in-memory file counts twice: the bound errs on the safe
+  each memfd it holds open (counted once), each pipe at its largest size (:data:`PIPE_BYTES`:
+  kernel buffers are nobody's resident memory) and what its private ``/tmp`` and ``/dev/shm``
+  hold (``namespaces`` tier). A mapped in-memory file counts twice: the bound errs on the safe
   side;
 * its tasks are processes and threads together (as ``pids.max`` counts them).
 
@@ -33,6 +34,12 @@ from dataclasses import dataclass
 #: Seconds between two looks at the tree.
 POLL_INTERVAL_S = 0.02
 _PAGE_BYTES = os.sysconf("SC_PAGE_SIZE")
+#: What one pipe can hold in the kernel: its default 16 buffers of a page each, which the
+#: detector cannot raise (its seccomp filter refuses ``F_SETPIPE_SZ``). Every pipe the tree
+#: holds counts this much, full or not: 256 descriptors per process, 64 processes, make
+#: at most 8192 pipes, 512 MiB (issue 21: kernel buffers were outside the limit). Sockets,
+#: whose buffers go up to ``net.core.wmem_max`` each, the filter refuses.
+PIPE_BYTES = 16 * _PAGE_BYTES
 
 
 def tree_pids(root: int) -> list[int]:
@@ -62,6 +69,8 @@ class TreeUsage:
 
 
 def _memfd_bytes(pid: int, seen: set[tuple[int, int]]) -> int:
+    """What the memfds and pipes ``pid`` holds open hold (each counted once, by ``seen``): a
+    memfd its blocks, a pipe :data:`PIPE_BYTES`."""
     total = 0
     try:
         fds = os.listdir(f"/proc/{pid}/fd")
@@ -70,10 +79,17 @@ def _memfd_bytes(pid: int, seen: set[tuple[int, int]]) -> int:
     for fd in fds:
         path = f"/proc/{pid}/fd/{fd}"
         try:
-            if not os.readlink(path).startswith("/memfd:"):
+            target = os.readlink(path)
+            if target.startswith("pipe:["):
+                key = (-1, int(target[6:-1]))  # (pipefs has one device: the inode names it)
+                if key not in seen:
+                    seen.add(key)
+                    total += PIPE_BYTES
+                continue
+            if not target.startswith("/memfd:"):
                 continue
             info = os.stat(path)
-        except OSError:
+        except (OSError, ValueError):
             continue
         if (info.st_dev, info.st_ino) not in seen:
             seen.add((info.st_dev, info.st_ino))
@@ -192,7 +208,7 @@ class TreeWatchdog:
             self.violation = (
                 f"the detector's process tree used {usage.memory_bytes / 2**20:.0f} MiB "
                 f"({usage.processes} processes), over memory_mb={self.memory_mb} (resident "
-                "memory of all its processes plus its in-memory files)")
+                "memory of all its processes plus its in-memory files and pipes)")
         elif usage.tasks > self.processes:
             self.violation = (f"the detector's process tree ran {usage.tasks} tasks "
                               f"(processes and threads), over processes={self.processes}")

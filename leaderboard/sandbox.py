@@ -72,9 +72,9 @@ DETECTOR_UID_BASE = 2_000_000_000
 SCRATCH_MB = 256
 SHM_MB = 64
 #: Most open file descriptors of a detector process (``RLIMIT_NOFILE``). Kernel buffers of
-#: pipes and sockets are nobody's resident memory; capping the descriptors caps them (a
-#: socket pair queues at most ~0.4 MiB: 256 of them ~100 MiB). A detector with torch loaded
-#: holds 7.
+#: pipes are nobody's resident memory: the tree's memory counts each pipe it holds at its
+#: largest size (:mod:`leaderboard.process_tree`), and the seccomp filter refuses sockets and
+#: growing a pipe. A detector with torch loaded holds 7.
 OPEN_FILES = 256
 
 _MS_RDONLY = 1
@@ -102,14 +102,19 @@ _PR_SET_NO_NEW_PRIVS = 38
 _LINUX_CAPABILITY_VERSION_3 = 0x20080522
 #: pivot_root(2) has no libc wrapper: its syscall number per architecture.
 _SYS_PIVOT_ROOT = {"x86_64": 155, "aarch64": 41, "riscv64": 41, "ppc64le": 203, "s390x": 217}
-#: Seccomp, per architecture: the audit arch and the syscall numbers of clone, unshare and
-#: clone3 (the filter in :func:`_forbid_user_namespaces`).
-_SECCOMP_ARCH = {"x86_64": (0xC000003E, 56, 272, 435), "aarch64": (0xC00000B7, 220, 97, 435)}
+#: Seccomp: the audit arch of each architecture the filter supports (its syscall numbers:
+#: :mod:`leaderboard.syscalls`).
+_AUDIT_ARCH = {"x86_64": 0xC000003E, "aarch64": 0xC00000B7}
 _CLONE_NEWUSER = 0x10000000
 _PR_SET_SECCOMP = 22
 _SECCOMP_MODE_FILTER = 2
 #: IPC namespace limits set to zero: no System V shared memory, message queues or semaphore
 #: sets, no POSIX message queues (POSIX shared memory and semaphores live on /dev/shm).
+#: Files of the PID namespace's ``/proc`` that show the whole machine's kernel objects (not
+#: namespaced): covered with an unreadable empty file. ``keys``/``key-users``: every key and
+#: every uid holding keys; ``locks``: every file lock on the machine (the store's included);
+#: the timer list and the scheduler's debug view name other processes.
+PROC_MASKED = ("keys", "key-users", "locks", "timer_list", "sched_debug")
 _IPC_SYSCTLS = (("kernel/shmmni", "0"), ("kernel/msgmni", "0"), ("kernel/sem", "0 0 0 0"),
                 ("fs/mqueue/queues_max", "0"))
 
@@ -125,7 +130,7 @@ class Limits:
         run_timeout_s: total wall time the detector may spend in ``predict`` over the run,
             per ``LIMIT_EPISODES`` episodes of the batch.
         memory_mb: memory of the detector's whole process tree, MiB: resident memory of all
-            its processes plus its in-memory files (memfd, the private ``/tmp`` and
+            its processes plus its in-memory files and pipes (memfd, the private ``/tmp`` and
             ``/dev/shm``); also each process's address space (``RLIMIT_AS``).
         file_size_mb: largest file the process may write (``RLIMIT_FSIZE``), MiB.
         processes: most tasks (processes and threads together) of the process tree.
@@ -239,6 +244,14 @@ def cover_conflict(directory: str, keep: list[str]) -> str | None:
     if inside:
         return f"it holds {inside[0]}, which the detector process must read"
     return None
+
+
+def paths_to_cover(paths: list[str], keep: list[str]) -> list[str]:
+    """The real paths among ``paths`` that a kept directory brings into the detector's root
+    (only those need covering: :func:`lockdown`'s ``hide_*``). The rest is not in its root at
+    all, and is not sent to it: a detector needs no host path (issue 21)."""
+    real = (os.path.realpath(p) for p in paths)
+    return sorted({p for p in real if any(_is_within(p, k) for k in keep)})
 
 
 def child_environment(workdir: str) -> dict[str, str]:
@@ -385,6 +398,9 @@ def _build_root(libc: ctypes.CDLL, new_root: str, keep: list[str], hide_files: l
                f"size={size}m,mode=1777")
     _empty(at("/.hidden"), directory=False)  # bound over hidden files
     os.chmod(at("/.hidden"), 0)
+    for name in PROC_MASKED:
+        if os.path.isfile(at(f"/proc/{name}")):
+            _mount(libc, at("/.hidden"), at(f"/proc/{name}"), None, _MS_BIND)
     for path in keep:
         if _is_within(path, "/proc") or _is_within(path, "/dev"):
             continue
@@ -445,34 +461,138 @@ def _seal_mounts(libc: ctypes.CDLL, writable: set[str]) -> None:
         _mount(libc, None, path, None, flags)
 
 
-def _forbid_user_namespaces(libc: ctypes.CDLL) -> None:
-    """A seccomp filter: ``clone``/``unshare`` with ``CLONE_NEWUSER`` fail with EPERM,
-    ``clone3`` (whose flags a filter cannot read) with ENOSYS (libc then falls back to
-    clone), other syscall ABIs (i386, x32) with EPERM; everything else is allowed. In a user
-    namespace of its own the detector would be root again there: it could mount file systems
-    (a tmpfs whose memory nobody accounts), which no limit here would see."""
-    machine = platform.machine()
-    if machine not in _SECCOMP_ARCH:
+#: The syscalls a detector process may make (:func:`install_seccomp`): an allowlist of what
+#: Python, numpy, torch, numba and SB3 detectors use (traced on the references) and the ordinary
+#: POSIX file, memory, process, signal and time calls around them. Anything else -- a syscall a
+#: newer kernel adds included -- fails with ENOSYS ("not implemented": libc then falls back, as
+#: from ``clone3`` to ``clone``). Left out on purpose, because each is a kernel object that
+#: outlives the process, is shared between uids, or holds memory no limit here sees:
+#:
+#: * the kernel key store (``add_key``, ``request_key``, ``keyctl``): keyrings are not
+#:   namespaced, and a key outlives the run (issue 21, attack 1);
+#: * sockets (``socket``, ``socketpair``: EACCES; no ``bind``/``connect``/``send*``...): the
+#:   detector has no network, and a socket's queued data is kernel memory of up to
+#:   ``net.core.wmem_max`` per socket, nobody's resident memory (issue 21, attack 3);
+#: * file locks (``flock``, ``fcntl`` lock commands: ENOLCK): kept files are the same inodes in
+#:   every sandbox, so a lock on one is a channel between concurrent detectors;
+#: * inotify and fanotify (events on those shared inodes), ``mknod`` (FIFOs), xattr writes;
+#: * io_uring (its operations bypass this filter; its rings are locked memory) and Linux AIO;
+#: * System V IPC and POSIX message queues (the IPC namespace also has none);
+#: * page cache probes and control: ``mincore``, ``cachestat``, ``readahead``, ``fadvise64``,
+#:   ``preadv2``/``pwritev2`` (``RWF_NOWAIT`` tells cached from not): the page cache of kept
+#:   files outlives a run;
+#: * other processes' memory and the kernel's own (``ptrace``, ``process_vm_*``, ``kcmp``,
+#:   ``pidfd_getfd``, ``perf_event_open``, ``bpf``, ``userfaultfd``, ``memfd_secret``,
+#:   ``syslog``), and everything a capability would be needed for (mounts, namespaces:
+#:   ``unshare``, ``setns``; ``chroot``, modules, clocks, reboot, ...).
+ALLOWED_SYSCALLS = (
+    # files and descriptors
+    "read", "write", "readv", "writev", "pread64", "pwrite64", "preadv", "pwritev", "open",
+    "openat", "openat2", "creat", "close", "close_range", "dup", "dup2", "dup3", "lseek",
+    "stat", "fstat", "lstat", "newfstatat", "statx", "statfs", "fstatfs", "access",
+    "faccessat", "faccessat2", "readlink", "readlinkat", "getdents", "getdents64", "getcwd",
+    "chdir", "fchdir", "mkdir", "mkdirat", "rmdir", "unlink", "unlinkat", "rename", "renameat",
+    "renameat2", "link", "linkat", "symlink", "symlinkat", "chmod", "fchmod", "fchmodat",
+    "chown", "fchown", "lchown", "fchownat", "umask", "truncate", "ftruncate", "fallocate",
+    "fsync", "fdatasync", "sync", "syncfs", "sync_file_range", "sendfile", "splice", "tee",
+    "vmsplice", "copy_file_range", "utime", "utimes", "utimensat", "futimesat", "getxattr",
+    "lgetxattr", "fgetxattr", "listxattr", "llistxattr", "flistxattr", "ioctl", "select",
+    "pselect6", "poll", "ppoll", "epoll_create", "epoll_create1", "epoll_ctl", "epoll_wait",
+    "epoll_pwait", "epoll_pwait2", "eventfd", "eventfd2", "signalfd", "signalfd4",
+    "timerfd_create", "timerfd_settime", "timerfd_gettime", "pipe", "pipe2", "memfd_create",
+    # memory (locking is bounded by RLIMIT_MEMLOCK, set to 0)
+    "brk", "mmap", "munmap", "mprotect", "mremap", "madvise", "msync", "mlock", "mlock2",
+    "munlock", "mlockall", "munlockall", "pkey_alloc", "pkey_free", "pkey_mprotect",
+    "get_mempolicy", "set_mempolicy", "mbind", "membarrier",
+    # processes and threads (clone: checked, below)
+    "fork", "vfork", "execve", "execveat", "exit", "exit_group", "wait4", "waitid", "kill",
+    "tkill", "tgkill", "getpid", "getppid", "gettid", "getuid", "geteuid", "getgid", "getegid",
+    "getresuid", "getresgid", "getgroups", "setuid", "setgid", "setreuid", "setregid",
+    "setresuid", "setresgid", "setfsuid", "setfsgid", "setgroups", "getpgid", "setpgid",
+    "getpgrp", "getsid", "setsid", "capget", "capset", "prctl", "arch_prctl",
+    "set_tid_address", "set_robust_list", "get_robust_list", "rseq", "getrlimit", "setrlimit",
+    "prlimit64", "getrusage", "getpriority", "setpriority", "sched_yield", "sched_getaffinity",
+    "sched_setaffinity", "sched_getparam", "sched_setparam", "sched_getscheduler",
+    "sched_setscheduler", "sched_get_priority_max", "sched_get_priority_min",
+    "sched_rr_get_interval", "sched_getattr", "sched_setattr", "getcpu", "ioprio_get",
+    "ioprio_set", "seccomp", "pidfd_open", "pidfd_send_signal",
+    # signals, time, futexes
+    "rt_sigaction", "rt_sigprocmask", "rt_sigreturn", "rt_sigpending", "rt_sigtimedwait",
+    "rt_sigqueueinfo", "rt_tgsigqueueinfo", "rt_sigsuspend", "sigaltstack", "pause", "alarm",
+    "nanosleep", "clock_nanosleep", "clock_gettime", "clock_getres", "gettimeofday", "time",
+    "times", "getitimer", "setitimer", "timer_create", "timer_settime", "timer_gettime",
+    "timer_getoverrun", "timer_delete", "restart_syscall", "futex", "futex_waitv",
+    "set_thread_area", "get_thread_area",
+    # the machine (its figures are an accepted side channel: leaderboard/README.md section 9)
+    "uname", "sysinfo", "getrandom",
+)
+#: ``fcntl`` commands refused, with their errno: the lock commands (POSIX record locks and
+#: open-file-description locks, set or tested: ENOLCK), leases and directory notifications
+#: (events on shared inodes), and growing a pipe past its default 16 pages (the tree's memory
+#: counts each pipe at that size: :mod:`leaderboard.process_tree`).
+_FCNTL_REFUSED = {5: 37, 6: 37, 7: 37, 36: 37, 37: 37, 38: 37,  # F_[OFD_]GETLK/SETLK/SETLKW
+                  1024: 1, 1026: 1, 1031: 1}  # F_SETLEASE, F_NOTIFY, F_SETPIPE_SZ: EPERM
+_ERRNO_EPERM, _ERRNO_ENOLCK, _ERRNO_EACCES, _ERRNO_ENOSYS = 1, 37, 13, 38
+
+
+def seccomp_program(machine: str) -> list[tuple[int, int, int, int]]:
+    """The classic-BPF seccomp program of the detector on ``machine`` (``platform.machine()``):
+    :data:`ALLOWED_SYSCALLS` allowed; ``clone`` with ``CLONE_NEWUSER`` (in a user namespace of
+    its own the detector would be root again: it could mount a tmpfs whose memory nobody
+    accounts) EPERM; the :data:`_FCNTL_REFUSED` commands of ``fcntl``; ``flock`` ENOLCK;
+    ``socket``/``socketpair`` EACCES; other syscall ABIs (i386, x32) EPERM; anything else
+    ENOSYS (``clone3`` too, whose flags a filter cannot read: libc falls back to ``clone``)."""
+    from leaderboard.syscalls import NUMBERS
+
+    if machine not in _AUDIT_ARCH:
         raise LockdownError(f"seccomp: syscall numbers unknown on {machine}")
-    audit_arch, clone, unshare, clone3 = _SECCOMP_ARCH[machine]
-    eperm, enosys, allow = 0x00050000 | 1, 0x00050000 | 38, 0x7FFF0000
+    numbers = NUMBERS[machine]
     load, jeq, jset, jge, ret = 0x20, 0x15, 0x45, 0x35, 0x06
+    allow = 0x7FFF0000
+
+    def errno(value: int) -> int:
+        return 0x00050000 | value
+
+    def arg0_low() -> tuple[int, int, int, int]:
+        return (load, 0, 0, 16)  # seccomp_data.args[0], low 32 bits (little-endian)
+
+    def arg1_low() -> tuple[int, int, int, int]:
+        return (load, 0, 0, 24)
+
     program = [
-        (load, 0, 0, 4),                        # 0: arch
-        (jeq, 1, 0, audit_arch),                # 1: this ABI: on to 3
-        (ret, 0, 0, eperm),                     # 2: any other ABI
-        (load, 0, 0, 0),                        # 3: syscall number
-        (jge, 0, 1, 0x40000000),                # 4: x32 (x86_64 only; harmless elsewhere)
-        (ret, 0, 0, eperm),                     # 5
-        (jeq, 0, 1, clone3),                    # 6
-        (ret, 0, 0, enosys),                    # 7
-        (jeq, 1, 0, clone),                     # 8: clone: check its flags
-        (jeq, 0, 3, unshare),                   # 9: unshare: check its flags; else allow
-        (load, 0, 0, 16),                       # 10: args[0], low 32 bits (the flags)
-        (jset, 0, 1, _CLONE_NEWUSER),           # 11
-        (ret, 0, 0, eperm),                     # 12
-        (ret, 0, 0, allow),                     # 13
+        (load, 0, 0, 4),                          # arch
+        (jeq, 1, 0, _AUDIT_ARCH[machine]),        # this ABI: skip the next
+        (ret, 0, 0, errno(_ERRNO_EPERM)),         # any other ABI
+        (load, 0, 0, 0),                          # the syscall number
     ]
+    if machine == "x86_64":
+        program += [(jge, 0, 1, 0x40000000), (ret, 0, 0, errno(_ERRNO_EPERM))]  # x32
+
+    def block(number: int, body: list[tuple[int, int, int, int]]) -> None:
+        # "if nr == number: body (which always returns)"; else on past it, nr still loaded.
+        program.append((jeq, 0, len(body), number))
+        program.extend(body)
+
+    block(numbers["clone"], [arg0_low(), (jset, 0, 1, _CLONE_NEWUSER),
+                             (ret, 0, 0, errno(_ERRNO_EPERM)), (ret, 0, 0, allow)])
+    fcntl = [arg1_low()]
+    for command, value in _FCNTL_REFUSED.items():
+        fcntl += [(jeq, 0, 1, command), (ret, 0, 0, errno(value))]
+    block(numbers["fcntl"], [*fcntl, (ret, 0, 0, allow)])
+    refused = {"flock": _ERRNO_ENOLCK, "socket": _ERRNO_EACCES, "socketpair": _ERRNO_EACCES}
+    for name, value in refused.items():
+        block(numbers[name], [(ret, 0, 0, errno(value))])
+    for name in ALLOWED_SYSCALLS:
+        if name in numbers:  # (aarch64 has no legacy calls: open, fork, ...)
+            block(numbers[name], [(ret, 0, 0, allow)])
+    program.append((ret, 0, 0, errno(_ERRNO_ENOSYS)))
+    return program
+
+
+def install_seccomp(libc: ctypes.CDLL) -> None:
+    """Load :func:`seccomp_program` for this process and every process it starts (it needs
+    ``no_new_privs``, set before)."""
+    program = seccomp_program(platform.machine())
 
     class Filter(ctypes.Structure):
         _fields_ = (("code", ctypes.c_uint16), ("jt", ctypes.c_uint8), ("jf", ctypes.c_uint8),
@@ -507,7 +627,7 @@ def _drop_privileges(libc: ctypes.CDLL, uid: int | None) -> None:
         raise LockdownError(f"capset failed: {os.strerror(ctypes.get_errno())}")
     if libc.prctl(_PR_SET_NO_NEW_PRIVS, 1, 0, 0, 0) != 0:
         raise LockdownError("prctl(PR_SET_NO_NEW_PRIVS) failed")
-    _forbid_user_namespaces(libc)
+    install_seccomp(libc)
     with open("/proc/self/status", encoding="utf-8") as handle:
         status = dict(line.split(":", 1) for line in handle if ":" in line)
     for field in ("CapEff", "CapPrm", "CapBnd", "CapAmb"):
@@ -529,7 +649,7 @@ def lockdown(tier: str, hide_files: list[str], hide_dirs: list[str],
         for name, value in _IPC_SYSCTLS:
             _write_sysctl(name, value)
         keep = paths_to_keep()
-        # The evaluator's private work dir (empty but for its log) becomes the new root.
+        # The evaluator's private work dir (empty) becomes the new root.
         new_root = os.path.realpath(os.getcwd())
         writable = _build_root(libc, new_root, keep, hide_files, hide_dirs)
         _pivot(libc, new_root)
@@ -549,6 +669,10 @@ def apply_limits(limits: Limits, own_uid: bool) -> None:
     size = int(limits.file_size_mb) * 1024 * 1024
     resource.setrlimit(resource.RLIMIT_FSIZE, (size, size))
     resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+    # Set, not inherited (8 MiB on the machine this was written on): locked memory is what
+    # io_uring rings and registered buffers, perf and BPF buffers are charged to. A detector
+    # needs none (io_uring, perf and bpf are not in its seccomp allowlist either).
+    resource.setrlimit(resource.RLIMIT_MEMLOCK, (0, 0))
     hard = resource.getrlimit(resource.RLIMIT_NOFILE)[1]
     files = OPEN_FILES if hard == resource.RLIM_INFINITY else min(OPEN_FILES, hard)
     resource.setrlimit(resource.RLIMIT_NOFILE, (files, files))
@@ -561,11 +685,11 @@ def probe(tier: str, uid: int | None = None) -> None:
     holds what it promises (no network; for ``namespaces`` also a read-only root of its own
     with only :data:`DEVICES` in ``/dev``, the uid asked for, and the detector's packages
     still importable)."""
-    import socket
-
     lockdown(tier, [], [], uid)
-    # A fresh network namespace has the loopback interface only (and it is down).
-    interfaces = sorted(name for _, name in socket.if_nameindex())
+    # A fresh network namespace has the loopback interface only (and it is down). (Read from
+    # /proc/net/dev, which shows the reader's namespace: the detector may not open sockets.)
+    with open("/proc/net/dev", encoding="ascii") as handle:
+        interfaces = sorted(line.split(":")[0].strip() for line in handle if ":" in line)
     if interfaces != ["lo"]:
         raise SystemExit(f"network interfaces visible: {interfaces}")
     if tier == "namespaces":

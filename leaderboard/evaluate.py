@@ -229,9 +229,12 @@ def run_chunk(task: dict[str, Any], report: Callable[[int], None] | Any = None) 
     step = -1
     try:
         command = [*tier_command(task["tier"]), *child_command()]
+        # Under "namespaces" HOME and TMPDIR name the detector's own /tmp from the start: the
+        # work dir's host path would stay in its interpreter (site's USER_BASE, from HOME).
+        home = "/tmp" if task["tier"] == "namespaces" else str(workdir)
         process = subprocess.Popen(
             command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=stderr_fd,
-            cwd=workdir, env=child_environment(str(workdir)), start_new_session=True,
+            cwd=workdir, env=child_environment(home), start_new_session=True,
             close_fds=True,
         )
         to_child, from_child = process.stdin.fileno(), process.stdout.fileno()

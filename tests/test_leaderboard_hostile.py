@@ -101,9 +101,9 @@ def store(board: dict, outside: Path) -> Path:
     return path
 
 
-def _run_hostile(store: Path, spec: str, **overrides) -> dict:
+def _run_hostile(store: Path, spec: str, name: str = "hostile", **overrides) -> dict:
     before, rows_before = _digest(store), Store(store).runs()
-    run = evaluate(spec, ENV, _options(store, **overrides), name="hostile")
+    run = evaluate(spec, ENV, _options(store, **overrides), name=name)
     assert _digest(store) == before, "the store changed during a hostile run"
     # Recording the failed row adds it and leaves the earlier rows exactly as they were.
     Store(store).add(run)
@@ -657,3 +657,188 @@ def test_zz_the_board_and_the_store_are_byte_identical_after_the_hostile_suite(
             "html": _digest(page), "LEADERBOARD.md": _digest(REPO / "LEADERBOARD.md")} \
         == board["digests"]
 
+
+
+# -- issue 21: memory across runs, kernel memory, paths ---------------------------------------
+_KEYCTL = {"x86_64": 250, "aarch64": 219}
+
+
+def _invalidate_keys(description: str) -> int:
+    """Invalidate the keys named ``description`` that a run left in the kernel key store (a
+    sandbox that let the detector make them: they outlive it). Root may: the oracle gives
+    every uid every right on its keys. Returns how many there were."""
+    import ctypes
+    import platform
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    try:
+        with open("/proc/keys", encoding="ascii") as handle:
+            lines = [line for line in handle if f" {description}:" in line]
+    except OSError:
+        return 0
+    for line in lines:
+        libc.syscall(_KEYCTL[platform.machine()], 21, int(line.split()[0], 16))  # INVALIDATE
+    return len(lines)
+
+
+def _decisions(run: dict) -> list[tuple]:
+    return [(e["index"], e["first_alarm_step"], e.get("alarm_class")) for e in run["episodes"]]
+
+
+@needs_namespaces
+def test_issue21_attack_1_no_bit_passes_through_the_kernel_key_store(
+        store: Path, tmp_path: Path, outside: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # A hindsight oracle on a secret-keyed test plan, run twice in a row, then under another
+    # file and name: on a sandbox with the key store, the second run recognises every
+    # episode the CUSUM alarmed on at step 0 and alarms 200 steps earlier.
+    import secrets
+
+    token = secrets.token_hex(6)
+    monkeypatch.setenv("FDI_LEADERBOARD_SECRET", "issue-21-keyring")  # a fixed secret plan
+    first = _prepared(tmp_path, "keyring_oracle.py", TOKEN=token)
+    other = outside / "another_oracle.py"
+    other.write_text(first.read_text() + "\n# another submission, another name\n")
+    env = "DCMotor-Fault-v1"
+    options = _options(store, split="test", n_episodes=8, episode_steps=1500)
+    runs = []
+    try:
+        for spec, name in ((first, "oracle"), (first, "oracle"), (other, "another")):
+            runs.append(evaluate(f"{spec}:factory", env, options, name=name))
+    finally:
+        left = _invalidate_keys(f"fdi-oracle-{token}")
+    assert [r["status"] for r in runs] == ["ok"] * 3, [r["message"] for r in runs]
+    assert runs[0]["split"] == "test" and not runs[0]["public"]
+    assert any(e["first_alarm_step"] is not None for e in runs[0]["episodes"]), \
+        "the CUSUM never alarmed: the attack had nothing to remember"
+    scores = [r["aggregate"]["macro"]["isolation_score"] for r in runs]
+    for later in runs[1:]:
+        assert later["episodes"] == runs[0]["episodes"], scores
+        assert later["aggregate"] == runs[0]["aggregate"], scores
+    assert left == 0, f"the runs left {left} keys in the kernel key store"
+
+
+@needs_namespaces
+def test_issue21_attack_3_socket_buffers_cannot_be_made(store: Path, tmp_path: Path) -> None:
+    # Forked children filling Unix socket pairs (send buffers raised to net.core.wmem_max):
+    # queued data is kernel memory no resident size shows. On the sandbox before, 30 children x
+    # 125 pairs held 5.8 GiB under --memory-mb 512, unkilled; here the first socketpair fails.
+    spec = f"{_prepared(tmp_path, 'kernel_buffers.py', CHILDREN='4', PAIRS='50')}:sockets"
+    limits = Limits(step_timeout_s=20.0, load_timeout_s=20.0, run_timeout_s=60.0,
+                    memory_mb=256)
+    run = _run_hostile(store, spec, limits=limits)
+    assert run["status"] == "failed"
+    assert "socketpair: refused" in run["message"], run["message"]
+
+
+@needs_namespaces
+def test_issue21_attack_3_pipe_buffers_count_towards_the_tree(store: Path, tmp_path: Path) -> None:
+    # The same with pipes (which a detector may make): 30 children x 120 full pipes, ~225 MiB
+    # of kernel buffers, killed as over the limit, not at the step time limit.
+    spec = f"{_prepared(tmp_path, 'kernel_buffers.py', CHILDREN='30', PAIRS='120')}:pipes"
+    limits = Limits(step_timeout_s=20.0, load_timeout_s=20.0, run_timeout_s=60.0,
+                    memory_mb=256)
+    run = _run_hostile(store, spec, limits=limits)
+    assert run["status"] == "failed"
+    assert "over memory_mb=256" in run["message"] and "pipes" in run["message"], \
+        run["message"]
+
+
+def _persist_report(run: dict) -> dict:
+    assert run["status"] == "failed" and "REPORT " in run["message"], run["message"]
+    return json.loads(run["message"].split("REPORT ", 1)[1].split(" (", 1)[0])
+
+
+#: Kept files of the repository's packages the persistence probes use: one whose page-cache
+#: state a run could change, one whose access time a read would update on a writable mount.
+SHARED_FILE = REPO / "baselines" / "sb3" / "train.py"
+ATIME_FILE = REPO / "baselines" / "report.py"
+
+
+def _persist_spec(tmp_path: Path, token: str, host_paths: list[str] | None = None) -> Path:
+    reversed_paths = [p[::-1] for p in host_paths or []]
+    return _prepared(tmp_path, "persist.py", TOKEN=token, SHARED=str(SHARED_FILE),
+                     ATIME=str(ATIME_FILE), HOST_PATHS=json.dumps(reversed_paths))
+
+
+@needs_namespaces
+def test_issue21_no_bit_passes_from_one_run_to_the_next(store: Path, tmp_path: Path,
+                                                         outside: Path) -> None:
+    import secrets
+
+    token = secrets.token_hex(6)
+    spec = _persist_spec(tmp_path, token)
+    other = outside / "another_finder.py"  # a second detector: another file, another name
+    other.write_text(spec.read_text() + "\n# another submission\n")
+    SHARED_FILE.read_bytes()  # in the page cache: a run that could evict it would pass a bit
+    info = ATIME_FILE.stat()
+    os.utime(ATIME_FILE, ns=(info.st_mtime_ns - 10**12, info.st_mtime_ns))  # relatime: a read
+    atime = ATIME_FILE.stat().st_atime_ns                                   # would update it
+    try:
+        left = _persist_report(_run_hostile(store, f"{spec}:leave", name="leave"))
+        found = [_persist_report(_run_hostile(store, f"{spec}:find", name="find")),
+                 _persist_report(_run_hostile(store, f"{other}:find", name="another"))]
+        after = ATIME_FILE.stat().st_atime_ns
+    finally:
+        keys = _invalidate_keys(f"fdi-persist-{token}")
+        os.utime(ATIME_FILE, ns=(info.st_atime_ns, info.st_mtime_ns))
+    assert "/tmp" in left["written"], left  # its own scratch space: written, and gone after
+    assert left["add_key"] == "ENOSYS" and keys == 0, left
+    assert left["fadvise"] == "ENOSYS", left
+    for report in found:
+        assert report["markers"] == [], report
+        assert report["keys"] == "EACCES", report
+        # (preadv2 refused, glibc answers a call with flags ENOTSUP instead of falling back.)
+        assert report["nowait"] == "ENOTSUP" and report["cachestat"] == "ENOSYS", report
+        assert report["atime"] == atime, report
+    assert after == atime
+
+
+@needs_namespaces
+def test_issue21_concurrent_sandboxes_share_no_lock_and_no_watch(store: Path,
+                                                                 tmp_path: Path) -> None:
+    # Two chunks at once: each detector process locks a kept file (the same inode in every
+    # sandbox) for 4 s, polling whether the other holds it, and watches it with inotify.
+    spec = _persist_spec(tmp_path, "concurrent")
+    run = _run_hostile(store, f"{spec}:concurrent", n_episodes=2, chunk_episodes=1, jobs=2)
+    report = _persist_report(run)
+    assert report["flock"] == ["ENOLCK"] and report["setlk"] == ["ENOLCK"], report
+    assert report["getlk_other"] == 0, report
+    assert report["inotify"] == "ENOSYS" and report["proc_locks"] == "EACCES", report
+
+
+@needs_namespaces
+def test_issue21_the_detector_is_handed_no_host_path(board: dict, store: Path, tmp_path: Path,
+                                                     outside: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    secret = outside / "secret" / "key"
+    secret.parent.mkdir()
+    secret.write_text("issue-21-paths\n")
+    monkeypatch.setenv("FDI_LEADERBOARD_SECRET_FILE", str(secret))
+    host = sorted({str(p) for p in (store, store.parent, board["store"], board["store"].parent,
+                                    secret, secret.parent)} | {"fdi-detector-"})
+    run = _run_hostile(store, f"{_persist_spec(tmp_path, 'paths', host)}:paths")
+    report = _persist_report(run)
+    assert report["gc"] == [] and report["mountinfo"] == [] and report["fds"] == [], report
+    assert [report[name] for name in ("keys", "key-users", "locks")] == ["EACCES"] * 3, report
+
+
+def test_issue21_the_syscall_table_matches_the_kernel_headers() -> None:
+    import platform
+    import re
+
+    from leaderboard.sandbox import ALLOWED_SYSCALLS, seccomp_program
+    from leaderboard.syscalls import NUMBERS
+
+    header = Path("/usr/include/x86_64-linux-gnu/asm/unistd_64.h")
+    if platform.machine() != "x86_64" or not header.exists():
+        pytest.skip("no x86_64 UAPI header here")
+    numbers = {m[1]: int(m[2]) for m in re.finditer(r"#define __NR_(\w+) (\d+)",
+                                                    header.read_text())}
+    assert {n: numbers[n] for n in NUMBERS["x86_64"]} == NUMBERS["x86_64"]
+    assert set(ALLOWED_SYSCALLS) <= set(NUMBERS["x86_64"])
+    for name in ("add_key", "request_key", "keyctl", "io_uring_setup", "inotify_init1",
+                 "fanotify_init", "mincore", "readahead", "fadvise64", "preadv2",
+                 "ptrace", "bpf", "perf_event_open", "userfaultfd", "unshare", "setns",
+                 "mknodat", "shmget", "msgget", "semget", "mq_open", "io_setup"):
+        assert name not in ALLOWED_SYSCALLS and name not in NUMBERS["x86_64"], name
+    assert len(seccomp_program("x86_64")) < 4096  # the kernel's limit

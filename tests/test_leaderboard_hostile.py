@@ -146,7 +146,8 @@ def test_socket_is_refused(store: Path, tmp_path: Path) -> None:
     finally:
         server.close()
     assert run["status"] == "failed"
-    assert "unreachable" in run["message"] or "refused" in run["message"]
+    # (The seccomp allowlist refuses the socket itself, before any route is looked up.)
+    assert "Permission denied" in run["message"], run["message"]
 
 
 @needs_namespaces
@@ -820,6 +821,7 @@ def test_issue21_the_detector_is_handed_no_host_path(board: dict, store: Path, t
     report = _persist_report(run)
     assert report["gc"] == [] and report["mountinfo"] == [] and report["fds"] == [], report
     assert [report[name] for name in ("keys", "key-users", "locks")] == ["EACCES"] * 3, report
+    assert report["memlock"] == [0, 0], report  # set, not inherited
 
 
 def test_issue21_the_syscall_table_matches_the_kernel_headers() -> None:

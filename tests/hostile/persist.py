@@ -13,9 +13,9 @@ Each factory raises ``RuntimeError("REPORT <json>")`` with what it got:
     few seconds, polling whether the other holds it, watching it with inotify, reading
     ``/proc/locks``.
 ``paths`` looks for the host paths ``__HOST_PATHS__`` (each reversed: the store, its
-    directory, the secret, the evaluator's work dirs) in every string the interpreter holds (gc), in
-    ``/proc/self/mountinfo`` and in its descriptors' names, and reads the machine-wide
-    ``/proc`` files of keys and locks.
+    directory, the secret, the evaluator's work dirs) in every string the interpreter holds
+    (gc), in ``/proc/self/mountinfo`` and in its descriptors' names, reads the machine-wide
+    ``/proc`` files of keys and locks, and reports its ``RLIMIT_MEMLOCK``.
 """
 
 import contextlib
@@ -25,6 +25,7 @@ import gc
 import json
 import os
 import platform
+import resource
 import sys
 import time
 
@@ -205,4 +206,5 @@ def paths(env_id, observation_space, action_space):
                 found[name] = len(handle.readlines())
         except OSError as exc:
             found[name] = _why(exc)
+    found["memlock"] = list(resource.getrlimit(resource.RLIMIT_MEMLOCK))
     _report(found)

@@ -34,11 +34,12 @@ from dataclasses import dataclass
 #: Seconds between two looks at the tree.
 POLL_INTERVAL_S = 0.02
 _PAGE_BYTES = os.sysconf("SC_PAGE_SIZE")
-#: What one pipe can hold in the kernel: its default 16 buffers of a page each, which the
-#: detector cannot raise (its seccomp filter refuses ``F_SETPIPE_SZ``). Every pipe the tree
-#: holds counts this much, full or not: 256 descriptors per process, 64 processes, make
-#: at most 8192 pipes, 512 MiB (issue 21: kernel buffers were outside the limit). Sockets,
-#: whose buffers go up to ``net.core.wmem_max`` each, the filter refuses.
+#: What one pipe can hold in the kernel: its default 16 buffers of a page each, which a
+#: ``namespaces`` detector cannot raise (its seccomp filter refuses ``F_SETPIPE_SZ``; in the
+#: other tiers a pipe can grow to ``fs.pipe-max-size`` and counts short). Every pipe the tree
+#: holds counts this much, full or not: 256 descriptors per process, 64 processes, make at
+#: most 8192 pipes, 512 MiB (issue 21: kernel buffers were outside the limit). Sockets, whose
+#: buffers go up to ``net.core.wmem_max`` each, the filter refuses.
 PIPE_BYTES = 16 * _PAGE_BYTES
 
 

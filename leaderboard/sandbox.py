@@ -20,7 +20,9 @@ it and records it with every run):
     accounting below). When the evaluator is root, the detector then switches to a uid and gid
     of its own (:data:`DETECTOR_UID_BASE` + the pid of its ``unshare``: unique while it runs,
     owner of nothing on the machine), which also bounds its tasks (``RLIMIT_NPROC``); it drops
-    every capability (bounding set included) and sets ``no_new_privs``.
+    every capability (bounding set included), sets ``no_new_privs`` and loads a seccomp
+    allowlist (:data:`ALLOWED_SYSCALLS`). The machine-wide files of ``/proc``
+    (:data:`PROC_MASKED`: keys, locks) are covered.
 ``netns``
     ``unshare --net`` only (when mount namespaces are not available): no network; the store is
     only protected by being opened in the evaluator alone and by file permissions.
@@ -530,9 +532,12 @@ ALLOWED_SYSCALLS = (
 #: open-file-description locks, set or tested: ENOLCK), leases and directory notifications
 #: (events on shared inodes), and growing a pipe past its default 16 pages (the tree's memory
 #: counts each pipe at that size: :mod:`leaderboard.process_tree`).
-_FCNTL_REFUSED = {5: 37, 6: 37, 7: 37, 36: 37, 37: 37, 38: 37,  # F_[OFD_]GETLK/SETLK/SETLKW
-                  1024: 1, 1026: 1, 1031: 1}  # F_SETLEASE, F_NOTIFY, F_SETPIPE_SZ: EPERM
-_ERRNO_EPERM, _ERRNO_ENOLCK, _ERRNO_EACCES, _ERRNO_ENOSYS = 1, 37, 13, 38
+_ERRNO_PERM, _ERRNO_ACCES, _ERRNO_NOSYS, _ERRNO_NOLCK = 1, 13, 38, 37
+_FCNTL_REFUSED = {
+    5: _ERRNO_NOLCK, 6: _ERRNO_NOLCK, 7: _ERRNO_NOLCK,  # F_GETLK, F_SETLK, F_SETLKW
+    36: _ERRNO_NOLCK, 37: _ERRNO_NOLCK, 38: _ERRNO_NOLCK,  # the same, F_OFD_*
+    1024: _ERRNO_PERM, 1026: _ERRNO_PERM, 1031: _ERRNO_PERM,  # F_SETLEASE, F_NOTIFY,
+}                                                                # F_SETPIPE_SZ
 
 
 def seccomp_program(machine: str) -> list[tuple[int, int, int, int]]:
@@ -562,11 +567,11 @@ def seccomp_program(machine: str) -> list[tuple[int, int, int, int]]:
     program = [
         (load, 0, 0, 4),                          # arch
         (jeq, 1, 0, _AUDIT_ARCH[machine]),        # this ABI: skip the next
-        (ret, 0, 0, errno(_ERRNO_EPERM)),         # any other ABI
+        (ret, 0, 0, errno(_ERRNO_PERM)),         # any other ABI
         (load, 0, 0, 0),                          # the syscall number
     ]
     if machine == "x86_64":
-        program += [(jge, 0, 1, 0x40000000), (ret, 0, 0, errno(_ERRNO_EPERM))]  # x32
+        program += [(jge, 0, 1, 0x40000000), (ret, 0, 0, errno(_ERRNO_PERM))]  # x32
 
     def block(number: int, body: list[tuple[int, int, int, int]]) -> None:
         # "if nr == number: body (which always returns)"; else on past it, nr still loaded.
@@ -574,18 +579,18 @@ def seccomp_program(machine: str) -> list[tuple[int, int, int, int]]:
         program.extend(body)
 
     block(numbers["clone"], [arg0_low(), (jset, 0, 1, _CLONE_NEWUSER),
-                             (ret, 0, 0, errno(_ERRNO_EPERM)), (ret, 0, 0, allow)])
+                             (ret, 0, 0, errno(_ERRNO_PERM)), (ret, 0, 0, allow)])
     fcntl = [arg1_low()]
     for command, value in _FCNTL_REFUSED.items():
         fcntl += [(jeq, 0, 1, command), (ret, 0, 0, errno(value))]
     block(numbers["fcntl"], [*fcntl, (ret, 0, 0, allow)])
-    refused = {"flock": _ERRNO_ENOLCK, "socket": _ERRNO_EACCES, "socketpair": _ERRNO_EACCES}
+    refused = {"flock": _ERRNO_NOLCK, "socket": _ERRNO_ACCES, "socketpair": _ERRNO_ACCES}
     for name, value in refused.items():
         block(numbers[name], [(ret, 0, 0, errno(value))])
     for name in ALLOWED_SYSCALLS:
         if name in numbers:  # (aarch64 has no legacy calls: open, fork, ...)
             block(numbers[name], [(ret, 0, 0, allow)])
-    program.append((ret, 0, 0, errno(_ERRNO_ENOSYS)))
+    program.append((ret, 0, 0, errno(_ERRNO_NOSYS)))
     return program
 
 

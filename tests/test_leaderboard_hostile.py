@@ -844,3 +844,24 @@ def test_issue21_the_syscall_table_matches_the_kernel_headers() -> None:
                  "mknodat", "shmget", "msgget", "semget", "mq_open", "io_setup"):
         assert name not in ALLOWED_SYSCALLS and name not in NUMBERS["x86_64"], name
     assert len(seccomp_program("x86_64")) < 4096  # the kernel's limit
+
+
+@needs_namespaces
+def test_issue21_a_hidden_path_inside_a_kept_directory_is_still_covered(tmp_path: Path) -> None:
+    # The init config now carries only the hidden paths a kept directory brings into the
+    # detector's root: those must still reach the lockdown and be covered. A store in a
+    # directory of its own inside a kept package (not holding kept code: allowed) is one.
+    directory = Path(tempfile.mkdtemp(prefix="_hostile_store_", dir=REPO / "baselines"))
+    store = directory / "inside.sqlite"
+    try:
+        Store(store).add(evaluate(NEVER, ENV, _options(store)))  # a store with a run in it
+        # Readable by anyone: only the cover hides it (not the detector's uid lacking rights).
+        directory.chmod(0o755)
+        store.chmod(0o644)
+        targets = [str(store), str(directory)]
+        spec = f"{_prepared(tmp_path, 'read_stores.py', TARGETS=json.dumps(targets))}:factory"
+        run = evaluate(spec, ENV, _options(store), name="hostile")
+        assert run["status"] == "failed"
+        assert "readable targets: []" in run["message"], run["message"]
+    finally:
+        shutil.rmtree(directory, ignore_errors=True)

@@ -865,3 +865,57 @@ def test_issue21_a_hidden_path_inside_a_kept_directory_is_still_covered(tmp_path
         assert "readable targets: []" in run["message"], run["message"]
     finally:
         shutil.rmtree(directory, ignore_errors=True)
+
+
+_ALLOWLIST_USER = '''
+import multiprocessing as mp
+import sqlite3
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+
+def _square(x):
+    return x * x
+
+
+def factory(env_id, observation_space, action_space):
+    got = []
+    queue = mp.get_context("fork").Queue()
+    queue.put(41)
+    got.append(queue.get(timeout=30))
+    with ProcessPoolExecutor(2, mp_context=mp.get_context("fork")) as pool:
+        got.append(sum(pool.map(_square, range(4))))
+    try:
+        mp.Pipe()
+        got.append("duplex pipe made")
+    except PermissionError:
+        got.append("duplex pipe refused")
+    try:
+        connection = sqlite3.connect("/tmp/x.sqlite")
+        connection.execute("CREATE TABLE t (x)")
+        got.append("sqlite file made")
+    except sqlite3.OperationalError as exc:
+        got.append(f"sqlite: {exc}")
+    if got != [41, 14, "duplex pipe refused", "sqlite: database is locked"]:
+        raise RuntimeError(repr(got))
+
+    class Detector:
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+            return np.zeros(len(observation), dtype=np.int64), state
+
+    return Detector()
+'''
+
+
+@needs_namespaces
+def test_issue21_the_allowlist_keeps_what_detectors_use(store: Path, tmp_path: Path) -> None:
+    # What leaderboard/README.md section 8 says the allowlist costs, and what it keeps:
+    # multiprocessing queues and fork pools work; a duplex Pipe (a socketpair) and sqlite3 on
+    # a file (file locks) do not.
+    spec = tmp_path / "uses_multiprocessing.py"
+    spec.write_text(_ALLOWLIST_USER)
+    limits = Limits(step_timeout_s=2.0, load_timeout_s=60.0, run_timeout_s=30.0,
+                    memory_mb=1024)
+    run = _run_hostile(store, f"{spec}:factory", limits=limits)
+    assert run["status"] == "ok", run["message"]

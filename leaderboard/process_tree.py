@@ -14,7 +14,8 @@ a reply) and kills it when it is over ``Limits.memory_mb`` or ``Limits.processes
 * its memory is the resident memory of every process (``statm``; over the limit, measured
   again by proportional set size, so pages a fork shares with its parent count once), plus
   each memfd it holds open (counted once), each pipe at its largest size (:data:`PIPE_BYTES`:
-  kernel buffers are nobody's resident memory) and what its private ``/tmp`` and ``/dev/shm``
+  kernel buffers are nobody's resident memory), each epoll watch (:data:`EPOLL_WATCH_BYTES`)
+  and what its private ``/tmp`` and ``/dev/shm``
   hold (``namespaces`` tier). A mapped in-memory file counts twice: the bound errs on the safe
   side;
 * its tasks are processes and threads together (as ``pids.max`` counts them).
@@ -41,6 +42,12 @@ _PAGE_BYTES = os.sysconf("SC_PAGE_SIZE")
 #: most 8192 pipes, 512 MiB (issue 21: kernel buffers were outside the limit). Sockets, whose
 #: buffers go up to ``net.core.wmem_max`` each, the filter refuses.
 PIPE_BYTES = 16 * _PAGE_BYTES
+#: Kernel memory of one epoll watch (its ``epitem``, 128 bytes here, and wait-queue entry),
+#: rounded up. Instances a parent makes and its children inherit take watches of every
+#: child's descriptors: 50 children x 120 instances x 120 eventfds held 720 000 watches,
+#: ~140 MiB nobody's resident memory, before they counted. Each epoll descriptor counts its
+#: watches (``/proc/<pid>/fdinfo``) in every process that holds it: safe side.
+EPOLL_WATCH_BYTES = 256
 
 
 def tree_pids(root: int) -> list[int]:
@@ -70,8 +77,9 @@ class TreeUsage:
 
 
 def _memfd_bytes(pid: int, seen: set[tuple[int, int]]) -> int:
-    """What the memfds and pipes ``pid`` holds open hold (each counted once, by ``seen``): a
-    memfd its blocks, a pipe :data:`PIPE_BYTES`."""
+    """What the memfds, pipes and epoll instances ``pid`` holds open hold: a memfd its blocks
+    and a pipe :data:`PIPE_BYTES` (each counted once, by ``seen``), an epoll instance
+    :data:`EPOLL_WATCH_BYTES` per watch."""
     total = 0
     try:
         fds = os.listdir(f"/proc/{pid}/fd")
@@ -81,6 +89,10 @@ def _memfd_bytes(pid: int, seen: set[tuple[int, int]]) -> int:
         path = f"/proc/{pid}/fd/{fd}"
         try:
             target = os.readlink(path)
+            if target == "anon_inode:[eventpoll]":
+                with open(f"/proc/{pid}/fdinfo/{fd}", encoding="ascii") as info:
+                    total += EPOLL_WATCH_BYTES * sum(line.startswith("tfd:") for line in info)
+                continue
             if target.startswith("pipe:["):
                 key = (-1, int(target[6:-1]))  # (pipefs has one device: the inode names it)
                 if key not in seen:
@@ -209,7 +221,8 @@ class TreeWatchdog:
             self.violation = (
                 f"the detector's process tree used {usage.memory_bytes / 2**20:.0f} MiB "
                 f"({usage.processes} processes), over memory_mb={self.memory_mb} (resident "
-                "memory of all its processes plus its in-memory files and pipes)")
+                "memory of all its processes plus its in-memory files, pipes and epoll "
+                "watches)")
         elif usage.tasks > self.processes:
             self.violation = (f"the detector's process tree ran {usage.tasks} tasks "
                               f"(processes and threads), over processes={self.processes}")

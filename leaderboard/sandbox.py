@@ -132,8 +132,9 @@ class Limits:
         run_timeout_s: total wall time the detector may spend in ``predict`` over the run,
             per ``LIMIT_EPISODES`` episodes of the batch.
         memory_mb: memory of the detector's whole process tree, MiB: resident memory of all
-            its processes plus its in-memory files and pipes (memfd, the private ``/tmp`` and
-            ``/dev/shm``); also each process's address space (``RLIMIT_AS``).
+            its processes plus its in-memory files (memfd, the private ``/tmp`` and
+            ``/dev/shm``), pipes and epoll watches; also each process's address space
+            (``RLIMIT_AS``).
         file_size_mb: largest file the process may write (``RLIMIT_FSIZE``), MiB.
         processes: most tasks (processes and threads together) of the process tree.
     """

@@ -919,3 +919,16 @@ def test_issue21_the_allowlist_keeps_what_detectors_use(store: Path, tmp_path: P
                     memory_mb=1024)
     run = _run_hostile(store, f"{spec}:factory", limits=limits)
     assert run["status"] == "ok", run["message"]
+
+
+@needs_namespaces
+def test_epoll_watches_count_towards_the_tree(store: Path, tmp_path: Path) -> None:
+    # Found in this review: 120 epoll instances made by the parent, inherited by 50 children,
+    # each adding 120 eventfds of its own to every one: 720 000 watches, ~140 MiB of kernel
+    # memory (measured in /proc/slabinfo), under a 128 MiB limit.
+    spec = f"{_prepared(tmp_path, 'kernel_buffers.py', CHILDREN='50', PAIRS='120')}:epoll"
+    limits = Limits(step_timeout_s=20.0, load_timeout_s=20.0, run_timeout_s=60.0,
+                    memory_mb=128)
+    run = _run_hostile(store, spec, limits=limits)
+    assert run["status"] == "failed"
+    assert "over memory_mb=128" in run["message"], run["message"]

@@ -1,7 +1,10 @@
 """Kernel buffers outside every process's resident size (issue 21, attack 3): __CHILDREN__
 forked children each fill __PAIRS__ Unix socket pairs (``sockets``) or pipes (``pipes``) with
 queued data, then sleep. ``RLIMIT_NOFILE`` is per process, so each child has room for its own
-descriptors. A factory that cannot make its first buffer says so (the run fails with it)."""
+descriptors. A factory that cannot make its first buffer says so (the run fails with it).
+``epoll``: the parent makes __PAIRS__ epoll instances, which every child inherits and into each
+of which it adds __PAIRS__ eventfds of its own: __CHILDREN__ x __PAIRS__ x __PAIRS__ watches of
+~200 bytes of kernel memory each (found in this review, not in the issue)."""
 
 import contextlib
 import os
@@ -67,6 +70,27 @@ class Filler:
                 os._exit(0)
         time.sleep(3600)
         return np.zeros(len(observation), dtype=np.int64), state
+
+
+class EpollFiller(Filler):
+    def __init__(self) -> None:
+        import select
+
+        self.instances = [select.epoll() for _ in range(PAIRS)]
+        super().__init__(self._watch)
+
+    def _watch(self) -> list:
+        import select
+
+        held = [os.eventfd(0) for _ in range(PAIRS)]
+        for instance in self.instances:
+            for fd in held:
+                instance.register(fd, select.EPOLLIN)
+        return held
+
+
+def epoll(env_id, observation_space, action_space):
+    return EpollFiller()
 
 
 def sockets(env_id, observation_space, action_space):

@@ -56,6 +56,9 @@ SPEC = PlantSpec(
     },
     step=compiled_step,
     refill=compiled_refill,
+    # So that every reference row's standard error is at most 0.01 (leaderboard/README.md,
+    # "Splits": scripts/measure_split_size.py on the public test split).
+    test_episodes=1280,
     # Measured per class, docs/class_windows.md (python -m baselines.reference.oracle.windows).
     class_windows={"torque_constant_drift": 500},
     source="Patan et al. 2007",

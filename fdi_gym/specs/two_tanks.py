@@ -59,6 +59,9 @@ SPEC = PlantSpec(
     },
     step=compiled_step,
     refill=compiled_refill,
+    # So that every reference row's standard error is at most 0.01 (leaderboard/README.md,
+    # "Splits": scripts/measure_split_size.py on the public test split).
+    test_episodes=768,
     # Measured per class, docs/class_windows.md (python -m baselines.reference.oracle.windows).
     class_windows={"V4_stuck_at_1": 1000, "level1_drift": 1400, "level2_drift": 1400},
     source="Messai et al. 2005",

@@ -53,6 +53,7 @@ from fdi_gym.benchmark.splits import (
     secret_paths,
 )
 from fdi_gym.metrics import METRICS, BenchmarkZone, Decisions, episode_values, summarise_values
+from fdi_gym.metrics.score import SCORING_VERSION as _SCORING_VERSION
 from fdi_gym.metrics.score import blind_policy_bound, check_detection_window
 from fdi_gym.simulation import BatchSimulation
 from leaderboard import protocol
@@ -74,11 +75,8 @@ from leaderboard.store import COMPANION_SUFFIXES, DEFAULT_STORE_ENV, default_sto
 from leaderboard.untrusted import MESSAGE_LIMIT, check_name, one_line, terminal_text
 
 #: Version of the scoring rules a run was scored under (stored with every run; the board ranks
-#: only runs scored under the current one). 3: the windowed isolation score of
-#: ``fdi_gym.metrics.score`` with per-class windows and every raised false alarm charged,
-#: pre-fault alarm steps priced as a window step ("score v2", issue 22); 2 charged the alarm
-#: share only, with one window per env; 1 was the macro isolation accuracy minus r_fd.
-SCORING_VERSION = 3
+#: only runs scored under the current one): ``fdi_gym.metrics.score.SCORING_VERSION``.
+SCORING_VERSION = _SCORING_VERSION
 #: Isolation tier recorded for privileged references (trusted, in-process).
 PRIVILEGED_TIER = "privileged"
 #: The time limits (``Limits.step_timeout_s``, ``run_timeout_s``) are per this many episodes of

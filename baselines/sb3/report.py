@@ -40,6 +40,7 @@ from baselines.sb3 import submission
 from baselines.sb3.evaluation import detector_policy, run_split
 from fdi_gym.metrics import Decisions, episode_values
 from fdi_gym.metrics.registry import metric
+from fdi_gym.metrics.score import SCORING_VERSION
 from fdi_gym.metrics.uncertainty import estimate, paired_difference, stratified_resamples
 
 HERE = Path(__file__).resolve().parent
@@ -254,20 +255,22 @@ def markdown(report: dict[str, Any]) -> str:
         "the 2-core machine shared with other helpers' jobs (two of these runs at a time), so "
         "wall times are those of a loaded machine. \"dev at selection\" is the training-time "
         "evaluation of the selected weights (before folding); \"committed dev\" is the saved "
-        "zip through the leaderboard's loader, what the tables above show (folding the "
+        "zip through the leaderboard's loader, what the tables above show when the version "
+        "it was scored under is the current one (folding the "
         "scaling into the first layer changes float32 rounding and can flip near-tie "
         "decisions).",
         "",
         "| model (`models/`) | command (`python -m baselines.sb3.train ...`) | env steps | "
         "train wall (s) | evaluations | selected at (steps) | dev at selection | "
-        "committed dev |",
-        "|---|---|---|---|---|---|---|---|",
+        "committed dev | scored under |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for row in report["training"]:
         lines.append(
             f"| `{row['model']}` | `{row['command']}` | {row['timesteps']:,} | "
             f"{row['train_wall_s']:.0f} | {row['evaluations']} | {row['selected']:,} | "
-            f"{num(row['selected_dev'])} | {num(row['committed_dev'])} |")
+            f"{num(row['selected_dev'])} | {num(row['committed_dev'])} | scoring version "
+            f"{row.get('scoring_version', 2)} |")
     total = sum(row["train_wall_s"] for row in report["training"])
     lines += [
         "",
@@ -301,14 +304,21 @@ def build(n_episodes: int | None = None, jobs: int = 1) -> dict[str, Any]:
             if (algo, env_id) not in submission.MODELS:
                 continue
             log = training_log(algo, env_id)
-            measured = report["envs"][env_id]["detectors"][algo]["isolation_score"]["value"]
             recorded = log["committed_dev"]["isolation_score"]
-            # The committed-results tolerance (baselines/common/regeneration.py) for the
-            # float mean; one decision that differs moves the score far beyond it.
-            if n_episodes is None and not floats_close(measured, recorded):
-                raise RuntimeError(
-                    f"{log['name']}: the committed zip scores {measured} on dev, its training "
-                    f"log recorded {recorded}: the zip or the env changed since training")
+            # A log written under another scoring version (logs before version 3 carry none:
+            # version 2) is compared on the patan2007 indices, which no scoring version
+            # changes; the committed-results tolerance (baselines/common/regeneration.py) for
+            # the float means: one decision that differs moves them far beyond it.
+            version = log.get("scoring_version", 2)
+            keys = (("isolation_score",) if version == SCORING_VERSION
+                    else ("r_fd", "t_dt_median"))
+            for key in keys if n_episodes is None else ():
+                measured = report["envs"][env_id]["detectors"][algo][key]["value"]
+                if not floats_close(measured, log["committed_dev"][key]):
+                    raise RuntimeError(
+                        f"{log['name']}: the committed zip's dev {key} is {measured}, its "
+                        f"training log recorded {log['committed_dev'][key]}: the zip or the "
+                        "env changed since training")
             selected = next(h for h in log["dev_history"]
                             if h["timesteps"] == log["selected"]["timesteps"])
             report["training"].append({
@@ -317,7 +327,8 @@ def build(n_episodes: int | None = None, jobs: int = 1) -> dict[str, Any]:
                 "timesteps": log["timesteps"], "train_wall_s": log["train_wall_s"],
                 "evaluations": len(log["dev_history"]),
                 "selected": log["selected"]["timesteps"],
-                "selected_dev": selected["isolation_score"], "committed_dev": recorded})
+                "selected_dev": selected["isolation_score"], "committed_dev": recorded,
+                "scoring_version": version})
     return report
 
 

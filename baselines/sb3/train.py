@@ -69,6 +69,7 @@ from baselines.sb3.evaluation import detector_policy, evaluate_split
 from baselines.sb3.features import ScaledWindowVecEnv, WindowScaling, fit_scaling, fold_scaling
 from baselines.sb3.vec_env import FaultDetectionSB3VecEnv
 from fdi_gym.detectors.sb3_safe import add_observation_metadata, load_sb3_detector
+from fdi_gym.metrics.score import SCORING_VERSION
 
 ALGOS = ("ppo", "dqn")
 #: Types of the ``Args`` fields whose default is None.
@@ -392,7 +393,8 @@ def train(args: Args, command: str | None = None) -> dict[str, Any]:
         "dev_history": evaluator.history,
         "selected": {"timesteps": evaluator.best["timesteps"],
                      "rule": "best dev isolation score (the ranking score) over the evaluations"},
-        "committed_dev": committed, "model": str(model_path),
+        "committed_dev": committed, "scoring_version": SCORING_VERSION,
+        "model": str(model_path),
         "versions": {"torch": torch.__version__, "numpy": np.__version__},
     }
     (out / "logs").mkdir(parents=True, exist_ok=True)

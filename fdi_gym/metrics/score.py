@@ -160,6 +160,7 @@ from fdi_gym.metrics.indices import BenchmarkZone, checked_episodes
 
 __all__ = [
     "RAISED_ALARM_CHARGE",
+    "SCORING_VERSION",
     "TERM_KEYS",
     "BlindPolicyBound",
     "RewardSchedule",
@@ -176,6 +177,12 @@ __all__ = [
     "step_rewards",
     "window_of",
 ]
+
+#: Version of the scoring rules (stored with every run; the board ranks only runs scored under
+#: the current one). 3: this module's score ("score v2", issue 22: every raised false alarm
+#: charged, pre-fault alarm steps priced as a window step, per-class windows); 2 charged the
+#: alarm share only, with one window per env; 1 was the macro isolation accuracy minus r_fd.
+SCORING_VERSION = 3
 
 #: ``rho``: the charge of one raised false alarm, in units of one episode's term (see the
 #: module docstring, "Why every raised alarm is charged").

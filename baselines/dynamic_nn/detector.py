@@ -4,7 +4,10 @@ Per step ``k`` and row:
 
 1. residual ``r(k) = T(k) - T_model(k)``: the measured tachometer signal minus the output of the
    committed dynamic network (eqs. 3-8) driven by the control signals ``C_m(0..k-1)`` of the
-   episode so far, from rest (the motor starts at rest too);
+   episode so far, from the network's rest state. The paper-mode motor starts at rest too
+   (1 s soft start); the ranked env ``DCMotor-Fault-v1`` starts from steady operation at
+   2000 rpm, so there the model's start-up transient and the motor's disagree for the first
+   steps (the benchmark zone starts at step 200);
 2. ``r(k)`` *exceeds* when its shaped density falls below the threshold, ``q(r) < T_q``
    (eqs. 19-22, alpha = 0.05), i.e. ``r`` outside the cut-offs ``[x_l, x_r]``;
 3. decision with a time window of ``n = 50`` steps: the alarm is on at ``k`` when ``r`` has

@@ -14,8 +14,9 @@ output (the tachometer signal T, in V / 10)::
 the first layer and directly by the input (the ``W^u`` path), one linear output: 58 weights.
 Eq. (7) is garbled in the extracted text ("- sum a2 y1(k-i)"); the paper calls these neurons
 FIR filters of order r2 of their weighted input, which is what is implemented. The two biases
-are ours: the motor's friction gives its voltage-to-speed map a dead zone that a bias-free net
-carries badly. The admissible set ``C`` of eq. (9) is ``|a1_j| < POLE_LIMIT`` (stable filters).
+are ours: the motor's friction gives its command-to-speed map an offset (C_m drives M1's
+current amplifier, ``docs/dc_motor.md`` section 1: at constant speed the loop must supply the
+friction torque) that a bias-free net carries badly. The admissible set ``C`` of eq. (9) is ``|a1_j| < POLE_LIMIT`` (stable filters).
 
 Layout of the flat vector: ``[w1 | c1 | b1 (3x2) | a1 | w2 (6x3) | wu | b2 (6x2) | w3 | c3]``.
 
@@ -69,7 +70,7 @@ def initial_params(rng: np.random.Generator) -> NDArray[np.float64]:
 
 def scaled_input(control_signal_v: NDArray[np.floating]) -> NDArray[np.float64]:
     """Network input sequence ``u(k) = C_m(k-1) / 10`` (0 at k = 0) from C_m ``(..., T)``: the
-    tachometer sample ``k`` is caused by the voltage applied over the previous period."""
+    tachometer sample ``k`` is caused by the current command applied over the previous period."""
     c = np.asarray(control_signal_v, dtype=np.float64) / INPUT_SCALE_V
     u = np.zeros_like(c)
     u[..., 1:] = c[..., :-1]

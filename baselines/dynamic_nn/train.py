@@ -21,8 +21,10 @@ Steps (patan2007 §6):
    * ``open_loop`` (the paper's): 1000 samples of the eq. (27) open-loop run;
    * ``open_closed`` (ours): the same 1000 samples plus the first 1000 samples (start-up and
      steady state) of a fault-free closed-loop run. The open-loop input spans +-8.4 V while the
-     closed loop at 2000 rpm needs ~13 V: a model of the open-loop data alone extrapolates
-     there (see the report), which the paper's Fig. 6 does not show for its rig.
+     closed loop at 2000 rpm holds C_m in a narrow band near zero, after a start-up the
+     open-loop run does not contain (the report prints the measured mean and std of C_m):
+     a model of the open-loop data alone has seen that regime only in passing, which the
+     paper's Fig. 6 does not show for its rig.
 
    The detector uses the model with the lowest RMSE on a held-out fault-free closed-loop run
    (steps 200..4999): the detector works in closed loop.

@@ -54,7 +54,8 @@ def two_tanks_catalogue(plant: TwoTanksPlant) -> FaultCatalogue:
 
     for sensor, sigma in ((1, sigma1), (2, sigma2)):
         add(f"level{sensor}_bias", SensorBias(f"level{sensor}_m", scale=sigma), (0.5, 3.0),
-            "noise sigma", f"constant positive bias on level sensor {sensor} (messai2005)")
+            "noise sigma", f"constant bias on level sensor {sensor}, added upward (messai2005 "
+            "gives amplitudes, no sign; the sign is ours)")
     for actuator in PAPER_STUCK_ACTUATORS:
         for value in (0, 1):
             add(f"{actuator}_stuck_at_{value}", ActuatorStuck(actuator, float(value)),

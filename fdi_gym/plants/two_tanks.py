@@ -27,7 +27,7 @@ starts from steady operation (a fault-free warm-up under the controller before s
 supervisor closes V1 for a short function test at a fixed period (so a drain valve blocked open
 shows). The ``"paper"`` mode is messai2005's setting: every orifice ``A``, both pumps ``D``, no
 process disturbance, both levels at 0.5 m with the controlled actuators closed, no valve test
-(its observations are those of ``TwoTanks-Fault-v1`` bit for bit).
+(its observations are those of ``TwoTanks-Fault-v0`` bit for bit).
 """
 
 from __future__ import annotations

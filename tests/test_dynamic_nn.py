@@ -243,6 +243,9 @@ def test_report_command_writes_its_files(tmp_path):
     assert json.loads((tmp_path / "dynamic_nn.json").read_text())["args"]["n_seeds"] == 1
     assert len(list(tmp_path.glob("dynamic_nn_*.png"))) == 5
     assert len(result["table2"]) == 10
+    assert len(result["headline"]["rows"]) == 10  # one per Table 2 fault, then w and T_q
+    assert (tmp_path / "dynamic_nn.md").read_text().index("## Headline") < (
+        tmp_path / "dynamic_nn.md").read_text().index("## Model")
 
 
 def test_realistic_training_mode_draws_class_sizes_in_their_bands(tmp_path):

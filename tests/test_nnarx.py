@@ -186,10 +186,12 @@ def test_report_command_writes_markdown_json_and_figures(tmp_path):
     result = json.loads((tmp_path / "nnarx.json").read_text())
     assert len(result["scenarios"]) == 41  # nominal + the 40 paper cells
     assert set(result["sequential_test"]) == {
-        "one_step_own", "one_step_both", "free_run_own", "free_run_both"}
+        "data", "one_step_own", "one_step_both", "free_run_own", "free_run_both"}
+    assert result["headline"]["n_cells"] == 56  # Tables 2-7, cell by cell
     text = (tmp_path / "nnarx.md").read_text()
+    assert text.index("## Headline") < text.index("## Setup")
     assert text.count("| 1000 | 0.5 sigma |") == 2  # Tables 2 and 3
-    assert text.count("\n| 0.5 sigma |") == 4  # the bound, per reading
+    assert text.count("\n| 0.5 sigma |") == 5  # the bound: data level, then per reading
     assert "## Differences from the paper" in text
     assert "## The paper's oddities" in text
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))

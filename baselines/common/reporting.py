@@ -78,3 +78,21 @@ def detection_probability_bound(information_nats: float, false_alarm_probability
         else:
             high = mid
     return low
+
+
+def lag1_autocorrelation(residuals: np.ndarray) -> np.ndarray:
+    """Lag-1 autocorrelation of each column of ``residuals`` ``(T,)`` or ``(T, n)``, over the
+    pairs of consecutive steps that are both finite (an abstained step, NaN, breaks a pair).
+
+    Why a report needs it: summing per-step Kullback-Leibler divergences, and Lorden's
+    ln(ARL0) / KL delay, assume independent residuals; a one-step predictor's residual carries
+    the noise of its lagged inputs, so it is correlated from step to step.
+    """
+    r = np.asarray(residuals, dtype=np.float64)
+    r = r[:, None] if r.ndim == 1 else r
+    out = np.empty(r.shape[1])
+    for j in range(r.shape[1]):
+        a, b = r[:-1, j], r[1:, j]
+        ok = np.isfinite(a) & np.isfinite(b)
+        out[j] = float(np.corrcoef(a[ok], b[ok])[0, 1]) if ok.sum() > 2 else math.nan
+    return out

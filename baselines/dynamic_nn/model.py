@@ -16,7 +16,8 @@ Eq. (7) is garbled in the extracted text ("- sum a2 y1(k-i)"); the paper calls t
 FIR filters of order r2 of their weighted input, which is what is implemented. The two biases
 are ours: the motor's friction gives its command-to-speed map an offset (C_m drives M1's
 current amplifier, ``docs/dc_motor.md`` section 1: at constant speed the loop must supply the
-friction torque) that a bias-free net carries badly. The admissible set ``C`` of eq. (9) is ``|a1_j| < POLE_LIMIT`` (stable filters).
+friction torque) that a bias-free net carries badly. The admissible set ``C`` of eq. (9) is
+``|a1_j| < POLE_LIMIT`` (stable filters).
 
 Layout of the flat vector: ``[w1 | c1 | b1 (3x2) | a1 | w2 (6x3) | wu | b2 (6x2) | w3 | c3]``.
 

@@ -227,7 +227,7 @@ def headline(rows: list[dict[str, Any]], nominal: dict[str, Any],
             "not reproduced")
         out.append({"scenario": row["scenario"],
                     "paper": {"r_td": p[0], "t_dt": p[1], "R_pct": p[2]},
-                    "r_td_window_start": row["r_td_window_start"],
+                    "r_td_window_start": row["r_td_window_start"], "r_td_window_end": row["r_td"],
                     "t_dt_window": [ONSET + start, ONSET + end] if detected else None,
                     "R_pct": 100 * row["R_paper"], "steady_residual_mean_v": steady,
                     "steady_inside_cutoffs": bool(inside),
@@ -397,17 +397,21 @@ def headline_lines(result: dict[str, Any]) -> list[str]:
              f"within {pct(hc['density_tolerance'], 0)} %. A fault we never detect is "
              "**explained** for r_td and t_dt when its steady residual mean (after the loop "
              "settles) lies inside our cut-offs: no window rule alarms on a residual that stays "
-             "inside them. Everything else is **not reproduced**.", "",
-             "| fault | r_td paper | r_td ours | t_dt paper | t_dt ours (window) | R % paper | "
-             "R % ours | verdict r_td / t_dt / R | why explained |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "inside them. Everything else is **not reproduced**. The window-start dating is a "
+             "look-back the causal detector does not have, and under our majority rule it can "
+             "date an alarm before the onset (Table 2 section); the causal r_td, dated at the "
+             "window end, is beside it.", "",
+             "| fault | r_td paper | r_td ours, window start (window end) | t_dt paper | "
+             "t_dt ours (window) | R % paper | R % ours | verdict r_td / t_dt / R | "
+             "why explained |", "|---|---|---|---|---|---|---|---|---|"]
     for r in h["rows"]:
         p, v = r["paper"], r["verdicts"]
         window = (f"{fmt(r['t_dt_window'][0], 0)}..{fmt(r['t_dt_window'][1], 0)}"
                   if r["t_dt_window"] else "undetected")
         why = (f"steady residual mean {r['steady_residual_mean_v']:+.3f} V, inside the cut-offs"
                if "explained" in v.values() else "-")
-        lines.append(f"| {r['scenario']} | {p['r_td']} | {fmt(r['r_td_window_start'], 4)} | "
+        lines.append(f"| {r['scenario']} | {p['r_td']} | {fmt(r['r_td_window_start'], 4)} "
+                     f"({fmt(r['r_td_window_end'], 4)}) | "
                      f"{p['t_dt'] if p['t_dt'] is not None else 'undetected'} | {window} | "
                      f"{p['R_pct']} | {fmt(r['R_pct'], 1)} | {v['r_td']} / {v['t_dt']} / "
                      f"{v['R']} | {why} |")
@@ -566,8 +570,9 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
               "[t_from, t_hor]; t_dt = start of the permanent alarm (median over detected "
               "episodes; '-' = none detected), shown as a sample number like the paper. A "
               f"causal detector can only raise the alarm at the end of its {window}-step "
-              "window ('window end'); the paper's t_dt equal to the onset for f12 and f22 (no "
-              "delay at all) shows that it dates a detection inside the window, before its "
+              "window ('window end'); the paper's t_dt equal to the onset for "
+              + (" and ".join(k for k, v in paper.items() if v["t_dt"] == onset) or "no fault")
+              + " (no delay at all) shows that it dates a detection inside the window, before its "
               f"end: 'window start' = window end - {window - 1}, and 'r_td, window-start "
               "dating' moves every alarm back to its window's start. Under the literal rule "
               "(all samples of the window exceed) the window start is the first exceeding "

@@ -62,7 +62,11 @@ def detection_probability_bound(information_nats: float, false_alarm_probability
     and that the fault carries ``information_nats`` of Kullback-Leibler divergence over the
     window: the largest ``beta >= alpha`` with ``d(beta || alpha) <= information`` (the
     data-processing inequality: a test is a function of the data, so its Bernoulli outcome
-    cannot carry more divergence than the data). Exact, not asymptotic; solved by bisection."""
+    cannot carry more divergence than the data). Not asymptotic, and exact for the information
+    it is given; solved by bisection. The bound is only as good as ``information_nats``: the
+    divergence of the data the test sees. Summing per-step divergences gives it only for
+    independent steps (true of i.i.d. sensor noise, not of a one-step predictor's residual,
+    :func:`lag1_autocorrelation`)."""
     alpha = float(false_alarm_probability)
     if not 0.0 < alpha < 1.0:
         raise ValueError(f"false_alarm_probability must be in (0, 1), got {alpha!r}")

@@ -10,8 +10,10 @@ data variants), the density-shaping threshold and the false alarms it gives, and
 Table 2 cell by cell beside our numbers on the same scenarios (``fdi_gym.faults.dc_motor
 .PAPER_SCENARIOS``, onset 2000), each run with ``n_seeds`` env seeds, with the comparable
 quantities under the paper's own definitions (t_dt dated at the window start, R counting the
-classifier's "normal" outputs) and the fault-sign reading decided from the measured residuals.
-Deterministic: the same weights give the same files, except the Markdown's wall-time line
+classifier's "normal" outputs) and the fault-sign reading decided from the measured residuals,
+and a headline of the paper's cells with their verdicts and the rules behind them. The
+Markdown is rendered from the JSON as written, so every number of its text is in the JSON
+(``tests/test_report_provenance.py``). Deterministic: the same weights give the same files, except the Markdown's wall-time line
 (:mod:`baselines.common.reporting`).
 """
 

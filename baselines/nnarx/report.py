@@ -8,9 +8,11 @@ models' prediction errors against the noise level, the OBS structure check, and 
 Tables 2-7 cell by cell beside our numbers on the same scenarios
 (``fdi_gym.faults.two_tanks.PAPER_SCENARIOS``, each run with ``n_seeds`` env seeds), under four
 readings of the paper (two readings of its nets' inputs, two of how the nets are used), with
-the information measure behind the sequential-test argument computed from the runs.
-Deterministic: the same weights give the same files, except the Markdown's wall-time line
-(:mod:`baselines.common.reporting`).
+the detection-probability bound of every bias cell at the data level (the level known) and in
+each residual, and a headline of every paper cell with its verdict and the rule behind it.
+The Markdown is rendered from the JSON as written, so every number of its text is in the JSON
+(``tests/test_report_provenance.py``). Deterministic: the same weights give the same files,
+except the Markdown's wall-time line (:mod:`baselines.common.reporting`).
 """
 
 from __future__ import annotations

@@ -13,8 +13,8 @@ quantities under the paper's own definitions (t_dt dated at the window start, R 
 classifier's "normal" outputs) and the fault-sign reading decided from the measured residuals,
 and a headline of the paper's cells with their verdicts and the rules behind them. The
 Markdown is rendered from the JSON as written, so every number of its text is in the JSON
-(``tests/test_report_provenance.py``). Deterministic: the same weights give the same files, except the Markdown's wall-time line
-(:mod:`baselines.common.reporting`).
+(``tests/test_report_provenance.py``). Deterministic: the same weights give the same files,
+except the Markdown's wall-time line (:mod:`baselines.common.reporting`).
 """
 
 from __future__ import annotations

@@ -2,6 +2,7 @@
 
     python -m baselines.report            # rewrite baselines/results/
     python -m baselines.report --check    # regenerate into a temporary directory and compare
+    python -m baselines.report --readme README.md   # the headline counts into the README
 
 runs ``python -m baselines.nnarx.report`` (messai2005 Tables 2-7) and
 ``python -m baselines.dynamic_nn.report`` (patan2007 Table 2) with their defaults, from the
@@ -16,6 +17,7 @@ everything else exactly, the figures byte for byte; the Markdown's wall-time lin
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import tempfile
 import time
@@ -93,12 +95,66 @@ def differences(committed_dir: str | Path, regenerated_dir: str | Path,
     return compare(committed_dir, regenerated_dir, reports)[0]
 
 
+#: The README block :func:`summary_markdown` fills (``--readme``).
+SUMMARY_BEGIN = "<!-- reports-summary:begin (python -m baselines.report --readme README.md) -->"
+SUMMARY_END = "<!-- reports-summary:end -->"
+VERDICTS = ("reproduced", "explained", "not reproduced")
+
+
+def _count_row(label: str, verdicts: list[str]) -> str:
+    counts = [sum(v == verdict for v in verdicts) for verdict in VERDICTS]
+    return f"| {label} | {len(verdicts)} | " + " | ".join(map(str, counts)) + " |"
+
+
+def summary_markdown(results_dir: str | Path = RESULTS_DIR) -> str:
+    """The reports' headlines counted per paper table, from the committed results JSON (the
+    README block): how many of each paper's cells are reproduced, explained or not
+    reproduced, by the rules each report states."""
+    directory = Path(results_dir)
+    nnarx = json.loads((directory / "nnarx.json").read_text())["headline"]
+    patan = json.loads((directory / "dynamic_nn.json").read_text())["headline"]
+    lines = ["| paper cells | cells | " + " | ".join(VERDICTS) + " |", "|---|---|---|---|---|"]
+    tables: dict[str, list[str]] = {}
+    for row in nnarx["rows"]:
+        label = f"messai2005 Table {row['table']} ({row['fault']})"
+        tables.setdefault(label, []).extend(cell["verdict"] for cell in row["cells"])
+    lines += [_count_row(label, verdicts) for label, verdicts in tables.items()]
+    lines.append(_count_row("**messai2005, all**", [v for vs in tables.values() for v in vs]))
+    quantities: dict[str, list[str]] = {}
+    for row in patan["rows"]:
+        for quantity, verdict in row["verdicts"].items():
+            quantities.setdefault(f"patan2007 Table 2 {quantity}", []).append(verdict)
+    quantities["patan2007 density constants (w, T_q)"] = [d["verdict"] for d in
+                                                          patan["density"]]
+    lines += [_count_row(label, verdicts) for label, verdicts in quantities.items()]
+    lines.append(_count_row("**patan2007, all**", [v for vs in quantities.values()
+                                                   for v in vs]))
+    return "\n".join(lines)
+
+
+def replace_summary(text: str, summary: str) -> str:
+    """``text`` with the block between :data:`SUMMARY_BEGIN` and :data:`SUMMARY_END` replaced
+    by ``summary``; a text without both markers is refused."""
+    if SUMMARY_BEGIN not in text or SUMMARY_END not in text:
+        raise ValueError(f"the README has no block {SUMMARY_BEGIN} ... {SUMMARY_END}")
+    head, rest = text.split(SUMMARY_BEGIN, 1)
+    return head + SUMMARY_BEGIN + "\n" + summary + "\n" + SUMMARY_END + rest.split(
+        SUMMARY_END, 1)[1]
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true",
                         help="regenerate into a temporary directory and compare with "
                              f"{RESULTS_DIR}")
+    parser.add_argument("--readme", type=Path, default=None,
+                        help="only rewrite the reports' summary block of this README from the "
+                             "committed results JSON (no regeneration)")
     args = parser.parse_args(argv)
+    if args.readme is not None:
+        args.readme.write_text(replace_summary(args.readme.read_text(), summary_markdown()))
+        print(f"wrote the reports' summary into {args.readme}")
+        return
     if not args.check:
         wall = regenerate(RESULTS_DIR)
         print(f"regenerated {RESULTS_DIR} in {wall:.0f} s")

@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -89,3 +90,13 @@ def test_prose_skips_code_identifiers_and_references():
             "§IV.C.1: NN1 and f11 at k-1, w (1/V), m^2 but 5 here.\n"
             "Regeneration wall time: 12 s.")
     assert [m.group() for m in PROSE_NUMBER.finditer(prose(text))] == ["5"]
+
+
+def test_the_readme_summary_is_the_committed_results() -> None:
+    """The README's reports block is what ``python -m baselines.report --readme`` writes from
+    the committed results JSON (no hand-typed count)."""
+    from baselines.report import SUMMARY_BEGIN, SUMMARY_END, replace_summary, summary_markdown
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    assert SUMMARY_BEGIN in readme and SUMMARY_END in readme
+    assert replace_summary(readme, summary_markdown()) == readme

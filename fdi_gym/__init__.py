@@ -26,7 +26,7 @@ from fdi_gym.specs import PAPER_SPECS, SPECS, PlantSpec, spec_of
 # so a wheel's metadata says the same. Not read from the installed metadata: an editable
 # install keeps the version it was installed with (a checkout after a bump would report the
 # old one). Bump it together with a CHANGELOG section and CITATION.cff (tests/test_version.py).
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 
 def _register_envs() -> None:

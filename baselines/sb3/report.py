@@ -314,7 +314,11 @@ def build(n_episodes: int | None = None, jobs: int = 1) -> dict[str, Any]:
                     else ("r_fd", "t_dt_median"))
             for key in keys if n_episodes is None else ():
                 measured = report["envs"][env_id]["detectors"][algo][key]["value"]
-                if not floats_close(measured, log["committed_dev"][key]):
+                logged = log["committed_dev"][key]
+                undefined = [v is None or math.isnan(v) for v in (measured, logged)]
+                # An undefined median (no episode detected) must be undefined in both.
+                if undefined[0] != undefined[1] or (
+                        not any(undefined) and not floats_close(measured, logged)):
                     raise RuntimeError(
                         f"{log['name']}: the committed zip's dev {key} is {measured}, its "
                         f"training log recorded {log['committed_dev'][key]}: the zip or the "

@@ -317,8 +317,9 @@ def build(n_episodes: int | None = None, jobs: int = 1) -> dict[str, Any]:
                 logged = log["committed_dev"][key]
                 undefined = [v is None or math.isnan(v) for v in (measured, logged)]
                 # An undefined median (no episode detected) must be undefined in both.
-                if undefined[0] != undefined[1] or (
-                        not any(undefined) and not floats_close(measured, logged)):
+                if undefined[0] != undefined[1] or (not any(undefined) and not (
+                        floats_close(measured, logged) if key == "isolation_score"
+                        else abs(measured - logged) <= index_tolerance(key))):
                     raise RuntimeError(
                         f"{log['name']}: the committed zip's dev {key} is {measured}, its "
                         f"training log recorded {log['committed_dev'][key]}: the zip or the "
@@ -334,6 +335,22 @@ def build(n_episodes: int | None = None, jobs: int = 1) -> dict[str, Any]:
                 "selected_dev": selected["isolation_score"], "committed_dev": recorded,
                 "scoring_version": version})
     return report
+
+
+#: How far a committed zip's dev r_fd may be from its training log's when the log is of
+#: another scoring version (so compared on the indices): another CPU's BLAS can flip a near-tie
+#: decision of the net (measured: dqn_three_tanks' r_fd moved by 3.6e-6 on the project
+#: machine's AMD EPYC, one alarm step of one episode); a changed zip or env moves it by far
+#: more.
+R_FD_TOLERANCE = 1e-4
+#: The same for the median detection time (steps): a flipped decision can move one
+#: episode's t_dt, so the median by a few steps.
+T_DT_TOLERANCE = 5.0
+
+
+def index_tolerance(key: str) -> float:
+    """The tolerance of a version-independent index (see :data:`R_FD_TOLERANCE`)."""
+    return {"r_fd": R_FD_TOLERANCE, "t_dt_median": T_DT_TOLERANCE}[key]
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -14,7 +14,7 @@ import fdi_gym
 from fdi_gym.datasets.recipes import PLANTS, RECIPES, Recipe
 from fdi_gym.datasets.shards import simulate
 from fdi_gym.datasets.storage import read_npz, sha256_of, write_json, write_npz
-from fdi_gym.faults.catalogue import NOMINAL, active_class
+from fdi_gym.faults.catalogue import NOMINAL, FaultCatalogue, Scenario, active_class
 from fdi_gym.specs.base import PlantSpec
 
 #: Version of the storage layout (array names, metadata keys), independent of the recipes'.
@@ -73,7 +73,8 @@ class EpisodePlan:
     seed: int
     episodes_per_scenario: int | None
     n_steps: int
-    scenarios: list[str]
+    #: A scenario name of the catalogue, or (a ``drawn`` recipe) the drawn scenario itself.
+    scenarios: list[str | Scenario]
     seeds: np.ndarray
 
     @property
@@ -108,14 +109,36 @@ def plan(
     plant_spec = PLANTS[spec.plant]
     catalogue = plant_spec.catalogue(plant_spec.make_plant(**plant_spec.variation_kwargs(
         spec.variation)))
+    if spec.drawn:
+        return _drawn_plan(spec, plant_spec, catalogue, int(seed), episodes_per_scenario,
+                           steps, repeats)
     names = list(catalogue.scenarios) if spec.scenarios is None else list(spec.scenarios)
     # nominal first, then the catalogue's order (stable: it is the catalogue's definition).
     names.sort(key=lambda scenario: scenario != NOMINAL)
-    episode_scenarios = [scenario for scenario in names for _ in range(repeats)]
+    episode_scenarios: list[str | Scenario] = [scenario for scenario in names
+                                               for _ in range(repeats)]
     seeds = np.random.SeedSequence(int(seed)).generate_state(len(episode_scenarios),
                                                              dtype=np.uint32)
     return EpisodePlan(spec, plant_spec, int(seed), episodes_per_scenario, steps,
                        episode_scenarios, seeds)
+
+
+def _drawn_plan(spec: Recipe, plant_spec: PlantSpec, catalogue: FaultCatalogue, seed: int,
+                episodes_per_scenario: int | None, steps: int, repeats: int) -> EpisodePlan:
+    """A ``drawn`` recipe's episodes: ``repeats`` of every class ``0..n`` in class order, each
+    scenario drawn from its episode seed as the official splits draw theirs (the onset and
+    magnitude from ``default_rng([seed, 1])``)."""
+    from fdi_gym.benchmark.splits import draw_scenario
+
+    classes = [c for c in range(catalogue.n_classes + 1) for _ in range(repeats)]
+    seeds = np.random.SeedSequence(seed).generate_state(len(classes), dtype=np.uint32)
+    scenarios: list[str | Scenario] = [draw_scenario(catalogue, int(s), c)
+                                       for s, c in zip(seeds, classes, strict=True)]
+    return EpisodePlan(spec, plant_spec, seed, episodes_per_scenario, steps, scenarios, seeds)
+
+
+def _resolve(catalogue: FaultCatalogue, scenario: str | Scenario) -> Scenario:
+    return scenario if isinstance(scenario, Scenario) else catalogue.scenario(scenario)
 
 
 def generate(
@@ -148,7 +171,7 @@ def generate(
     episode_scenarios, episode_seed = episodes.scenarios, episodes.seeds
     plant = plant_spec.make_plant(**plant_spec.variation_kwargs(spec.variation))
     catalogue = plant_spec.catalogue(plant)
-    scenarios = [catalogue.scenario(scenario) for scenario in episode_scenarios]
+    scenarios = [_resolve(catalogue, scenario) for scenario in episode_scenarios]
     n_episodes = len(scenarios)
 
     observations = simulate(spec.plant, spec.variation, episode_scenarios, episode_seed, steps,
@@ -196,7 +219,7 @@ def generate(
         "splits": {key: list(value) for key, value in spec.splits.items()},
         "signals": signals,
         "class_names": list(catalogue.class_names),
-        "scenario": episode_scenarios,
+        "scenario": [scenario.name for scenario in scenarios],
         "arrays": {
             key: {"shape": list(value.shape), "dtype": str(value.dtype)}
             for key, value in arrays.items()

@@ -1,9 +1,18 @@
 """The datasets the papers train on, as recipes: which plant, scenarios, reset options, length.
 
 Each recipe is versioned: a change to what a recipe generates (not to how it is stored) bumps
-its ``version``, which is part of the file name (``<name>-v<version>.npz``). Every recipe runs
-its plant's paper-faithful mode (``Recipe.variation``); the DC motor's are version 2 since its
-current-commanded drive (v1 of the env), the two tanks' paper mode is v0's plant unchanged.
+its ``version``, which is part of the file name (``<name>-v<version>.npz``). The papers'
+recipes run their plant's paper-faithful mode (``Recipe.variation``); the DC motor's are
+version 2 since its current-commanded drive (v1 of the env), the two tanks' paper mode is v0's
+plant unchanged.
+
+The ``*_ranked`` recipes are the ranked envs' own training data (``variation="realistic"``,
+``drawn=True``): every class, fault-free included, ``episodes_per_scenario`` times, each
+episode's onset and magnitude drawn exactly as the official splits draw them
+(:func:`fdi_gym.benchmark.splits.draw_scenario`), on the dataset's own seeds. Those seeds
+(``numpy.random.SeedSequence(seed)``, 32 bits) are disjoint from the splits' and the
+calibration episodes' (63-bit hashes; ``tests/test_datasets_ranked.py`` checks dev and
+calibration).
 """
 
 from __future__ import annotations
@@ -43,6 +52,10 @@ class Recipe:
     #: The plant's variation mode (:mod:`fdi_gym.plants.variation`): the papers' data sets
     #: come from the papers' fixed plants.
     variation: str = "paper"
+    #: Episodes drawn like the official splits' (one class per ``episodes_per_scenario``
+    #: block, onset and magnitude from the episode seed) instead of the named scenarios;
+    #: ``scenarios`` is then ignored.
+    drawn: bool = False
 
 
 RECIPES: dict[str, Recipe] = {
@@ -131,6 +144,48 @@ RECIPES: dict[str, Recipe] = {
             5000,
             scenarios=None,
             per_scenario=True,
+        ),
+        Recipe(
+            "two_tanks_ranked",
+            1,
+            "two_tanks",
+            "TwoTanks-Fault-v1 training set: every class (fault-free included) drawn like the "
+            "official splits (onset, magnitude, parameter spread, disturbances, start) on the "
+            "dataset's own seeds, 5000 s each",
+            "fdi_gym.benchmark.splits.draw_scenario; the realistic plant",
+            5000,
+            episodes_per_scenario=16,
+            per_scenario=True,
+            variation="realistic",
+            drawn=True,
+        ),
+        Recipe(
+            "dc_motor_ranked",
+            1,
+            "dc_motor",
+            "DCMotor-Fault-v1 training set: every class (fault-free included) drawn like the "
+            "official splits (onset, magnitude, parameter spread, load, set points) on the "
+            "dataset's own seeds, 5000 steps each",
+            "fdi_gym.benchmark.splits.draw_scenario; the realistic plant",
+            5000,
+            episodes_per_scenario=16,
+            per_scenario=True,
+            variation="realistic",
+            drawn=True,
+        ),
+        Recipe(
+            "three_tanks_ranked",
+            1,
+            "three_tanks",
+            "ThreeTanks-Fault-v0 training set: every class (fault-free included) drawn like the "
+            "official splits (onset, magnitude, the rig's spread) on the dataset's own seeds, "
+            "5000 s each",
+            "fdi_gym.benchmark.splits.draw_scenario",
+            5000,
+            episodes_per_scenario=16,
+            per_scenario=True,
+            variation="realistic",
+            drawn=True,
         ),
     )
 }

@@ -16,6 +16,7 @@ from gymnasium.utils import seeding
 from tqdm import tqdm
 
 from fdi_gym.datasets.recipes import PLANTS
+from fdi_gym.faults.catalogue import Scenario
 from fdi_gym.simulation import BatchSimulation
 
 BACKENDS = ("local", "ray")
@@ -23,20 +24,23 @@ BACKENDS = ("local", "ray")
 RAY_SHARD_EPISODES = 64
 
 
-def simulate_shard(plant: str, variation: str, scenarios: Sequence[str], seeds: Sequence[int],
+def simulate_shard(plant: str, variation: str, scenarios: Sequence[str | Scenario],
+                   seeds: Sequence[int],
                    n_steps: int, options: Mapping[str, Any], progress: bool = False,
                    label: str = "") -> np.ndarray:
     """Observations ``(len(scenarios), n_steps, n_signals)`` float64 of the episodes
     ``env.reset(seed=seeds[e], options={"scenario": scenarios[e], **options})`` of the plant
     ``plant`` (a key of :data:`~fdi_gym.datasets.recipes.PLANTS`) in its mode ``variation``
-    (:meth:`~fdi_gym.specs.base.PlantSpec.variation_kwargs`)."""
+    (:meth:`~fdi_gym.specs.base.PlantSpec.variation_kwargs`); a scenario is a name of the
+    catalogue or a :class:`~fdi_gym.faults.catalogue.Scenario` (a drawn one)."""
     plant_spec = PLANTS[plant]
     model = plant_spec.make_plant(**plant_spec.variation_kwargs(variation))
     catalogue = plant_spec.catalogue(model)
     n_episodes = len(scenarios)
     sim = BatchSimulation(plant_spec, n_episodes, model, catalogue)
     sim.reset_rows(np.arange(n_episodes), [seeding.np_random(int(s))[0] for s in seeds],
-                   [catalogue.scenario(name) for name in scenarios], dict(options))
+                   [s if isinstance(s, Scenario) else catalogue.scenario(s) for s in scenarios],
+                   dict(options))
     observations = np.empty((n_episodes, n_steps, len(model.observation_names)))
     for step in tqdm(range(n_steps), desc=label, unit="step", disable=not progress,
                      leave=False):
@@ -52,7 +56,8 @@ def shard_bounds(n_episodes: int, shard_episodes: int | None) -> list[tuple[int,
     return [(start, min(start + size, n_episodes)) for start in range(0, n_episodes, size)]
 
 
-def simulate(plant: str, variation: str, scenarios: Sequence[str], seeds: Sequence[int],
+def simulate(plant: str, variation: str, scenarios: Sequence[str | Scenario],
+             seeds: Sequence[int],
              n_steps: int, options: Mapping[str, Any], *, backend: str = "local",
              shard_episodes: int | None = None, ray_address: str | None = None,
              progress: bool = False, label: str = "") -> np.ndarray:

@@ -73,6 +73,20 @@ REFERENCES: tuple[Reference, ...] = (
               training_logs={"TwoTanks-Fault-v1": "baselines/sb3/logs/ppo_two_tanks.json",
                              "DCMotor-Fault-v1": "baselines/sb3/logs/ppo_dc_motor.json",
                              "ThreeTanks-Fault-v0": "baselines/sb3/logs/ppo_three_tanks.json"}),
+    # The learned reference: a per-step MLP on nominal-model residual features, trained on
+    # the ranked envs' own datasets, with the calibrated decision layer (baselines/learned).
+    Reference("mlp-residual", "baselines.learned:make_detector", SB3_ENVS,
+              source="per-step MLP on nominal-model residual features (baselines/learned), "
+                     "trained on the *_ranked datasets; decision layer "
+                     "baselines/common/decision.py: fault log-odds threshold calibrated to <= 5 "
+                     "% alarmed fault-free calibration episodes, persistence, held alarm, "
+                     "tuned on dev",
+              training_logs={"TwoTanks-Fault-v1":
+                             "baselines/learned/weights/two_tanks/training_run.json",
+                             "DCMotor-Fault-v1":
+                             "baselines/learned/weights/dc_motor/training_run.json",
+                             "ThreeTanks-Fault-v0":
+                             "baselines/learned/weights/three_tanks/training_run.json"}),
     # The ceiling estimate: given each episode's true parameters (baselines/reference/README.md).
     Reference("oracle-privileged", "baselines.reference.oracle:oracle",
               ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0"),

@@ -1,0 +1,120 @@
+"""The learned reference as a leaderboard detector: features, the MLP in numpy, the decision
+layer (:mod:`baselines.common.decision`), step by step and causal.
+
+``make_detector(env_id=..., observation_space=..., action_space=...)`` loads the committed
+weights of ``env_id`` (``baselines/learned/weights/<plant>/``): ``mlp.safetensors`` (the net
+and the feature standardisation) and ``decision.json`` (the calibrated rule).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from baselines.common.decision import DecisionLayer, DecisionRule
+from baselines.common.detector_io import newest_samples, starting_rows
+from baselines.learned.features import FeatureExtractor, plant_of
+from baselines.learned.model import forward_numpy, load_weights, standardise
+
+#: Where the committed weights live, one folder per plant.
+WEIGHTS_ROOT = Path(__file__).resolve().parent / "weights"
+WEIGHTS_FILE = "mlp.safetensors"
+DECISION_FILE = "decision.json"
+
+
+def weights_dir(env_id: str) -> Path:
+    """The committed weight folder of ``env_id`` (a ranked env; another raises ValueError)."""
+    return WEIGHTS_ROOT / plant_of(env_id)
+
+
+def commission_end(env_id: str) -> int:
+    """The env's first possible onset (public: ``catalogue.onset_range[0]``): the features'
+    baseline is learnt before it, and no alarm is raised before it."""
+    import gymnasium as gym
+
+    return int(gym.make(env_id).unwrapped.catalogue.onset_range[0])
+
+
+class LearnedDetector:
+    """Batched per-step MLP detector (SB3's ``predict`` protocol).
+
+    Args:
+        env_id: a ranked env id.
+        tensors: the net and ``mean`` / ``std`` (:func:`~baselines.learned.model.load_weights`).
+        rule: the decision rule.
+        n_classes: classes of the env (fault-free included).
+        first_onset: the env's first possible onset (:func:`commission_end`).
+    """
+
+    def __init__(self, env_id: str, tensors: dict[str, NDArray[np.float32]], rule: DecisionRule,
+                 n_classes: int, first_onset: int) -> None:
+        self.features = FeatureExtractor(env_id, first_onset)
+        self.tensors = tensors
+        self.mean, self.std = tensors["mean"], tensors["std"]
+        if self.mean.shape != (self.features.n_features,):
+            raise ValueError(f"the weights standardise {self.mean.shape} features, the "
+                             f"extractor makes {self.features.n_features}")
+        self.decision = DecisionLayer(rule, n_classes)
+        self.n_signals = {"two_tanks": 8, "dc_motor": 5, "three_tanks": 5}[self.features.plant]
+        self._batch = 0
+
+    def logits(self, features: NDArray[np.float32]) -> NDArray[np.float32]:
+        """Class logits of a step's features ``(batch, n_features)``."""
+        return forward_numpy(self.tensors, standardise(features, self.mean, self.std))
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[NDArray[np.int64], Any]:
+        """One decision per episode for a ``(n_episodes, n_signals * history)`` batch (the
+        newest sample of each row is used)."""
+        obs, single = newest_samples(observation, self.n_signals)
+        batch = len(obs)
+        starting = starting_rows(episode_start, batch)
+        if batch != self._batch:
+            self._batch = batch
+            starting = np.arange(batch)
+        if len(starting):
+            self.features.reset(starting, batch)
+            self.decision.reset(starting, batch)
+        decisions = self.decision.step(self.logits(self.features.step(obs)))
+        return (decisions[0] if single else decisions), state
+
+
+def load_detector(env_id: str, folder: str | Path | None = None) -> LearnedDetector:
+    """The detector of the weights in ``folder`` (default: the committed ones of ``env_id``)."""
+    import gymnasium as gym
+
+    folder = weights_dir(env_id) if folder is None else Path(folder)
+    tensors, metadata = load_weights(folder / WEIGHTS_FILE)
+    if metadata.get("env_id") not in (None, env_id):
+        raise ValueError(f"{folder / WEIGHTS_FILE} was trained for {metadata['env_id']!r}, "
+                         f"not {env_id!r}")
+    rule_path = folder / DECISION_FILE
+    if not rule_path.is_file():
+        raise FileNotFoundError(f"{rule_path} is missing: it is written by "
+                                "python -m baselines.learned.train next to the weights")
+    rule = DecisionRule.from_dict(json.loads(rule_path.read_text())["rule"])
+    env = gym.make(env_id).unwrapped
+    return LearnedDetector(env_id, tensors, rule, len(env.catalogue.class_names),
+                           int(env.catalogue.onset_range[0]))
+
+
+def make_detector(*, env_id: str, observation_space: Any, action_space: Any) -> LearnedDetector:
+    """The leaderboard factory: the committed learned reference of ``env_id``."""
+    detector = load_detector(env_id)
+    shape = getattr(observation_space, "shape", None)
+    if shape is None or len(shape) != 1 or shape[0] % detector.n_signals:
+        raise ValueError(f"the learned reference needs observations of shape "
+                         f"({detector.n_signals} * history,), got {shape}")
+    n = getattr(action_space, "n", None)
+    if n != detector.decision.n_classes:
+        raise ValueError(f"expected Discrete({detector.decision.n_classes}) actions, got "
+                         f"{action_space}")
+    # Warm up inside the load time limit: the plant's integrator may be compiled on first use.
+    detector.predict(np.zeros((1, shape[0]), dtype=np.float32),
+                     episode_start=np.ones(1, dtype=bool))
+    detector._batch = 0
+    return detector

@@ -1,0 +1,326 @@
+"""Train the learned reference of one ranked env, in one command:
+
+    python -m baselines.learned.train --env TwoTanks-Fault-v1 [--seed 0] [--minutes 8]
+
+1. **Data.** The env's ranked dataset (``fdi_gym.datasets`` recipe ``<plant>_ranked``: every
+   class drawn like the official splits, on the dataset's own seeds), ``--episodes-per-class``
+   episodes of each class, simulated in memory.
+2. **Samples.** The features of :mod:`baselines.learned.features` at every
+   ``--stride``-th step from the env's first possible onset on (no alarm is raised before
+   it), up to two windows past a faulty episode's onset (later steps are not scored); the
+   label is the true active class of the step.
+3. **Net.** The MLP of :mod:`baselines.learned.model`, cross-entropy, AdamW, ``--epochs``
+   passes (cosine learning rate), single-threaded and seeded; ``--minutes`` caps the
+   optimisation's wall time (a run that hits it says so in its log and is not bit-for-bit).
+4. **Decision.** :func:`baselines.common.decision.tune`: thresholds calibrated on
+   ``--calibration-episodes`` fault-free calibration episodes
+   (:mod:`fdi_gym.benchmark.calibration`) to at most ``--budget`` alarmed episodes, the
+   persistence, margin and class rule then chosen for the isolation score on the dev split
+   (never the test split).
+
+Writes into ``--out`` (default: the committed folder ``baselines/learned/weights/<plant>``)
+``mlp.safetensors``, ``decision.json`` (the rule, every candidate tried and the dev figures),
+``training_log.json`` (per-epoch loss; a pure function of the code and the seed) and
+``training_run.json`` (the command and the wall times; differs run to run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from baselines.common.decision import fault_log_odds, tune
+from baselines.common.training_run import write_training_run
+from baselines.learned.detector import DECISION_FILE, WEIGHTS_FILE, weights_dir
+from baselines.learned.features import FeatureExtractor, plant_of
+from baselines.learned.model import (
+    HIDDEN,
+    build_mlp,
+    forward_numpy,
+    net_tensors,
+    save_weights,
+    standardise,
+)
+
+#: The decision layer's tuning grid on dev (steps; log-odds above the calibrated threshold).
+PERSISTENCES = (1, 3, 10, 30)
+MARGINS = (0.0, 1.0, 2.0)
+#: Episodes simulated and featurised at once (memory: 64 x 5000 x 144 float32 = 184 MB).
+CHUNK = 64
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run's settings (the command line's options)."""
+
+    env_id: str
+    seed: int = 0
+    episodes_per_class: int = 64
+    epochs: int = 8
+    stride: int = 4
+    batch_size: int = 1024
+    learning_rate: float = 2e-3
+    weight_decay: float = 1e-3
+    label_smoothing: float = 0.02
+    calibration_episodes: int = 200
+    budget: float = 0.05
+    dev: bool = True
+    n_steps: int | None = None
+    minutes: float = 25.0
+
+    def __post_init__(self) -> None:
+        plant_of(self.env_id)
+        for name in ("seed", "episodes_per_class", "epochs", "stride", "batch_size",
+                     "calibration_episodes"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or \
+                    value < (0 if name == "seed" else 1):
+                raise ValueError(f"{name} must be an int >= {0 if name == 'seed' else 1}, "
+                                 f"got {value!r}")
+        if not 0.0 <= self.budget < 1.0:
+            raise ValueError(f"budget must be in [0, 1), got {self.budget!r}")
+        if not self.minutes > 0:
+            raise ValueError(f"minutes must be > 0, got {self.minutes!r}")
+
+
+def _env(env_id: str) -> Any:
+    import gymnasium as gym
+
+    return gym.make(env_id).unwrapped
+
+
+def training_samples(config: TrainConfig) -> tuple[NDArray[np.float32], NDArray[np.int64],
+                                                   dict[str, Any]]:
+    """``(features (n, F), labels (n,), info)`` of the ranked dataset (see the module
+    docstring, steps 1-2)."""
+    from fdi_gym.datasets import generate
+
+    env = _env(config.env_id)
+    first_onset = int(env.catalogue.onset_range[0])
+    windows = np.asarray(env.class_window_steps)
+    data = generate(f"{plant_of(config.env_id)}_ranked", config.seed,
+                    episodes_per_scenario=config.episodes_per_class, n_steps=config.n_steps,
+                    progress=False)
+    obs = data.arrays["observations"].astype(np.float32)  # as a detector receives them
+    active = data.arrays["active_fault_class"]
+    fault_class, onset = data.arrays["fault_class"], data.arrays["onset_step"]
+    extractor = FeatureExtractor(config.env_id, first_onset)
+    steps = np.arange(obs.shape[1])
+    xs, ys = [], []
+    for start in range(0, len(obs), CHUNK):
+        rows = slice(start, start + CHUNK)
+        feats = extractor.episodes(obs[rows])
+        for i, e in enumerate(range(start, min(start + CHUNK, len(obs)))):
+            end = obs.shape[1] if fault_class[e] == 0 else \
+                min(obs.shape[1], int(onset[e]) + 2 * int(windows[fault_class[e]]))
+            keep = steps[(steps >= min(first_onset, obs.shape[1] - 1)) & (steps < end)]
+            keep = keep[(keep - keep[0]) % config.stride == 0] if len(keep) else keep
+            xs.append(feats[i, keep])
+            ys.append(active[e, keep])
+    info = {"dataset": data.metadata["name"], "dataset_version": data.metadata["version"],
+            "dataset_command": data.metadata["generator"]["command"],
+            "episodes": len(obs), "steps": int(obs.shape[1])}
+    return np.concatenate(xs), np.concatenate(ys).astype(np.int64), info
+
+
+def fit(config: TrainConfig, x: NDArray[np.float32], y: NDArray[np.int64], n_classes: int
+        ) -> tuple[dict[str, NDArray[np.float32]], list[dict[str, float]], bool]:
+    """``(tensors, per-epoch log, hit the time cap)``: the MLP trained on standardised ``x``."""
+    import torch
+
+    from baselines.common.determinism import deterministic_torch
+
+    generator = deterministic_torch(config.seed)
+    mean = x.mean(axis=0, dtype=np.float64).astype(np.float32)
+    std = np.maximum(x.std(axis=0, dtype=np.float64), 1e-6).astype(np.float32)
+    z = torch.from_numpy(standardise(x, mean, std))
+    labels = torch.from_numpy(y)
+    net = build_mlp(z.shape[1], n_classes, HIDDEN, generator)
+    optimiser = torch.optim.AdamW(net.parameters(), lr=config.learning_rate,
+                                  weight_decay=config.weight_decay)
+    batches = -(-len(z) // config.batch_size)
+    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, config.epochs * batches)
+    loss_fn = torch.nn.CrossEntropyLoss(label_smoothing=config.label_smoothing)
+    log: list[dict[str, float]] = []
+    started = time.monotonic()
+    capped = False
+    for epoch in range(config.epochs):
+        order = torch.randperm(len(z), generator=generator)
+        total, correct = 0.0, 0
+        for b in range(batches):
+            index = order[b * config.batch_size:(b + 1) * config.batch_size]
+            logits = net(z[index])
+            loss = loss_fn(logits, labels[index])
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            schedule.step()
+            total += loss.item() * len(index)
+            correct += int((logits.argmax(1) == labels[index]).sum())
+        log.append({"epoch": epoch + 1, "loss": round(total / len(z), 6),
+                    "accuracy": round(correct / len(z), 6)})
+        print(f"epoch {epoch + 1}/{config.epochs}: loss {total / len(z):.4f}, "
+              f"accuracy {correct / len(z):.4f}", file=sys.stderr, flush=True)
+        if time.monotonic() - started > 60.0 * config.minutes:
+            capped = epoch + 1 < config.epochs
+            break
+    tensors = net_tensors(net)
+    tensors["mean"], tensors["std"] = mean, std
+    return tensors, log, capped
+
+
+def episode_logits(env_id: str, tensors: dict[str, NDArray[np.float32]],
+                   observations: NDArray[Any]) -> NDArray[np.float32]:
+    """Logits ``(n, steps, n_classes)`` of whole episodes, as the detector computes them."""
+    env = _env(env_id)
+    extractor = FeatureExtractor(env_id, int(env.catalogue.onset_range[0]))
+    out = []
+    for start in range(0, len(observations), CHUNK):
+        feats = extractor.episodes(np.asarray(observations[start:start + CHUNK], np.float32))
+        out.append(forward_numpy(tensors, standardise(feats, tensors["mean"], tensors["std"])))
+    return np.concatenate(out)
+
+
+def dev_episodes(env_id: str) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.int64]]:
+    """``(observations, fault_class, onset_step)`` of the dev split, float32 as the evaluator
+    gives them (rows are independent, so the batch order does not matter)."""
+    from fdi_gym.benchmark.splits import plan_split
+    from fdi_gym.datasets.shards import simulate_shard
+
+    env = _env(env_id)
+    plan = plan_split(env_id, env.catalogue, "dev")
+    scenarios = [e.scenario for e in plan.episodes]
+    obs = np.concatenate([
+        simulate_shard(plant_of(env_id), "realistic", scenarios[a:a + CHUNK],
+                       plan.seeds[a:a + CHUNK], env.episode_steps, {}).astype(np.float32)
+        for a in range(0, len(scenarios), CHUNK)])
+    fault_class = np.array([s.fault_class for s in scenarios], dtype=np.int64)
+    onset = np.array([s.truth_onset_step for s in scenarios], dtype=np.int64)
+    return obs, fault_class, onset
+
+
+def train(config: TrainConfig, out_dir: str | Path | None = None,
+          command: str | None = None) -> dict[str, Any]:
+    """Run the whole training (module docstring) and write its files into ``out_dir``;
+    returns the summary written to ``decision.json``."""
+    from fdi_gym.benchmark.calibration import calibration_observations
+
+    out = weights_dir(config.env_id) if out_dir is None else Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    env = _env(config.env_id)
+    n_classes = len(env.catalogue.class_names)
+    first_onset = int(env.catalogue.onset_range[0])
+    timings: dict[str, float] = {}
+    started = time.monotonic()
+    x, y, data_info = training_samples(config)
+    timings["data_s"] = round(time.monotonic() - started, 1)
+    mark = time.monotonic()
+    tensors, log, capped = fit(config, x, y, n_classes)
+    timings["fit_s"] = round(time.monotonic() - mark, 1)
+    mark = time.monotonic()
+    cal_obs, _ = calibration_observations(config.env_id, config.calibration_episodes,
+                                          steps=config.n_steps)
+    cal_odds = fault_log_odds(episode_logits(config.env_id, tensors, cal_obs))
+    if config.dev:
+        dev_obs, dev_fc, dev_onset = dev_episodes(config.env_id)
+        result = tune(episode_logits(config.env_id, tensors, dev_obs), dev_fc, dev_onset,
+                      env.plant_spec.benchmark_zone, tuple(env.class_window_steps), cal_odds,
+                      budget=config.budget, earliest_step=first_onset,
+                      persistences=PERSISTENCES, margins=MARGINS)
+        rule, tuned = result.rule, {"dev_isolation_score": round(result.score, 6),
+                                    "tried": result.tried}
+        cal_share = result.calibration_alarm_share
+    else:
+        from baselines.common.decision import DecisionRule, calibrate_threshold, persistent_peaks
+
+        threshold = calibrate_threshold(cal_odds, 3, config.budget, first_onset)
+        rule = DecisionRule(threshold, 3, first_onset, "cumulative", config.budget)
+        cal_share = float(np.mean(persistent_peaks(cal_odds, 3, first_onset) > threshold))
+        tuned = {"dev_isolation_score": None, "tried": []}
+    timings["decision_s"] = round(time.monotonic() - mark, 1)
+    wall = time.monotonic() - started
+    metadata = {"env_id": config.env_id, "classes": json.dumps(list(env.catalogue.class_names)),
+                "seed": str(config.seed)}
+    save_weights(out / WEIGHTS_FILE, tensors, metadata)
+    summary = {"env_id": config.env_id, "rule": rule.to_dict(),
+               "calibration_episodes": config.calibration_episodes,
+               "calibration_alarm_share": cal_share, **tuned}
+    (out / DECISION_FILE).write_text(json.dumps(summary, indent=1) + "\n")
+    args = {k: v for k, v in vars(config).items()}
+    (out / "training_log.json").write_text(json.dumps(
+        {"config": args, "data": data_info, "samples": len(y),
+         "class_counts": np.bincount(y, minlength=n_classes).tolist(), "epochs": log,
+         "time_capped": capped}, indent=1) + "\n")
+    command = command or canonical_command(sys.argv[1:])
+    timings["total_s"] = round(wall, 1)
+    write_training_run(out, command, args, wall, timings)
+    return summary
+
+
+def canonical_command(argv: list[str]) -> str:
+    """The training command of ``argv`` without ``--out`` (which only picks the folder the
+    files are written to, not what they hold)."""
+    kept: list[str] = []
+    skip = False
+    for arg in argv:
+        if skip:
+            skip = False
+            continue
+        if arg == "--out":
+            skip = True
+            continue
+        if arg.startswith("--out="):
+            continue
+        kept.append(arg)
+    return "python -m baselines.learned.train " + " ".join(shlex.quote(a) for a in kept)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m baselines.learned.train",
+                                     description=__doc__.split("\n\n")[0])
+    parser.add_argument("--env", required=True, help="a ranked env id")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--minutes", type=float, default=25.0,
+                        help="cap on the optimisation's wall time (default 25)")
+    parser.add_argument("--episodes-per-class", type=int, default=TrainConfig.episodes_per_class)
+    parser.add_argument("--epochs", type=int, default=TrainConfig.epochs)
+    parser.add_argument("--stride", type=int, default=TrainConfig.stride,
+                        help="train on every stride-th step of an episode")
+    parser.add_argument("--calibration-episodes", type=int,
+                        default=TrainConfig.calibration_episodes)
+    parser.add_argument("--budget", type=float, default=TrainConfig.budget,
+                        help="share of fault-free calibration episodes allowed an alarm")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output folder (default: the committed weights of the env)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    import torch
+
+    torch.set_num_threads(1)
+    try:
+        config = TrainConfig(args.env, args.seed, args.episodes_per_class, args.epochs,
+                             args.stride, calibration_episodes=args.calibration_episodes,
+                             budget=args.budget,
+                             minutes=args.minutes)
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    summary = train(config, args.out)
+    print(json.dumps({k: v for k, v in summary.items() if k != "tried"}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

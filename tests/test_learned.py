@@ -1,0 +1,94 @@
+"""The learned reference (baselines/learned): reproducible retraining, committed weights that
+load, a causal detector, streaming features equal to whole-episode ones."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from baselines.learned import make_detector
+from baselines.learned.detector import DECISION_FILE, WEIGHTS_FILE, load_detector, weights_dir
+from baselines.learned.features import ENV_PLANTS, FeatureExtractor
+from baselines.learned.train import TrainConfig, train
+
+pytest.importorskip("torch")
+
+
+def test_reduced_retrain_is_bit_for_bit(tmp_path) -> None:
+    """Two runs of a reduced configuration (1 episode per class, 1200 steps, 1 epoch, 4
+    calibration episodes, no dev tuning) write byte-identical weights, rule and log."""
+    config = TrainConfig("ThreeTanks-Fault-v0", seed=3, episodes_per_class=1, epochs=1,
+                         calibration_episodes=4, dev=False, n_steps=1200)
+    outputs = []
+    for run in ("a", "b"):
+        train(config, tmp_path / run, command="test")
+        outputs.append([(tmp_path / run / name).read_bytes()
+                        for name in (WEIGHTS_FILE, DECISION_FILE, "training_log.json")])
+    assert outputs[0] == outputs[1]
+    other = TrainConfig("ThreeTanks-Fault-v0", seed=4, episodes_per_class=1, epochs=1,
+                        calibration_episodes=4, dev=False, n_steps=1200)
+    train(other, tmp_path / "c", command="test")
+    assert (tmp_path / "c" / WEIGHTS_FILE).read_bytes() != outputs[0][0]
+
+
+@pytest.mark.parametrize("env_id", sorted(ENV_PLANTS))
+def test_committed_weights_load_and_the_detector_is_causal(env_id: str) -> None:
+    if not (weights_dir(env_id) / WEIGHTS_FILE).is_file():
+        pytest.fail(f"no committed weights for {env_id}: python -m baselines.learned.train "
+                    f"--env {env_id}")
+    env = gym.make(env_id)
+    detector = make_detector(env_id=env_id, observation_space=env.observation_space,
+                             action_space=env.action_space)
+    inner = env.unwrapped
+    # A faulty episode with an early onset and the largest size: the detector alarms in it.
+    catalogue = inner.catalogue
+    steps = catalogue.onset_range[0] + 700
+    observations = []
+    for fault_class in (0, 1, 3):
+        scenario = catalogue.fault_scenario(fault_class, 0.0, 1.0) if fault_class else \
+            catalogue.scenario("nominal")
+        obs, _ = env.reset(seed=11 + fault_class, options={"scenario": scenario})
+        run = [obs]
+        for _ in range(steps - 1):
+            obs, *_ = env.step(0)
+            run.append(obs)
+        observations.append(np.stack(run))
+    batch = np.stack(observations)  # (3, steps, n_obs)
+
+    def decisions(data: np.ndarray) -> np.ndarray:
+        out = []
+        for k in range(data.shape[1]):
+            action, _ = detector.predict(data[:, k], episode_start=np.full(len(data), k == 0))
+            out.append(action)
+        return np.stack(out, axis=1)
+
+    base = decisions(batch)
+    assert base.shape == (3, steps)
+    assert (base[:, :catalogue.onset_range[0]] == 0).all()  # no alarm before the first onset
+    cut = catalogue.onset_range[0] + 300
+    changed = batch.copy()
+    changed[:, cut + 1:] = changed[:, cut + 1:] * 1.5 + 0.1
+    again = decisions(changed)
+    np.testing.assert_array_equal(again[:, :cut + 1], base[:, :cut + 1])
+
+
+def test_streaming_features_match_whole_episodes() -> None:
+    rng = np.random.default_rng(0)
+    obs = np.abs(rng.normal(0.3, 0.05, size=(3, 50, 8))).astype(np.float32)
+    obs[..., 2:] = rng.integers(0, 2, size=(3, 50, 6))
+    extractor = FeatureExtractor("TwoTanks-Fault-v1", 20)
+    whole = extractor.episodes(obs)
+    extractor.reset(np.arange(3), 3)
+    stepwise = np.stack([extractor.step(obs[:, k]) for k in range(50)], axis=1)
+    np.testing.assert_array_equal(whole, stepwise)
+    assert whole.shape == (3, 50, extractor.n_features) == (3, 50, len(extractor.feature_names))
+
+
+def test_bad_input_is_refused(tmp_path) -> None:
+    with pytest.raises(ValueError, match="features for"):
+        FeatureExtractor("CartPole-v1", 10)
+    with pytest.raises(ValueError, match="episodes_per_class"):
+        TrainConfig("ThreeTanks-Fault-v0", episodes_per_class=0)
+    with pytest.raises(FileNotFoundError, match=r"baselines\.learned\.train"):
+        load_detector("ThreeTanks-Fault-v0", tmp_path)

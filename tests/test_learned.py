@@ -10,16 +10,16 @@ import pytest
 from baselines.learned import make_detector
 from baselines.learned.detector import DECISION_FILE, WEIGHTS_FILE, load_detector, weights_dir
 from baselines.learned.features import ENV_PLANTS, FeatureExtractor
-from baselines.learned.train import TrainConfig, train
-
-pytest.importorskip("torch")
+from baselines.learned.train import TrainConfig, canonical_command, train
 
 
+@pytest.mark.extras
 def test_reduced_retrain_is_bit_for_bit(tmp_path) -> None:
     """Two runs of a reduced configuration (1 episode per class, 1200 steps, 1 epoch, 4
     calibration episodes, no dev tuning) write byte-identical weights, rule and log."""
     config = TrainConfig("ThreeTanks-Fault-v0", seed=3, episodes_per_class=1, epochs=1,
                          calibration_episodes=4, dev=False, n_steps=1200)
+    pytest.importorskip("torch")
     outputs = []
     for run in ("a", "b"):
         train(config, tmp_path / run, command="test")
@@ -71,6 +71,9 @@ def test_committed_weights_load_and_the_detector_is_causal(env_id: str) -> None:
     changed[:, cut + 1:] = changed[:, cut + 1:] * 1.5 + 0.1
     again = decisions(changed)
     np.testing.assert_array_equal(again[:, :cut + 1], base[:, :cut + 1])
+    # Not vacuous: the detector alarms in the faulty episodes, and the later change matters.
+    assert (base[1:] != 0).any(axis=1).all()
+    assert (again[:, cut + 1:] != base[:, cut + 1:]).any()
 
 
 def test_streaming_features_match_whole_episodes() -> None:
@@ -92,3 +95,8 @@ def test_bad_input_is_refused(tmp_path) -> None:
         TrainConfig("ThreeTanks-Fault-v0", episodes_per_class=0)
     with pytest.raises(FileNotFoundError, match=r"baselines\.learned\.train"):
         load_detector("ThreeTanks-Fault-v0", tmp_path)
+
+
+def test_recorded_command_drops_only_the_output_folder() -> None:
+    assert canonical_command(["--env", "X", "--out", "/tmp/w", "--seed", "1", "--out=/a"]) == \
+        "python -m baselines.learned.train --env X --seed 1"

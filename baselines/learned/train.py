@@ -64,9 +64,9 @@ class TrainConfig:
 
     env_id: str
     seed: int = 0
-    episodes_per_class: int = 64
-    epochs: int = 8
-    stride: int = 4
+    episodes_per_class: int = 128
+    epochs: int = 10
+    stride: int = 6
     batch_size: int = 1024
     learning_rate: float = 2e-3
     weight_decay: float = 1e-3

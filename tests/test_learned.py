@@ -100,3 +100,18 @@ def test_bad_input_is_refused(tmp_path) -> None:
 def test_recorded_command_drops_only_the_output_folder() -> None:
     assert canonical_command(["--env", "X", "--out", "/tmp/w", "--seed", "1", "--out=/a"]) == \
         "python -m baselines.learned.train --env X --seed 1"
+
+
+def test_reference_row_and_its_training_logs() -> None:
+    import json
+
+    from leaderboard import references
+
+    row = next(r for r in references.REFERENCES if r.name == "mlp-residual")
+    assert row.spec == "baselines.learned:make_detector"
+    assert set(row.envs) == set(ENV_PLANTS) == set(row.training_logs)
+    for env_id, path in row.training_logs.items():
+        log = json.loads((references.REPO_ROOT / path).read_text())
+        assert log["command"].startswith(f"python -m baselines.learned.train --env {env_id}")
+        assert log["args"]["seed"] == 0 and 0 < log["train_wall_s"] < 30 * 60
+    assert "mlp-residual" in references.provenance_markdown()

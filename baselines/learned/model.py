@@ -9,6 +9,7 @@ Weights are stored in safetensors (:func:`save_weights`, :func:`load_weights`): 
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 from typing import Any
@@ -79,18 +80,24 @@ def forward_numpy(tensors: dict[str, NDArray[np.float32]], z: NDArray[np.float32
     return h
 
 
+#: The one metadata key of a weight file: a JSON object (sorted keys).
+METADATA_KEY = "fdi_gym"
+
+
 def save_weights(path: str | Path, tensors: dict[str, NDArray[np.float32]],
-                 metadata: dict[str, str]) -> None:
-    """Write ``tensors`` (net layers plus ``mean`` / ``std``) as safetensors."""
+                 metadata: dict[str, Any]) -> None:
+    """Write ``tensors`` (net layers plus ``mean`` / ``std``) as safetensors, ``metadata`` as
+    one JSON string under :data:`METADATA_KEY`: safetensors writes its metadata map in no
+    fixed order, so several keys would make the bytes differ from run to run."""
     from safetensors.numpy import save_file
 
     save_file({k: np.ascontiguousarray(v) for k, v in sorted(tensors.items())}, str(path),
-              metadata=metadata)
+              metadata={METADATA_KEY: json.dumps(metadata, sort_keys=True)})
     # safetensors creates the file 0600; the sandboxed evaluator reads it as another user.
     os.chmod(path, 0o644)
 
 
-def load_weights(path: str | Path) -> tuple[dict[str, NDArray[np.float32]], dict[str, str]]:
+def load_weights(path: str | Path) -> tuple[dict[str, NDArray[np.float32]], dict[str, Any]]:
     """``(tensors, metadata)`` of a :func:`save_weights` file; a missing file or missing
     tensors raise an error naming them."""
     from safetensors import safe_open
@@ -102,7 +109,7 @@ def load_weights(path: str | Path) -> tuple[dict[str, NDArray[np.float32]], dict
                                 "python -m baselines.learned.train --env ENV")
     tensors = load_file(str(path))
     with safe_open(str(path), framework="numpy") as handle:
-        metadata = dict(handle.metadata() or {})
+        metadata = json.loads((handle.metadata() or {}).get(METADATA_KEY, "{}"))
     missing = sorted({"mean", "std", "layer0.weight", "layer0.bias"} - set(tensors))
     if missing:
         raise ValueError(f"{path} lacks the tensors {missing}")

@@ -71,6 +71,7 @@ class TrainConfig:
     learning_rate: float = 2e-3
     weight_decay: float = 1e-3
     label_smoothing: float = 0.02
+    hidden: tuple[int, ...] = HIDDEN
     calibration_episodes: int = 200
     budget: float = 0.05
     dev: bool = True
@@ -144,7 +145,7 @@ def fit(config: TrainConfig, x: NDArray[np.float32], y: NDArray[np.int64], n_cla
     std = np.maximum(x.std(axis=0, dtype=np.float64), 1e-6).astype(np.float32)
     z = torch.from_numpy(standardise(x, mean, std))
     labels = torch.from_numpy(y)
-    net = build_mlp(z.shape[1], n_classes, HIDDEN, generator)
+    net = build_mlp(z.shape[1], n_classes, tuple(config.hidden), generator)
     optimiser = torch.optim.AdamW(net.parameters(), lr=config.learning_rate,
                                   weight_decay=config.weight_decay)
     batches = -(-len(z) // config.batch_size)
@@ -248,8 +249,8 @@ def train(config: TrainConfig, out_dir: str | Path | None = None,
         tuned = {"dev_isolation_score": None, "tried": []}
     timings["decision_s"] = round(time.monotonic() - mark, 1)
     wall = time.monotonic() - started
-    metadata = {"env_id": config.env_id, "classes": json.dumps(list(env.catalogue.class_names)),
-                "seed": str(config.seed)}
+    metadata = {"env_id": config.env_id, "classes": list(env.catalogue.class_names),
+                "seed": config.seed}
     save_weights(out / WEIGHTS_FILE, tensors, metadata)
     summary = {"env_id": config.env_id, "rule": rule.to_dict(),
                "calibration_episodes": config.calibration_episodes,
@@ -295,6 +296,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--epochs", type=int, default=TrainConfig.epochs)
     parser.add_argument("--stride", type=int, default=TrainConfig.stride,
                         help="train on every stride-th step of an episode")
+    parser.add_argument("--hidden", type=int, nargs="+", default=list(HIDDEN),
+                        help="hidden layer widths (default: %(default)s)")
     parser.add_argument("--calibration-episodes", type=int,
                         default=TrainConfig.calibration_episodes)
     parser.add_argument("--budget", type=float, default=TrainConfig.budget,
@@ -312,8 +315,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = TrainConfig(args.env, args.seed, args.episodes_per_class, args.epochs,
                              args.stride, calibration_episodes=args.calibration_episodes,
-                             budget=args.budget,
-                             minutes=args.minutes)
+                             budget=args.budget, minutes=args.minutes,
+                             hidden=tuple(args.hidden))
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

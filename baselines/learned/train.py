@@ -71,7 +71,6 @@ class TrainConfig:
     learning_rate: float = 2e-3
     weight_decay: float = 1e-3
     label_smoothing: float = 0.02
-    hidden: tuple[int, ...] = HIDDEN
     calibration_episodes: int = 200
     budget: float = 0.05
     dev: bool = True
@@ -145,7 +144,7 @@ def fit(config: TrainConfig, x: NDArray[np.float32], y: NDArray[np.int64], n_cla
     std = np.maximum(x.std(axis=0, dtype=np.float64), 1e-6).astype(np.float32)
     z = torch.from_numpy(standardise(x, mean, std))
     labels = torch.from_numpy(y)
-    net = build_mlp(z.shape[1], n_classes, tuple(config.hidden), generator)
+    net = build_mlp(z.shape[1], n_classes, HIDDEN, generator)
     optimiser = torch.optim.AdamW(net.parameters(), lr=config.learning_rate,
                                   weight_decay=config.weight_decay)
     batches = -(-len(z) // config.batch_size)
@@ -296,8 +295,6 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--epochs", type=int, default=TrainConfig.epochs)
     parser.add_argument("--stride", type=int, default=TrainConfig.stride,
                         help="train on every stride-th step of an episode")
-    parser.add_argument("--hidden", type=int, nargs="+", default=list(HIDDEN),
-                        help="hidden layer widths (default: %(default)s)")
     parser.add_argument("--calibration-episodes", type=int,
                         default=TrainConfig.calibration_episodes)
     parser.add_argument("--budget", type=float, default=TrainConfig.budget,
@@ -315,8 +312,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = TrainConfig(args.env, args.seed, args.episodes_per_class, args.epochs,
                              args.stride, calibration_episodes=args.calibration_episodes,
-                             budget=args.budget, minutes=args.minutes,
-                             hidden=tuple(args.hidden))
+                             budget=args.budget, minutes=args.minutes)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

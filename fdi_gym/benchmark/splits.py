@@ -45,7 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fdi_gym.faults.catalogue import FaultCatalogue, Scenario
+from fdi_gym.faults.catalogue import FaultCatalogue, Scenario, seeded_scenario
 from fdi_gym.specs import PAPER_SPECS, SPECS
 
 SPLITS = ("dev", "test")
@@ -156,11 +156,9 @@ def commitment(env_id: str, split: str, seeds: list[int]) -> str:
 
 
 def draw_scenario(catalogue: FaultCatalogue, seed: int, fault_class: int) -> Scenario:
-    """The scenario of an episode of class ``fault_class`` with seed ``seed``."""
-    if fault_class == 0:
-        return catalogue.scenario("nominal")
-    u_onset, u_magnitude = np.random.default_rng([seed, 1]).random(2)
-    return catalogue.fault_scenario(fault_class, u_onset, u_magnitude)
+    """The scenario of an episode of class ``fault_class`` with seed ``seed``
+    (:func:`fdi_gym.faults.catalogue.seeded_scenario`, the one statement of the rule)."""
+    return seeded_scenario(catalogue, seed, fault_class)
 
 
 def class_schedule(key: bytes, prefix: str, n_classes: int, count: int) -> list[int]:

@@ -14,7 +14,13 @@ import fdi_gym
 from fdi_gym.datasets.recipes import PLANTS, RECIPES, Recipe
 from fdi_gym.datasets.shards import simulate
 from fdi_gym.datasets.storage import read_npz, sha256_of, write_json, write_npz
-from fdi_gym.faults.catalogue import NOMINAL, FaultCatalogue, Scenario, active_class
+from fdi_gym.faults.catalogue import (
+    NOMINAL,
+    FaultCatalogue,
+    Scenario,
+    active_class,
+    seeded_scenario,
+)
 from fdi_gym.specs.base import PlantSpec
 
 #: Version of the storage layout (array names, metadata keys), independent of the recipes'.
@@ -127,12 +133,11 @@ def _drawn_plan(spec: Recipe, plant_spec: PlantSpec, catalogue: FaultCatalogue, 
                 episodes_per_scenario: int | None, steps: int, repeats: int) -> EpisodePlan:
     """A ``drawn`` recipe's episodes: ``repeats`` of every class ``0..n`` in class order, each
     scenario drawn from its episode seed as the official splits draw theirs (the onset and
-    magnitude from ``default_rng([seed, 1])``)."""
-    from fdi_gym.benchmark.splits import draw_scenario
-
+    magnitude from ``default_rng([seed, 1])``:
+    :func:`~fdi_gym.faults.catalogue.seeded_scenario`)."""
     classes = [c for c in range(catalogue.n_classes + 1) for _ in range(repeats)]
     seeds = np.random.SeedSequence(seed).generate_state(len(classes), dtype=np.uint32)
-    scenarios: list[str | Scenario] = [draw_scenario(catalogue, int(s), c)
+    scenarios: list[str | Scenario] = [seeded_scenario(catalogue, int(s), c)
                                        for s, c in zip(seeds, classes, strict=True)]
     return EpisodePlan(spec, plant_spec, seed, episodes_per_scenario, steps, scenarios, seeds)
 

@@ -192,3 +192,14 @@ def scenario_table(scenarios: Iterable[Scenario]) -> dict[str, Scenario]:
             raise ValueError(f"duplicate scenario name {scenario.name!r}")
         table[scenario.name] = scenario
     return table
+
+
+def seeded_scenario(catalogue: FaultCatalogue, seed: int, fault_class: int) -> Scenario:
+    """The scenario of an episode of class ``fault_class`` with seed ``seed``, drawn as the
+    official splits draw theirs (:func:`fdi_gym.benchmark.splits.draw_scenario`, which calls
+    this; the ranked training datasets too): ``nominal`` for class 0, else the onset and the
+    magnitude from the two uniforms of ``default_rng([seed, 1])``."""
+    if fault_class == 0:
+        return catalogue.scenario("nominal")
+    u_onset, u_magnitude = np.random.default_rng([seed, 1]).random(2)
+    return catalogue.fault_scenario(fault_class, u_onset, u_magnitude)

@@ -115,3 +115,21 @@ def test_reference_row_and_its_training_logs() -> None:
         assert log["command"].startswith(f"python -m baselines.learned.train --env {env_id}")
         assert log["args"]["seed"] == 0 and 0 < log["train_wall_s"] < 30 * 60
     assert "mlp-residual" in references.provenance_markdown()
+
+
+def test_the_detector_process_imports_no_torch() -> None:
+    """The detector runs the net in numpy: building it and deciding pulls in no torch (about
+    a second and a large address space per detector process under the evaluator)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import sys, gymnasium as gym, fdi_gym; from baselines.learned import make_detector; "
+            "env = gym.make('ThreeTanks-Fault-v0'); "
+            "d = make_detector(env_id='ThreeTanks-Fault-v0', "
+            "observation_space=env.observation_space, action_space=env.action_space); "
+            "d.predict(env.reset(seed=0)[0][None], episode_start=[True]); "
+            "print('torch' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True, timeout=300, cwd=Path(__file__).resolve().parents[1])
+    assert done.stdout.strip().splitlines()[-1] == "False"

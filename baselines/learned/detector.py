@@ -36,6 +36,8 @@ def commission_end(env_id: str) -> int:
     baseline is learnt before it, and no alarm is raised before it."""
     import gymnasium as gym
 
+    import fdi_gym  # noqa: F401  (registers the envs)
+
     return int(gym.make(env_id).unwrapped.catalogue.onset_range[0])
 
 
@@ -86,6 +88,8 @@ class LearnedDetector:
 def load_detector(env_id: str, folder: str | Path | None = None) -> LearnedDetector:
     """The detector of the weights in ``folder`` (default: the committed ones of ``env_id``)."""
     import gymnasium as gym
+
+    import fdi_gym  # noqa: F401  (registers the envs)
 
     folder = weights_dir(env_id) if folder is None else Path(folder)
     tensors, metadata = load_weights(folder / WEIGHTS_FILE)

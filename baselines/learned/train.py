@@ -95,6 +95,8 @@ class TrainConfig:
 def _env(env_id: str) -> Any:
     import gymnasium as gym
 
+    import fdi_gym  # noqa: F401  (registers the envs)
+
     return gym.make(env_id).unwrapped
 
 

@@ -46,7 +46,7 @@ from pathlib import Path
 from typing import Any
 
 import fdi_gym
-from fdi_gym.benchmark.splits import CHUNK_EPISODES, OFFICIAL_EPISODES
+from fdi_gym.benchmark.splits import CHUNK_EPISODES, OFFICIAL_EPISODES, official_episodes
 from leaderboard.evaluate import EvalOptions, prepare, run_chunk
 
 REPO = Path(__file__).resolve().parent.parent
@@ -243,8 +243,8 @@ def measure(repeats: int) -> dict[str, Any]:
     out["store_write_s"] = median_of(repeats, store_write)
     out["scoring_s"] = {env_id: median_of(repeats, lambda e=env_id: scoring(e))
                         for env_id in fdi_gym.SPECS}
-    chunks = {env_id: sum(OFFICIAL_EPISODES.values()) // CHUNK_EPISODES
-              for env_id in fdi_gym.SPECS}
+    chunks = {env_id: (official_episodes(env_id, "dev") + official_episodes(env_id, "test"))
+              // CHUNK_EPISODES for env_id in fdi_gym.SPECS}
     chunk_s = {env_id: STEPS * (e["cusum_s_per_step"] + e["cusum_simulation_s_per_step"])
                + e["cusum_load_s"] for env_id, e in per_env.items()}
     out["cusum_chunk_s"] = chunk_s

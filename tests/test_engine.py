@@ -20,7 +20,8 @@ from pathlib import Path
 
 import pytest
 
-from fdi_gym.benchmark.splits import SECRET_ENV
+import fdi_gym
+from fdi_gym.benchmark.splits import CHUNK_EPISODES, SECRET_ENV, official_episodes
 from leaderboard import __main__ as cli
 from leaderboard import engine
 from leaderboard.engine import EngineError, LocalBackend, execute, schedule
@@ -170,7 +171,7 @@ def test_a_local_worker_lost_too_often_fails_the_command_and_records_nothing_of_
     monkeypatch.setattr(engine, "RETRIES", 0)
     store = tmp_path / "store" / "runs.sqlite"
     killer = _kill_the_reported_worker(tmp_path / "marks")
-    # dev (one chunk) and test (four) of one env: five chunks on a pool of two workers.
+    # dev (one chunk) and test (ten) of one env: eleven chunks on a pool of two workers.
     code = cli.main(["submit", _killable(tmp_path), "--name", "killable", "--env",
                      "DCMotor-Fault-v1", "--public-test", "--jobs", "2", "--tier", "process",
                      "--store", str(store), "--no-progress"])
@@ -186,7 +187,7 @@ def test_a_chunk_task_never_carries_the_secret(monkeypatch: pytest.MonkeyPatch):
     monkeypatch.setenv(SECRET_ENV, secret)
     prepared = prepare(CUSUM, "DCMotor-Fault-v1", EvalOptions(split="test", progress=False))
     assert not prepared.plan.public
-    assert len(prepared.tasks) == 4
+    assert len(prepared.tasks) == official_episodes("DCMotor-Fault-v1", "test") // CHUNK_EPISODES
     for task in prepared.tasks:
         for payload in (pickle.dumps(task), pickle.dumps(dict(task, blob=None)),
                         json.dumps({k: v for k, v in task.items() if k != "episodes"},
@@ -320,10 +321,13 @@ def _makespan(costs: list[float], workers: int, measured: bool) -> float:
 
 
 def test_measured_order_ends_the_official_submission_sooner_than_request_order():
-    """The official CUSUM submission's shape: 5 chunks per env, the three-tank ones about
-    twice as long (measured: benchmarks/README.md). In request order its five longest chunks
-    come last and one worker ends alone; measured first, the short ones fill the end."""
-    costs = [2.7] * 5 + [2.2] * 5 + [4.7] * 5
+    """The official CUSUM submission's shape: 7, 11 and 5 chunks (dev and test of the two
+    tanks, the DC motor and the three tanks), the three-tank ones about twice as long
+    (measured: benchmarks/README.md). In request order its five longest chunks come last and
+    one worker ends alone; measured first, the short ones fill the end."""
+    chunks = [1 + official_episodes(env_id, "test") // CHUNK_EPISODES for env_id in fdi_gym.SPECS]
+    assert chunks == [7, 11, 5]
+    costs = [2.7] * chunks[0] + [2.2] * chunks[1] + [4.7] * chunks[2]
     fifo, measured = _makespan(costs, 2, False), _makespan(costs, 2, True)
     assert measured < fifo
     assert measured <= sum(costs) / 2 + max(costs) / 2

@@ -210,9 +210,10 @@ def markdown(report: dict[str, Any]) -> str:
         f"{BOOTSTRAP_SEED}); \"- CUSUM\" is the paired difference of the ranking score on the "
         "same resamples. No test-split numbers here: the lead publishes the board.",
         "",
-        "Ranking = **isolation score** (`fdi_gym.metrics.score`): mean over fault classes of "
-        "(windowed isolation credit - pre-fault r_fd) - fault-free r_fd; 1 is perfect, 0 is "
-        "never alarming.",
+        f"Ranking = **isolation score** (`fdi_gym.metrics.score`, scoring version "
+        f"{report['scoring_version']}): mean over fault classes of (windowed isolation "
+        "credit - pre-fault false-alarm charge) - fault-free false-alarm charge, every raised "
+        "false alarm charged once more; 1 is perfect, 0 is never alarming.",
         "",
         "## Scores",
         "",
@@ -235,8 +236,8 @@ def markdown(report: dict[str, Any]) -> str:
                 f"{num(d['t_dt_median']['value'], 0)} |")
     lines += ["", "## Per class (dev): the class's term of the ranking score", "",
               "Fault classes: mean over the class's episodes of (isolation credit - pre-fault "
-              "r_fd); class 0: -(fault-free r_fd). The ranking score is the mean of the fault "
-              "classes' terms plus the class-0 term.", ""]
+              "false-alarm charge); class 0: -(fault-free false-alarm charge). The ranking "
+              "score is the mean of the fault classes' terms plus the class-0 term.", ""]
     for env_id, env in report["envs"].items():
         names = [n for n in (*ALGOS, REFERENCE) if n in env["detectors"]]
         class_names = gym.make(env_id).unwrapped.catalogue.class_names
@@ -294,7 +295,7 @@ def build(n_episodes: int | None = None, jobs: int = 1) -> dict[str, Any]:
     envs = [env_id for env_id in fdi_gym.SPECS
             if any((algo, env_id) in submission.MODELS for algo in ALGOS)]
     report: dict[str, Any] = {"git": git_head(), "date": time.strftime("%Y-%m-%d"),
-                              "envs": {}, "training": []}
+                              "scoring_version": SCORING_VERSION, "envs": {}, "training": []}
     # The envs' runs are independent (each is deterministic): one process per env, up to jobs.
     with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
         env_runs = list(pool.map(run_detectors, envs, [n_episodes] * len(envs)))

@@ -284,12 +284,18 @@ def _with_interval(est: Estimate | None, precision: int = 3, signed: bool = Fals
 NO_EVIDENCE = "no evidence of detection"
 
 
-def _rank_text(row: Row) -> str:
+def _rank_range(row: Row) -> str:
+    """The rank range alone (``"3-4"``; ``"-"`` if unranked)."""
     if row.rank is None:
         return "-"
     lo, hi = row.rank
-    text = str(lo) if lo == hi else f"{lo}-{hi}"
-    return f"{text} ({NO_EVIDENCE})" if row.no_evidence else text
+    return str(lo) if lo == hi else f"{lo}-{hi}"
+
+
+def _rank_text(row: Row) -> str:
+    """The rank range, marked when the row shows no evidence of detection."""
+    text = _rank_range(row)
+    return f"{text}, {NO_EVIDENCE}" if row.rank is not None and row.no_evidence else text
 
 
 def _macro(run: dict[str, Any], metric: Metric) -> float | None:
@@ -542,7 +548,9 @@ def _interval_svg(table: Table) -> str:
                     "ceiling</text>")
     for i, (row, est) in enumerate(zip(rows, estimates, strict=True)):
         y = top + i * row_h + row_h / 2
-        label = (f"{_rank_text(row)}. " if row.rank else "") + one_line(row.name, 28)
+        # The plot's label keeps the range only (its column is narrow); the tables carry the
+        # no-evidence mark.
+        label = (f"{_rank_range(row)}. " if row.rank else "") + one_line(row.name, 28)
         body.append(f"<text x='{left - 8}' y='{y + 4:.1f}' text-anchor='end'>"
                     f"{html.escape(label)}</text>")
         if not np.isnan(est.low):

@@ -294,7 +294,7 @@ def test_rows_without_evidence_of_detection_rank_with_the_never_alarm_floor() ->
     diff = paired_difference(RANKING_METRIC, *values, fc, stratified_resamples(fc))
     assert diff.low > 0
     markdown = render_markdown(runs)
-    assert "| 2-4 (no evidence of detection) | lucky |" in markdown
+    assert "| 2-4, no evidence of detection | lucky |" in markdown
     assert "| 1 | strong |" in markdown
 
 

@@ -46,22 +46,34 @@ ENV_PLANTS = {"TwoTanks-Fault-v1": "two_tanks", "DCMotor-Fault-v1": "dc_motor",
               "ThreeTanks-Fault-v0": "three_tanks"}
 
 
-def _two_tanks_raw() -> tuple[Callable[[NDArray[np.float64], NDArray[np.float64]],
-                                       NDArray[np.float64]], list[str]]:
-    from fdi_gym.plants.two_tanks import ACTUATORS, TwoTanksPlant
-
-    plant = TwoTanksPlant()
+def _one_step_levels(plant: Any, n_levels: int) -> Callable[[NDArray[np.float64]],
+                                                             NDArray[np.float64]]:
+    """The levels the public nominal model predicts one step after ``prev`` (its first
+    ``n_levels`` entries are the level readings, clipped to the tank, the rest the commands):
+    the tanks' residuals are the readings minus this."""
     height = plant.parameters.tank_height_m
     nominal = plant.nominal_parameter_values
     rows: dict[int, NDArray[np.float64]] = {}
 
-    def raw(obs: NDArray[np.float64], prev: NDArray[np.float64]) -> NDArray[np.float64]:
-        physical = rows.get(len(obs))
+    def predict(prev: NDArray[np.float64]) -> NDArray[np.float64]:
+        physical = rows.get(len(prev))
         if physical is None:
-            physical = rows[len(obs)] = np.ascontiguousarray(np.repeat(nominal[None], len(obs), 0))
-        level = np.ascontiguousarray(np.clip(prev[:, :2], 0.0, height))
-        predicted = plant.integrate(level, np.ascontiguousarray(prev[:, 2:]), physical)
-        residual = (obs[:, :2] - predicted) / 0.01  # in units of the sensor noise
+            physical = rows[len(prev)] = np.ascontiguousarray(
+                np.repeat(nominal[None], len(prev), 0))
+        level = np.ascontiguousarray(np.clip(prev[:, :n_levels], 0.0, height))
+        return plant.integrate(level, np.ascontiguousarray(prev[:, n_levels:]), physical)
+
+    return predict
+
+
+def _two_tanks_raw() -> tuple[Callable[[NDArray[np.float64], NDArray[np.float64]],
+                                       NDArray[np.float64]], list[str]]:
+    from fdi_gym.plants.two_tanks import ACTUATORS, TwoTanksPlant
+
+    predict = _one_step_levels(TwoTanksPlant(), 2)
+
+    def raw(obs: NDArray[np.float64], prev: NDArray[np.float64]) -> NDArray[np.float64]:
+        residual = (obs[:, :2] - predict(prev)) / 0.01  # in units of the sensor noise
         commands = prev[:, 2:]
         products = (residual[:, :, None] * commands[:, None, :]).reshape(len(obs), -1)
         same = (obs[:, :2] == prev[:, :2]).astype(np.float64)
@@ -109,18 +121,10 @@ def _three_tanks_raw() -> tuple[Callable[[NDArray[np.float64], NDArray[np.float6
                                          NDArray[np.float64]], list[str]]:
     from fdi_gym.plants.three_tanks import ThreeTanksPlant
 
-    plant = ThreeTanksPlant()
-    height = plant.parameters.tank_height_m
-    nominal = plant.nominal_parameter_values
-    rows: dict[int, NDArray[np.float64]] = {}
+    predict = _one_step_levels(ThreeTanksPlant(), 3)
 
     def raw(obs: NDArray[np.float64], prev: NDArray[np.float64]) -> NDArray[np.float64]:
-        physical = rows.get(len(obs))
-        if physical is None:
-            physical = rows[len(obs)] = np.ascontiguousarray(np.repeat(nominal[None], len(obs), 0))
-        level = np.ascontiguousarray(np.clip(prev[:, :3], 0.0, height))
-        predicted = plant.integrate(level, np.ascontiguousarray(prev[:, 3:]), physical)
-        residual = (obs[:, :3] - predicted) / 0.002  # in units of the sensor noise
+        residual = (obs[:, :3] - predict(prev)) / 0.002  # in units of the sensor noise
         same = (obs[:, :3] == prev[:, :3]).astype(np.float64)
         return np.concatenate([residual, obs[:, :3] * 10.0, obs[:, 3:] * 1e4, same], axis=1)
 

@@ -49,6 +49,18 @@ def missing() -> str | None:
     return None
 
 
+def require() -> None:
+    """Skip the calling test when :func:`missing` finds something missing, or fail it in CI
+    (``$CI`` set: ``.ci/run`` installs what the browser tests need, so a gap is an error)."""
+    import pytest
+
+    problem = missing()
+    if problem:
+        if os.environ.get("CI"):
+            pytest.fail(f"the browser test must run in CI, but: {problem}")
+        pytest.skip(problem)
+
+
 @contextlib.contextmanager
 def chromium(width: int, height: int = 900) -> Iterator[Any]:
     """A fresh headless Chromium context (its own temporary profile) with a viewport of

@@ -5,8 +5,6 @@ in their own container). Skipped locally without Chromium or Playwright; fails i
 
 from __future__ import annotations
 
-import os
-
 import browser
 import pytest
 from test_board import _plan, decisions, fake_run
@@ -24,11 +22,7 @@ DETECTORS = {"strong": (0.9, 0), "middle": (0.5, 20), "weak": (0.2, 0),
 
 @pytest.fixture(scope="module")
 def board_file(tmp_path_factory):
-    problem = browser.missing()
-    if problem:
-        if os.environ.get("CI"):
-            pytest.fail(f"the browser test must run in CI, but: {problem}")
-        pytest.skip(problem)
+    browser.require()
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv(SECRET_ENV, "browser-test-secret")
         patch.delenv(SECRET_FILE_ENV, raising=False)

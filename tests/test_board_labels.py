@@ -4,7 +4,6 @@ labels' own bounding boxes, and the placement rule without a browser."""
 
 from __future__ import annotations
 
-import os
 import re
 
 import browser
@@ -45,11 +44,7 @@ def test_labels_stay_in_the_plot_and_apart() -> None:
 
 @pytest.fixture(scope="module")
 def board_file(tmp_path_factory):
-    problem = browser.missing()
-    if problem:
-        if os.environ.get("CI"):
-            pytest.fail(f"the browser test must run in CI, but: {problem}")
-        pytest.skip(problem)
+    browser.require()
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv(SECRET_ENV, "browser-test-secret")
         patch.delenv(SECRET_FILE_ENV, raising=False)

@@ -4,12 +4,9 @@ is wrapped, never clipped at the right edge."""
 
 from __future__ import annotations
 
-import os
-
 import browser
 import gymnasium as gym
 import numpy as np
-import pytest
 from test_viz import _episode
 
 from fdi_gym import rendering
@@ -45,11 +42,7 @@ def test_a_long_header_leaves_the_right_margin_of_the_panel_blank() -> None:
 
 
 def test_the_pages_step_axis_reads_round_numbers(tmp_path) -> None:
-    problem = browser.missing()
-    if problem:
-        if os.environ.get("CI"):
-            pytest.fail(f"the browser test must run in CI, but: {problem}")
-        pytest.skip(problem)
+    browser.require()
     steps = gym.make("TwoTanks-Fault-v1").unwrapped.episode_steps
     path = episode_html(_episode(), tmp_path / "episode.html")
     with browser.chromium(1200) as context:

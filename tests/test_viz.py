@@ -5,7 +5,6 @@ is available, see tests/browser.py)."""
 from __future__ import annotations
 
 import json
-import os
 import re
 
 import browser
@@ -92,11 +91,7 @@ def test_the_interactive_page_is_self_contained_and_carries_the_arrays(tmp_path)
 
 
 def test_the_interactive_page_draws_and_responds_in_chromium(tmp_path):
-    problem = browser.missing()
-    if problem:
-        if os.environ.get("CI"):
-            pytest.fail(f"the browser test must run in CI, but: {problem}")
-        pytest.skip(problem)
+    browser.require()
     path = episode_html(_episode(), tmp_path / "episode.html")
     with browser.chromium(1200) as context:
         page = context.new_page()

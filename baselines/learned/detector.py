@@ -16,9 +16,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.common.decision import DecisionLayer, DecisionRule
-from baselines.common.detector_io import newest_samples, starting_rows
 from baselines.learned.features import FeatureExtractor, plant_of
 from baselines.learned.model import forward_numpy, load_weights, standardise
+from fdi_gym.detectors import BatchDetector
 
 #: Where the committed weights live, one folder per plant.
 WEIGHTS_ROOT = Path(__file__).resolve().parent / "weights"
@@ -41,8 +41,9 @@ def commission_end(env_id: str) -> int:
     return int(gym.make(env_id).unwrapped.catalogue.onset_range[0])
 
 
-class LearnedDetector:
-    """Batched per-step MLP detector (SB3's ``predict`` protocol).
+class LearnedDetector(BatchDetector):
+    """Batched per-step MLP detector (SB3's ``predict`` protocol, on
+    :class:`~fdi_gym.detectors.BatchDetector`: the newest sample of each row is used).
 
     Args:
         env_id: a ranked env id.
@@ -62,27 +63,18 @@ class LearnedDetector:
                              f"extractor makes {self.features.n_features}")
         self.decision = DecisionLayer(rule, n_classes)
         self.n_signals = {"two_tanks": 8, "dc_motor": 5, "three_tanks": 5}[self.features.plant]
-        self._batch = 0
 
     def logits(self, features: NDArray[np.float32]) -> NDArray[np.float32]:
         """Class logits of a step's features ``(batch, n_features)``."""
         return forward_numpy(self.tensors, standardise(features, self.mean, self.std))
 
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[NDArray[np.int64], Any]:
-        """One decision per episode for a ``(n_episodes, n_signals * history)`` batch (the
-        newest sample of each row is used)."""
-        obs, single = newest_samples(observation, self.n_signals)
-        batch = len(obs)
-        starting = starting_rows(episode_start, batch)
-        if batch != self._batch:
-            self._batch = batch
-            starting = np.arange(batch)
-        if len(starting):
-            self.features.reset(starting, batch)
-            self.decision.reset(starting, batch)
-        decisions = self.decision.step(self.logits(self.features.step(obs)))
-        return (decisions[0] if single else decisions), state
+    def reset_rows(self, rows: NDArray[np.intp]) -> None:
+        assert self.n_rows is not None  # the base sets it before the first reset
+        self.features.reset(rows, self.n_rows)
+        self.decision.reset(rows, self.n_rows)
+
+    def update(self, samples: NDArray[np.float64]) -> NDArray[np.int64]:
+        return self.decision.step(self.logits(self.features.step(samples)))
 
 
 def load_detector(env_id: str, folder: str | Path | None = None) -> LearnedDetector:
@@ -120,5 +112,5 @@ def make_detector(*, env_id: str, observation_space: Any, action_space: Any) -> 
     # Warm up inside the load time limit: the plant's integrator may be compiled on first use.
     detector.predict(np.zeros((1, shape[0]), dtype=np.float32),
                      episode_start=np.ones(1, dtype=bool))
-    detector._batch = 0
+    detector.n_rows = None  # the evaluator's first batch starts afresh
     return detector

@@ -578,19 +578,13 @@ def step_rewards(actions: ArrayLike, fault_class: ArrayLike, onset_step: ArrayLi
     class_windows(window_steps)
     _check_probability(nominal_probability)
     acts, fc, onset, single = checked_episodes(actions, fault_class, onset_step, zone)
-    schedule = RewardSchedule.build(fc[:, None], onset[:, None], zone, window_steps,
-                                    nominal_probability)
-    k = np.arange(acts.shape[1])[np.newaxis, :]
-    alarm = acts != 0
-    costed = alarm & (k >= zone.t_on) & (k < schedule.cost_end)
-    raised = alarm & ((k == zone.t_on) | ~np.pad(alarm, ((0, 0), (1, 0)))[:, :-1])
-    cost = np.where(costed, schedule.step_cost + np.where(raised, schedule.raise_cost, 0.0),
-                    0.0)
-    paid = np.diff(np.minimum(schedule.cost_cap, np.cumsum(cost, axis=1)), axis=1,
-                   prepend=0.0)
-    credited = ((acts == schedule.fault_class) & (k >= schedule.window_start)
-                & (k < schedule.window_end))
-    rewards = np.where(credited, schedule.correct, 0.0 - paid)
+    # Step by step through RewardSchedule.reward, the one vector statement of the rule (the
+    # raise charge and the cap depend on the steps before).
+    schedule = RewardSchedule.build(fc, onset, zone, window_steps, nominal_probability)
+    state = schedule.start()
+    rewards = np.empty(acts.shape, dtype=np.float64)
+    for k in range(acts.shape[1]):
+        rewards[:, k] = schedule.reward(acts[:, k], k, state)
     return rewards[0] if single else rewards
 
 

@@ -53,8 +53,11 @@ from fdi_gym.benchmark.splits import (
     secret_paths,
 )
 from fdi_gym.metrics import METRICS, BenchmarkZone, Decisions, episode_values, summarise_values
-from fdi_gym.metrics.score import SCORING_VERSION as _SCORING_VERSION
-from fdi_gym.metrics.score import blind_policy_bound, check_detection_window
+from fdi_gym.metrics.score import (
+    SCORING_VERSION,  # re-exported: the board and store use it
+    blind_policy_bound,
+    check_detection_window,
+)
 from fdi_gym.simulation import BatchSimulation
 from leaderboard import protocol
 from leaderboard.process_tree import TreeWatchdog, kill_tree
@@ -74,9 +77,6 @@ from leaderboard.specs import SubmissionSpec, resolve_spec
 from leaderboard.store import COMPANION_SUFFIXES, DEFAULT_STORE_ENV, default_store_path
 from leaderboard.untrusted import MESSAGE_LIMIT, check_name, one_line, terminal_text
 
-#: Version of the scoring rules a run was scored under (stored with every run; the board ranks
-#: only runs scored under the current one): ``fdi_gym.metrics.score.SCORING_VERSION``.
-SCORING_VERSION = _SCORING_VERSION
 #: Isolation tier recorded for privileged references (trusted, in-process).
 PRIVILEGED_TIER = "privileged"
 #: The time limits (``Limits.step_timeout_s``, ``run_timeout_s``) are per this many episodes of

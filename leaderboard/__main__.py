@@ -55,6 +55,7 @@ from leaderboard.references import (  # noqa: E402
     privileged_reference,
     provenance_markdown,
     references_for,
+    withdrawn_rows,
 )
 from leaderboard.sandbox import TIERS, Limits  # noqa: E402
 from leaderboard.specs import SpecError  # noqa: E402
@@ -290,7 +291,8 @@ def cmd_references(args: argparse.Namespace) -> int:
                                           f"{reference.source}")
                        for env_id in envs for reference in references_for(env_id)], args,
                       store)
-    markdown = _board_markdown(Store(store).runs())
+    runs = Store(store).runs()
+    markdown = _board_markdown(runs, build_tables(runs, withdrawn_rows()))
     if args.markdown:
         args.markdown.write_text(markdown + "\n")
     print(markdown)
@@ -357,7 +359,8 @@ def cmd_show(args: argparse.Namespace) -> int:
         return 2
     store = args.store or default_store_path()
     runs = Store(store).runs()
-    built = build_tables(runs)  # once, for every rendering (the bootstrap is the cost)
+    # Once, for every rendering (the bootstrap is the cost).
+    built = build_tables(runs, withdrawn_rows())
     markdown = _board_markdown(runs, built)
     if args.markdown:
         args.markdown.write_text(markdown + "\n")

@@ -35,6 +35,20 @@ class Reference:
     #: Trusted, given the true plant parameters, run in process, shown as the ceiling, never
     #: ranked (the exact-model oracle, ``baselines/reference/README.md``).
     privileged: bool = False
+    #: Why the project no longer ranks this row ("" = ranked). A withdrawn reference still
+    #: runs, and the board shows its scores, marked withdrawn with this reason, outside the
+    #: ranks (``leaderboard.board.build_tables``).
+    withdrawn: str = ""
+
+
+#: Why the SB3 rows are withdrawn (issue 26, item 4). Their scores stay on the board beside it.
+SB3_WITHDRAWN = (
+    "trained by `baselines.sb3.train` on the env's per-step reward from a window of raw "
+    "samples, with no alarm state, no calibration on fault-free data and no held alarm: in its "
+    "training budget PPO learns never to alarm and DQN flickers, raising false alarms in every "
+    "fault-free episode (the scores beside this note). A row that shows no learned detection "
+    "is not a reference of what learning reaches here; `mlp-residual` is. The SB3 models stay "
+    "as the tested example of the SB3 submission path (baselines/sb3/README.md)")
 
 
 #: The envs with committed SB3 models.
@@ -65,11 +79,13 @@ REFERENCES: tuple[Reference, ...] = (
     # The SB3 rows run where models are committed (baselines/sb3/submission.py MODELS).
     Reference("sb3-dqn", "baselines.sb3.submission:dqn", SB3_ENVS,
               source="stable-baselines3 DQN on a window of samples (baselines/sb3)",
+              withdrawn=SB3_WITHDRAWN,
               training_logs={"TwoTanks-Fault-v1": "baselines/sb3/logs/dqn_two_tanks.json",
                              "DCMotor-Fault-v1": "baselines/sb3/logs/dqn_dc_motor.json",
                              "ThreeTanks-Fault-v0": "baselines/sb3/logs/dqn_three_tanks.json"}),
     Reference("sb3-ppo", "baselines.sb3.submission:ppo", SB3_ENVS,
               source="stable-baselines3 PPO on a window of samples (baselines/sb3)",
+              withdrawn=SB3_WITHDRAWN,
               training_logs={"TwoTanks-Fault-v1": "baselines/sb3/logs/ppo_two_tanks.json",
                              "DCMotor-Fault-v1": "baselines/sb3/logs/ppo_dc_motor.json",
                              "ThreeTanks-Fault-v0": "baselines/sb3/logs/ppo_three_tanks.json"}),
@@ -102,6 +118,11 @@ def references_for(env_id: str, privileged: bool = False) -> list[Reference]:
             if (r.envs is None or env_id in r.envs) and r.privileged == privileged]
 
 
+def withdrawn_rows() -> dict[str, str]:
+    """Row name -> reason, for the references withdrawn from the ranking."""
+    return {r.name: r.withdrawn for r in REFERENCES if r.withdrawn}
+
+
 def privileged_reference(spec: str, env_id: str) -> Reference | None:
     """The privileged reference registered here for ``env_id`` whose spec is exactly ``spec``
     (None: there is none).
@@ -132,6 +153,8 @@ def provenance_markdown() -> str:
         envs = ", ".join(r.envs) if r.envs else "all"
         what = f"{r.source} (privileged: the ceiling, never ranked)" if r.privileged \
             else r.source
+        if r.withdrawn:
+            what += " (withdrawn from the ranking: see the board)"
         lines.append(f"| {r.name} | `{r.spec}` | {what} | {envs} |")
     trained = [(r, env_id, path) for r in REFERENCES for env_id, path in r.training_logs.items()]
     if trained:

@@ -160,7 +160,8 @@ def test_the_ceiling_row_is_shown_per_env_and_class_and_never_ranked() -> None:
            - table.rows[0].estimates["isolation_score"].value)
     assert f"| {gap:.3f} |" in section
     page = render_html(runs)
-    assert page.count("class='ceiling'") == 2  # scores and per-class tables
+    # Scores, per-class and (the two tanks have look-alike pairs) pair-sum tables.
+    assert page.count("class='ceiling'") == 3
     # Without a privileged run the board says so.
     assert "Ceiling: not computed" in render_markdown(runs[:1])
 
@@ -351,3 +352,59 @@ def test_submitter_text_on_the_board_links_nowhere() -> None:
             if "evil" in line:
                 for cell in line.strip("|").split(" | "):
                     _links_nowhere(cell)
+
+
+def test_a_withdrawn_row_is_shown_with_its_reason_but_never_ranked() -> None:
+    """A withdrawn reference keeps its scores on the board, outside the ranks: it neither takes
+    a rank nor moves another row's rank or paired difference, and the summary leaves it out."""
+    plan, env = _plan("test")
+    strong = fake_run("strong", plan, env, decisions(plan, 0.9, seed=1))
+    weak = fake_run("weak", plan, env, decisions(plan, 0.3, seed=2))
+    pulled = fake_run("pulled", plan, env, decisions(plan, 0.6, seed=3))
+    (before,), _ = build_tables([strong, weak])
+    reason = "it learned nothing (measured beside this note)"
+    built = build_tables([strong, weak, pulled], {"pulled": reason})
+    (table,), _ = built
+    assert [r.name for r in table.rows] == ["strong", "weak"]
+    assert [r.name for r in table.withdrawn] == ["pulled"]
+    assert table.withdrawn[0].rank is None
+    assert [r.rank for r in table.rows] == [r.rank for r in before.rows]
+    assert table.rows[0].to_next.value == before.rows[0].to_next.value
+    markdown = render_markdown([strong, weak, pulled], built)
+    ranked = _ranked_section(markdown)
+    assert "| withdrawn | pulled |" in ranked and reason in ranked
+    assert "pulled" not in render_summary([strong, weak, pulled], built)
+    assert "withdrawn" in render_html([strong, weak, pulled], built=built)
+
+
+def test_look_alike_pairs_are_shown_with_their_sums() -> None:
+    """The spec's look-alike pairs get a table of summed class terms, and a per-class win over
+    the ceiling inside a pair is shown with the pair's sums (a trade inside the pair is not a
+    better detector)."""
+    plan, env = _plan("test")
+    pairs = env.plant_spec.confusable_class_pairs(env.catalogue.class_names)
+    assert pairs, "the two tanks' spec has look-alike pairs (docs/confusable_pairs.md)"
+    a, b = pairs[0]
+    fc, _ = _truth(plan)
+    truth = decisions(plan, 1.0)
+    # The trader names every episode of the pair as class a: perfect on a, nothing on b.
+    trader = truth.copy()
+    trader[np.isin(fc, (a, b))] = np.where(truth[np.isin(fc, (a, b))] > 0, a, 0)
+    # The ceiling gets b right and a half right.
+    ceiling = truth.copy()
+    half = np.flatnonzero(fc == a)[::2]
+    ceiling[half] = 0
+    runs = [fake_run("trader", plan, env, trader),
+            fake_run("oracle", plan, env, ceiling, tier=PRIVILEGED_TIER)]
+    (table,), _ = build_tables(runs)
+    assert (a, b) in table.pairs
+    note = " ".join(table.notes)
+    assert f"trader on {a} " in note and "look-alike pair with" in note
+    markdown = render_markdown(runs)
+    assert "Look-alike pairs" in markdown
+    trader_row = next(line for line in markdown.splitlines()
+                      if line.startswith("| trader |") and "+" not in line.split("|")[1]
+                      and line.count("|") == len(table.pairs) + 2)
+    term = {c: v["isolation_score"] for c, v in table.rows[0].run["aggregate"]["per_class"]
+            .items()}
+    assert f"{term[str(a)] + term[str(b)]:.3f}" in trader_row

@@ -12,7 +12,8 @@ import pytest
 from test_board import _plan, decisions, fake_run
 
 from fdi_gym.benchmark.splits import SECRET_ENV, SECRET_FILE_ENV
-from leaderboard.board import _label_width, _place_labels, render_html
+from leaderboard.board import render_html
+from leaderboard.board.svg import label_width, place_labels
 
 #: Rows crowding one corner (the same quality and no false alarms: one point for four rows),
 #: two more near it, and one long name at the far right of the x axis.
@@ -30,16 +31,16 @@ def _boxes(labels, widths):
 
 def test_labels_stay_in_the_plot_and_apart() -> None:
     names = list(ROWS)
-    widths = [_label_width(n) for n in names]
+    widths = [label_width(n) for n in names]
     points = [(100.0, 280.0, w) for w in widths[:4]] + [(104.0, 276.0, widths[4]),
                                                        (102.0, 283.0, widths[5]),
                                                        (690.0, 200.0, widths[6])]
-    boxes = _boxes(_place_labels(points, BOX), widths)
+    boxes = _boxes(place_labels(points, BOX), widths)
     for i, a in enumerate(boxes):
         assert BOX[1] <= a[1] and a[3] <= BOX[3] + 3 and a[0] >= 0 and a[2] <= 720 - 2, a
         for b in boxes[i + 1:]:
             assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (a, b)
-    assert _place_labels(points, BOX)[6][2] == "end"  # at the right edge: left of its point
+    assert place_labels(points, BOX)[6][2] == "end"  # at the right edge: left of its point
 
 
 @pytest.fixture(scope="module")

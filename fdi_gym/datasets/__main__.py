@@ -34,6 +34,10 @@ def build_parser() -> argparse.ArgumentParser:
     make.add_argument(
         "--n-steps", type=int, default=None, help="episode length (default: the recipe's)"
     )
+    make.add_argument(
+        "--n-substeps", type=int, default=None,
+        help="integrator sub-steps per sample (default: the env's own; 1 is faster and "
+             "coarser, see fdi_gym.datasets.generate)")
     make.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     make.add_argument("--backend", choices=BACKENDS, default="local",
                       help="where the shards are simulated: this process, or Ray tasks "
@@ -102,6 +106,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             backend=args.backend,
             shard_episodes=args.shard_episodes,
             ray_address=args.ray_address,
+            n_substeps=args.n_substeps,
         )
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)

@@ -12,7 +12,7 @@ import numpy as np
 
 import fdi_gym
 from fdi_gym.datasets.recipes import PLANTS, RECIPES, Recipe
-from fdi_gym.datasets.shards import simulate
+from fdi_gym.datasets.shards import simulate, substeps_kwargs
 from fdi_gym.datasets.storage import read_npz, sha256_of, write_json, write_npz
 from fdi_gym.faults.catalogue import (
     NOMINAL,
@@ -51,7 +51,8 @@ def recipe(name: str) -> Recipe:
 
 
 def command_line(
-    name: str, seed: int, episodes_per_scenario: int | None, n_steps: int | None
+    name: str, seed: int, episodes_per_scenario: int | None, n_steps: int | None,
+    n_substeps: int | None = None,
 ) -> str:
     """The canonical CLI command that generates this dataset (recorded in the metadata)."""
     parts = ["python -m fdi_gym.datasets make", name, f"--seed {seed}"]
@@ -59,6 +60,8 @@ def command_line(
         parts.append(f"--episodes-per-scenario {episodes_per_scenario}")
     if n_steps is not None:
         parts.append(f"--n-steps {n_steps}")
+    if n_substeps is not None:
+        parts.append(f"--n-substeps {n_substeps}")
     return " ".join(parts)
 
 
@@ -156,6 +159,7 @@ def generate(
     backend: str = "local",
     shard_episodes: int | None = None,
     ray_address: str | None = None,
+    n_substeps: int | None = None,
 ) -> Dataset:
     """Simulate dataset ``name``.
 
@@ -170,18 +174,29 @@ def generate(
         backend, shard_episodes, ray_address: where the episodes are simulated, in shards of
             how many (:func:`fdi_gym.datasets.shards.simulate`: ``"local"``, this process, or
             ``"ray"``, one task per shard); the bytes do not depend on them.
+        n_substeps: the plant's integrator sub-steps per sample (``None``: the env's own,
+            the ranked physics). A trainer that needs speed may pass 1: on the two tanks
+            one RK4 sub-step instead of 4 stays within a quarter of the sensor noise of a
+            32-sub-step solution wherever the closed loop's on/off decisions agree, and can
+            flip a switching decision in a few episodes, after which the runs part
+            (``tests/test_datasets_substeps.py`` states both); ``python -m
+            benchmarks.training_speed`` measures what it saves. The data then come from a
+            coarser integrator than the env's: the metadata record it (the command and the
+            plant's parameters), and the env itself keeps its physics.
     """
     episodes = plan(name, seed, episodes_per_scenario=episodes_per_scenario, n_steps=n_steps)
     spec, plant_spec, steps = episodes.recipe, episodes.plant_spec, episodes.n_steps
     episode_scenarios, episode_seed = episodes.scenarios, episodes.seeds
-    plant = plant_spec.make_plant(**plant_spec.variation_kwargs(spec.variation))
+    plant = plant_spec.make_plant(**plant_spec.variation_kwargs(spec.variation),
+                                  **substeps_kwargs(n_substeps))
     catalogue = plant_spec.catalogue(plant)
     scenarios = [_resolve(catalogue, scenario) for scenario in episode_scenarios]
     n_episodes = len(scenarios)
 
     observations = simulate(spec.plant, spec.variation, episode_scenarios, episode_seed, steps,
                             spec.options, backend=backend, shard_episodes=shard_episodes,
-                            ray_address=ray_address, progress=progress, label=name)
+                            ray_address=ray_address, progress=progress, label=name,
+                            n_substeps=n_substeps)
 
     fault_class = np.array([s.fault_class for s in scenarios], dtype=np.int64)
     onset_step = np.array([s.truth_onset_step for s in scenarios], dtype=np.int64)
@@ -209,7 +224,8 @@ def generate(
         "description": spec.description,
         "source": spec.source,
         "generator": {
-            "command": command_line(name, int(seed), episodes_per_scenario, n_steps),
+            "command": command_line(name, int(seed), episodes_per_scenario, n_steps,
+                                    n_substeps),
             "fdi_gym_version": fdi_gym.__version__,
             "numpy_version": np.__version__,
             "python_version": platform.python_version(),

@@ -27,14 +27,17 @@ RAY_SHARD_EPISODES = 64
 def simulate_shard(plant: str, variation: str, scenarios: Sequence[str | Scenario],
                    seeds: Sequence[int],
                    n_steps: int, options: Mapping[str, Any], progress: bool = False,
-                   label: str = "") -> np.ndarray:
+                   label: str = "", n_substeps: int | None = None) -> np.ndarray:
     """Observations ``(len(scenarios), n_steps, n_signals)`` float64 of the episodes
     ``env.reset(seed=seeds[e], options={"scenario": scenarios[e], **options})`` of the plant
     ``plant`` (a key of :data:`~fdi_gym.datasets.recipes.PLANTS`) in its mode ``variation``
     (:meth:`~fdi_gym.specs.base.PlantSpec.variation_kwargs`); a scenario is a name of the
-    catalogue or a :class:`~fdi_gym.faults.catalogue.Scenario` (a drawn one)."""
+    catalogue or a :class:`~fdi_gym.faults.catalogue.Scenario` (a drawn one).
+    ``n_substeps`` overrides the plant's integrator sub-steps per sample (None: the env's):
+    see :func:`fdi_gym.datasets.generate.generate`."""
     plant_spec = PLANTS[plant]
-    model = plant_spec.make_plant(**plant_spec.variation_kwargs(variation))
+    model = plant_spec.make_plant(**plant_spec.variation_kwargs(variation),
+                                  **substeps_kwargs(n_substeps))
     catalogue = plant_spec.catalogue(model)
     n_episodes = len(scenarios)
     sim = BatchSimulation(plant_spec, n_episodes, model, catalogue)
@@ -56,11 +59,23 @@ def shard_bounds(n_episodes: int, shard_episodes: int | None) -> list[tuple[int,
     return [(start, min(start + size, n_episodes)) for start in range(0, n_episodes, size)]
 
 
+def substeps_kwargs(n_substeps: int | None) -> dict[str, int]:
+    """The plant kwargs of an ``n_substeps`` override (``{}`` for None: the env's own);
+    a clear error unless it is an int >= 1."""
+    if n_substeps is None:
+        return {}
+    if isinstance(n_substeps, bool) or not isinstance(n_substeps, int) or n_substeps < 1:
+        raise ValueError(f"n_substeps must be an int >= 1 or None (the env's own), got "
+                         f"{n_substeps!r}")
+    return {"n_substeps": n_substeps}
+
+
 def simulate(plant: str, variation: str, scenarios: Sequence[str | Scenario],
              seeds: Sequence[int],
              n_steps: int, options: Mapping[str, Any], *, backend: str = "local",
              shard_episodes: int | None = None, ray_address: str | None = None,
-             progress: bool = False, label: str = "") -> np.ndarray:
+             progress: bool = False, label: str = "", n_substeps: int | None = None
+             ) -> np.ndarray:
     """:func:`simulate_shard` of every episode, in shards of ``shard_episodes`` (``None``:
     one shard locally, :data:`RAY_SHARD_EPISODES` on Ray), on ``backend`` (:data:`BACKENDS`;
     ``ray``: tasks on the cluster at ``ray_address``, see :func:`fdi_gym.distributed.connect`).
@@ -74,14 +89,15 @@ def simulate(plant: str, variation: str, scenarios: Sequence[str | Scenario],
     if backend == "local":
         return np.concatenate([
             simulate_shard(plant, variation, scenarios[a:b], seeds[a:b], n_steps, options,
-                           progress and len(bounds) == 1, label) for a, b in bounds])
+                           progress and len(bounds) == 1, label, n_substeps)
+            for a, b in bounds])
     from fdi_gym.distributed import connect
 
     ray, started_here = connect(ray_address)
     try:
         remote = ray.remote(num_cpus=1)(simulate_shard)
         refs = [remote.remote(plant, variation, list(scenarios[a:b]), seeds[a:b], n_steps,
-                              dict(options)) for a, b in bounds]
+                              dict(options), n_substeps=n_substeps) for a, b in bounds]
         with tqdm(total=len(refs), desc=label, unit="shard", disable=not progress,
                   leave=False) as bar:
             pending = list(refs)

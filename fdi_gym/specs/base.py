@@ -107,6 +107,12 @@ class PlantSpec:
     #: information, each chosen by ``python -m baselines.reference.oracle.windows`` and
     #: published with its measurement in ``docs/class_windows.md``.
     class_windows: Mapping[str, int] = field(default_factory=dict)
+    #: Look-alike fault classes (pairs of names): classes the privileged oracle confuses in
+    #: their detection windows, measured by ``python -m baselines.reference.oracle.confusion``
+    #: and published in ``docs/confusable_pairs.md``. The board shows each pair's summed class
+    #: terms: a detector can trade one class of a pair for the other, so a per-class win says
+    #: little on its own.
+    confusable_pairs: tuple[tuple[str, str], ...] = ()
     #: Episodes of the official test split, a multiple of 128 (``CHUNK_EPISODES``), chosen so
     #: that the standard error of every reference row's score is at most 0.01
     #: (``scripts/measure_split_size.py``; leaderboard/README.md, "Splits").
@@ -164,6 +170,21 @@ class PlantSpec:
                              f"fault classes of the catalogue ({faults})")
         base = self.detection_window_steps
         return (base, *(self.class_windows.get(name, base) for name in faults))
+
+    def confusable_class_pairs(self, class_names: Sequence[str]) -> tuple[tuple[int, int], ...]:
+        """:attr:`confusable_pairs` as class ids of the catalogue's ``class_names``.
+
+        Raises:
+            ValueError: a pair names a class the catalogue does not have, or one class twice.
+        """
+        faults = list(class_names[1:])
+        pairs = []
+        for pair in self.confusable_pairs:
+            if len(pair) != 2 or pair[0] == pair[1] or not set(pair) <= set(faults):
+                raise ValueError(f"{self.env_id}: confusable_pairs entry {pair!r} must be two "
+                                 f"different fault classes of the catalogue ({faults})")
+            pairs.append((faults.index(pair[0]) + 1, faults.index(pair[1]) + 1))
+        return tuple(pairs)
 
     @property
     def version(self) -> int:

@@ -57,6 +57,8 @@ SPEC = PlantSpec(
     step=compiled_step,
     refill=compiled_refill,
     source="AMIRA DTS200 (Heiming and Lunze 1999; Ding 2008)",
+    # Measured, docs/confusable_pairs.md (python -m baselines.reference.oracle.confusion).
+    confusable_pairs=(("tank1_leak", "pump1_degradation"), ("tank2_leak", "pump2_degradation")),
     docs=EnvDocs(
         description="""\
 The AMIRA DTS200 three-tank laboratory system, the classic FDI benchmark: three cylindrical

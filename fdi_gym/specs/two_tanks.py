@@ -64,6 +64,10 @@ SPEC = PlantSpec(
     test_episodes=768,
     # Measured per class, docs/class_windows.md (python -m baselines.reference.oracle.windows).
     class_windows={"V4_stuck_at_1": 1000, "level1_drift": 1400, "level2_drift": 1400},
+    # Measured, docs/confusable_pairs.md (python -m baselines.reference.oracle.confusion).
+    confusable_pairs=(("level1_bias", "level1_drift"), ("level2_bias", "level2_drift"),
+                      ("P1_stuck_at_1", "V1_stuck_at_0"), ("V3_stuck_at_0", "V4_stuck_at_0"),
+                      ("V3_stuck_at_1", "V4_stuck_at_1")),
     source="Messai et al. 2005",
     # v0's plant is the paper mode: its recorded streams replay bit for bit (tests/goldens.py).
     earlier_ids={"TwoTanks-Fault-v0": ""},

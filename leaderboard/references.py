@@ -48,20 +48,27 @@ REFERENCES: tuple[Reference, ...] = (
     Reference("cusum-residual", "baselines.reference.cusum:cusum",
               ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0"),
               source="two-sided CUSUMs on physics-model residuals"),
-    # The paper detectors' committed weights are trained in paper mode (the reproduction
-    # reports' setting), not on the ranked envs' realistic data: their rows score the paper's
-    # nets as trained by the paper, off their training distribution.
+    # messai2005's committed weights are trained in paper mode (the reproduction report's
+    # setting), not on the ranked env's realistic data: its row scores the paper's net as
+    # trained by the paper, off its training distribution.
     Reference("nnarx-messai2005", "baselines.nnarx:make_detector", ("TwoTanks-Fault-v1",),
               source="messai2005 NNARX residual detector (baselines/nnarx), weights trained "
                      "in paper mode on TwoTanks-Fault-Paper-v1",
               training_logs={"TwoTanks-Fault-v1":
                              "baselines/nnarx/weights/paper/training_run.json"}),
+    # patan2007's method applied to the ranked env as a user would (baselines/dynamic_nn/
+    # ranked.py): trained on DCMotor-Fault-v1's own data, decisions by the shared layer.
     Reference("dynamic-nn-patan2007", "baselines.dynamic_nn:make_detector",
               ("DCMotor-Fault-v1",),
-              source="patan2007 dynamic neural network detector (baselines/dynamic_nn), "
-                     "weights trained in paper mode on DCMotor-Fault-Paper-v1",
+              source="patan2007 dynamic neural network detector (baselines/dynamic_nn): the "
+                     "network (inputs C_m, load current, reference; warm start) trained on "
+                     "the dc_motor_ranked dataset's fault-free episodes, density shaping and "
+                     "the isolation MLP on its fault episodes; decision layer "
+                     "baselines/common/decision.py (threshold calibrated on 200 calibration "
+                     "episodes to <= 5 % alarmed, persistence, margin and class rule tuned on "
+                     "dev: weights/realistic/decision.json)",
               training_logs={"DCMotor-Fault-v1":
-                             "baselines/dynamic_nn/weights/paper/training_run.json"}),
+                             "baselines/dynamic_nn/weights/realistic/training_run.json"}),
     # The SB3 rows run where models are committed (baselines/sb3/submission.py MODELS).
     Reference("sb3-dqn", "baselines.sb3.submission:dqn", SB3_ENVS,
               source="stable-baselines3 DQN on a window of samples (baselines/sb3)",

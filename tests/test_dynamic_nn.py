@@ -250,16 +250,3 @@ def test_report_command_writes_its_files(tmp_path):
     assert len(result["headline"]["rows"]) == 10  # one per Table 2 fault, then w and T_q
     assert (tmp_path / "dynamic_nn.md").read_text().index("## Headline") < (
         tmp_path / "dynamic_nn.md").read_text().index("## Model")
-
-
-def test_realistic_training_mode_draws_class_sizes_in_their_bands(tmp_path):
-    _, record = train_and_save(Args(variation="realistic", ars_steps=1, bptt_epochs=1,
-                                    density_steps=10, n_density_runs=1, samples_per_class=2,
-                                    lm_steps=1, out_dir=str(tmp_path)))
-    assert record["env_id"] == "DCMotor-Fault-v1"
-    catalogue = gym.make("DCMotor-Fault-v1").unwrapped.catalogue
-    names = record["classifier_scenarios"]
-    assert names[0] == "nominal" and len(names) == 1 + len(data.PAPER_CLASSES)
-    for class_id, name in zip(data.PAPER_CLASSES, names[1:], strict=True):
-        low, high = catalogue.fault_class(class_id).magnitude_range
-        assert low <= float(name.rsplit("magnitude=", 1)[1]) <= high

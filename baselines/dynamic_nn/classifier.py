@@ -10,10 +10,13 @@ start in their useful range instead of saturated.
 from __future__ import annotations
 
 from itertools import pairwise
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:  # torch is imported where it is used: the detectors run numpy only
+    import torch
 
 LAYERS = (1, 15, 7, 4)
 N_PARAMS = sum((a + 1) * b for a, b in pairwise(LAYERS))  # 174
@@ -49,6 +52,8 @@ def _layers(params):
 
 def forward_torch(params: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
     """Outputs ``(N, 4)`` in (0, 1) for scaled residuals ``x`` ``(N,)``."""
+    import torch
+
     (w1, b1), (w2, b2), (w3, b3) = _layers(params)
     h = torch.tanh(x[:, None] @ w1.T + b1)
     h = torch.tanh(h @ w2.T + b2)

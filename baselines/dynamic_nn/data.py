@@ -2,12 +2,10 @@
 
 * ``paper``: ``DCMotor-Fault-Paper-v1`` (patan2007's setting: nominal plant, 2000 rpm, zero
   load, the paper's fault sizes): the reproduction report's data and weights;
-* ``realistic``: the ranked ``DCMotor-Fault-v1`` (every episode its own motor, set points and
-  load steps; fault sizes drawn in each class's band): the board row's weights, the paper's
-  method applied to the benchmark as a user would. The fault-free closed-loop runs are then
-  calibration episodes (``fdi_gym.benchmark.calibration``, public by design, disjoint from
-  every split), the classifier's fault runs episodes of the ranked env with the class's size
-  drawn from its band (:func:`realistic_class_scenarios`).
+* ``realistic``: the ranked ``DCMotor-Fault-v1``. The board row's training
+  (:mod:`baselines.dynamic_nn.ranked`) takes its data from the ranked dataset
+  (``fdi_gym.datasets`` recipe ``dc_motor_ranked``) and the calibration episodes, not from
+  here; :func:`simulate` runs either mode.
 
 Observations are ``[motor_current_A, generator_current_A, tachometer_V, speed_reference_rpm,
 control_signal_V]`` at 10 ms. The detector never raises an alarm while data is collected
@@ -22,7 +20,6 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from fdi_gym.benchmark.calibration import calibration_seeds
 from fdi_gym.envs import DCMotorFaultVectorEnv
 from fdi_gym.faults import Scenario
 from fdi_gym.faults.dc_motor import PAPER_SCENARIOS
@@ -93,25 +90,11 @@ def simulate_seeds(scenario: str, first_seed: int, n_episodes: int, mode: str = 
 
 
 def fault_free_seeds(variation: str, role: str, n_episodes: int) -> list[int]:
-    """Seeds of the fault-free closed-loop runs of a training ``role`` (``"train"``,
-    ``"check"``, ``"density"``): paper mode the fixed seeds above; realistic mode calibration
-    episodes of ``DCMotor-Fault-v1`` (train: index 0, check: 1, density: 2..)."""
-    first = {"train": 0, "check": 1, "density": 2}[role]
-    if check_variation(variation) == "paper":
-        fixed = {"train": (CLOSED_LOOP_TRAIN_SEED,), "check": (CLOSED_LOOP_CHECK_SEED,),
-                 "density": DENSITY_SEEDS}[role]
-        return list(fixed[:n_episodes])
-    return calibration_seeds(ENV_IDS["realistic"], n_episodes, first)
-
-
-def realistic_class_scenarios(catalogue, rng: np.random.Generator) -> list[Scenario]:
-    """One scenario per paper class (f11..f24) for the classifier's training set, realistic
-    mode: onset :data:`ONSET_STEP`, the size drawn uniformly in the class's band by ``rng``."""
-    out = []
-    for class_id in PAPER_CLASSES:
-        fault = catalogue.fault_class(class_id)
-        low, high = fault.magnitude_range
-        magnitude = float(rng.uniform(low, high))
-        out.append(Scenario(f"{fault.name}:onset={ONSET_STEP}:magnitude={magnitude:.4g}",
-                            class_id, ONSET_STEP, magnitude))
-    return out
+    """Seeds of paper mode's fault-free closed-loop runs of a training ``role`` (``"train"``,
+    ``"check"``, ``"density"``)."""
+    if check_variation(variation) != "paper":
+        raise ValueError("fault_free_seeds is paper mode's; realistic mode trains on the "
+                         "dc_motor_ranked dataset (baselines.dynamic_nn.ranked)")
+    fixed = {"train": (CLOSED_LOOP_TRAIN_SEED,), "check": (CLOSED_LOOP_CHECK_SEED,),
+             "density": DENSITY_SEEDS}[role]
+    return list(fixed[:n_episodes])

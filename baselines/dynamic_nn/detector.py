@@ -1,13 +1,23 @@
-"""The patan2007 dynamic-network detector as a batched, causal SB3-style policy.
+"""The patan2007 dynamic-network detectors as batched, causal SB3-style policies.
 
-Per step ``k`` and row:
+Two detectors, one per training mode:
+
+* :class:`RankedDynamicNNDetector` (``make_detector``, the board row ``dynamic-nn-patan2007``
+  on ``DCMotor-Fault-v1``): the network of :mod:`baselines.dynamic_nn.ranked_net` (inputs C_m,
+  the load current I_g and the speed reference; started in the equilibrium of the episode's
+  first sample, as the ranked env's motor starts in steady operation), trained on the ranked
+  env's own data (:mod:`baselines.dynamic_nn.ranked`); its residual's class log-scores go
+  through the shared decision layer (:mod:`baselines.common.decision`) with the committed
+  rule ``weights/realistic/decision.json``.
+* :class:`DynamicNNDetector` (paper mode, the reproduction report's, the paper's own window
+  rule), described below.
+
+Paper mode, per step ``k`` and row:
 
 1. residual ``r(k) = T(k) - T_model(k)``: the measured tachometer signal minus the output of the
    committed dynamic network (eqs. 3-8) driven by the control signals ``C_m(0..k-1)`` of the
-   episode so far, from the network's rest state. The paper-mode motor starts at rest too
-   (1 s soft start); the ranked env ``DCMotor-Fault-v1`` starts from steady operation at
-   2000 rpm, so there the model's start-up transient and the motor's disagree for the first
-   steps (the benchmark zone starts at step 200);
+   episode so far, from the network's rest state, as the paper-mode motor starts at rest
+   (1 s soft start);
 2. ``r(k)`` *exceeds* when its shaped density falls below the threshold, ``q(r) < T_q``
    (eqs. 19-22, alpha = 0.05), i.e. ``r`` outside the cut-offs ``[x_l, x_r]``;
 3. decision with a time window of ``n = 50`` steps: the alarm is on at ``k`` when ``r`` has
@@ -15,7 +25,8 @@ Per step ``k`` and row:
    during the following n time steps the residual exceeded the threshold then a fault was
    signalled" are implemented: ``min_exceed = 50`` (*all* steps of the window, the literal
    reading) and ``min_exceed = 26`` (*most* of them); the report gives Table 2 for both, and
-   ``make_detector`` uses :data:`DEFAULT_MIN_EXCEED` (see the report for why). The paper dates
+   :class:`DynamicNNDetector` defaults to :data:`DEFAULT_MIN_EXCEED` (see the report for why;
+   the report's "rule of ``make_detector``" is this paper-mode default). The paper dates
    the fault at the start of the window (its t_dt of 2000 for f12 and f22), a look-ahead; a
    causal detector can only signal at the end, so every detection time here includes the
    window;
@@ -52,10 +63,11 @@ WINDOW_STEPS = 50
 MIN_EXCEED_ALL, MIN_EXCEED_MOST = WINDOW_STEPS, WINDOW_STEPS // 2 + 1
 DEFAULT_MIN_EXCEED = MIN_EXCEED_MOST
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
-#: The committed weights, trained on ``DCMotor-Fault-Paper-v1`` (paper mode): the reproduction
-#: report's and the board row's. ``python -m baselines.dynamic_nn.train --variation realistic``
-#: trains a second set on the ranked env's data into ``weights/realistic/`` (not committed yet).
+#: The paper-mode weights, trained on ``DCMotor-Fault-Paper-v1``: the reproduction report's.
 PAPER_WEIGHTS = WEIGHTS_DIR / "paper" / "dynamic_nn.safetensors"
+#: The ranked row's weights and decision rule, trained on ``DCMotor-Fault-v1``'s own data by
+#: ``python -m baselines.dynamic_nn.train --variation realistic`` (:mod:`.ranked`).
+RANKED_WEIGHTS_DIR = WEIGHTS_DIR / "realistic"
 
 #: Per row: (phi1(k-1) (n, 3), z1(k-1) (n, 3), phi2(k-1) (n, 6), u(k) = C_m(k-1) / 10 (n,),
 #: exceedance flags of the last WINDOW_STEPS steps, oldest first (n, WINDOW_STEPS)).
@@ -155,12 +167,95 @@ class DynamicNNDetector(BatchDetector):
         return self.row_state
 
 
-def make_detector(env_id: str, observation_space: Any, action_space: Any) -> DynamicNNDetector:
-    """Leaderboard factory: the dynamic-network detector for ``DCMotor-Fault-v1``, with the
-    paper-mode weights (trained on ``DCMotor-Fault-Paper-v1``, not on the ranked env's data:
-    the board's provenance says so)."""
+class RankedDynamicNNDetector(BatchDetector):
+    """The ranked row's detector (:mod:`baselines.dynamic_nn.ranked`): per step and row the
+    residual of the warm-started multi-input network (:mod:`baselines.dynamic_nn.ranked_net`),
+    its class log-scores (density shaping and the isolation MLP,
+    :func:`baselines.dynamic_nn.ranked.log_scores`) and the shared decision layer
+    (:mod:`baselines.common.decision`) with the committed rule (``decision.json``). Causal,
+    numpy only."""
+
+    n_signals = N_SIGNALS
+
+    def __init__(self, folder: str | Path = RANKED_WEIGHTS_DIR) -> None:
+        import json
+
+        from baselines.common.decision import DecisionLayer, DecisionRule
+        from baselines.dynamic_nn import ranked
+        from baselines.dynamic_nn import ranked_net as rnet
+
+        folder = Path(folder)
+        path, rule_path = folder / ranked.WEIGHTS_FILE, folder / ranked.DECISION_FILE
+        for f in (path, rule_path):
+            if not f.is_file():
+                raise FileNotFoundError(f"{f} is missing: python -m baselines.dynamic_nn.train "
+                                        "--variation realistic writes it")
+        tensors = load_file(str(path))
+        if not np.array_equal(tensors["model.input_scales"], rnet.INPUT_SCALES):
+            raise ValueError(f"{path} was trained with input scales "
+                             f"{tensors['model.input_scales']}, the code uses "
+                             f"{rnet.INPUT_SCALES}")
+        self._ranked, self._rnet = ranked, rnet
+        self.net = rnet.WarmStepNet(tensors["model.params"])
+        w, b, alpha = tensors["density.w_b_alpha"]
+        self.shaper = DensityShaper(float(w), float(b), float(alpha))
+        self.classifier_params = tensors["classifier.params"]
+        self.classifier_scale = float(tensors["classifier.input_scale"][0])
+        self.rule = DecisionRule.from_dict(json.loads(rule_path.read_text())["rule"])
+        self.decision = DecisionLayer(self.rule, ranked.N_CLASSES)
+        #: Residuals (V) of the last ``predict`` call, ``(n,)``.
+        self.last_residuals: NDArray[np.float64] | None = None
+
+    def log_scores(self, residuals: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Class log-scores ``(..., 13)`` of residuals (V)."""
+        return self._ranked.log_scores(self.shaper, self.classifier_params,
+                                       self.classifier_scale, residuals)
+
+    def episode_actions(self, samples: NDArray[np.floating]) -> NDArray[np.int64]:
+        """Decisions ``(n, T)`` of whole episodes ``(n, T, 5)`` (the training's offline path;
+        equal to stepping :meth:`predict`)."""
+        from baselines.common.decision import decide
+
+        r = self.net.residuals(np.asarray(samples, dtype=np.float64))
+        return decide(self.log_scores(r), self.rule)
+
+    def start_batch(self, n_rows: int) -> None:
+        self.state = self.net.equilibrium(np.zeros((n_rows, self._rnet.N_INPUTS)))
+        self.u = np.zeros((n_rows, self._rnet.N_INPUTS))
+        self.first = np.ones(n_rows, dtype=bool)
+
+    def reset_rows(self, rows: NDArray[np.intp]) -> None:
+        """An episode start: the row's network is warm-started at its first sample."""
+        assert self.n_rows is not None
+        self.first[rows] = True
+        self.decision.reset(rows, self.n_rows)
+
+    def update(self, samples: NDArray[np.float64]) -> NDArray[np.int64]:
+        rnet = self._rnet
+        x = samples[:, list(rnet.INPUT_COLUMNS)] / rnet.INPUT_SCALES
+        if self.first.any():
+            rows = np.flatnonzero(self.first)
+            eq = self.net.equilibrium(x[rows])
+            for s, e in zip(self.state, eq, strict=True):
+                s[rows] = e
+            self.u[rows] = x[rows]
+            self.first[rows] = False
+        y, self.state = self.net.step(self.state, self.u)
+        r = samples[:, rnet.TACHOMETER] - y * rnet.OUTPUT_SCALE_V
+        self.u = x
+        self.last_residuals = r
+        return self.decision.step(self.log_scores(r))
+
+
+def make_detector(env_id: str, observation_space: Any, action_space: Any
+                  ) -> RankedDynamicNNDetector:
+    """Leaderboard factory: the ranked row's detector for ``DCMotor-Fault-v1``, trained on the
+    ranked env's own data (``weights/realistic/``, :mod:`baselines.dynamic_nn.ranked`), with
+    the calibrated decision rule of ``weights/realistic/decision.json``. The paper-mode
+    detector (:class:`DynamicNNDetector`, the paper's window rule) is the reproduction
+    report's."""
     check_factory_arguments(
         "dynamic-network baseline (patan2007)", env_id, ENV_ID, observation_space, N_SIGNALS,
-        action_space, max(PAPER_CLASSES),
+        action_space, 12,
     )  # fmt: skip
-    return DynamicNNDetector(min_exceed=DEFAULT_MIN_EXCEED)
+    return RankedDynamicNNDetector()

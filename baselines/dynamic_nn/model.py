@@ -28,10 +28,14 @@ random search), :func:`simulate_torch` (autograd, for training by gradient throu
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numba
 import numpy as np
-import torch
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:  # torch is imported where it is used: the detectors run numpy only
+    import torch
 
 V1, V2 = 3, 6
 #: Fixed signal scales: the network sees C_m / 10 V and predicts T / 10 V.
@@ -132,6 +136,8 @@ def simulate(params: NDArray[np.float64], u: NDArray[np.float64]) -> NDArray[np.
 def simulate_torch(params: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
     """The same network in torch (autograd through time): outputs ``(n_seq, T)`` for inputs
     ``(n_seq, T)``, from rest."""
+    import torch
+
     p = split(params)
     n_seq, n_steps = u.shape
     phi1_prev = torch.zeros(n_seq, V1, dtype=params.dtype)

@@ -3,14 +3,17 @@
     python -m baselines.dynamic_nn.train --seed 0                          # weights/paper/
     python -m baselines.dynamic_nn.train --seed 0 --variation realistic    # weights/realistic/
 
-reproduce ``dynamic_nn.safetensors`` and ``training.json`` of ``baselines/dynamic_nn/weights/
-paper/`` and ``weights/realistic/`` bit for bit (fixed data seeds from
-:mod:`baselines.dynamic_nn.data`, one numpy generator and one single-threaded torch generator
-from ``--seed``); ``training_run.json`` beside them records the command and the wall time of
-each step (not bit for bit: timings vary). ``paper`` trains on ``DCMotor-Fault-Paper-v1`` (the
-reproduction report's weights), ``realistic`` on the ranked ``DCMotor-Fault-v1`` (the board
-row's: the paper's method applied to the benchmark as a user would; see
-:mod:`baselines.dynamic_nn.data`).
+``paper`` (this module) trains on ``DCMotor-Fault-Paper-v1`` and reproduces
+``dynamic_nn.safetensors`` and ``training.json`` of ``baselines/dynamic_nn/weights/paper/`` bit
+for bit (fixed data seeds from :mod:`baselines.dynamic_nn.data`, one numpy generator and one
+single-threaded torch generator from ``--seed``): the reproduction report's weights.
+``realistic`` hands over to :mod:`baselines.dynamic_nn.ranked` (its options, see ``--help``
+there): the board row's weights and decision rule, the paper's method applied to the ranked
+``DCMotor-Fault-v1`` as a user would (its own variation, the load and reference as inputs, the
+warm start, the ranked dataset, the shared decision layer). ``training_run.json`` beside the
+weights records the command and the wall time of each step (not bit for bit: timings vary).
+
+Paper mode, steps (patan2007 §6):
 
 Steps (patan2007 §6):
 
@@ -21,8 +24,8 @@ Steps (patan2007 §6):
    * ``open_loop`` (the paper's): 1000 samples of the eq. (27) open-loop run;
    * ``open_closed`` (ours): the same 1000 samples plus the first 1000 samples (start-up and
      steady state) of a fault-free closed-loop run. The open-loop input spans +-8.4 V while the
-     closed loop at 2000 rpm holds C_m in a narrow band near zero, after a start-up the
-     open-loop run does not contain (the report prints the measured mean and std of C_m):
+     closed loop at 2000 rpm holds C_m in a narrow band (the report prints its measured mean
+     and std), after a start-up the open-loop run does not contain:
      a model of the open-loop data alone has seen that regime only in passing, which the
      paper's Fig. 6 does not show for its rig.
 
@@ -38,11 +41,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import torch
 from safetensors.numpy import save_file
@@ -143,9 +146,12 @@ def train_bptt(params0: np.ndarray, u: np.ndarray, y: np.ndarray, epochs: int, l
 def train(args: Args) -> tuple[dict[str, np.ndarray], dict, dict[str, float]]:
     """Run all training steps; returns (tensors, training record, wall times of the steps in
     seconds)."""
+    variation = data.check_variation(args.variation)
+    if variation != "paper":
+        raise ValueError("train() is paper mode; realistic mode is baselines.dynamic_nn.ranked "
+                         "(python -m baselines.dynamic_nn.train --variation realistic)")
     generator = deterministic_torch(args.seed)
     rng = np.random.default_rng(args.seed)
-    variation = data.check_variation(args.variation)
     timings: dict[str, float] = {}
     clock = time.perf_counter()
 
@@ -223,10 +229,7 @@ def train(args: Args) -> tuple[dict[str, np.ndarray], dict, dict[str, float]]:
                          "per_step_exceedance": float(np.mean(shaper.exceeds(fault_free)))}
 
     scenarios: list = ["nominal", *data.PAPER_SCENARIO_NAMES]
-    if variation == "realistic":
-        catalogue = gym.make(data.ENV_IDS[variation]).unwrapped.catalogue
-        scenarios = ["nominal", *data.realistic_class_scenarios(catalogue, rng)]
-    record["classifier_scenarios"] = [s if isinstance(s, str) else s.name for s in scenarios]
+    record["classifier_scenarios"] = list(scenarios)
     runs = data.simulate(scenarios, [data.CLASSIFIER_SEED + i for i in range(len(scenarios))],
                          variation=variation)
     lap("simulate_s")
@@ -293,6 +296,14 @@ def train_and_save(args: Args) -> tuple[dict[str, np.ndarray], dict]:
 
 
 def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--variation", default="paper")
+    known, rest = pre.parse_known_args(argv)
+    if data.check_variation(known.variation) == "realistic":
+        from baselines.dynamic_nn import ranked
+
+        raise SystemExit(ranked.main(rest))
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     for name, value in asdict(Args()).items():
         parser.add_argument(f"--{name.replace('_', '-')}", type=type(value), default=value)

@@ -66,9 +66,12 @@ STEADY_FROM = 200
 #: Fault classes of the env (1..12) and the classes the classifier codes (0..12).
 N_CLASSES = 13
 FAULT_CLASSES = tuple(range(1, N_CLASSES))
-#: The decision layer's tuning grid on dev.
+#: The decision layer's tuning grid on dev. :func:`~baselines.common.decision.tune` keeps the
+#: first of equally scoring candidates, so the margins go from the largest down: of rules that
+#: tie on dev the one alarming least on the calibration episodes is kept (a tie is common here:
+#: the residual's onset steps are far above every threshold tried).
 PERSISTENCES = (1, 2, 3, 5, 10, 30)
-MARGINS = (0.0, 1.0, 2.0, 4.0)
+MARGINS = (4.0, 2.0, 1.0, 0.0)
 #: Bit probabilities are clipped to [EPS, 1 - EPS] before their logarithm.
 EPS = 1e-6
 

@@ -34,6 +34,7 @@ start, scoring, the store writes).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import statistics
@@ -130,10 +131,10 @@ print(probe, paths)
 def chunk(spec: str, env_id: str, steps: int, tier: str | None = None) -> dict[str, float]:
     """One chunk of ``CHUNK_EPISODES`` dev episodes, ``steps`` steps: its timing."""
     prepared = prepare(spec, env_id, EvalOptions(progress=False, tier=tier))
-    result = run_chunk(dict(prepared.tasks[0], episode_steps=steps))
-    if result["error"] is not None:
-        raise RuntimeError(f"{spec} on {env_id}: {result['error']}")
-    return result["timing"]
+    result = run_chunk(dataclasses.replace(prepared.tasks[0], episode_steps=steps))
+    if result.error is not None:
+        raise RuntimeError(f"{spec} on {env_id}: {result.error}")
+    return dataclasses.asdict(result.timing)
 
 
 def protocol_round_trip(full: bool, obs_dim: int, steps: int = STEPS) -> float:
@@ -190,16 +191,17 @@ def store_write(episodes: int = OFFICIAL_EPISODES["test"]) -> float:
 
 def scoring(env_id: str) -> float:
     """Seconds the driver spends on one official test run once its chunks are back
-    (:func:`leaderboard.evaluate.finish_run`: records, metrics, aggregates)."""
+    (:func:`leaderboard.results.finish_run`: records, metrics, aggregates)."""
     import numpy as np
 
-    from leaderboard.evaluate import finish_run
+    from leaderboard.records import ChunkResult, ChunkTiming
+    from leaderboard.results import finish_run
 
     prepared = prepare(NEVER, env_id, EvalOptions(split="test", public_test=True,
                                                   progress=False))
-    timing = {"detector_s": 0.0, "simulation_s": 0.0, "load_s": 0.0, "steps": STEPS}
-    results = [{"actions": np.zeros((len(task["episodes"]), STEPS), dtype=np.int16),
-                "error": None, "stderr": "", "timing": timing} for task in prepared.tasks]
+    timing = ChunkTiming(steps=STEPS)
+    results = [ChunkResult(actions=np.zeros((len(task.episodes), STEPS), dtype=np.int16),
+                           error=None, timing=timing) for task in prepared.tasks]
     start = time.perf_counter()
     finish_run(prepared, "timing", results, wall_s=0.0, jobs=1)
     return time.perf_counter() - start

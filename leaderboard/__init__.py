@@ -1,7 +1,8 @@
 """fdi-gym leaderboard: score any detector on held-out episodes, safely, and publish the board.
 
 ``python -m leaderboard evaluate|submit|references|ceiling|show`` (see
-``leaderboard/README.md``). The programmatic entry point is :func:`leaderboard.evaluate.evaluate`.
+``leaderboard/README.md``). The programmatic entry point is :func:`leaderboard.evaluate.evaluate`
+(defined in :mod:`leaderboard.engine`).
 """
 
 from __future__ import annotations
@@ -10,10 +11,14 @@ __all__ = ["EvalOptions", "Limits", "evaluate"]
 
 
 def __getattr__(name: str):  # lazy: the detector process imports leaderboard.child only
-    if name in ("EvalOptions", "evaluate"):
-        from leaderboard import evaluate as module
+    if name == "EvalOptions":
+        from leaderboard.records import EvalOptions
 
-        return getattr(module, name)
+        return EvalOptions
+    if name == "evaluate":
+        from leaderboard.engine import evaluate
+
+        return evaluate
     if name == "Limits":
         from leaderboard.sandbox import Limits
 

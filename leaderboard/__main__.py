@@ -40,22 +40,16 @@ from leaderboard.board import (  # noqa: E402
     render_summary,
     replace_summary,
 )
+from leaderboard.chunk import official_env_ids  # noqa: E402
 from leaderboard.engine import BACKENDS, EngineError, execute, opened  # noqa: E402
-from leaderboard.evaluate import (  # noqa: E402
-    EvalOptions,
-    PreparedRun,
-    default_name,
-    official_env_ids,
-    prepare,
-    record_keys,
-    resolve_submission,
-    summary,
-)
+from leaderboard.prepare import prepare, resolve_submission  # noqa: E402
+from leaderboard.records import EvalOptions, PreparedRun  # noqa: E402
 from leaderboard.references import (  # noqa: E402
     privileged_reference,
     provenance_markdown,
     references_for,
 )
+from leaderboard.results import default_name, record_keys, summary  # noqa: E402
 from leaderboard.sandbox import TIERS, Limits  # noqa: E402
 from leaderboard.specs import SpecError  # noqa: E402
 from leaderboard.store import Recorded, Store, default_store_path  # noqa: E402

@@ -43,7 +43,7 @@ from fdi_gym.metrics.uncertainty import (
     stratified_resamples,
 )
 from fdi_gym.viz.per_class import worst_episodes
-from leaderboard.evaluate import PRIVILEGED_TIER, SCORING_VERSION
+from leaderboard.records import PRIVILEGED_TIER, SCORING_VERSION
 from leaderboard.untrusted import markdown_cell, markdown_text, one_line
 
 #: Metrics shown with an interval, in column order (the ranking score first).

@@ -1,4 +1,4 @@
-"""The detector process (started by the evaluator only, see ``evaluate.child_command``).
+"""The detector process (started by the evaluator only, see ``leaderboard.chunk.child_command``).
 
 It reads the init message, locks itself down (:func:`leaderboard.sandbox.lockdown`), applies the
 resource limits, builds the detector, and then answers one ``predict`` per step. Everything the

@@ -1,7 +1,7 @@
 """Where the chunks run: one schedule for a whole command, on local processes or on Ray.
 
 A command (``evaluate``, ``submit``, ``references``, ``ceiling``) first prepares every run it
-makes (:func:`leaderboard.evaluate.prepare`: specs resolved, splits planned, episodes cut into
+makes (:func:`leaderboard.prepare.prepare`: specs resolved, splits planned, episodes cut into
 chunk tasks), then :func:`execute` hands the chunks of *all* its runs to one backend at once,
 largest first (the local backend then starts them longest-measured first:
 :class:`MeasuredOrder`), and yields each run, scored, in the order of the requests as soon as
@@ -17,7 +17,7 @@ Backends (:data:`BACKENDS`):
     it had not returned are rerun on a fresh pool, at most :data:`RETRIES` times.
 ``ray``
     Each chunk is a Ray task (``num_cpus=1``) that runs the same chunk runner
-    (:func:`leaderboard.evaluate.run_chunk`), which starts the same sandboxed detector process
+    (:func:`leaderboard.chunk.run_task`), which starts the same sandboxed detector process
     on its worker (``--ray-address``, default ``$RAY_ADDRESS`` or a local instance). A task
     whose worker is lost is retried by Ray, at most :data:`RETRIES` times.
 
@@ -29,6 +29,9 @@ scored, and nothing of them reaches the store. Results do not depend on the back
 number of workers or the schedule: a chunk computes the same actions wherever it runs, and
 they are put back in episode order (the JSON records and aggregates are byte-identical across
 backends, tested).
+
+:func:`evaluate` is the programmatic entry point for one run (also
+``leaderboard.evaluate.evaluate``): prepare, execute, the run record.
 """
 
 from __future__ import annotations
@@ -40,18 +43,25 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, replace
 from typing import Any
 
-from leaderboard.evaluate import (
+from leaderboard.chunk import Report, run_task
+from leaderboard.prepare import prepare, resolve_submission
+from leaderboard.records import (
     PRIVILEGED_TIER,
+    ChunkResult,
+    ChunkTask,
+    EvalOptions,
     EvaluationError,
     PreparedRun,
-    _run_one,
-    finish_run,
+    RunRecord,
 )
+from leaderboard.results import finish_run
 from leaderboard.sandbox import strongest_tier
+from leaderboard.specs import SubmissionSpec
+from leaderboard.untrusted import check_name
 
 BACKENDS = ("local", "ray")
 #: Times a chunk is rerun after its worker was lost (not after the detector failed: that is
@@ -70,14 +80,13 @@ class Scheduled:
 
     run: int
     chunk: int
-    task: dict[str, Any]
+    task: ChunkTask
 
 
 # -- the order in which a pool starts its chunks ---------------------------------------------
-def cost_group(task: dict[str, Any]) -> tuple[Any, ...]:
+def cost_group(task: ChunkTask) -> tuple[Any, ...]:
     """Chunks expected to cost about the same: one env, one submission, one batch shape."""
-    return (task["env_id"], task["submission_sha256"], len(task["episodes"]),
-            task["episode_steps"])
+    return (task.env_id, task.submission_sha256, len(task.episodes), task.episode_steps)
 
 
 class MeasuredOrder:
@@ -128,10 +137,10 @@ def _init_worker(queue: Any) -> None:
     _REPORT_QUEUE = queue
 
 
-def _local_chunk(task: dict[str, Any]) -> dict[str, Any]:
+def _local_chunk(task: ChunkTask) -> ChunkResult:
     """A chunk in a local worker process; progress goes through the pool's queue."""
     queue = _REPORT_QUEUE
-    return _run_one(task, queue.put if queue is not None else None)
+    return run_task(task, queue.put if queue is not None else None)
 
 
 class LocalBackend:
@@ -149,7 +158,7 @@ class LocalBackend:
         self._queue: Any = None
         self._pumper: threading.Thread | None = None
         self._stop = threading.Event()
-        self._report: Callable[[int], None] | None = None
+        self._report: Report = None
 
     def workers(self, n_tasks: int) -> int:
         return max(1, min(self.jobs, n_tasks))
@@ -174,15 +183,15 @@ class LocalBackend:
             if self._report is not None:
                 self._report(steps)
 
-    def run(self, tasks: Sequence[dict[str, Any]], report: Callable[[int], None] | None
-            ) -> Iterator[tuple[int, dict[str, Any]]]:
+    def run(self, tasks: Sequence[ChunkTask], report: Report
+            ) -> Iterator[tuple[int, ChunkResult]]:
         """Yield ``(index, result)`` for every task, in completion order. At most one task per
         worker is handed out at a time, the next one chosen by :class:`MeasuredOrder`."""
         self._report = report
         workers = self.workers(len(tasks))
         if workers == 1:
             for index, task in enumerate(tasks):
-                yield index, _run_one(task, report)
+                yield index, run_task(task, report)
             return
         order = MeasuredOrder([cost_group(task) for task in tasks])
         pending = set(range(len(tasks)))
@@ -233,36 +242,31 @@ class LocalBackend:
 _WORKER_TIER: dict[str, tuple[str, str]] = {}
 
 
-def worker_task(task: dict[str, Any]) -> dict[str, Any]:
+def worker_task(task: ChunkTask) -> ChunkTask:
     """A chunk task as a worker of another machine must see it: the isolation tier chosen
-    here (``task["tier"] is None``: the strongest this machine offers, probed once per
+    here (``task.tier is None``: the strongest this machine offers, probed once per
     process), and a module spec found in this machine's installation, with the same bytes
     as the driver hashed (else :class:`EngineError`)."""
-    task = dict(task)
-    if task["tier"] is None:
+    if task.tier is None:
         if "tier" not in _WORKER_TIER:
             _WORKER_TIER["tier"] = strongest_tier()
-        task["tier"], task["tier_note"] = _WORKER_TIER["tier"]
-    if task["kind"] == "module" and task["tier"] != PRIVILEGED_TIER:
-        from leaderboard.evaluate import resolve_submission
-
-        local = resolve_submission(task["spec_text"], None)
-        if local.sha256 != task["submission_sha256"]:
+        task = replace(task, tier=_WORKER_TIER["tier"][0])
+    if task.kind == "module" and task.tier != PRIVILEGED_TIER:
+        local = resolve_submission(task.spec_text, None)
+        if local.sha256 != task.submission_sha256:
             raise EngineError(
-                f"this worker's copy of {task['spec_text']} ({local.source}, sha256 "
+                f"this worker's copy of {task.spec_text} ({local.source}, sha256 "
                 f"{local.sha256[:12]}...) differs from the driver's (sha256 "
-                f"{task['submission_sha256'][:12]}...): install the same code on every worker")
-        task["source"] = local.source
+                f"{task.submission_sha256[:12]}...): install the same code on every worker")
+        task = replace(task, source=local.source)
     return task
 
 
-def ray_chunk(task: dict[str, Any], blob: bytes) -> dict[str, Any]:
+def ray_chunk(task: ChunkTask, blob: bytes) -> ChunkResult:
     """The body of a Ray chunk task (on a worker): :func:`worker_task`, then the chunk
     runner. The result says which tier the chunk ran in."""
-    task = worker_task(dict(task, blob=blob))
-    result = _run_one(task)
-    result["tier"] = task["tier"]
-    return result
+    task = worker_task(replace(task, blob=blob))
+    return replace(run_task(task), tier=task.tier)
 
 
 class RayBackend:
@@ -283,16 +287,16 @@ class RayBackend:
         cpus = int(self.ray.cluster_resources().get("CPU", 1))
         return max(1, min(cpus, n_tasks))
 
-    def run(self, tasks: Sequence[dict[str, Any]], report: Callable[[int], None] | None
-            ) -> Iterator[tuple[int, dict[str, Any]]]:
+    def run(self, tasks: Sequence[ChunkTask], report: Report
+            ) -> Iterator[tuple[int, ChunkResult]]:
         ray = self.ray
         blobs: dict[int, Any] = {}
         refs = {}
         for index, task in enumerate(tasks):
-            blob = task["blob"]
+            blob = task.blob
             if id(blob) not in blobs:  # one copy in the object store per submission
                 blobs[id(blob)] = ray.put(blob)
-            refs[self._remote.remote(dict(task, blob=None), blobs[id(blob)])] = index
+            refs[self._remote.remote(replace(task, blob=b""), blobs[id(blob)])] = index
         waiting = list(refs)
         while waiting:
             done, waiting = ray.wait(waiting, num_returns=1)
@@ -315,7 +319,7 @@ class RayBackend:
                     f"{RETRIES + 1} times ({type(exc).__name__}: {first}); its run is not "
                     "recorded") from None
             if report is not None:
-                report(tasks[index]["episode_steps"] * len(tasks[index]["episodes"]))
+                report(tasks[index].episode_steps * len(tasks[index].episodes))
             yield index, result
 
     def close(self) -> None:
@@ -342,7 +346,7 @@ def schedule(prepared: Sequence[PreparedRun]) -> list[Scheduled]:
     first)."""
     chunks = [Scheduled(run, chunk, task) for run, p in enumerate(prepared)
               for chunk, task in enumerate(p.tasks)]
-    return sorted(chunks, key=lambda c: -len(c.task["episodes"]))
+    return sorted(chunks, key=lambda c: -len(c.task.episodes))
 
 
 def _progress_bar(total: int, label: str) -> Any:
@@ -356,19 +360,18 @@ def _progress_bar(total: int, label: str) -> Any:
 
 
 def execute(prepared: Sequence[PreparedRun], names: Sequence[str | None], backend: Backend,
-            progress: bool = False) -> Iterator[dict[str, Any]]:
+            progress: bool = False) -> Iterator[RunRecord]:
     """Run every chunk of ``prepared`` on ``backend`` in one schedule; yield each run record
-    (:func:`leaderboard.evaluate.finish_run`, named ``names[i]``) in request order, as soon
+    (:func:`leaderboard.results.finish_run`, named ``names[i]``) in request order, as soon
     as it and every earlier run are done."""
-    chunks = schedule(prepared)
-    for p in prepared:
-        if backend.name == "ray" and p.tier != PRIVILEGED_TIER and p.tier_requested is None:
-            for task in p.tasks:
-                task["tier"] = None  # each worker chooses (worker_task)
+    chunks = [replace(c, task=replace(c.task, tier=None))  # each worker chooses (worker_task)
+              if backend.name == "ray" and prepared[c.run].tier != PRIVILEGED_TIER
+              and prepared[c.run].tier_requested is None else c
+              for c in schedule(prepared)]
     results: list[list[Any]] = [[None] * len(p.tasks) for p in prepared]
     left = [len(p.tasks) for p in prepared]
     finished_at = [0.0] * len(prepared)
-    total = sum(len(c.task["episodes"]) * c.task["episode_steps"] for c in chunks)
+    total = sum(len(c.task.episodes) * c.task.episode_steps for c in chunks)
     label = (f"{names[0] or prepared[0].submission.text} on {prepared[0].env_id}/"
              f"{prepared[0].plan.split}" if len(prepared) == 1 else
              f"{len(prepared)} runs, {len(chunks)} chunks") if prepared else ""
@@ -406,5 +409,24 @@ def opened(name: str = "local", jobs: int | None = None,
         backend.close()
 
 
-__all__ = ["BACKENDS", "RETRIES", "EngineError", "LocalBackend", "RayBackend",
+def evaluate(spec: str | SubmissionSpec, env_id: str, options: EvalOptions | None = None,
+             name: str | None = None, backend: Backend | None = None) -> RunRecord:
+    """Evaluate ``spec`` on ``env_id``; returns the run record (JSON-serialisable).
+
+    A failing detector gives ``status == "failed"`` and a ``message``; the metrics are then
+    absent. Bad requests (unknown env, bad spec, test split without secret) raise.
+    ``backend``: a backend to run the chunks on (None: local processes, ``options.jobs`` of
+    them, for this run alone).
+    """
+    options = options or EvalOptions()
+    if name is not None:
+        check_name(name)
+    prepared = prepare(spec, env_id, options)
+    if backend is not None:
+        return next(execute([prepared], [name], backend, options.progress))
+    with opened("local", options.jobs) as local:
+        return next(execute([prepared], [name], local, options.progress))
+
+
+__all__ = ["BACKENDS", "RETRIES", "EngineError", "LocalBackend", "RayBackend", "evaluate",
            "execute", "make_backend", "opened", "schedule"]

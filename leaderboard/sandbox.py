@@ -127,7 +127,7 @@ class Limits:
 
     Attributes:
         step_timeout_s: wall time for one ``predict`` call, per
-            ``leaderboard.evaluate.LIMIT_EPISODES`` episodes of the batch.
+            ``leaderboard.chunk.LIMIT_EPISODES`` episodes of the batch.
         load_timeout_s: wall time to start the process and build the detector.
         run_timeout_s: total wall time the detector may spend in ``predict`` over the run,
             per ``LIMIT_EPISODES`` episodes of the batch.
@@ -187,7 +187,7 @@ def detector_uid(tier: str, unshare_pid: int) -> int | None:
 def harness_command(code: str) -> list[str]:
     """The detector interpreter running ``code``: isolated mode (no PYTHONPATH, no working
     directory on sys.path), importing this very copy of the repository first. The detector
-    process (:func:`leaderboard.evaluate.child_command`) and the probes here run in it."""
+    process (:func:`leaderboard.chunk.child_command`) and the probes here run in it."""
     return [sys.executable, "-I", "-c",
             f"import sys; sys.path.insert(0, {str(REPO_ROOT)!r}); {code}"]
 

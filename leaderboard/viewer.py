@@ -6,7 +6,7 @@
     python -m leaderboard view --run 17 [--store PATH] --out per-class.png   # a stored run
 
 Why the command is the leaderboard's. A detector spec is untrusted here too, so its decisions
-come from the evaluator's own path: :func:`leaderboard.evaluate.prepare` resolves the spec,
+come from the evaluator's own path: :func:`leaderboard.prepare.prepare` resolves the spec,
 the isolation tier and what to hide, and the chunk runner drives the sandboxed detector
 process over the chosen episodes exactly as in a run. ``fdi_gym`` may not import the
 leaderboard (the data path runs one way, docs/architecture.md), so :mod:`fdi_gym.viz` holds
@@ -50,15 +50,11 @@ from fdi_gym.faults.catalogue import Scenario
 from fdi_gym.metrics import RANKING_METRIC
 from fdi_gym.viz import Episode, episode_html, episode_png, per_class_png, simulate
 from fdi_gym.viz.per_class import worst_episodes
-from leaderboard.evaluate import (
-    PRIVILEGED_TIER,
-    EvalOptions,
-    PreparedRun,
-    _run_one,
-    failure_message,
-    prepare,
-)
+from leaderboard.chunk import run_task
+from leaderboard.prepare import prepare
+from leaderboard.records import PRIVILEGED_TIER, EvalOptions, PreparedRun
 from leaderboard.references import privileged_reference, reference_source, references_for
+from leaderboard.results import failure_message
 from leaderboard.untrusted import one_line
 
 
@@ -72,11 +68,11 @@ def decisions_on(prepared: PreparedRun, episodes: Sequence[tuple[int, int, Scena
     (``(index, seed, scenario)``, one batch, in that order), through the evaluator's chunk
     runner: the sandboxed detector process (in process only for a reference that
     ``leaderboard/references.py`` marks privileged: :func:`trusted_privilege`)."""
-    task = dict(prepared.tasks[0], episodes=[tuple(e) for e in episodes])
-    result = _run_one(task)
-    if result["error"] is not None:  # the evaluator's own message: sanitised, stderr tail
+    task = dataclasses.replace(prepared.tasks[0], episodes=[tuple(e) for e in episodes])
+    result = run_task(task)
+    if result.error is not None:  # the evaluator's own message: sanitised, stderr tail
         raise ViewerError(failure_message("the detector failed", result))
-    return np.asarray(result["actions"], dtype=np.int64)
+    return np.asarray(result.actions, dtype=np.int64)
 
 
 def _episode(prepared: PreparedRun, index: int | None, seed: int | None, scenario: Scenario,
@@ -161,7 +157,7 @@ def claims_privilege(run: Mapping[str, Any]) -> bool:
 
 def trusted_privilege(run: Mapping[str, Any]) -> bool:
     """Whether the viewer runs ``run``'s detector again as a privileged reference: in this
-    process, unsandboxed, given the true plant (:func:`leaderboard.evaluate.
+    process, unsandboxed, given the true plant (:func:`leaderboard.chunk.
     run_privileged_chunk`).
 
     Only when the run says it was privileged AND ``leaderboard/references.py`` registers its

@@ -31,12 +31,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 evaluate = importlib.import_module("leaderboard.evaluate")  # the module, not the function
+from leaderboard.chunk import run_task  # noqa: E402
 from leaderboard.references import REFERENCES, Reference  # noqa: E402
-
-try:  # the chunk runner's public name once the leaderboard is split (issue 24, step 1)
-    from leaderboard.chunk import run_task  # type: ignore[import-not-found]
-except ImportError:
-    run_task = evaluate._run_one
 
 SB3_ROWS = ("sb3-dqn", "sb3-ppo")
 
@@ -49,9 +45,9 @@ def evaluator_actions(ref: Reference, env_id: str, episodes: int, steps: int | N
     parts = []
     for task in prepared.tasks:
         result = run_task(task)
-        if result["error"]:
-            raise RuntimeError(f"{ref.name} on {env_id}: {result['error']}")
-        parts.append(result["actions"])
+        if result.error:
+            raise RuntimeError(f"{ref.name} on {env_id}: {result.error}")
+        parts.append(result.actions)
     return np.concatenate(parts)
 
 
@@ -63,7 +59,7 @@ def observations(ref: Reference, env_id: str, episodes: int, steps: int | None) 
     options = evaluate.EvalOptions(split="dev", n_episodes=episodes, episode_steps=steps,
                                    jobs=1, progress=False)
     prepared = evaluate.prepare(ref.spec, env_id, options)
-    rows = [tuple(e) for task in prepared.tasks for e in task["episodes"]]
+    rows = [tuple(e) for task in prepared.tasks for e in task.episodes]
     env = prepared.env
     sim = BatchSimulation(env.plant_spec, len(rows), env.plant, env.catalogue)
     evaluate.start_episodes(sim, rows)

@@ -8,6 +8,7 @@ they need the ``distributed`` extra (CI installs it)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import pickle
@@ -144,7 +145,7 @@ def test_one_schedule_for_many_runs_equals_each_run_alone():
 def test_largest_chunks_first_then_request_order():
     small = prepare(CUSUM, "DCMotor-Fault-v1", _options(n_episodes=3, chunk_episodes=3))
     large = prepare(CUSUM, "DCMotor-Fault-v1", _options(n_episodes=8, chunk_episodes=4))
-    order = [(c.run, c.chunk, len(c.task["episodes"])) for c in schedule([small, large])]
+    order = [(c.run, c.chunk, len(c.task.episodes)) for c in schedule([small, large])]
     assert order == [(1, 0, 4), (1, 1, 4), (0, 0, 3)]
 
 
@@ -189,14 +190,16 @@ def test_a_chunk_task_never_carries_the_secret(monkeypatch: pytest.MonkeyPatch):
     assert not prepared.plan.public
     assert len(prepared.tasks) == official_episodes("DCMotor-Fault-v1", "test") // CHUNK_EPISODES
     for task in prepared.tasks:
-        for payload in (pickle.dumps(task), pickle.dumps(dict(task, blob=None)),
-                        json.dumps({k: v for k, v in task.items() if k != "episodes"},
+        fields = dataclasses.asdict(task)
+        for payload in (pickle.dumps(task),
+                        pickle.dumps(dataclasses.replace(task, blob=b"")),
+                        json.dumps({k: v for k, v in fields.items() if k != "episodes"},
                                    default=str).encode()):
             for form in (secret.encode(), secret.encode().hex().encode(),
                          secret.encode("utf-16-le")):
                 assert form not in payload
         # What a worker gets: the seeds and scenarios, the submission, the limits.
-        assert {len(e) for e in task["episodes"]} == {3}
+        assert {len(e) for e in task.episodes} == {3}
 
 
 # -- ray ----------------------------------------------------------------------------------------
@@ -271,8 +274,9 @@ def test_a_ray_worker_lost_too_often_fails_the_command_and_records_nothing_of_it
 
 def test_a_ray_worker_refuses_a_module_whose_bytes_differ_from_the_drivers(ray_backend):
     prepared = prepare(CUSUM, "DCMotor-Fault-v1", _options(n_episodes=2))
-    for task in prepared.tasks:
-        task["submission_sha256"] = "0" * 64  # as if the driver had other code
+    # As if the driver had other code:
+    prepared.tasks[:] = [dataclasses.replace(task, submission_sha256="0" * 64)
+                         for task in prepared.tasks]
     with pytest.raises(EngineError, match="differs from the driver's"):
         list(execute([prepared], [None], ray_backend))
 

@@ -90,3 +90,89 @@ def test_baselines_common_re_exports_resolve_and_unknown_names_raise():
     assert callable(common.fit_thresholds)  # a numpy-only one, resolved on first use
     with pytest.raises(AttributeError, match="no attribute 'not_there'"):
         _ = common.not_there
+
+
+# -- the leaderboard: one way through -------------------------------------------------------------
+LEADERBOARD = ROOT.parent / "leaderboard"
+#: The evaluator's layers, lowest first (docs/architecture.md): a module of one layer imports
+#: only from the layers below it. Modules not listed (sandbox, protocol, specs, store, ...) are
+#: helpers; ``store`` and ``board`` import nothing of these layers but ``records``.
+EVALUATOR_LAYERS = {
+    "records": 0, "chunk": 1, "results": 1, "prepare": 2, "engine": 3,
+    "evaluate": 4, "viewer": 4, "__main__": 5,
+}
+
+
+def leaderboard_imports(path: Path) -> list[tuple[str, str | None, int]]:
+    """``(module, name, line)`` of every import of a leaderboard module in ``path``, at any
+    depth (a function's lazy import included): ``name`` is the imported name of a ``from``
+    import (``from leaderboard import protocol`` counts as the module ``leaderboard.protocol``),
+    None for a plain ``import``."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            raise AssertionError(f"{path.name}:{node.lineno}: a relative import")
+        if isinstance(node, ast.ImportFrom) and node.module == "leaderboard":
+            found += [(f"leaderboard.{a.name}", None, node.lineno) for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("leaderboard."):
+            found += [(node.module, a.name, node.lineno) for a in node.names]
+        elif isinstance(node, ast.Import):
+            found += [(a.name, None, node.lineno) for a in node.names
+                      if a.name.startswith("leaderboard.")]
+    return found
+
+
+def leaderboard_graph() -> dict[str, set[str]]:
+    """Module (short name) -> the leaderboard modules it imports."""
+    graph = {}
+    for path in sorted(LEADERBOARD.glob("*.py")):
+        graph[path.stem] = {module.removeprefix("leaderboard.").split(".")[0]
+                            for module, _, _ in leaderboard_imports(path)}
+    return graph
+
+
+def test_no_private_name_is_imported_across_leaderboard_modules():
+    private = [f"{path.name}:{line} imports {name} from {module}"
+               for path in sorted(LEADERBOARD.glob("*.py"))
+               for module, name, line in leaderboard_imports(path)
+               if (name or module.rsplit(".", 1)[-1]).startswith("_")
+               and module.rsplit(".", 1)[-1] != "__main__"]
+    assert private == []
+
+
+def test_the_leaderboard_modules_import_one_another_without_a_circle():
+    graph = leaderboard_graph()
+    circles = []
+
+    def visit(module: str, path: list[str]) -> None:
+        for target in sorted(graph.get(module, ())):
+            if target in path:
+                circles.append(" -> ".join([*path[path.index(target):], target]))
+            elif target in graph:
+                visit(target, [*path, target])
+
+    for module in graph:
+        visit(module, [module])
+    assert circles == []
+
+
+def test_the_evaluator_layers_import_downwards_only():
+    graph = leaderboard_graph()
+    upward = [f"{module} imports {target}" for module, targets in graph.items()
+              for target in targets
+              if module in EVALUATOR_LAYERS and target in EVALUATOR_LAYERS
+              and EVALUATOR_LAYERS[target] >= EVALUATOR_LAYERS[module]]
+    # The helpers below the layers (store, board, references, ...) import at most the records.
+    upward += [f"{module} imports {target}" for module, targets in graph.items()
+               if module not in EVALUATOR_LAYERS and module != "__init__"
+               for target in targets if target in EVALUATOR_LAYERS and target != "records"]
+    assert upward == []
+    assert graph["store"] & set(EVALUATOR_LAYERS) <= {"records"}
+    assert graph["board"] & set(EVALUATOR_LAYERS) <= {"records"}
+
+
+def test_the_layering_checks_see_a_circle_and_a_private_import(tmp_path: Path):
+    """The checks above parse imports: a lazy import inside a function counts."""
+    path = tmp_path / "engine.py"
+    path.write_text("def f():\n    from leaderboard.evaluate import _run_one\n")
+    assert leaderboard_imports(path) == [("leaderboard.evaluate", "_run_one", 2)]

@@ -234,7 +234,7 @@ def test_the_native_vector_env_gives_the_evaluators_observations(env_id: str) ->
     prepared = prepare("baselines.reference.trivial:never_alarm", env_id,
                        _options(n_episodes=5, episode_steps=steps))
     (task,) = prepared.tasks
-    episodes = [tuple(e) for e in task["episodes"]]
+    episodes = [tuple(e) for e in task.episodes]
     sim = BatchSimulation(env.plant_spec, len(episodes), env.plant, env.catalogue)
     start_episodes(sim, episodes)
     vector_env = FaultDetectionVectorEnv(type(env), len(episodes), max_episode_steps=steps)
@@ -263,15 +263,15 @@ def test_dev_episodes_replay_in_the_plain_env(tmp_path: Path) -> None:
     prepared = prepare(f"{path}:factory", ENV, _options(n_episodes=3, episode_steps=650))
     (task,) = prepared.tasks
     result = run_chunk(task)
-    assert result["error"] is None
+    assert result.error is None
     env = gym.make(ENV)
     n = int(env.action_space.n)
-    for row, (_, seed, scenario) in enumerate(task["episodes"]):
+    for row, (_, seed, scenario) in enumerate(task.episodes):
         observation, _ = env.reset(seed=seed, options={"scenario": scenario})
         for step in range(350):
             code = np.floor(observation[0] * 1000.0) + 7 * observation[2:].sum()
-            assert int(code) % n == result["actions"][row, step], (row, step)
-            observation, *_ = env.step(int(result["actions"][row, step]))
+            assert int(code) % n == result.actions[row, step], (row, step)
+            observation, *_ = env.step(int(result.actions[row, step]))
 
 
 def test_test_split_needs_a_secret(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:

@@ -68,8 +68,8 @@ def test_its_decisions_depend_on_the_observations_and_parameters_only() -> None:
             "module": "baselines.reference.oracle", "factory": "oracle"}
     first = run_privileged_chunk(task)
     second = run_privileged_chunk(task)
-    assert first["error"] is None
-    np.testing.assert_array_equal(first["actions"], second["actions"])
+    assert first.error is None
+    np.testing.assert_array_equal(first.actions, second.actions)
     from gymnasium.utils.seeding import np_random
 
     sim = BatchSimulation(env.plant_spec, len(episodes), env.plant, catalogue)
@@ -81,7 +81,7 @@ def test_its_decisions_depend_on_the_observations_and_parameters_only() -> None:
     actions = np.array([detector.predict(sim.tick().astype(np.float32),
                                          episode_start=np.full(len(episodes), k == 0))[0]
                         for k in range(steps)]).T
-    np.testing.assert_array_equal(actions, first["actions"])
+    np.testing.assert_array_equal(actions, first.actions)
     assert (actions[[0, 5]] == 0).all()  # fault-free rows stay quiet
 
 

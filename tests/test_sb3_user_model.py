@@ -83,16 +83,16 @@ def test_the_sandboxed_detector_decides_what_sb3_decides_on_the_envs_window(
         limits=Limits(step_timeout_s=10, load_timeout_s=120)))
     (task,) = prepared.tasks
     result = run_chunk(task)
-    assert result["error"] is None, result
+    assert result.error is None, result
     model = sb3.PPO.load(trained, device="cpu")
     env = gym.make(ENV, history=HISTORY)
-    expected = np.zeros_like(result["actions"])
-    for row, (_, seed, scenario) in enumerate(task["episodes"]):
+    expected = np.zeros_like(result.actions)
+    for row, (_, seed, scenario) in enumerate(task.episodes):
         observation, _ = env.reset(seed=seed, options={"scenario": scenario})
         for step in range(steps):
             expected[row, step] = model.predict(observation, deterministic=True)[0]
             observation, *_ = env.step(int(expected[row, step]))
-    np.testing.assert_array_equal(result["actions"], expected)
+    np.testing.assert_array_equal(result.actions, expected)
 
 
 def test_train_evaluate_submit_through_the_cli(trained: Path, tmp_path: Path) -> None:

@@ -31,7 +31,7 @@ from leaderboard.sandbox import Limits
 
 ENVS = list(fdi_gym.SPECS)
 # The module, not the function leaderboard exports under the same name.
-evaluate_module = importlib.import_module("leaderboard.evaluate")
+prepare_module = importlib.import_module("leaderboard.prepare")
 
 
 @pytest.fixture(autouse=True)
@@ -104,10 +104,10 @@ def test_every_official_batch_has_the_same_shape(env_id: str) -> None:
         prepared = prepare("baselines.reference.trivial:never_alarm", env_id,
                            EvalOptions(split=split, public_test=True))
         assert prepared.plan.official
-        assert [len(t["episodes"]) for t in prepared.tasks] == \
+        assert [len(t.episodes) for t in prepared.tasks] == \
             [CHUNK_EPISODES] * (official_episodes(env_id, split) // CHUNK_EPISODES)
         # Rows follow the plan's keyed order, every episode exactly once.
-        rows = [index for task in prepared.tasks for index, _, _ in task["episodes"]]
+        rows = [index for task in prepared.tasks for index, _, _ in task.episodes]
         assert rows == list(prepared.plan.row_order)
 
 
@@ -152,13 +152,13 @@ def test_records_and_scores_do_not_depend_on_the_row_order(
     options = EvalOptions(n_episodes=6, episode_steps=900, jobs=1, chunk_episodes=3,
                           progress=False, limits=Limits(step_timeout_s=10, load_timeout_s=60))
     keyed = evaluate(f"{path}:factory", ENVS[0], options)
-    original = evaluate_module.plan_split
+    original = prepare_module.plan_split
 
     def reversed_rows(*args, **kwargs):
         plan = original(*args, **kwargs)
         return dataclasses.replace(plan, row_order=tuple(reversed(plan.row_order)))
 
-    monkeypatch.setattr(evaluate_module, "plan_split", reversed_rows)
+    monkeypatch.setattr(prepare_module, "plan_split", reversed_rows)
     other = evaluate(f"{path}:factory", ENVS[0], options)
     assert keyed["status"] == other["status"] == "ok"
     assert [e["index"] for e in keyed["episodes"]] == list(range(6))

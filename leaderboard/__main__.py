@@ -20,6 +20,7 @@ import argparse  # noqa: E402 - after the sys.path filter, on purpose (every imp
 import csv  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
+from collections.abc import Mapping  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
@@ -127,7 +128,7 @@ def _options(args: argparse.Namespace, split: str, store: Path | None,
         privileged=privileged)
 
 
-def write_csv(run: dict, path: Path) -> None:
+def write_csv(run: Mapping[str, Any], path: Path) -> None:
     with open(path, "w", newline="", encoding="utf-8") as handle:
         writer = csv.DictWriter(handle, fieldnames=CSV_FIELDS, extrasaction="ignore")
         writer.writeheader()
@@ -164,7 +165,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0 if run["status"] == "ok" else 1
 
 
-def _write_json(run: dict[str, Any], path: Path) -> None:
+def _write_json(run: Mapping[str, Any], path: Path) -> None:
     """``evaluate --json``: the records and aggregate at the top, the metadata under "run"."""
     payload = {"env_id": run["env_id"], "split": run["split"], "detector": run["detector"],
                "episodes": run["episodes"], "aggregate": run["aggregate"],
@@ -172,7 +173,7 @@ def _write_json(run: dict[str, Any], path: Path) -> None:
     path.write_text(json.dumps(payload, indent=1, allow_nan=False))
 
 
-def _report_recorded(recorded: Recorded, run: dict[str, Any], store: Path) -> None:
+def _report_recorded(recorded: Recorded, run: Mapping[str, Any], store: Path) -> None:
     """Where the run went; when its name was bound to another submission while it ran (two
     evaluations racing for one new name), says so on stderr: the run is kept under a name of
     its own (:meth:`leaderboard.store.Store.record`), never dropped."""

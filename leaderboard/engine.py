@@ -216,7 +216,8 @@ class LocalBackend:
             except concurrent.futures.process.BrokenProcessPool as exc:
                 pending.update(index for index, _ in running.values())
                 running.clear()
-                self._pool.shutdown(wait=False, cancel_futures=True)
+                if self._pool is not None:
+                    self._pool.shutdown(wait=False, cancel_futures=True)
                 self._pool = None
                 lost += 1
                 if lost > RETRIES:

@@ -90,8 +90,8 @@ def _memfd_bytes(pid: int, seen: set[tuple[int, int]]) -> int:
         try:
             target = os.readlink(path)
             if target == "anon_inode:[eventpoll]":
-                with open(f"/proc/{pid}/fdinfo/{fd}", encoding="ascii") as info:
-                    total += EPOLL_WATCH_BYTES * sum(line.startswith("tfd:") for line in info)
+                with open(f"/proc/{pid}/fdinfo/{fd}", encoding="ascii") as fdinfo:
+                    total += EPOLL_WATCH_BYTES * sum(line.startswith("tfd:") for line in fdinfo)
                 continue
             if target.startswith("pipe:["):
                 key = (-1, int(target[6:-1]))  # (pipefs has one device: the inode names it)

@@ -212,6 +212,7 @@ def _episode_actions(prepared: PreparedRun, results: Sequence[ChunkResult]) -> n
     """The chunks' actions, rows back to episode indices: ``int16 (n_episodes, steps)``."""
     actions = np.zeros((len(prepared.plan.episodes), prepared.steps), dtype=np.int16)
     for task, result in zip(prepared.tasks, results, strict=True):
+        assert result.actions is not None  # (only called when no chunk failed)
         actions[[index for index, _, _ in task.episodes]] = result.actions
     return actions
 

@@ -315,7 +315,7 @@ def paths_to_keep() -> list[str]:
     # A source checkout (not an installed copy, whose root is site-packages itself).
     checkout = os.path.isfile(os.path.join(root, "pyproject.toml"))
     candidates = [sys.prefix, sys.base_prefix, sys.exec_prefix, *sys.path, *SYSTEM_PATHS]
-    real = set()
+    real: set[str] = set()
     for path in candidates:
         if not path or not os.path.isabs(path) or not os.path.exists(path):
             continue

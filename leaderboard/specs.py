@@ -185,7 +185,8 @@ def read_submission_file(path: str, what: str, hidden: Iterable[str] | Mapping[s
 
 
 def _read_at_most(fd: int, limit: int) -> bytes | None:
-    chunks, total = [], 0
+    chunks: list[bytes] = []
+    total = 0
     while True:
         chunk = os.read(fd, min(1 << 20, limit + 1 - total))
         if not chunk:

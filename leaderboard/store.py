@@ -25,7 +25,7 @@ from __future__ import annotations
 import json
 import os
 import sqlite3
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -154,7 +154,7 @@ class Store:
         bound = self.binding(name)
         return _checked(name, bound, sha256, replace)
 
-    def add(self, run: dict[str, Any], replace: bool = False) -> int:
+    def add(self, run: Mapping[str, Any], replace: bool = False) -> int:
         """Insert ``run`` (the output of :func:`leaderboard.evaluate.evaluate`); its id.
 
         Refuses (:class:`NameTakenError`) a run whose name is bound to another submission,
@@ -164,15 +164,15 @@ class Store:
         """
         return self._insert(run, replace, keep=False).id
 
-    def record(self, run: dict[str, Any], replace: bool = False) -> Recorded:
+    def record(self, run: Mapping[str, Any], replace: bool = False) -> Recorded:
         """Insert ``run`` as :meth:`add` does, except that a run whose name was bound to another
         submission after the command checked it (two evaluations racing for one new name)
         is kept, under :func:`own_name` (see the module docstring), never dropped."""
         return self._insert(run, replace, keep=True)
 
-    def _insert(self, run: dict[str, Any], replace: bool, keep: bool) -> Recorded:
-        check_name(run["name"])
-        run = dict(run)
+    def _insert(self, given: Mapping[str, Any], replace: bool, keep: bool) -> Recorded:
+        check_name(given["name"])
+        run = dict(given)
         aggregate = run.get("aggregate")
         macro = aggregate["macro"] if aggregate else {}
         with self._connect() as connection:
@@ -215,7 +215,8 @@ class Store:
             except BaseException:
                 connection.execute("ROLLBACK")
                 raise
-            return Recorded(int(cursor.lastrowid), run["name"], renamed_from)
+            assert cursor.lastrowid is not None  # (set by every INSERT)
+            return Recorded(cursor.lastrowid, run["name"], renamed_from)
 
     def runs(self) -> list[dict[str, Any]]:
         """Every run, oldest first, as dicts (JSON columns decoded)."""

@@ -68,7 +68,8 @@ def decisions_on(prepared: PreparedRun, episodes: Sequence[tuple[int, int, Scena
     (``(index, seed, scenario)``, one batch, in that order), through the evaluator's chunk
     runner: the sandboxed detector process (in process only for a reference that
     ``leaderboard/references.py`` marks privileged: :func:`trusted_privilege`)."""
-    task = dataclasses.replace(prepared.tasks[0], episodes=[tuple(e) for e in episodes])
+    task = dataclasses.replace(prepared.tasks[0], episodes=[
+        (index, seed, scenario) for index, seed, scenario in episodes])
     result = run_task(task)
     if result.error is not None:  # the evaluator's own message: sanitised, stderr tail
         raise ViewerError(failure_message("the detector failed", result))
@@ -150,7 +151,8 @@ def _whole_number(run: Mapping[str, Any], key: str, default: Any = None) -> int:
 def claims_privilege(run: Mapping[str, Any]) -> bool:
     """Whether ``run`` says it ran privileged (its flag, its tier, or either in the nested
     ``run`` metadata of a stored run). A claim only: see :func:`trusted_privilege`."""
-    meta = run.get("run") if isinstance(run.get("run"), Mapping) else {}
+    nested = run.get("run")
+    meta: Mapping[str, Any] = nested if isinstance(nested, Mapping) else {}
     return any(bool(m.get("privileged")) or m.get("isolation_tier") == PRIVILEGED_TIER
                for m in (run, meta))
 
@@ -229,7 +231,8 @@ def _prepare_run(run: Mapping[str, Any], options: EvalOptions) -> PreparedRun:
         # not whatever a relative path means in the operator's working directory.
         reference = privileged_reference(str(run["detector"]), str(run["env_id"]))
         expected = reference_source(reference) if reference is not None else None
-        if expected is not None and Path(prepared.submission.source).resolve() != expected:
+        if reference is not None and expected is not None and \
+                Path(prepared.submission.source).resolve() != expected:
             raise ViewerError(
                 f"the privileged reference {reference.spec!r} resolves here to "
                 f"{prepared.submission.source}, not to {expected} (the file "

@@ -57,6 +57,7 @@ from leaderboard.records import (
     RunRecord,
 )
 from leaderboard.results import (
+    REPO_ROOT,
     default_name,
     episode_records,
     failure_message,
@@ -69,11 +70,11 @@ from leaderboard.results import (
 )
 
 __all__ = [
-    "LIMIT_EPISODES", "PRIVILEGED_TIER", "SCORING_VERSION", "STORE_ADVICE", "ChunkResult",
-    "ChunkTask", "ChunkTiming", "EvalOptions", "EvaluationError", "PreparedRun", "RunRecord",
-    "child_command", "chunk_sizes", "default_name", "episode_parameters", "episode_records",
-    "evaluate", "failure_message", "finish_run", "git_commit", "hidden_paths",
-    "hidden_reasons", "next_observations", "official_env_ids", "package_versions",
-    "prepare", "record_keys", "resolve_submission", "run_chunk",
+    "LIMIT_EPISODES", "PRIVILEGED_TIER", "REPO_ROOT", "SCORING_VERSION", "STORE_ADVICE",
+    "ChunkResult", "ChunkTask", "ChunkTiming", "EvalOptions", "EvaluationError", "PreparedRun",
+    "RunRecord", "child_command", "chunk_sizes", "default_name", "episode_parameters",
+    "episode_records", "evaluate", "failure_message", "finish_run", "git_commit",
+    "hidden_paths", "hidden_reasons", "next_observations", "official_env_ids",
+    "package_versions", "prepare", "record_keys", "resolve_submission", "run_chunk",
     "run_privileged_chunk", "run_task", "start_episodes", "summary", "time_scale", "to_json",
 ]

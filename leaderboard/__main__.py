@@ -20,6 +20,7 @@ import argparse  # noqa: E402 - after the sys.path filter, on purpose (every imp
 import csv  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
+from collections.abc import Mapping  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
@@ -40,23 +41,17 @@ from leaderboard.board import (  # noqa: E402
     render_summary,
     replace_summary,
 )
+from leaderboard.chunk import official_env_ids  # noqa: E402
 from leaderboard.engine import BACKENDS, EngineError, execute, opened  # noqa: E402
-from leaderboard.evaluate import (  # noqa: E402
-    EvalOptions,
-    PreparedRun,
-    default_name,
-    official_env_ids,
-    prepare,
-    record_keys,
-    resolve_submission,
-    summary,
-)
+from leaderboard.prepare import prepare, resolve_submission  # noqa: E402
+from leaderboard.records import EvalOptions, PreparedRun  # noqa: E402
 from leaderboard.references import (  # noqa: E402
     privileged_reference,
     provenance_markdown,
     references_for,
     withdrawn_rows,
 )
+from leaderboard.results import default_name, record_keys, summary  # noqa: E402
 from leaderboard.sandbox import TIERS, Limits  # noqa: E402
 from leaderboard.specs import SpecError  # noqa: E402
 from leaderboard.store import Recorded, Store, default_store_path  # noqa: E402
@@ -134,7 +129,7 @@ def _options(args: argparse.Namespace, split: str, store: Path | None,
         privileged=privileged)
 
 
-def write_csv(run: dict, path: Path) -> None:
+def write_csv(run: Mapping[str, Any], path: Path) -> None:
     with open(path, "w", newline="", encoding="utf-8") as handle:
         writer = csv.DictWriter(handle, fieldnames=CSV_FIELDS, extrasaction="ignore")
         writer.writeheader()
@@ -171,7 +166,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0 if run["status"] == "ok" else 1
 
 
-def _write_json(run: dict[str, Any], path: Path) -> None:
+def _write_json(run: Mapping[str, Any], path: Path) -> None:
     """``evaluate --json``: the records and aggregate at the top, the metadata under "run"."""
     payload = {"env_id": run["env_id"], "split": run["split"], "detector": run["detector"],
                "episodes": run["episodes"], "aggregate": run["aggregate"],
@@ -179,7 +174,7 @@ def _write_json(run: dict[str, Any], path: Path) -> None:
     path.write_text(json.dumps(payload, indent=1, allow_nan=False))
 
 
-def _report_recorded(recorded: Recorded, run: dict[str, Any], store: Path) -> None:
+def _report_recorded(recorded: Recorded, run: Mapping[str, Any], store: Path) -> None:
     """Where the run went; when its name was bound to another submission while it ran (two
     evaluations racing for one new name), says so on stderr: the run is kept under a name of
     its own (:meth:`leaderboard.store.Store.record`), never dropped."""

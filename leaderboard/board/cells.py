@@ -20,7 +20,7 @@ from leaderboard.board.tables import (
     Table,
     pair_sum,
 )
-from leaderboard.evaluate import SCORING_VERSION
+from leaderboard.records import SCORING_VERSION
 
 
 def fmt_number(value: float | None, precision: int = 3, signed: bool = False) -> str:

@@ -21,7 +21,7 @@ from fdi_gym.metrics.uncertainty import (
     rank_intervals,
     stratified_resamples,
 )
-from leaderboard.evaluate import PRIVILEGED_TIER, SCORING_VERSION
+from leaderboard.records import PRIVILEGED_TIER, SCORING_VERSION
 
 #: Metrics shown with an interval, in column order (the ranking score first).
 INTERVAL_METRICS: tuple[Metric, ...] = tuple(

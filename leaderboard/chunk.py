@@ -55,9 +55,20 @@ from leaderboard.sandbox import (
 )
 from leaderboard.untrusted import one_line
 
-__all__ = ["LIMIT_EPISODES", "child_command", "episode_parameters", "make_env",
-           "next_observations", "official_env_ids", "run_chunk", "run_privileged_chunk",
-           "run_task", "start_episodes", "time_scale"]
+__all__ = [
+    "LIMIT_EPISODES",
+    "child_command",
+    "episode_parameters",
+    "make_env",
+    "next_observations",
+    "official_env_ids",
+    "paper_env_ids",
+    "run_chunk",
+    "run_privileged_chunk",
+    "run_task",
+    "start_episodes",
+    "time_scale",
+]
 
 #: The time limits (``Limits.step_timeout_s``, ``run_timeout_s``) are per this many episodes of
 #: a batch: a batch of ``n > LIMIT_EPISODES`` episodes gets ``n / LIMIT_EPISODES`` times them, so
@@ -75,11 +86,18 @@ def official_env_ids() -> list[str]:
     return list(fdi_gym.SPECS)
 
 
+def paper_env_ids() -> list[str]:
+    """The paper-faithful variants of the suite's envs (``fdi_gym.PAPER_SPECS``): evaluated
+    like the others, and never ranked (the board labels them the paper's setting)."""
+    return list(fdi_gym.PAPER_SPECS)
+
+
 def make_env(env_id: str) -> Any:
-    """The unwrapped env ``env_id`` (:class:`~leaderboard.records.EvaluationError` if it is not
-    one of the suite's)."""
-    if env_id not in fdi_gym.SPECS:
-        raise EvaluationError(f"unknown env {env_id!r}; official envs: {official_env_ids()}")
+    """The unwrapped env ``env_id`` (:class:`~leaderboard.records.EvaluationError` if it is
+    neither one of the suite's nor a paper variant)."""
+    if env_id not in fdi_gym.SPECS and env_id not in fdi_gym.PAPER_SPECS:
+        raise EvaluationError(f"unknown env {env_id!r}; official envs: {official_env_ids()}, "
+                              f"and, unranked, the papers' settings: {paper_env_ids()}")
     return gym.make(env_id).unwrapped
 
 

@@ -63,7 +63,7 @@ def plan_env(env_id: str, options: EvalOptions
     of a run of ``options`` on ``env_id`` (shorter episodes make the plan not official)."""
     env = make_env(env_id)
     catalogue = env.catalogue
-    official_steps = fdi_gym.SPECS[env_id].episode_steps
+    official_steps = fdi_gym.spec_of(env_id).episode_steps
     steps = official_steps if options.episode_steps is None else int(options.episode_steps)
     zone = env.benchmark_zone
     window = env.class_window_steps

@@ -189,7 +189,7 @@ def _run_options(run: Mapping[str, Any], options: EvalOptions) -> EvalOptions:
     run; everything that bounds or isolates the detector (tier, limits, store to hide) from
     the operator's command (``options``), never from the run, and privilege only from
     ``leaderboard/references.py`` (:func:`trusted_privilege`)."""
-    official_steps = fdi_gym.SPECS[run["env_id"]].episode_steps
+    official_steps = fdi_gym.spec_of(run["env_id"]).episode_steps
     steps = _whole_number(run, "episode_steps")
     return dataclasses.replace(
         options, split=run["split"], suite=run.get("suite", "drawn"),
@@ -210,9 +210,9 @@ def _prepare_run(run: Mapping[str, Any], options: EvalOptions) -> PreparedRun:
             raise ViewerError(f"the run's {key!r} is {one_line(repr(run.get(key)), 80)}: "
                               "expected a string, as 'python -m leaderboard evaluate ... "
                               "--json FILE' writes")
-    if run.get("env_id") not in fdi_gym.SPECS:
+    if run.get("env_id") not in fdi_gym.SPECS and run.get("env_id") not in fdi_gym.PAPER_SPECS:
         raise ViewerError(f"unknown env {one_line(repr(run.get('env_id')), 80)}; the suite's "
-                          f"envs are {list(fdi_gym.SPECS)}")
+                          f"envs are {list(fdi_gym.SPECS)} and {list(fdi_gym.PAPER_SPECS)}")
     secret = run["split"] == "test" and not run.get("public")
     run_options = _run_options(run, options)
     try:

@@ -408,3 +408,29 @@ def test_look_alike_pairs_are_shown_with_their_sums() -> None:
     term = {c: v["isolation_score"] for c, v in table.rows[0].run["aggregate"]["per_class"]
             .items()}
     assert f"{term[str(a)] + term[str(b)]:.3f}" in trader_row
+
+
+def test_a_paper_setting_is_never_ranked_and_is_shown_beside_the_ranked_env() -> None:
+    """A run on a paper-faithful env variant (``*-Paper-v1``) on secret seeds is labelled the
+    paper's setting, never ranked, and the README summary shows it beside the same row's
+    ranked score."""
+    paper_env_id = "TwoTanks-Fault-Paper-v1"
+    test, env = _plan("test")
+    paper_env = gym.make(paper_env_id).unwrapped
+    paper_plan = plan_split(paper_env_id, paper_env.catalogue, "test", n_episodes=N)
+    assert not paper_plan.public
+    ranked_run = fake_run("paper-net", test, env, decisions(test, 0.5, seed=4))
+    paper_run = fake_run("paper-net", paper_plan, paper_env,
+                         decisions(paper_plan, 0.8, seed=5)) | {"env_id": paper_env_id}
+    built = build_tables([ranked_run, paper_run])
+    tables, _ = built
+    by_env = {t.env_id: t for t in tables}
+    assert by_env[ENV].ranked and not by_env[paper_env_id].ranked
+    assert by_env[paper_env_id].rows[0].rank is None
+    assert "the paper's setting (UNRANKED" in by_env[paper_env_id].title
+    summary = render_summary([ranked_run, paper_run], built)
+    line = next(line for line in summary.splitlines() if f"`{paper_env_id}`" in line)
+    paper_score = by_env[paper_env_id].rows[0].estimates["isolation_score"].value
+    ranked_score = by_env[ENV].rows[0].estimates["isolation_score"].value
+    assert line.startswith("| paper-net |") and f"`{ENV}`" in line
+    assert f"{paper_score:.3f}" in line and f"{ranked_score:.3f}" in line

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import fdi_gym
 from fdi_gym.metrics import RANKING_METRIC
 from leaderboard.board.cells import (
     HEADERS,
@@ -131,7 +132,35 @@ def render_summary(runs: list[dict[str, Any]],
             cell(next((r for r in t.rows if r.name == name), None)) for t in ranked]))
     commitments = ", ".join(f"{t.env_id} `{t.commitment[:12]}`" for t in ranked)
     lines += ["", f"Test split on secret seeds; seed commitments: {commitments}."]
+    lines += paper_setting_lines(tables)
     return "\n".join(lines)
+
+
+def paper_setting_lines(tables: list[Table]) -> list[str]:
+    """Rows scored in a paper's setting (a paper-faithful env variant's test split on secret
+    seeds, unranked), each beside its score on the ranked env: where the paper's detector was
+    designed, and on the benchmark. Empty without such runs."""
+    paper = [t for t in tables if t.paper_setting and t.split == "test" and not t.public]
+    ranked = {t.env_id: t for t in tables if t.ranked}
+    lines = []
+    for table in paper:
+        target = ranked.get(fdi_gym.PAPER_SPECS[table.env_id].env_id)
+        for row in table.rows:
+            there = next((r for r in target.rows if r.name == row.name), None) if target \
+                else None
+            cell = "-" if there is None else (
+                f"{fmt_interval(there.estimates[RANKING_METRIC.name], RANKING_METRIC.precision)}"
+                f" ({rank_text(there, target)})")
+            lines.append(md_row([
+                markdown_cell(row.name), f"`{table.env_id}`",
+                fmt_interval(row.estimates[RANKING_METRIC.name], RANKING_METRIC.precision),
+                f"`{target.env_id}`" if target else "-", cell]))
+    if not lines:
+        return []
+    return ["", "In the papers' settings (unranked: the paper-faithful env variants' test split "
+                "on secret seeds), beside the same rows on the ranked env:", "",
+            md_row(["detector", "paper setting", "isolation score [95% CI]", "ranked env",
+                    "isolation score [95% CI] (rank)"]), "|---|---|---|---|---|", *lines]
 
 
 def replace_summary(text: str, summary: str) -> str:

@@ -93,10 +93,22 @@ class Table:
     @property
     def anchor(self) -> str:
         kind = "ranked" if self.ranked else f"unranked-{self.split}"
+        if self.paper_setting and self.split == "test" and not self.public:
+            kind += "-secret"  # a paper setting's test split on secret seeds, unranked
         return f"{self.env_id}-{kind}".lower()
 
     @property
+    def paper_setting(self) -> bool:
+        """The env is a paper-faithful variant (``fdi_gym.PAPER_SPECS``): never ranked."""
+        return self.env_id in fdi_gym.PAPER_SPECS
+
+    @property
     def title(self) -> str:
+        if self.paper_setting:
+            seeds = "public seeds" if self.public else "secret seeds"
+            return (f"{self.env_id} -- {self.split} split, {seeds}, the paper's setting "
+                    f"(UNRANKED: a paper detector where it was designed; the ranked env is "
+                    f"{fdi_gym.PAPER_SPECS[self.env_id].env_id})")
         if self.ranked:
             return f"{self.env_id} -- test split, secret seeds (ranked)"
         if self.split == "dev":
@@ -282,6 +294,8 @@ def build_tables(runs: list[dict[str, Any]], withdrawn: Mapping[str, str] | None
             group = [r for k, r in latest.items() if k[:3] == (env_id, split, public)]
             if not group:
                 continue
+            # A paper-faithful variant is the papers' setting, not the benchmark: never ranked.
+            ranked = ranked and env_id not in fdi_gym.PAPER_SPECS
             # One set of episodes per table: that of the most recent run.
             commitment = max(group, key=lambda r: r["finished_at"])["seed_commitment"]
             rows = [r for r in group if r["seed_commitment"] == commitment]

@@ -41,7 +41,7 @@ from leaderboard.board import (  # noqa: E402
     render_summary,
     replace_summary,
 )
-from leaderboard.chunk import official_env_ids  # noqa: E402
+from leaderboard.chunk import official_env_ids, paper_env_ids  # noqa: E402
 from leaderboard.engine import BACKENDS, EngineError, execute, opened  # noqa: E402
 from leaderboard.prepare import prepare, resolve_submission  # noqa: E402
 from leaderboard.records import EvalOptions, PreparedRun  # noqa: E402
@@ -278,7 +278,9 @@ def cmd_submit(args: argparse.Namespace) -> int:
 
 def cmd_references(args: argparse.Namespace) -> int:
     store = args.store or default_store_path()
-    envs = _envs(args)
+    # Every official env, and the papers' settings where a reference runs (unranked).
+    envs = _envs(args) if args.env else official_env_ids() + [
+        env_id for env_id in paper_env_ids() if references_for(env_id)]
     # The reference names are the project's: the operator's references command rebinds them
     # to the current code (each such run records what it replaced).
     outcome = _submit([Submission(reference.spec, reference.name, [env_id], replace=True,

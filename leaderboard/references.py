@@ -73,16 +73,20 @@ REFERENCES: tuple[Reference, ...] = (
     # patan2007's method applied to the ranked env as a user would (baselines/dynamic_nn/
     # ranked.py): trained on DCMotor-Fault-v1's own data, decisions by the shared layer.
     Reference("dynamic-nn-patan2007", "baselines.dynamic_nn:make_detector",
-              ("DCMotor-Fault-v1",),
+              ("DCMotor-Fault-v1", "DCMotor-Fault-Paper-v1"),
               source="patan2007 dynamic neural network detector (baselines/dynamic_nn): the "
                      "network (inputs C_m, load current, reference; warm start) trained on "
                      "the dc_motor_ranked dataset's fault-free episodes, density shaping and "
                      "the isolation MLP on its fault episodes; decision layer "
                      "baselines/common/decision.py (threshold calibrated on 200 calibration "
                      "episodes to <= 5 % alarmed, persistence, margin and class rule tuned on "
-                     "dev: weights/realistic/decision.json)",
+                     "dev: weights/realistic/decision.json); on DCMotor-Fault-Paper-v1 (the "
+                     "paper's setting, unranked) the paper-mode weights and the paper's "
+                     "window rule",
               training_logs={"DCMotor-Fault-v1":
-                             "baselines/dynamic_nn/weights/realistic/training_run.json"}),
+                             "baselines/dynamic_nn/weights/realistic/training_run.json",
+                             "DCMotor-Fault-Paper-v1":
+                             "baselines/dynamic_nn/weights/paper/training_run.json"}),
     # The SB3 rows run where models are committed (baselines/sb3/submission.py MODELS).
     Reference("sb3-dqn", "baselines.sb3.submission:dqn", SB3_ENVS,
               source="stable-baselines3 DQN on a window of samples (baselines/sb3)",

@@ -56,6 +56,8 @@ from baselines.dynamic_nn.density import DensityShaper
 from fdi_gym.detectors import BatchDetector
 
 ENV_ID = "DCMotor-Fault-v1"
+#: The paper's setting (unranked on the board): the paper-mode detector runs there.
+PAPER_ENV_ID = "DCMotor-Fault-Paper-v1"
 N_SIGNALS = 5
 #: Time window of the decision (patan2007 §6.2), steps.
 WINDOW_STEPS = 50
@@ -248,12 +250,22 @@ class RankedDynamicNNDetector(BatchDetector):
 
 
 def make_detector(env_id: str, observation_space: Any, action_space: Any
-                  ) -> RankedDynamicNNDetector:
-    """Leaderboard factory: the ranked row's detector for ``DCMotor-Fault-v1``, trained on the
-    ranked env's own data (``weights/realistic/``, :mod:`baselines.dynamic_nn.ranked`), with
-    the calibrated decision rule of ``weights/realistic/decision.json``. The paper-mode
-    detector (:class:`DynamicNNDetector`, the paper's window rule) is the reproduction
-    report's."""
+                  ) -> RankedDynamicNNDetector | DynamicNNDetector:
+    """Leaderboard factory of the row ``dynamic-nn-patan2007``, by env:
+
+    * ``DCMotor-Fault-v1`` (ranked): the detector trained on the ranked env's own data
+      (``weights/realistic/``, :mod:`baselines.dynamic_nn.ranked`), with the calibrated
+      decision rule of ``weights/realistic/decision.json``;
+    * ``DCMotor-Fault-Paper-v1`` (the paper's setting, unranked): the paper-mode detector
+      (:class:`DynamicNNDetector`: ``weights/paper/``, the paper's window rule), the
+      reproduction report's, scored where it was designed.
+    """
+    if env_id == PAPER_ENV_ID:
+        check_factory_arguments(
+            "dynamic-network baseline (patan2007), paper mode", env_id, PAPER_ENV_ID,
+            observation_space, N_SIGNALS, action_space, max(PAPER_CLASSES),
+        )  # fmt: skip
+        return DynamicNNDetector()
     check_factory_arguments(
         "dynamic-network baseline (patan2007)", env_id, ENV_ID, observation_space, N_SIGNALS,
         action_space, 12,

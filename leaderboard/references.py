@@ -87,6 +87,15 @@ REFERENCES: tuple[Reference, ...] = (
                              "baselines/learned/weights/dc_motor/training_run.json",
                              "ThreeTanks-Fault-v0":
                              "baselines/learned/weights/three_tanks/training_run.json"}),
+    # The oracle's EKF and GLR bank without its privilege: nominal parameters, estimated
+    # online in the fault-free adaptation period (baselines/reference/README.md).
+    Reference("ekf-glr", "baselines.reference.ekf_glr:ekf_glr",
+              ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0"),
+              source="not privileged: the oracle's EKF and GLR bank of fault modes on the "
+                     "nominal plant parameters, the drawn ones estimated online (augmented EKF) "
+                     "before the first possible onset; GLR threshold calibrated to <= 5 % "
+                     "alarmed fault-free calibration episodes, chosen on dev "
+                     "(baselines/reference/ekf_glr.py)"),
     # The ceiling estimate: given each episode's true parameters (baselines/reference/README.md).
     Reference("oracle-privileged", "baselines.reference.oracle:oracle",
               ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0"),

@@ -62,14 +62,20 @@ REFERENCES: tuple[Reference, ...] = (
     Reference("cusum-residual", "baselines.reference.cusum:cusum",
               ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0"),
               source="two-sided CUSUMs on physics-model residuals"),
-    # messai2005's committed weights are trained in paper mode (the reproduction report's
-    # setting), not on the ranked env's realistic data: its row scores the paper's net as
-    # trained by the paper, off its training distribution.
+    # nnarx-messai2005: the paper's method applied to the ranked env as a user would (its
+    # nets identified on the ranked env's data, the shared calibrated decision layer); the
+    # paper-mode nets and per-step rule stay the reproduction report's (baselines/nnarx).
     Reference("nnarx-messai2005", "baselines.nnarx:make_detector", ("TwoTanks-Fault-v1",),
-              source="messai2005 NNARX residual detector (baselines/nnarx), weights trained "
-                     "in paper mode on TwoTanks-Fault-Paper-v1",
+              source="messai2005 NNARX residual nets (21-8-1 per tank, Levenberg-Marquardt) "
+                     "identified on fault-free TwoTanks-Fault-v1 episodes of the "
+                     "two_tanks_ranked dataset, an MLP classifier of their residuals trained "
+                     "on two_tanks_ranked (every class), and the shared decision layer "
+                     "(baselines/common/decision.py: threshold on the fault log-odds "
+                     "calibrated to <= 5 % alarmed fault-free calibration episodes, held "
+                     "alarm, persistence/margin/class rule tuned on dev; "
+                     "baselines/nnarx/weights/ranked/decision.json)",
               training_logs={"TwoTanks-Fault-v1":
-                             "baselines/nnarx/weights/paper/training_run.json"}),
+                             "baselines/nnarx/weights/ranked/training_run.json"}),
     # patan2007's method applied to the ranked env as a user would (baselines/dynamic_nn/
     # ranked.py): trained on DCMotor-Fault-v1's own data, decisions by the shared layer.
     Reference("dynamic-nn-patan2007", "baselines.dynamic_nn:make_detector",

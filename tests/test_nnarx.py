@@ -12,7 +12,7 @@ pytest.importorskip("safetensors")
 import gymnasium as gym
 
 import fdi_gym  # noqa: F401
-from baselines.nnarx import NNARXDetector, make_detector
+from baselines.nnarx import NNARXDetector, make_paper_detector
 from baselines.nnarx.data import VALIDATION, simulate
 from baselines.nnarx.detector import PAPER_WEIGHTS
 from baselines.nnarx.train import LOG_FILE, MODEL_FILES, OBS_FILE, Args, train
@@ -155,9 +155,9 @@ def test_report_simulation_matches_the_env():
     np.testing.assert_array_equal(batch[1, :600], episode("nominal", 8, 600))
 
 
-def test_make_detector_with_the_env_spaces_and_history():
+def test_make_paper_detector_with_the_env_spaces_and_history():
     env = gym.make("TwoTanks-Fault-v1", history=3)
-    det = make_detector("TwoTanks-Fault-v1", env.observation_space, env.action_space)
+    det = make_paper_detector("TwoTanks-Fault-v1", env.observation_space, env.action_space)
     obs, _ = env.reset(seed=5, options={"scenario": "nominal"})
     state = None
     for k in range(10):
@@ -165,11 +165,11 @@ def test_make_detector_with_the_env_spaces_and_history():
         assert action.shape == () and env.action_space.contains(np.int64(action))
         obs, *_ = env.step(np.int64(action))
     with pytest.raises(ValueError, match="TwoTanks-Fault-v1"):
-        make_detector("DCMotor-Fault-v1", env.observation_space, env.action_space)
+        make_paper_detector("DCMotor-Fault-v1", env.observation_space, env.action_space)
     with pytest.raises(ValueError, match="8 \\* history"):
-        make_detector("TwoTanks-Fault-v1", gym.spaces.Box(0, 1, (7,)), env.action_space)
+        make_paper_detector("TwoTanks-Fault-v1", gym.spaces.Box(0, 1, (7,)), env.action_space)
     with pytest.raises(ValueError, match="Discrete"):
-        make_detector("TwoTanks-Fault-v1", env.observation_space, gym.spaces.Discrete(3))
+        make_paper_detector("TwoTanks-Fault-v1", env.observation_space, gym.spaces.Discrete(3))
     with pytest.raises(ValueError, match="state does not match"):
         det.predict(np.zeros((2, 8)), state)
     with pytest.raises(ValueError, match="episode_start"):
@@ -198,11 +198,20 @@ def test_report_command_writes_markdown_json_and_figures(tmp_path):
     assert len(pngs) == 6 and all((tmp_path / p).stat().st_size > 10_000 for p in pngs)
 
 
-def test_realistic_training_mode_uses_calibration_episodes_of_the_ranked_env(tmp_path):
+def test_realistic_training_mode_uses_the_ranked_training_set(tmp_path):
+    """Realistic mode identifies the nets on fault-free episodes of the ranked env's own
+    training set (two_tanks_ranked), not on calibration episodes (kept for the ranked row's
+    threshold calibration)."""
+    from fdi_gym.benchmark.calibration import calibration_seeds
+
     log = train(Args(variation="realistic", obs=False, n_inits=1, max_iter=1, n_samples=400,
                      out_dir=str(tmp_path), progress=False))
-    assert log["data"]["env_id"] == "TwoTanks-Fault-v1"
-    assert log["data"]["identification"]["calibration_indices"] == [0, 3]
+    data = log["data"]
+    assert data["env_id"] == "TwoTanks-Fault-v1" and data["dataset"] == "two_tanks_ranked"
+    assert data["identification"]["fault_free_episodes"] == [0, 3]
+    seeds = {s for role in ("identification", "validation", "threshold")
+             for s in data[role]["seeds"]}
+    assert len(seeds) == 10 and not seeds & set(calibration_seeds("TwoTanks-Fault-v1", 1000))
     assert not (tmp_path / OBS_FILE).exists()
     det = NNARXDetector(tmp_path / MODEL_FILES["own"])
     assert det.variation == "realistic" and det.level_inputs == "own"

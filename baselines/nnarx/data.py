@@ -6,9 +6,13 @@
   from h1 = h2 = 0 and from h1 = h2 = 1, Gaussian level noise of sigma = 0.01 m. A third
   fault-free run, from the fault runs' start h1 = h2 = 0.5 m, is held out for the thresholds.
 * ``realistic``: the paper's method applied to the ranked ``TwoTanks-Fault-v1`` as a user would:
-  fault-free calibration episodes (``fdi_gym.benchmark.calibration``, drawn like the official
-  splits' fault-free episodes on disjoint seeds: every episode its own plant, disturbances and
-  steady start), :data:`REALISTIC_EPISODES` of them per role, consecutive calibration indices.
+  the fault-free episodes of the ranked env's own training set (``fdi_gym.datasets`` recipe
+  ``two_tanks_ranked``, dataset seed :data:`REALISTIC_DATASET_SEED`): drawn like the official
+  splits' fault-free episodes (every episode its own plant inside the parameter spread, its
+  pump-flow wander and inflow noise, its start in steady operation) on the dataset's seeds,
+  disjoint from dev, test *and* the calibration episodes, which stay free for calibrating the
+  ranked row's decision threshold (:mod:`baselines.nnarx.ranked`).
+  :data:`REALISTIC_EPISODES` of them per role, in the dataset's episode order.
 
 The supervisory controller and the PRBS disturbances P2, V2 run as in every episode of the env;
 the detector never raises an alarm (action 0). Observations are
@@ -25,14 +29,19 @@ from numpy.typing import NDArray
 
 import fdi_gym  # noqa: F401  (registers the envs)
 from baselines.common.windowing import lagged_regressors
-from fdi_gym.benchmark.calibration import calibration_observations
 
 #: The env each training mode takes its data from (the detector runs on any two-tank id).
 ENV_IDS = {"paper": "TwoTanks-Fault-Paper-v1", "realistic": "TwoTanks-Fault-v1"}
-#: Realistic mode: calibration episodes per role (identification, validation, threshold), in
-#: this order of calibration indices. Four identification episodes (20 000 samples) so that the
-#: nets see several plants of the spread; the paper's single run identifies one plant.
+#: Realistic mode: fault-free episodes per role (identification, validation, threshold), in
+#: this order of the dataset's fault-free episodes. Four identification episodes (20 000
+#: samples) so that the nets see several plants of the spread; the paper's single run
+#: identifies one plant.
 REALISTIC_EPISODES = {"identification": 4, "validation": 2, "threshold": 4}
+#: Realistic mode: the dataset (recipe and seed) the NNARX nets are identified on. Its own seed,
+#: not the ranked row's classifier's (:mod:`baselines.nnarx.ranked` trains that on another
+#: seed of the same recipe), so the classifier sees residuals of episodes the nets never saw.
+REALISTIC_DATASET = "two_tanks_ranked"
+REALISTIC_DATASET_SEED = 2005
 N_SAMPLES = 5000
 LEVEL_COLUMNS = (0, 1)
 ACTUATOR_COLUMNS = tuple(range(2, 8))
@@ -94,13 +103,24 @@ def training_runs(variation: str, n_samples: int = N_SAMPLES) -> TrainingRuns:
         return TrainingRuns(variation, *runs, description)
     if variation != "realistic":
         raise ValueError(f"variation must be 'paper' or 'realistic', got {variation!r}")
-    env_id = ENV_IDS["realistic"]
-    runs, description, first = [], {"env_id": env_id}, 0
+    from fdi_gym.datasets import generate
+
+    data = generate(REALISTIC_DATASET, REALISTIC_DATASET_SEED,
+                    episodes_per_scenario=sum(REALISTIC_EPISODES.values()), n_steps=n_samples,
+                    progress=False)
+    fault_free = np.flatnonzero(data.arrays["fault_class"] == 0)
+    # float32 first: the observations as a detector receives them from the env.
+    obs = data.arrays["observations"][fault_free].astype(np.float32).astype(np.float64)
+    seeds = data.arrays["episode_seed"][fault_free]
+    runs, first = [], 0
+    description = {"env_id": ENV_IDS["realistic"], "dataset": REALISTIC_DATASET,
+                   "dataset_version": data.metadata["version"],
+                   "dataset_seed": REALISTIC_DATASET_SEED,
+                   "dataset_command": data.metadata["generator"]["command"]}
     for role, count in REALISTIC_EPISODES.items():
-        obs, seeds = calibration_observations(env_id, count, first, n_samples)
-        runs.append(list(obs.astype(np.float64)))
-        description[role] = {"calibration_indices": [first, first + count - 1],
-                             "seeds": [int(s) for s in seeds]}
+        runs.append(list(obs[first:first + count]))
+        description[role] = {"fault_free_episodes": [first, first + count - 1],
+                             "seeds": [int(s) for s in seeds[first:first + count]]}
         first += count
     return TrainingRuns(variation, *runs, description)
 

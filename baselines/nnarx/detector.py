@@ -29,12 +29,13 @@ mode, and a net extrapolating into it gives residuals several times the noise. m
 itself says the data must "represent all switching between the modes"; abstaining where they do
 not is the honest alternative to thresholds wide enough to cover the extrapolation.
 
-Weights: ``weights/paper/`` (trained on ``TwoTanks-Fault-Paper-v1``: the reproduction report's,
-and the board row's, ``make_detector``: the paper-mode nets scored on the ranked realistic env).
-``python -m baselines.nnarx.train --variation realistic`` trains a second set on fault-free
-calibration episodes of the ranked ``TwoTanks-Fault-v1`` into ``weights/realistic/`` (the fair
-reading for the board: the paper's method as a user would apply it); that set is not
-committed yet. See :mod:`baselines.nnarx.train`.
+Weights: ``weights/paper/`` (trained on ``TwoTanks-Fault-Paper-v1``: the reproduction
+report's; :func:`make_paper_detector`). ``python -m baselines.nnarx.train --variation realistic``
+trains both readings on fault-free episodes of the ranked env's training set into
+``weights/realistic/`` (not committed). The board row ``nnarx-messai2005`` is *not* this
+per-step table: it is :mod:`baselines.nnarx.ranked` (the same residuals from nets identified on
+the ranked env's data, a classifier of the residuals and the shared calibrated decision layer,
+``weights/ranked/``). See :mod:`baselines.nnarx.train`.
 
 A second reading of "the NNs ... were used in order to simulate the system behaviour"
 (messai2005 §IV.C) is a free-running simulator: :meth:`NNARXDetector.simulated_residuals`
@@ -234,9 +235,11 @@ class NNARXDetector(BatchDetector):
         self.lags[rows] = 0.0
         self.seen[rows] = 0
 
-    def update(self, samples: NDArray[np.float64]) -> NDArray[np.int64]:
-        """The actions of the newest samples ``(n, 8)``; the lags move on by one sample (new
-        arrays: the state returned last time stays as it was)."""
+    def step_residuals(self, samples: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The residuals ``(n, 2)`` (m; NaN where undefined) of the newest samples ``(n, 8)``
+        from the lags before them; then the lags move on by one sample (new arrays: the state
+        returned last time stays as it was). Causal: step ``k``'s residual uses samples
+        ``k-3 .. k`` only."""
         lags, seen = self.lags, self.seen
         residuals = np.full((len(samples), 2), np.nan)
         ready = seen >= N_LAGS
@@ -246,20 +249,27 @@ class NNARXDetector(BatchDetector):
                 prediction = model.predict(regressors_from_lags(lags[ready],
                                                                 model.level_columns))
                 residuals[ready, tank - 1] = samples[ready, tank - 1] - prediction
-        actions = self.decide(residuals, lags[:, -1, _V3_COLUMN])
         self.lags = np.concatenate([lags[:, 1:], samples[:, None]], axis=1)
         self.seen = seen + 1
         self.last_residuals = residuals
-        return actions
+        return residuals
+
+    def update(self, samples: NDArray[np.float64]) -> NDArray[np.int64]:
+        """The actions of the newest samples ``(n, 8)`` (the paper's per-step table, see the
+        module docstring); the lags move on by one sample."""
+        v3_previous = self.lags[:, -1, _V3_COLUMN]
+        return self.decide(self.step_residuals(samples), v3_previous)
 
     def next_state(self, state: State | None) -> State:
         return self.lags, self.seen
 
 
-def make_detector(env_id: str, observation_space: Any, action_space: Any) -> NNARXDetector:
-    """Leaderboard factory: the NNARX detector for ``TwoTanks-Fault-v1`` (any ``history``), with
-    the paper-mode weights (trained on ``TwoTanks-Fault-Paper-v1``, not on the ranked env's
-    data: the board's provenance says so)."""
+def make_paper_detector(env_id: str, observation_space: Any, action_space: Any
+                        ) -> NNARXDetector:
+    """The paper-mode NNARX detector for ``TwoTanks-Fault-v1`` (any ``history``): the
+    paper-mode weights (trained on ``TwoTanks-Fault-Paper-v1``) and the paper's per-step
+    rule (the spec ``baselines.nnarx.detector:make_paper_detector`` evaluates it). The board
+    row's factory is :func:`baselines.nnarx.ranked.make_detector`."""
     detector = NNARXDetector(PAPER_WEIGHTS)
     check_factory_arguments(
         "NNARX baseline (messai2005)", env_id, ENV_ID, observation_space, N_SIGNALS, action_space,

@@ -8,16 +8,21 @@ treat them as a plain parameter vector. Layout (``n_in`` inputs, ``n_hidden`` ta
     yhat = w2 . tanh(W1 x + b1) + b2
 
 Inputs and output are standardised (zero mean, unit variance on the identification set); the
-scalers are part of the saved model.
+scalers are part of the saved model. torch is imported only by the training functions
+(:func:`init_params`, :func:`forward_torch`): the detector runs :func:`forward_numpy` and its
+process imports no torch.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    import torch
 
 
 @dataclass(frozen=True)
@@ -50,6 +55,8 @@ class NetShape:
 def init_params(shape: NetShape, generator: torch.Generator) -> torch.Tensor:
     """Uniform initial weights, ``W1`` in +-1/sqrt(n_in), ``w2`` in +-1/sqrt(n_hidden), zero
     biases' spread matched to the layer (float64)."""
+    import torch
+
     h, n = shape.n_hidden, shape.n_in
     u = torch.rand(shape.n_params, generator=generator, dtype=torch.float64) * 2.0 - 1.0
     scale = torch.cat([
@@ -63,6 +70,8 @@ def init_params(shape: NetShape, generator: torch.Generator) -> torch.Tensor:
 
 def forward_torch(shape: NetShape, params: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
     """Standardised prediction ``(N,)`` from standardised inputs ``(N, n_in)``."""
+    import torch
+
     w1, b1, w2, b2 = shape.split(params)
     return torch.tanh(x @ w1.T + b1) @ w2 + b2
 

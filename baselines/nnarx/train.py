@@ -8,9 +8,12 @@ reproduce ``baselines/nnarx/weights/paper/`` and ``weights/realistic/`` bit for 
 depend on ``--seed``), except ``training_run.json``, which records the command, the wall times
 and the measured cost of one LM iteration (timings differ from run to run). ``paper`` trains on
 ``TwoTanks-Fault-Paper-v1`` runs (messai2005's data, the reproduction report's weights);
-``realistic`` on fault-free calibration episodes of the ranked ``TwoTanks-Fault-v1`` (the
-board row's weights: the paper's method applied to the benchmark as a user would; see
-:mod:`baselines.nnarx.data`). Steps, per tank:
+``realistic`` on fault-free episodes of the ranked ``TwoTanks-Fault-v1``'s training set
+(recipe ``two_tanks_ranked``, see :mod:`baselines.nnarx.data`; not the calibration episodes,
+which the ranked row's decision threshold is calibrated on). The board row's weights
+(``weights/ranked/``: the own-level reading of step 2 on that data, a classifier of the
+residuals and the calibrated decision layer) are trained by
+:mod:`baselines.nnarx.train_ranked`, which calls steps 2-3 below. Steps, per tank:
 
 1. **Structure check by OBS** (messai2005: "starting from a structure using n_e inputs and 7
    hidden neurons, the Optimal Brain Surgeon algorithm was used to remove the parts that are
@@ -308,6 +311,18 @@ def fit_reading(level_inputs: str, runs, known: list[np.ndarray], args: Args,
     return tensors, log
 
 
+def reading_metadata(args: Args, level_inputs: str, n_in: int) -> dict[str, str]:
+    """The ``config`` metadata of one reading's weight file."""
+    return {"n_a": str(N_A), "n_b": str(N_B), "n_k": str(N_K),
+            "n_hidden": str(N_HIDDEN), "seed": str(args.seed),
+            "false_alarm": repr(args.false_alarm), "variation": args.variation,
+            "level_inputs": level_inputs,
+            "layout": f"W1(n_hidden x {n_in}) | b1 | w2 | b2; inputs [levels(k-1), "
+                      "levels(k-2), levels(k-3), u(k-1) x6, u(k-2) x6, u(k-3) x6], "
+                      "levels = the tank's own level ('own') or level1, level2 "
+                      "('both'), u = P1 P2 V1 V2 V3 V4"}  # fmt: skip
+
+
 def train(args: Args) -> dict[str, Any]:
     """Run the whole training; write the weight files, the log and ``training_run.json`` into
     ``args.output_dir()``. Returns the log."""
@@ -343,15 +358,8 @@ def train(args: Args) -> dict[str, Any]:
             "seconds_per_iteration": lm["seconds"] / max(lm["iterations"], 1)}
         tensors["modes.seen"] = torch.tensor(modes.astype(np.uint8))
         n_in = log["readings"][level_inputs]["n_in"]
-        metadata = {"n_a": str(N_A), "n_b": str(N_B), "n_k": str(N_K),
-                    "n_hidden": str(N_HIDDEN), "seed": str(args.seed),
-                    "false_alarm": repr(args.false_alarm), "variation": args.variation,
-                    "level_inputs": level_inputs,
-                    "layout": f"W1(n_hidden x {n_in}) | b1 | w2 | b2; inputs [levels(k-1), "
-                              "levels(k-2), levels(k-3), u(k-1) x6, u(k-2) x6, u(k-3) x6], "
-                              "levels = the tank's own level ('own') or level1, level2 "
-                              "('both'), u = P1 P2 V1 V2 V3 V4"}  # fmt: skip
-        save_tensors(tensors, out / MODEL_FILES[level_inputs], metadata)
+        save_tensors(tensors, out / MODEL_FILES[level_inputs],
+                     reading_metadata(args, level_inputs, n_in))
     log["modes_seen"] = np.flatnonzero(modes).tolist()
     log["threshold_run_known_share"] = float(np.concatenate(known).mean())
     if args.obs:

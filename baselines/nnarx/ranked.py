@@ -35,6 +35,20 @@ benchmark would, with the benchmark's own data:
 Weights: ``weights/ranked/`` (``nnarx.safetensors``, ``classifier.safetensors``,
 ``decision.json``, ``training_log.json``, ``training_run.json``), retrained by one command,
 :mod:`baselines.nnarx.train_ranked`. No torch is imported here.
+
+Measured (figures in the files, not here): on the dev split through the real evaluator
+(sandboxed, default limits)::
+
+    python -m leaderboard evaluate baselines.nnarx:make_detector --name nnarx-messai2005 \
+        --env TwoTanks-Fault-v1 --split dev --store STORE \
+        --json baselines/nnarx/results/dev_two_tanks.json
+    python -m leaderboard show --store STORE --markdown baselines/nnarx/results/dev_board.md
+
+``results/dev_two_tanks.json`` holds the per-episode records, ``results/dev_board.md`` the
+isolation score with its 95 % interval, the fault-free episodes alarmed and the per-class
+terms. The dev score is optimistic for this row: its persistence, margin and class rule were
+chosen on dev (``decision.json``: every candidate tried); the ranked figure is the secret test
+split's.
 """
 
 from __future__ import annotations

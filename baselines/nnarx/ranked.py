@@ -36,19 +36,24 @@ Weights: ``weights/ranked/`` (``nnarx.safetensors``, ``classifier.safetensors``,
 ``decision.json``, ``training_log.json``, ``training_run.json``), retrained by one command,
 :mod:`baselines.nnarx.train_ranked`. No torch is imported here.
 
-Measured (figures in the files, not here): on the dev split through the real evaluator
-(sandboxed, default limits)::
+Measured (figures in the files, not here): on the dev split, and on the test split's public
+seeds, through the real evaluator (sandboxed, default limits), into one store of its own::
 
     python -m leaderboard evaluate baselines.nnarx:make_detector --name nnarx-messai2005 \
         --env TwoTanks-Fault-v1 --split dev --store STORE \
-        --json baselines/nnarx/results/dev_two_tanks.json
-    python -m leaderboard show --store STORE --markdown baselines/nnarx/results/dev_board.md
+        --json baselines/nnarx/results/dev_ranked.json
+    python -m leaderboard evaluate baselines.nnarx:make_detector --name nnarx-messai2005 \
+        --env TwoTanks-Fault-v1 --split test --public-test --store STORE
+    python -m leaderboard show --store STORE --markdown baselines/nnarx/results/board_ranked.md
 
-``results/dev_two_tanks.json`` holds the per-episode records, ``results/dev_board.md`` the
-isolation score with its 95 % interval, the fault-free episodes alarmed and the per-class
-terms. The dev score is optimistic for this row: its persistence, margin and class rule were
-chosen on dev (``decision.json``: every candidate tried); the ranked figure is the secret test
-split's.
+``results/dev_ranked.json`` holds the dev split's per-episode records,
+``results/board_ranked.md`` both runs' isolation scores with their 95 % intervals, the
+fault-free episodes alarmed and the per-class terms. The dev score is optimistic for this
+row: its persistence, margin and class rule were chosen on dev (``decision.json``: every
+candidate tried); the ranked figure is the secret test split's. The threshold is the
+calibration rule's (:func:`baselines.common.decision.calibrate_threshold`: at most 10 of the
+200 calibration episodes alarm), so about 5 % of new fault-free episodes are expected to
+alarm, a few more or fewer on a finite split.
 """
 
 from __future__ import annotations

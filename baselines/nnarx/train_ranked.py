@@ -32,7 +32,9 @@ the committed run are in ``weights/ranked/training_run.json``). Steps (the metho
 are a pure function of the code and ``--seed`` (``tests/test_nnarx_ranked.py`` retrains a
 reduced configuration twice and compares the bytes); ``training_run.json`` records the
 command and the wall times (they differ from run to run). Only the initial weights and the
-batch order depend on ``--seed``; the data seeds are fixed.
+batch order depend on ``--seed``; the data seeds are fixed. Checked by hand once: the command
+above, run again into a scratch folder (``--out``), wrote those four files byte-identical to
+the committed ones (its own ``training_run.json`` recorded another wall time).
 """
 
 from __future__ import annotations

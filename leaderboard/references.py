@@ -65,7 +65,8 @@ REFERENCES: tuple[Reference, ...] = (
     # nnarx-messai2005: the paper's method applied to the ranked env as a user would (its
     # nets identified on the ranked env's data, the shared calibrated decision layer); the
     # paper-mode nets and per-step rule stay the reproduction report's (baselines/nnarx).
-    Reference("nnarx-messai2005", "baselines.nnarx:make_detector", ("TwoTanks-Fault-v1",),
+    Reference("nnarx-messai2005", "baselines.nnarx:make_detector",
+              ("TwoTanks-Fault-v1", "TwoTanks-Fault-Paper-v1"),
               source="messai2005 NNARX residual nets (21-8-1 per tank, Levenberg-Marquardt) "
                      "identified on fault-free TwoTanks-Fault-v1 episodes of the "
                      "two_tanks_ranked dataset, an MLP classifier of their residuals trained "
@@ -73,9 +74,13 @@ REFERENCES: tuple[Reference, ...] = (
                      "(baselines/common/decision.py: threshold on the fault log-odds "
                      "calibrated to <= 5 % alarmed fault-free calibration episodes, held "
                      "alarm, persistence/margin/class rule tuned on dev; "
-                     "baselines/nnarx/weights/ranked/decision.json)",
+                     "baselines/nnarx/weights/ranked/decision.json); on "
+                     "TwoTanks-Fault-Paper-v1 (the paper's setting, unranked) the paper-mode "
+                     "weights and the paper's per-step rule",
               training_logs={"TwoTanks-Fault-v1":
-                             "baselines/nnarx/weights/ranked/training_run.json"}),
+                             "baselines/nnarx/weights/ranked/training_run.json",
+                             "TwoTanks-Fault-Paper-v1":
+                             "baselines/nnarx/weights/paper/training_run.json"}),
     # patan2007's method applied to the ranked env as a user would (baselines/dynamic_nn/
     # ranked.py): trained on DCMotor-Fault-v1's own data, decisions by the shared layer.
     Reference("dynamic-nn-patan2007", "baselines.dynamic_nn:make_detector",

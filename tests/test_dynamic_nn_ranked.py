@@ -147,3 +147,18 @@ def test_reference_row_and_its_training_log() -> None:
     log = json.loads((references.REPO_ROOT / row.training_logs["DCMotor-Fault-v1"]).read_text())
     assert log["command"].startswith("python -m baselines.dynamic_nn.train --variation realistic")
     assert log["args"]["seed"] == 0 and 0 < log["train_wall_s"] < 30 * 60
+
+
+def test_the_row_runs_the_paper_mode_detector_in_the_papers_setting() -> None:
+    import gymnasium as gym
+
+    from baselines.dynamic_nn.detector import (
+        DynamicNNDetector,
+        RankedDynamicNNDetector,
+        make_detector,
+    )
+
+    for env_id, kind in (("DCMotor-Fault-v1", RankedDynamicNNDetector),
+                         ("DCMotor-Fault-Paper-v1", DynamicNNDetector)):
+        env = gym.make(env_id).unwrapped
+        assert type(make_detector(env_id, env.observation_space, env.action_space)) is kind

@@ -184,9 +184,23 @@ def test_reference_row_names_its_rule_and_training_data() -> None:
     from leaderboard import references
 
     row = next(r for r in references.REFERENCES if r.name == "nnarx-messai2005")
-    assert row.spec == "baselines.nnarx:make_detector" and row.envs == (ENV_ID,)
+    assert row.spec == "baselines.nnarx:make_detector"
+    assert row.envs == (ENV_ID, "TwoTanks-Fault-Paper-v1")  # ranked, and the paper's setting
     assert "baselines/common/decision.py" in row.source
     assert "two_tanks_ranked" in row.source and "calibration" in row.source
     log = json.loads((references.REPO_ROOT / row.training_logs[ENV_ID]).read_text())
     assert log["command"].startswith("python -m baselines.nnarx.train_ranked")
     assert log["args"]["seed"] == 0 and 0 < log["train_wall_s"] < 30 * 60
+
+
+def test_the_row_runs_the_paper_mode_detector_in_the_papers_setting() -> None:
+    import gymnasium as gym
+
+    from baselines.nnarx import make_detector
+    from baselines.nnarx.detector import NNARXDetector
+    from baselines.nnarx.ranked import RankedNNARXDetector
+
+    for env_id, kind in ((ENV_ID, RankedNNARXDetector),
+                         ("TwoTanks-Fault-Paper-v1", NNARXDetector)):
+        env = gym.make(env_id).unwrapped
+        assert type(make_detector(env_id, env.observation_space, env.action_space)) is kind

@@ -65,6 +65,8 @@ from fdi_gym.faults.two_tanks import two_tanks_catalogue
 from fdi_gym.plants.two_tanks import TwoTanksPlant
 
 ENV_ID = "TwoTanks-Fault-v1"
+#: The paper's setting (unranked on the board), where the paper-mode detector was designed.
+PAPER_ENV_ID = "TwoTanks-Fault-Paper-v1"
 N_SIGNALS = 8  # level1, level2, P1, P2, V1, V2, V3, V4
 N_LAGS = 3
 _V3_COLUMN = 6
@@ -266,13 +268,16 @@ class NNARXDetector(BatchDetector):
 
 def make_paper_detector(env_id: str, observation_space: Any, action_space: Any
                         ) -> NNARXDetector:
-    """The paper-mode NNARX detector for ``TwoTanks-Fault-v1`` (any ``history``): the
-    paper-mode weights (trained on ``TwoTanks-Fault-Paper-v1``) and the paper's per-step
-    rule (the spec ``baselines.nnarx.detector:make_paper_detector`` evaluates it). The board
-    row's factory is :func:`baselines.nnarx.ranked.make_detector`."""
+    """The paper-mode NNARX detector for ``TwoTanks-Fault-Paper-v1`` (the paper's setting)
+    or ``TwoTanks-Fault-v1`` (any ``history``): the paper-mode weights (trained on
+    ``TwoTanks-Fault-Paper-v1``) and the paper's per-step rule (the spec
+    ``baselines.nnarx.detector:make_paper_detector`` evaluates it). The board row's factory
+    is :func:`baselines.nnarx.ranked.make_detector`, which gives this detector in the paper's
+    setting."""
     detector = NNARXDetector(PAPER_WEIGHTS)
     check_factory_arguments(
-        "NNARX baseline (messai2005)", env_id, ENV_ID, observation_space, N_SIGNALS, action_space,
+        "NNARX baseline (messai2005)", env_id, PAPER_ENV_ID if env_id == PAPER_ENV_ID else ENV_ID,
+        observation_space, N_SIGNALS, action_space,
         max(detector.class_both_v3_closed, detector.class_nn2_only),
     )  # fmt: skip
     return detector

@@ -68,7 +68,7 @@ from numpy.typing import NDArray
 from baselines.common.decision import DecisionLayer, DecisionRule
 from baselines.common.detector_io import check_factory_arguments
 from baselines.learned.model import forward_numpy, load_weights, standardise
-from baselines.nnarx.detector import N_SIGNALS, NNARXDetector
+from baselines.nnarx.detector import N_SIGNALS, PAPER_ENV_ID, NNARXDetector, make_paper_detector
 from fdi_gym.detectors import BatchDetector
 
 ENV_ID = "TwoTanks-Fault-v1"
@@ -243,11 +243,14 @@ def load_ranked_detector(folder: str | Path | None = None) -> RankedNNARXDetecto
 
 
 def make_detector(env_id: str, observation_space: Any, action_space: Any
-                  ) -> RankedNNARXDetector:
-    """Leaderboard factory (``baselines.nnarx:make_detector``): the ranked row's detector for
-    ``TwoTanks-Fault-v1`` (any ``history``), from the committed ``weights/ranked/``. The
-    paper-mode detector of the reproduction report is
+                  ) -> RankedNNARXDetector | NNARXDetector:
+    """Leaderboard factory (``baselines.nnarx:make_detector``) of the row
+    ``nnarx-messai2005``, by env: on ``TwoTanks-Fault-v1`` (ranked) the ranked row's detector
+    (any ``history``), from the committed ``weights/ranked/``; on ``TwoTanks-Fault-Paper-v1``
+    (the paper's setting, unranked) the paper-mode detector of the reproduction report,
     :func:`baselines.nnarx.detector.make_paper_detector`."""
+    if env_id == PAPER_ENV_ID:
+        return make_paper_detector(env_id, observation_space, action_space)
     check_factory_arguments("NNARX baseline (messai2005)", env_id, ENV_ID, observation_space,
                             N_SIGNALS, action_space, 1)
     detector = load_ranked_detector()

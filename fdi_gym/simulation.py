@@ -14,7 +14,7 @@ batch reproduces the single env with the same seed bit for bit whatever the batc
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -38,14 +38,38 @@ EXOGENOUS_BLOCK_STEPS = 500
 REFILL_CHUNK_ROWS = 16
 
 
+class StepArrays(NamedTuple):
+    """The rows' arrays of one sample period, as :func:`simulate_step` receives them (built in
+    compiled code by a spec's compiled step: a plain argument list crosses the Python/numba
+    boundary faster than a NamedTuple)."""
+
+    #: ``(B, n_obs)``: the sensor entries, then the actuator entries (written by the step).
+    observation: np.ndarray
+    #: ``(n_state, B)``, advanced in place to the next sample.
+    state: np.ndarray
+    #: The rows' exogenous blocks ``(block_steps, B, n_exogenous)``, step-major.
+    exogenous: np.ndarray
+    #: Row ``i``'s step in its exogenous block ``(B,)`` int64 (advanced by one).
+    position: np.ndarray
+    #: Row ``i``'s step index ``(B,)`` int64 (advanced by one).
+    step: np.ndarray
+    #: The rows' own fault-free parameters ``(n_parameters, B)``.
+    parameters: np.ndarray
+
+
+class SensorSpan(NamedTuple):
+    """The transducer span the sensor readings are clipped to, one entry per sensor."""
+
+    low: np.ndarray
+    high: np.ndarray
+
+
 @jit(inline=True)
-def simulate_step(
-    measure, control, advance, observation, state, exogenous, position, step, parameters,
-    fault_program, sensor_low, sensor_high, constants,
-):  # fmt: skip
+def simulate_step(measure, control, advance, rows, fault_program, span, constants):
     """One sample period of every row, in place: observation ``k`` of each row into
-    ``observation`` ``(B, n_obs)``, then the state to ``k + 1``; advances ``position`` (in the
-    exogenous blocks) and ``step`` by one.
+    ``rows.observation`` ``(B, n_obs)``, then the state to ``k + 1``; advances
+    ``rows.position`` (in the exogenous blocks) and ``rows.step`` by one. ``rows`` is a
+    :class:`StepArrays`, ``span`` a :class:`SensorSpan`.
 
     ``measure``, ``control``, ``advance`` are the plant's compiled functions (see
     :class:`~fdi_gym.plants.base.Plant`); ``fault_program`` is
@@ -56,6 +80,11 @@ def simulate_step(
     its disk cache by the function's module and name, and a compiled function that receives
     another as a run-time argument from Python is recompiled in every process.
     """
+    # The fields once, outside the loops (a field read inside a compiled loop costs a
+    # reference count per read).
+    observation, state, exogenous, position, step, parameters = (
+        rows.observation, rows.state, rows.exogenous, rows.position, rows.step, rows.parameters)
+    sensor_low, sensor_high = span.low, span.high
     batch = observation.shape[0]
     n_sensors = sensor_low.shape[0]
     applied = np.empty((observation.shape[1] - n_sensors, batch))

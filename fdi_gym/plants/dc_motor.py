@@ -50,7 +50,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -248,10 +248,6 @@ class DCMotorParameters:
         """Back-EMF constant Ke in SI units (V s/rad)."""
         return self.voltage_constant_v_per_rpm * RPM_PER_RAD_S
 
-    @classmethod
-    def field_names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
-
 
 class DCMotorConstants(NamedTuple):
     """The compiled functions' constants (:meth:`DCMotorPlant.step_constants`)."""
@@ -269,6 +265,34 @@ class DCMotorConstants(NamedTuple):
     inv_stribeck: float
     inv_smoothing: float
     brake_km: float
+
+
+class DCMotorExogenousConstants(NamedTuple):
+    """The constants of :func:`draw_block` (:meth:`DCMotorPlant.exogenous_constants`, a plain
+    tuple at the call; named in compiled code)."""
+
+    #: The sigmas of the four sensor signals' noise ``(4,)``.
+    noise_scale: np.ndarray
+    #: The eq. (27) input of steps ``table_start ..``.
+    identification: np.ndarray
+    table_start: int
+    realistic: bool
+    first_setpoint: float
+    setpoint_low: float
+    setpoint_high: float
+    #: Hold times in samples.
+    hold_low: int
+    hold_high: int
+    #: Set-point slew per sample (rpm).
+    slew: float
+    brake_low: float
+    brake_high: float
+    brake_hold_low: int
+    brake_hold_high: int
+    #: Paper mode's soft-start reference.
+    reference_rpm: float
+    ramp_s: float
+    period_s: float
 
 
 #: Rows of the state array (``open_loop`` is 1.0 for a row in open loop, else 0.0); the brake
@@ -344,16 +368,20 @@ class DCMotorPlant(Plant):
             1.0 / p.friction_smoothing_rad_s, float(p.torque_constant_nm_per_amp),
         )  # fmt: skip
         steps = p.sample_period_s
-        # (realistic, first set point, set point range, hold range (steps), slew per step,
-        # brake range, brake hold range (steps), reference, ramp, period) of the draws.
-        self._processes = (
-            self.realistic, float(p.speed_reference_rpm), *map(float, p.setpoint_range_rpm),
-            max(1, round(p.setpoint_hold_range_s[0] / steps)),
-            max(1, round(p.setpoint_hold_range_s[1] / steps)),
-            float(p.setpoint_slew_rpm_s * steps), *map(float, p.brake_current_range_a),
-            max(1, round(p.brake_hold_range_s[0] / steps)),
-            max(1, round(p.brake_hold_range_s[1] / steps)),
-            float(p.speed_reference_rpm), float(p.reference_ramp_s), float(p.sample_period_s),
+        # The processes' fields of DCMotorExogenousConstants (after the noise and the table).
+        self._processes: dict[str, Any] = dict(
+            realistic=self.realistic, first_setpoint=float(p.speed_reference_rpm),
+            setpoint_low=float(p.setpoint_range_rpm[0]),
+            setpoint_high=float(p.setpoint_range_rpm[1]),
+            hold_low=max(1, round(p.setpoint_hold_range_s[0] / steps)),
+            hold_high=max(1, round(p.setpoint_hold_range_s[1] / steps)),
+            slew=float(p.setpoint_slew_rpm_s * steps),
+            brake_low=float(p.brake_current_range_a[0]),
+            brake_high=float(p.brake_current_range_a[1]),
+            brake_hold_low=max(1, round(p.brake_hold_range_s[0] / steps)),
+            brake_hold_high=max(1, round(p.brake_hold_range_s[1] / steps)),
+            reference_rpm=float(p.speed_reference_rpm), ramp_s=float(p.reference_ramp_s),
+            period_s=float(p.sample_period_s),
         )  # fmt: skip
         #: The eq. (27) input of steps 0.. (grown by :meth:`exogenous_constants`).
         self._identification = np.empty(0)
@@ -435,7 +463,8 @@ class DCMotorPlant(Plant):
             self._identification = np.concatenate(
                 [self._identification]
                 + [_identification_block(start, block) for start in range(first, needed, block)])
-        return (self._noise_scale, self._identification, 0, *self._processes)
+        return tuple(DCMotorExogenousConstants(self._noise_scale, self._identification, 0,
+                                               **self._processes))
 
     def draw_exogenous(
         self, rng: np.random.Generator, carry: tuple[float, ...] | None, out: np.ndarray
@@ -451,9 +480,10 @@ class DCMotorPlant(Plant):
         state = self.new_exogenous_carry() if carry is None else np.array(carry, np.float64)
         first_step, n_steps = int(state[0]), out.shape[0]
         block = np.empty(out.shape)
-        _draw_kernel(rng, block, state, (self._noise_scale,
-                                         _identification_block(first_step, n_steps),
-                                         first_step, *self._processes))
+        constants = DCMotorExogenousConstants(
+            self._noise_scale, _identification_block(first_step, n_steps), first_step,
+            **self._processes)
+        _draw_kernel(rng, block, state, tuple(constants))
         out[...] = block
         return tuple(state.tolist())
 
@@ -578,40 +608,49 @@ def _friction_row(w, coulomb, hump, inv_stribeck, inv_smoothing):
     return _friction_exact(w, coulomb, hump, inv_stribeck, inv_smoothing)[0]
 
 
-@jit(inline=True)
-def _rate_row(
-    w, command_a, gain_km, ke, inv_r, inv_j, linear, coulomb, hump, inv_stribeck,
-    inv_smoothing, voltage_limit, friction_of,
-):  # fmt: skip
-    """(dw/dt, armature current, friction valid) of one row: the amplifier's current (the
-    command, within what the supply allows at this speed: ``(+-V - Ke w) / R``) and eq. (2)
-    with the friction (and the brake, folded into ``coulomb``) from ``friction_of``
-    (:func:`_friction_exact` or :func:`_friction_saturated`)."""
-    emf = ke * w
-    current = min(max(command_a, (-voltage_limit - emf) * inv_r), (voltage_limit - emf) * inv_r)
-    friction, valid = friction_of(w, coulomb, hump, inv_stribeck, inv_smoothing)
-    return (gain_km * current - friction - linear * w) * inv_j, current, valid
+class DCMotorRow(NamedTuple):
+    """One row's coefficients of eq. (2) over a sample (:func:`_integrate_rows`)."""
+
+    #: The armature current commanded (A): amplifier gain x C_m.
+    command_a: float
+    #: Torque gain x Km (the torque per ampere produced).
+    gain_km: float
+    #: Back-EMF constant Ke (V s/rad), proportional to Km.
+    ke: float
+    inv_r: float
+    inv_j: float
+    #: Viscous friction B.
+    linear: float
+    #: Coulomb friction plus the brake torque.
+    coulomb: float
+    #: The Stribeck hump T_S - T_C.
+    hump: float
 
 
 @jit(inline=True)
-def _rk4_substep(
-    w, command_a, gain_km, ke, inv_r, inv_j, linear, coulomb, hump, h, inv_stribeck,
-    inv_smoothing, voltage_limit, friction_of,
-):  # fmt: skip
+def _rate_row(w, row, c, friction_of):
+    """(dw/dt, armature current, friction valid) of one row (a :class:`DCMotorRow`; ``c`` the
+    :class:`DCMotorConstants`): the amplifier's current (the command, within what the supply
+    allows at this speed: ``(+-V - Ke w) / R``) and eq. (2) with the friction (and the brake,
+    folded into ``coulomb``) from ``friction_of`` (:func:`_friction_exact` or
+    :func:`_friction_saturated`)."""
+    emf = row.ke * w
+    current = min(max(row.command_a, (-c.voltage_limit - emf) * row.inv_r),
+                  (c.voltage_limit - emf) * row.inv_r)
+    friction, valid = friction_of(w, row.coulomb, row.hump, c.inv_stribeck, c.inv_smoothing)
+    return (row.gain_km * current - friction - row.linear * w) * row.inv_j, current, valid
+
+
+@jit(inline=True)
+def _rk4_substep(w, row, h, c, friction_of):
     """``(w, friction valid at every stage)`` of one row after one classical RK4 sub-step of
     length ``h``."""
     half = 0.5 * h
-    a, _, a_valid = _rate_row(w, command_a, gain_km, ke, inv_r, inv_j, linear, coulomb, hump,
-                              inv_stribeck, inv_smoothing, voltage_limit, friction_of)
-    b, _, b_valid = _rate_row(w + half * a, command_a, gain_km, ke, inv_r, inv_j, linear,
-                              coulomb, hump, inv_stribeck, inv_smoothing, voltage_limit,
-                              friction_of)
-    c, _, c_valid = _rate_row(w + half * b, command_a, gain_km, ke, inv_r, inv_j, linear,
-                              coulomb, hump, inv_stribeck, inv_smoothing, voltage_limit,
-                              friction_of)
-    d, _, d_valid = _rate_row(w + h * c, command_a, gain_km, ke, inv_r, inv_j, linear, coulomb,
-                              hump, inv_stribeck, inv_smoothing, voltage_limit, friction_of)
-    return (w + h / 6.0 * (a + 2.0 * b + 2.0 * c + d),
+    a, _, a_valid = _rate_row(w, row, c, friction_of)
+    b, _, b_valid = _rate_row(w + half * a, row, c, friction_of)
+    c_, _, c_valid = _rate_row(w + half * b, row, c, friction_of)
+    d, _, d_valid = _rate_row(w + h * c_, row, c, friction_of)
+    return (w + h / 6.0 * (a + 2.0 * b + 2.0 * c_ + d),
             a_valid & b_valid & c_valid & d_valid)
 
 
@@ -650,21 +689,17 @@ def _integrate_rows(current, speed, control, brake, physical, h, n_substeps, con
     valid = np.ones(batch, dtype=np.bool_)
     for _ in range(n_substeps):
         for r in range(batch):
-            speed[r], stage_valid = _rk4_substep(
-                speed[r], command[r], gain_km[r], ke[r], inv_r[r], inv_j[r], linear[r],
-                coulomb[r], hump[r], h, c.inv_stribeck, c.inv_smoothing, c.voltage_limit,
-                _friction_saturated,
-            )  # fmt: skip
+            row = DCMotorRow(command[r], gain_km[r], ke[r], inv_r[r], inv_j[r], linear[r],
+                             coulomb[r], hump[r])
+            speed[r], stage_valid = _rk4_substep(speed[r], row, h, c, _friction_saturated)
             valid[r] = valid[r] & stage_valid
     for r in range(batch):
         if not valid[r]:
             w = start[r]
+            row = DCMotorRow(command[r], gain_km[r], ke[r], inv_r[r], inv_j[r], linear[r],
+                             coulomb[r], hump[r])
             for _ in range(n_substeps):
-                w, _ = _rk4_substep(
-                    w, command[r], gain_km[r], ke[r], inv_r[r], inv_j[r], linear[r],
-                    coulomb[r], hump[r], h, c.inv_stribeck, c.inv_smoothing, c.voltage_limit,
-                    _friction_exact,
-                )  # fmt: skip
+                w, _ = _rk4_substep(w, row, h, c, _friction_exact)
             speed[r] = w
         emf = ke[r] * speed[r]
         current[r] = min(max(command[r], (-c.voltage_limit - emf) * inv_r[r]),
@@ -700,40 +735,39 @@ def draw_block(rng, out, carry, constants):
     and the steps left at it (a negative count = not started); ``constants`` is
     :meth:`DCMotorPlant.exogenous_constants` (its table holds the eq. (27) input from its
     first step on)."""
-    (noise_scale, identification, table_start, realistic, first_setpoint, setpoint_low,
-     setpoint_high, hold_low, hold_high, slew, brake_low, brake_high, brake_hold_low,
-     brake_hold_high, reference_rpm, ramp_s, period_s) = constants
+    c = DCMotorExogenousConstants(*constants)
+    noise_scale, identification, slew = c.noise_scale, c.identification, c.slew
     first_step = np.int64(carry[0])
     setpoint, target, setpoint_left = carry[1], carry[2], np.int64(carry[3])
     brake, brake_left = carry[4], np.int64(carry[5])
     n_steps = out.shape[0]
-    offset = first_step - table_start
+    offset = first_step - c.table_start
     for k in range(n_steps):
         for j in range(4):
             out[k, j] = rng.normal(0.0, 1.0) * noise_scale[j]
         out[k, 4] = identification[offset + k]
-    if not realistic:
+    if not c.realistic:
         for k in range(n_steps):
-            out[k, 5] = _reference_row(first_step + k, reference_rpm, ramp_s, period_s)
+            out[k, 5] = _reference_row(first_step + k, c.reference_rpm, c.ramp_s, c.period_s)
             out[k, 6] = 0.0
     else:
         if setpoint_left < 0:
             # The first set point is held for a drawn time before the first change.
-            setpoint = target = first_setpoint
-            setpoint_left = rng.integers(hold_low, hold_high + 1)
+            setpoint = target = c.first_setpoint
+            setpoint_left = rng.integers(c.hold_low, c.hold_high + 1)
         if brake_left < 0:
-            brake = rng.uniform(brake_low, brake_high)
-            brake_left = rng.integers(brake_hold_low, brake_hold_high + 1)
+            brake = rng.uniform(c.brake_low, c.brake_high)
+            brake_left = rng.integers(c.brake_hold_low, c.brake_hold_high + 1)
         for k in range(n_steps):
             if setpoint_left == 0:
-                target = rng.uniform(setpoint_low, setpoint_high)
-                setpoint_left = rng.integers(hold_low, hold_high + 1)
+                target = rng.uniform(c.setpoint_low, c.setpoint_high)
+                setpoint_left = rng.integers(c.hold_low, c.hold_high + 1)
             setpoint += min(max(target - setpoint, -slew), slew)
             out[k, 5] = setpoint
             setpoint_left -= 1
             if brake_left == 0:
-                brake = rng.uniform(brake_low, brake_high)
-                brake_left = rng.integers(brake_hold_low, brake_hold_high + 1)
+                brake = rng.uniform(c.brake_low, c.brake_high)
+                brake_left = rng.integers(c.brake_hold_low, c.brake_hold_high + 1)
             out[k, 6] = brake
             brake_left -= 1
     carry[0], carry[1], carry[2] = first_step + n_steps, setpoint, target

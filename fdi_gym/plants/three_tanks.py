@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -131,10 +131,6 @@ class ThreeTanksParameters:
         if not (isinstance(self.n_substeps, int) and self.n_substeps >= 1):
             raise ValueError(f"n_substeps must be an int >= 1, got {self.n_substeps!r}")
 
-    @classmethod
-    def field_names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
-
 
 #: Rows of the state array: the three levels, the two PI integrators (m^3/s) and the pump
 #: disturbances of the current sample (written by the controller from the exogenous block, read
@@ -172,6 +168,43 @@ class ThreeTanksConstants(NamedTuple):
     tank_height_m: float
 
 
+class ThreeTanksPhysics(NamedTuple):
+    """The physical constants of the compiled integration (:func:`_integrate_columns`)."""
+
+    #: S_n sqrt(2 g): a coefficient times this and sqrt(head) is a flow.
+    pipe_root: float
+    #: sqrt(2 g): a leak section times this and sqrt(h) is a flow.
+    root_two_g: float
+    tank_height_m: float
+
+
+class ThreeTanksExogenousConstants(NamedTuple):
+    """The constants of :func:`draw_block` (:meth:`ThreeTanksPlant.exogenous_constants`)."""
+
+    noise_std: float
+    disturbance_std: float
+    #: AR(1) pole of the pump disturbance per sample, and its innovation scale.
+    pole: float
+    scale: float
+
+
+class ThreeTanksRow(NamedTuple):
+    """One row's flow coefficients over a sample (:func:`_row_coefficients`, :func:`_rates`)."""
+
+    #: The outflow coefficients times S_n sqrt(2 g).
+    k13: float
+    k32: float
+    k20: float
+    #: The leak sections times sqrt(2 g).
+    leak1: float
+    leak2: float
+    leak3: float
+    #: The inverse tank sections.
+    inv_a1: float
+    inv_a2: float
+    inv_a3: float
+
+
 class ThreeTanksPlant(Plant):
     """Batched DTS200 three-tank rig in closed loop with two PI level controllers.
 
@@ -200,6 +233,8 @@ class ThreeTanksPlant(Plant):
         self._low = np.array([low] * 3 + [0.0, 0.0])
         self._high = np.array([high] * 3 + [p.pump_flow_max_m3_s] * 2)
         root_two_g = math.sqrt(2.0 * p.gravity_m_s2)
+        self._physics = ThreeTanksPhysics(float(p.pipe_section_m2 * root_two_g), root_two_g,
+                                          float(p.tank_height_m))
         self._constants = ThreeTanksConstants(
             float(p.setpoint_level1_m), float(p.setpoint_level2_m),
             float(p.proportional_gain_m2_s), float(p.integral_gain_m2_s2 * p.sample_period_s),
@@ -298,7 +333,8 @@ class ThreeTanksPlant(Plant):
         """The constants of :func:`draw_block` (the same for every row)."""
         p = self.parameters
         pole, scale = self._disturbance
-        return (float(p.level_noise_std_m), float(p.pump_disturbance_std_m3_s), pole, scale)
+        return tuple(ThreeTanksExogenousConstants(
+            float(p.level_noise_std_m), float(p.pump_disturbance_std_m3_s), pole, scale))
 
     def draw_exogenous(
         self, rng: np.random.Generator, carry: tuple[float, ...] | None, out: np.ndarray
@@ -323,8 +359,7 @@ class ThreeTanksPlant(Plant):
         inflows ``Q_1, Q_2`` ``(B, 2)`` in m^3/s and parameters ``(B, n_parameters)``."""
         level, inflow, physical = self._batch(level_m, inflow_m3_s, physical)
         rate = np.empty_like(level)
-        c = self._constants
-        _level_rate_kernel(rate, level, inflow, physical, c.pipe_root, c.root_two_g)
+        _level_rate_kernel(rate, level, inflow, physical, self._physics)
         return rate
 
     def integrate(
@@ -347,10 +382,9 @@ class ThreeTanksPlant(Plant):
             raise ValueError(f"duration_s must be a finite number >= 0, got {duration_s!r}")
         level, inflow, physical = self._batch(level_m, inflow_m3_s, physical)
         level = np.ascontiguousarray(level.T)
-        c = self._constants
         _integrate_columns(level[0], level[1], level[2], np.ascontiguousarray(inflow.T),
                            np.ascontiguousarray(physical.T), duration_s / n_substeps,
-                           n_substeps, c.pipe_root, c.root_two_g, c.tank_height_m)
+                           n_substeps, self._physics)
         return np.ascontiguousarray(level.T)
 
     def _batch(self, level_m, inflow_m3_s, physical):
@@ -383,11 +417,12 @@ class ThreeTanksPlant(Plant):
 
 # -- compiled per-row physics (the one implementation) ----------------------------------------
 @jit(inline=True)
-def _rates(h1, h2, h3, q1, q2, k13, k32, k20, leak1, leak2, leak3, inv_a1, inv_a2, inv_a3):
-    """(dh1, dh2, dh3)/dt of one row in m/s: ``k..`` are the coefficients times S_n sqrt(2 g),
-    ``leak..`` the leak sections times sqrt(2 g), ``inv_a..`` the inverse sections.
+def _rates(h1, h2, h3, q1, q2, row):
+    """(dh1, dh2, dh3)/dt of one row in m/s with the pumps' inflows ``q1, q2`` and the row's
+    :class:`ThreeTanksRow` coefficients.
 
     Branch-free (max, copysign), so that loops over rows that inline it vectorise."""
+    k13, k32, k20 = row.k13, row.k32, row.k20
     # Guard the square roots: RK4 stages may probe slightly below zero.
     h1 = max(h1, 0.0)
     h2 = max(h2, 0.0)
@@ -399,17 +434,18 @@ def _rates(h1, h2, h3, q1, q2, k13, k32, k20, leak1, leak2, leak3, inv_a1, inv_a
     root1 = np.sqrt(h1)
     root2 = np.sqrt(h2)
     root3 = np.sqrt(h3)
-    rate1 = (q1 - q13 - leak1 * root1) * inv_a1
-    rate2 = (q2 + q32 - k20 * root2 - leak2 * root2) * inv_a2
-    rate3 = (q13 - q32 - leak3 * root3) * inv_a3
+    rate1 = (q1 - q13 - row.leak1 * root1) * row.inv_a1
+    rate2 = (q2 + q32 - k20 * root2 - row.leak2 * root2) * row.inv_a2
+    rate3 = (q13 - q32 - row.leak3 * root3) * row.inv_a3
     return rate1, rate2, rate3
 
 
 @jit(inline=True)
-def _row_coefficients(physical, i, pipe_root, root_two_g):
-    """Row ``i``'s flow coefficients from its parameters ``(n_parameters, B)`` as the faults
-    left them (a clogged pipe's coefficient and a leak's section are floored at 0)."""
-    return (
+def _row_coefficients(physical, i, physics):
+    """Row ``i``'s :class:`ThreeTanksRow` from its parameters ``(n_parameters, B)`` as the
+    faults left them (a clogged pipe's coefficient and a leak's section are floored at 0)."""
+    pipe_root, root_two_g = physics.pipe_root, physics.root_two_g
+    return ThreeTanksRow(
         max(physical[_C13, i], 0.0) * pipe_root,
         max(physical[_C32, i], 0.0) * pipe_root,
         max(physical[_C20, i], 0.0) * pipe_root,
@@ -423,19 +459,15 @@ def _row_coefficients(physical, i, pipe_root, root_two_g):
 
 
 @jit(inline=True)
-def _rk4_substep(h1, h2, h3, q1, q2, k13, k32, k20, leak1, leak2, leak3, inv_a1, inv_a2, inv_a3,
-                 h, tank_height_m):  # fmt: skip
-    """One classical RK4 sub-step of length ``h`` for one row, clipped to the tanks."""
+def _rk4_substep(h1, h2, h3, q1, q2, row, h, tank_height_m):
+    """One classical RK4 sub-step of length ``h`` for one row (see :func:`_rates`), clipped to
+    the tanks."""
     half = 0.5 * h
     sixth = h / 6.0
-    a1, a2, a3 = _rates(h1, h2, h3, q1, q2, k13, k32, k20, leak1, leak2, leak3, inv_a1,
-                        inv_a2, inv_a3)
-    b1, b2, b3 = _rates(h1 + half * a1, h2 + half * a2, h3 + half * a3, q1, q2, k13, k32, k20,
-                        leak1, leak2, leak3, inv_a1, inv_a2, inv_a3)
-    c1, c2, c3 = _rates(h1 + half * b1, h2 + half * b2, h3 + half * b3, q1, q2, k13, k32, k20,
-                        leak1, leak2, leak3, inv_a1, inv_a2, inv_a3)
-    d1, d2, d3 = _rates(h1 + h * c1, h2 + h * c2, h3 + h * c3, q1, q2, k13, k32, k20, leak1,
-                        leak2, leak3, inv_a1, inv_a2, inv_a3)
+    a1, a2, a3 = _rates(h1, h2, h3, q1, q2, row)
+    b1, b2, b3 = _rates(h1 + half * a1, h2 + half * a2, h3 + half * a3, q1, q2, row)
+    c1, c2, c3 = _rates(h1 + half * b1, h2 + half * b2, h3 + half * b3, q1, q2, row)
+    d1, d2, d3 = _rates(h1 + h * c1, h2 + h * c2, h3 + h * c3, q1, q2, row)
     new1 = min(max(h1 + sixth * (a1 + 2.0 * b1 + 2.0 * c1 + d1), 0.0), tank_height_m)
     new2 = min(max(h2 + sixth * (a2 + 2.0 * b2 + 2.0 * c2 + d2), 0.0), tank_height_m)
     new3 = min(max(h3 + sixth * (a3 + 2.0 * b3 + 2.0 * c3 + d3), 0.0), tank_height_m)
@@ -443,11 +475,11 @@ def _rk4_substep(h1, h2, h3, q1, q2, k13, k32, k20, leak1, leak2, leak3, inv_a1,
 
 
 @jit
-def _integrate_columns(level1, level2, level3, inflow, physical, h, n_substeps, pipe_root,
-                       root_two_g, tank_height_m):  # fmt: skip
+def _integrate_columns(level1, level2, level3, inflow, physical, h, n_substeps, physics):
     """In place: levels ``(B,)`` after ``n_substeps`` RK4 sub-steps of length ``h`` with the
-    pumps' inflows ``(2, B)`` and the parameters ``(n_parameters, B)`` (one column per row: the
-    inner loop over rows is what LLVM vectorises).
+    pumps' inflows ``(2, B)``, the parameters ``(n_parameters, B)`` and the
+    :class:`ThreeTanksPhysics` (one column per row: the inner loop over rows is what LLVM
+    vectorises).
 
     The rows' coefficients are computed once, in a loop of their own: their divisions carry
     numba's zero-divisor check, a branch that would keep the RK4 loop from vectorising (the
@@ -457,29 +489,28 @@ def _integrate_columns(level1, level2, level3, inflow, physical, h, n_substeps, 
     for i in range(batch):
         (coefficients[0, i], coefficients[1, i], coefficients[2, i], coefficients[3, i],
          coefficients[4, i], coefficients[5, i], coefficients[6, i], coefficients[7, i],
-         coefficients[8, i]) = _row_coefficients(physical, i, pipe_root, root_two_g)
+         coefficients[8, i]) = _row_coefficients(physical, i, physics)
     k13, k32, k20 = coefficients[0], coefficients[1], coefficients[2]
     leak1, leak2, leak3 = coefficients[3], coefficients[4], coefficients[5]
     inv_a1, inv_a2, inv_a3 = coefficients[6], coefficients[7], coefficients[8]
+    tank_height_m = physics.tank_height_m
     for _ in range(n_substeps):
         for i in range(batch):
+            row = ThreeTanksRow(k13[i], k32[i], k20[i], leak1[i], leak2[i], leak3[i], inv_a1[i],
+                                inv_a2[i], inv_a3[i])
             level1[i], level2[i], level3[i] = _rk4_substep(
-                level1[i], level2[i], level3[i], inflow[0, i], inflow[1, i], k13[i], k32[i],
-                k20[i], leak1[i], leak2[i], leak3[i], inv_a1[i], inv_a2[i], inv_a3[i], h,
+                level1[i], level2[i], level3[i], inflow[0, i], inflow[1, i], row, h,
                 tank_height_m,
             )  # fmt: skip
 
 
 @jit
-def _level_rate_kernel(rate, level, inflow, physical, pipe_root, root_two_g):
+def _level_rate_kernel(rate, level, inflow, physical, physics):
     columns = np.ascontiguousarray(physical.T)
     for i in range(level.shape[0]):
-        k13, k32, k20, leak1, leak2, leak3, inv_a1, inv_a2, inv_a3 = _row_coefficients(
-            columns, i, pipe_root, root_two_g)
+        row = _row_coefficients(columns, i, physics)
         rate[i, 0], rate[i, 1], rate[i, 2] = _rates(
-            level[i, 0], level[i, 1], level[i, 2], inflow[i, 0], inflow[i, 1], k13, k32, k20,
-            leak1, leak2, leak3, inv_a1, inv_a2, inv_a3,
-        )  # fmt: skip
+            level[i, 0], level[i, 1], level[i, 2], inflow[i, 0], inflow[i, 1], row)
 
 
 @jit(inline=True)
@@ -489,7 +520,8 @@ def draw_block(rng, out, carry, constants):
     place) is the last pump disturbances and whether they started (1.0; a new episode draws
     its first values from the stationary distribution); ``constants`` is
     :meth:`ThreeTanksPlant.exogenous_constants`."""
-    noise_std, disturbance_std, pole, scale = constants
+    c = ThreeTanksExogenousConstants(*constants)
+    noise_std, disturbance_std, pole, scale = c.noise_std, c.disturbance_std, c.pole, c.scale
     d1, d2, started = carry[0], carry[1], carry[2] != 0.0
     for k in range(out.shape[0]):
         out[k, 0] = rng.standard_normal() * noise_std
@@ -566,5 +598,5 @@ def advance(state, applied, physical, constants):
         inflow[0, i] = max(physical[_K1, i] * applied[0, i] + state[_D1, i], 0.0)
         inflow[1, i] = max(physical[_K2, i] * applied[1, i] + state[_D2, i], 0.0)
     _integrate_columns(state[_H1], state[_H2], state[_H3], inflow, physical,
-                       c.sample_period_s / c.n_substeps, c.n_substeps, c.pipe_root,
-                       c.root_two_g, c.tank_height_m)
+                       c.sample_period_s / c.n_substeps, c.n_substeps,
+                       ThreeTanksPhysics(c.pipe_root, c.root_two_g, c.tank_height_m))

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -181,10 +181,6 @@ class TwoTanksParameters:
             if not ok:
                 raise ValueError(f"{name} is not a valid pair of levels: {(low, high)!r}")
 
-    @classmethod
-    def field_names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
-
 
 #: Index of each actuator in the observation's actuator block.
 ACTUATORS = ("P1", "P2", "V1", "V2", "V3", "V4")
@@ -205,6 +201,76 @@ class TwoTanksConstants(NamedTuple):
     upper_pipe_m: float
     tank_section_m2: float
     tank_height_m: float
+
+
+class TwoTanksPhysics(NamedTuple):
+    """The physical constants of the compiled physics (:func:`_rate`,
+    :func:`_integrate_columns`)."""
+
+    two_g: float
+    upper_pipe_m: float
+    tank_section_m2: float
+    tank_height_m: float
+
+
+class ControlBands(NamedTuple):
+    """Table 1 and its level bands (:func:`_table_update`)."""
+
+    table: np.ndarray
+    m1: float
+    big_m1: float
+    m2: float
+    big_m2: float
+
+
+class TwoTanksExogenousConstants(NamedTuple):
+    """The constants of :func:`draw_block` (:meth:`TwoTanksPlant.exogenous_constants`, a plain
+    tuple at the call; named in compiled code)."""
+
+    noise_std: float
+    #: The PRBS run lengths (samples) of P2 and V2.
+    p2_low: int
+    p2_high: int
+    v2_low: int
+    v2_high: int
+    realistic: bool
+    wander_std: float
+    #: The pump-flow wander's decay per hold.
+    wander_decay: float
+    disturbance_std: float
+    #: Samples each process disturbance is held.
+    hold: int
+    test_period: int
+    test_duration: int
+
+
+class TwoTanksActuators(NamedTuple):
+    """One row's applied actuator signals (order :data:`ACTUATORS`)."""
+
+    p1: float
+    p2: float
+    v1: float
+    v2: float
+    v3: float
+    v4: float
+
+
+class TwoTanksRow(NamedTuple):
+    """One row's flows and sections over a sample (order of :data:`PARAMETERS`), for
+    :func:`_rate`."""
+
+    #: The pumps' current flows (m^3/s): the parameter times the flow factor.
+    pump1_flow: float
+    pump2_flow: float
+    outlet1_section: float
+    outlet2_section: float
+    lower_pipe_section: float
+    upper_pipe_section: float
+    leak1_section: float
+    leak2_section: float
+    #: The inflow disturbances (m^3/s).
+    disturbance1: float
+    disturbance2: float
 
 
 #: Rows of the state array: the levels, the held commands (P1, V1, V3, V4) of the previous
@@ -254,21 +320,24 @@ class TwoTanksPlant(Plant):
         self._high = np.array([p.sensor_range_m[1]] * 2 + [1.0] * 6)
         m1, big_m1 = p.band_tank1_m
         m2, big_m2 = p.band_tank2_m
-        self._run_lengths = (*check_run_length(p.run_length_p2), *check_run_length(p.run_length_v2))
+        p2_low, p2_high = check_run_length(p.run_length_p2)
+        v2_low, v2_high = check_run_length(p.run_length_v2)
         self.realistic = p.variation == REALISTIC
-        # (realistic, wander std, wander decay per hold, disturbance std, hold (samples), test
-        # period, test duration) of the exogenous draws.
-        self._process = (
-            self.realistic, float(p.pump_flow_wander_std),
-            math.exp(-p.process_hold_s * p.sample_period_s / p.pump_flow_wander_time_s),
-            float(p.inflow_disturbance_std_m3_s), int(p.process_hold_s),
-            max(int(p.valve_test_period_s), 1), int(p.valve_test_duration_s),
-        )  # fmt: skip
-        self._exogenous_constants = (
-            float(p.level_noise_std_m), *self._run_lengths, *self._process)
+        self._exogenous_constants = tuple(TwoTanksExogenousConstants(
+            noise_std=float(p.level_noise_std_m), p2_low=p2_low, p2_high=p2_high,
+            v2_low=v2_low, v2_high=v2_high, realistic=self.realistic,
+            wander_std=float(p.pump_flow_wander_std),
+            wander_decay=math.exp(-p.process_hold_s * p.sample_period_s
+                                  / p.pump_flow_wander_time_s),
+            disturbance_std=float(p.inflow_disturbance_std_m3_s), hold=int(p.process_hold_s),
+            test_period=max(int(p.valve_test_period_s), 1),
+            test_duration=int(p.valve_test_duration_s),
+        ))  # fmt: skip
+        self._physics = TwoTanksPhysics(2.0 * p.gravity_m_s2, p.upper_pipe_height_m,
+                                        p.tank_section_m2, p.tank_height_m)
         self._constants = TwoTanksConstants(
             CONTROL_TABLE, float(m1), float(big_m1), float(m2), float(big_m2),
-            float(p.sample_period_s), int(p.n_substeps), *self._physics_constants(),
+            float(p.sample_period_s), int(p.n_substeps), *self._physics,
         )  # fmt: skip
 
     @property
@@ -380,7 +449,7 @@ class TwoTanksPlant(Plant):
         orifices."""
         level_m, actuators, physical = _batch_arrays(level_m, actuators, physical)
         rate = np.empty_like(level_m)
-        _level_rate_kernel(rate, level_m, actuators, physical, *self._physics_constants()[:3])
+        _level_rate_kernel(rate, level_m, actuators, physical, self._physics)
         return rate
 
     def integrate(
@@ -408,19 +477,8 @@ class TwoTanksPlant(Plant):
         total_substeps = max(1, math.ceil(round(duration_s / p.sample_period_s * n_substeps, 9)))
         level_m, actuators, physical = _batch_arrays(level_m, actuators, physical)
         level = level_m.copy()
-        _integrate_kernel(
-            level, actuators, physical, duration_s, total_substeps, *self._physics_constants()
-        )
+        _integrate_kernel(level, actuators, physical, duration_s, total_substeps, self._physics)
         return level
-
-    def _physics_constants(self) -> tuple[float, float, float, float]:
-        p = self.parameters
-        return (
-            2.0 * p.gravity_m_s2,
-            p.upper_pipe_height_m,
-            p.tank_section_m2,
-            p.tank_height_m,
-        )
 
     # -- control ----------------------------------------------------------------------------
     def control(
@@ -437,7 +495,8 @@ class TwoTanksPlant(Plant):
                                               command.shape[:1]))
         held = np.ascontiguousarray(command.T)
         c = self._constants
-        _control_kernel(held, level1, level2, c.table, c.m1, c.big_m1, c.m2, c.big_m2)
+        _control_kernel(held, level1, level2, ControlBands(c.table, c.m1, c.big_m1, c.m2,
+                                                           c.big_m2))
         return np.ascontiguousarray(held.T)
 
     def describe(self) -> dict[str, Any]:
@@ -476,13 +535,11 @@ def _batch_arrays(
 
 
 @jit(inline=True)
-def _rate(
-    h1, h2, p1, p2, v1, v2, v3, v4, inflow_per_p1, inflow_per_p2, s1, s2, s3, s4, leak1, leak2,
-    d1, d2, two_g, upper_pipe_m, tank_section_m2,
-):  # fmt: skip
+def _rate(h1, h2, a, q, physics):
     """dh/dt of one row in m/s, eqs. (2)-(7) plus the leak orifices and the inflow
-    disturbances ``d1, d2`` (m^3/s), from the levels, the six applied actuator signals, the
-    pumps' current flows and the orifices' sections (order of ACTUATORS and PARAMETERS).
+    disturbances, from the levels, the six applied actuator signals ``a``
+    (:class:`TwoTanksActuators`), the row's flows and sections ``q`` (:class:`TwoTanksRow`)
+    and the :class:`TwoTanksPhysics`.
 
     Branch-free (max, copysign) so that LLVM vectorises the loops over rows that inline it;
     the numbers are numpy's ``maximum``/``sign`` formulation's, except that a zero head may
@@ -491,62 +548,49 @@ def _rate(
     model of ``TwoTanks-Fault-v1``: the same doubles (adding a disturbance of 0.0 to a
     non-negative inflow changes no bit).
     """
+    two_g, upper_pipe_m = physics.two_g, physics.upper_pipe_m
     # Guard the square roots: RK4 stages may probe slightly below zero.
     h1 = max(h1, 0.0)
     h2 = max(h2, 0.0)
     root1 = np.sqrt(two_g * h1)
     root2 = np.sqrt(two_g * h2)
     head_low = h1 - h2
-    q_low = s3 * math.copysign(np.sqrt(two_g * abs(head_low)), head_low) * v3
+    q_low = q.lower_pipe_section * math.copysign(np.sqrt(two_g * abs(head_low)), head_low) * a.v3
     head_up = max(h1, upper_pipe_m) - max(h2, upper_pipe_m)
-    q_up = s4 * math.copysign(np.sqrt(two_g * abs(head_up)), head_up) * v4
-    inflow1 = inflow_per_p1 * p1 + d1
-    inflow2 = inflow_per_p2 * p2 + d2
-    out1 = s1 * root1 * v1
-    out2 = s2 * root2 * v2
-    rate1 = (inflow1 - out1 - q_low - q_up - leak1 * root1) / tank_section_m2
-    rate2 = (inflow2 + q_low + q_up - out2 - leak2 * root2) / tank_section_m2
+    q_up = q.upper_pipe_section * math.copysign(np.sqrt(two_g * abs(head_up)), head_up) * a.v4
+    inflow1 = q.pump1_flow * a.p1 + q.disturbance1
+    inflow2 = q.pump2_flow * a.p2 + q.disturbance2
+    out1 = q.outlet1_section * root1 * a.v1
+    out2 = q.outlet2_section * root2 * a.v2
+    rate1 = (inflow1 - out1 - q_low - q_up - q.leak1_section * root1) / physics.tank_section_m2
+    rate2 = (inflow2 + q_low + q_up - out2 - q.leak2_section * root2) / physics.tank_section_m2
     return rate1, rate2
 
 
 @jit(inline=True)
-def _rk4_substep(
-    h1, h2, p1, p2, v1, v2, v3, v4, q1, q2, s1, s2, s3, s4, leak1, leak2, d1, d2, h, two_g,
-    upper_pipe_m, tank_section_m2, tank_height_m,
-):  # fmt: skip
-    """One classical RK4 sub-step of length ``h`` for one row, clipped to the tank."""
+def _rk4_substep(h1, h2, a, q, h, physics):
+    """One classical RK4 sub-step of length ``h`` for one row (see :func:`_rate`), clipped to
+    the tank."""
     half = 0.5 * h
     sixth = h / 6.0
-    a1, a2 = _rate(
-        h1, h2, p1, p2, v1, v2, v3, v4, q1, q2, s1, s2, s3, s4, leak1, leak2, d1, d2, two_g,
-        upper_pipe_m, tank_section_m2,
-    )  # fmt: skip
-    b1, b2 = _rate(
-        h1 + half * a1, h2 + half * a2, p1, p2, v1, v2, v3, v4, q1, q2, s1, s2, s3, s4, leak1,
-        leak2, d1, d2, two_g, upper_pipe_m, tank_section_m2,
-    )  # fmt: skip
-    c1, c2 = _rate(
-        h1 + half * b1, h2 + half * b2, p1, p2, v1, v2, v3, v4, q1, q2, s1, s2, s3, s4, leak1,
-        leak2, d1, d2, two_g, upper_pipe_m, tank_section_m2,
-    )  # fmt: skip
-    d1_, d2_ = _rate(
-        h1 + h * c1, h2 + h * c2, p1, p2, v1, v2, v3, v4, q1, q2, s1, s2, s3, s4, leak1, leak2,
-        d1, d2, two_g, upper_pipe_m, tank_section_m2,
-    )  # fmt: skip
-    new1 = min(max(h1 + sixth * (a1 + 2.0 * b1 + 2.0 * c1 + d1_), 0.0), tank_height_m)
-    new2 = min(max(h2 + sixth * (a2 + 2.0 * b2 + 2.0 * c2 + d2_), 0.0), tank_height_m)
+    a1, a2 = _rate(h1, h2, a, q, physics)
+    b1, b2 = _rate(h1 + half * a1, h2 + half * a2, a, q, physics)
+    c1, c2 = _rate(h1 + half * b1, h2 + half * b2, a, q, physics)
+    d1, d2 = _rate(h1 + h * c1, h2 + h * c2, a, q, physics)
+    tank_height_m = physics.tank_height_m
+    new1 = min(max(h1 + sixth * (a1 + 2.0 * b1 + 2.0 * c1 + d1), 0.0), tank_height_m)
+    new2 = min(max(h2 + sixth * (a2 + 2.0 * b2 + 2.0 * c2 + d2), 0.0), tank_height_m)
     return new1, new2
 
 
 @jit
 def _integrate_columns(
-    level1, level2, signals, physical, factors, disturbances, duration_s, n_substeps, two_g,
-    upper_pipe_m, tank_section_m2, tank_height_m,
+    level1, level2, signals, physical, factors, disturbances, duration_s, n_substeps, physics,
 ):  # fmt: skip
     """In place: levels ``level1, level2`` ``(B,)`` after ``duration_s`` in ``n_substeps``
     RK4 sub-steps, with actuator signals ``(6, B)``, parameters ``(8, B)``, pump-flow factors
-    ``(2, B)`` and inflow disturbances ``(2, B)`` (one column per row: the inner loop over rows
-    is what LLVM vectorises)."""
+    ``(2, B)``, inflow disturbances ``(2, B)`` and the :class:`TwoTanksPhysics` (one column
+    per row: the inner loop over rows is what LLVM vectorises)."""
     h = duration_s / n_substeps
     batch = level1.shape[0]
     q1 = np.empty(batch)
@@ -556,21 +600,21 @@ def _integrate_columns(
         q2[i] = physical[1, i] * factors[1, i]
     for _ in range(n_substeps):
         for i in range(batch):
-            level1[i], level2[i] = _rk4_substep(
-                level1[i], level2[i], signals[0, i], signals[1, i], signals[2, i],
-                signals[3, i], signals[4, i], signals[5, i], q1[i], q2[i], physical[2, i],
-                physical[3, i], physical[4, i], physical[5, i], physical[6, i], physical[7, i],
-                disturbances[0, i], disturbances[1, i], h, two_g, upper_pipe_m,
-                tank_section_m2, tank_height_m,
-            )  # fmt: skip
+            a = TwoTanksActuators(signals[0, i], signals[1, i], signals[2, i], signals[3, i],
+                                  signals[4, i], signals[5, i])
+            q = TwoTanksRow(q1[i], q2[i], physical[2, i], physical[3, i], physical[4, i],
+                            physical[5, i], physical[6, i], physical[7, i], disturbances[0, i],
+                            disturbances[1, i])
+            level1[i], level2[i] = _rk4_substep(level1[i], level2[i], a, q, h, physics)
 
 
 @jit(inline=True)
-def _table_update(held, first, i, level1_m, level2_prev_m, table, m1, big_m1, m2, big_m2):
+def _table_update(held, first, i, level1_m, level2_prev_m, bands):
     """In place: Table 1 on row ``i``'s held commands (P1, V1, V3, V4), the entries
-    ``held[first + a, i]`` of an ``(n, B)`` array."""
-    column = 0 if level1_m >= big_m1 else (2 if level1_m <= m1 else 1)
-    row = 0 if level2_prev_m >= big_m2 else (2 if level2_prev_m <= m2 else 1)
+    ``held[first + a, i]`` of an ``(n, B)`` array (``bands``: :class:`ControlBands`)."""
+    column = 0 if level1_m >= bands.big_m1 else (2 if level1_m <= bands.m1 else 1)
+    row = 0 if level2_prev_m >= bands.big_m2 else (2 if level2_prev_m <= bands.m2 else 1)
+    table = bands.table
     for a in range(4):
         entry = table[row, column, a]
         if entry != HOLD:
@@ -578,20 +622,17 @@ def _table_update(held, first, i, level1_m, level2_prev_m, table, m1, big_m1, m2
 
 
 @jit
-def _level_rate_kernel(rate, level, actuators, physical, two_g, upper_pipe_m, tank_section_m2):
+def _level_rate_kernel(rate, level, actuators, physical, physics):
     for i in range(level.shape[0]):
         a, q = actuators[i], physical[i]
         rate[i, 0], rate[i, 1] = _rate(
-            level[i, 0], level[i, 1], a[0], a[1], a[2], a[3], a[4], a[5], q[0], q[1], q[2],
-            q[3], q[4], q[5], q[6], q[7], 0.0, 0.0, two_g, upper_pipe_m, tank_section_m2,
+            level[i, 0], level[i, 1], TwoTanksActuators(a[0], a[1], a[2], a[3], a[4], a[5]),
+            TwoTanksRow(q[0], q[1], q[2], q[3], q[4], q[5], q[6], q[7], 0.0, 0.0), physics,
         )  # fmt: skip
 
 
 @jit
-def _integrate_kernel(
-    level, actuators, physical, duration_s, n_substeps, two_g, upper_pipe_m, tank_section_m2,
-    tank_height_m,
-):  # fmt: skip
+def _integrate_kernel(level, actuators, physical, duration_s, n_substeps, physics):
     """In place: ``level`` ``(B, 2)`` after ``duration_s`` (row-major in, columns inside), no
     process disturbance."""
     batch = level.shape[0]
@@ -599,17 +640,16 @@ def _integrate_kernel(
     level2 = level[:, 1].copy()
     _integrate_columns(
         level1, level2, actuators.T.copy(), physical.T.copy(), np.ones((2, batch)),
-        np.zeros((2, batch)), duration_s, n_substeps, two_g, upper_pipe_m, tank_section_m2,
-        tank_height_m,
+        np.zeros((2, batch)), duration_s, n_substeps, physics,
     )  # fmt: skip
     level[:, 0] = level1
     level[:, 1] = level2
 
 
 @jit
-def _control_kernel(held, level1_m, level2_prev_m, table, m1, big_m1, m2, big_m2):
+def _control_kernel(held, level1_m, level2_prev_m, bands):
     for i in range(held.shape[1]):
-        _table_update(held, 0, i, level1_m[i], level2_prev_m[i], table, m1, big_m1, m2, big_m2)
+        _table_update(held, 0, i, level1_m[i], level2_prev_m[i], bands)
 
 
 #: The carry of a new episode's exogenous draws (see :func:`draw_block`): both PRBS not
@@ -629,8 +669,10 @@ def draw_block(rng, out, carry, constants):
     realistic mode draws, after those, every ``hold`` samples the pump-flow factors (started
     from their stationary law on the first block: ``factor`` NaN) and the inflow
     disturbances, and on the first block (``test_clock < 0``) the valve test's phase."""
-    (noise_std, p2_low, p2_high, v2_low, v2_high, realistic, wander_std, wander_decay,
-     disturbance_std, hold, test_period, test_duration) = constants
+    c = TwoTanksExogenousConstants(*constants)
+    noise_std, wander_std, wander_decay = c.noise_std, c.wander_std, c.wander_decay
+    disturbance_std, hold = c.disturbance_std, c.hold
+    test_period, test_duration = c.test_period, c.test_duration
     p2_value, p2_left = np.int64(carry[0]), np.int64(carry[1])
     v2_value, v2_left = np.int64(carry[2]), np.int64(carry[3])
     factor1, factor2, inflow1, inflow2 = carry[4], carry[5], carry[6], carry[7]
@@ -640,9 +682,9 @@ def draw_block(rng, out, carry, constants):
     for k in range(n_steps):
         out[k, 0] = rng.standard_normal() * noise_std
         out[k, 1] = rng.standard_normal() * noise_std
-    p2_value, p2_left = prbs_fill(rng, out, 2, p2_value, p2_left, p2_low, p2_high)
-    v2_value, v2_left = prbs_fill(rng, out, 3, v2_value, v2_left, v2_low, v2_high)
-    if not realistic:
+    p2_value, p2_left = prbs_fill(rng, out, 2, p2_value, p2_left, c.p2_low, c.p2_high)
+    v2_value, v2_left = prbs_fill(rng, out, 3, v2_value, v2_left, c.v2_low, c.v2_high)
+    if not c.realistic:
         for k in range(n_steps):
             out[k, 4] = 1.0
             out[k, 5] = 1.0
@@ -700,11 +742,10 @@ def control(observation, state, exogenous, position, step, parameters, constants
     commands, entries 2-7 in :data:`ACTUATORS` order (V1 closed while the valve test runs);
     P2, V2 from the PRBS blocks; the sample's process disturbances into the state."""
     c = TwoTanksConstants(*constants)
-    table = c.table
+    bands = ControlBands(c.table, c.m1, c.big_m1, c.m2, c.big_m2)
     for i in range(observation.shape[0]):
         k = position[i]
-        _table_update(state, _HELD, i, observation[i, 0], state[_LEVEL2_PREV, i], table, c.m1,
-                      c.big_m1, c.m2, c.big_m2)  # fmt: skip
+        _table_update(state, _HELD, i, observation[i, 0], state[_LEVEL2_PREV, i], bands)
         observation[i, 2 + _P1] = state[_HELD, i]
         observation[i, 2 + _P2] = exogenous[k, i, 2]
         observation[i, 2 + _V1] = 0.0 if exogenous[k, i, 8] != 0.0 else state[_HELD + 1, i]
@@ -724,8 +765,8 @@ def advance(state, applied, physical, constants):
     _integrate_columns(
         state[_LEVEL1], state[_LEVEL2], applied, physical,
         state[_DISTURBANCE:_DISTURBANCE + 2], state[_DISTURBANCE + 2:_DISTURBANCE + 4],
-        c.sample_period_s, c.n_substeps, c.two_g, c.upper_pipe_m, c.tank_section_m2,
-        c.tank_height_m,
+        c.sample_period_s, c.n_substeps,
+        TwoTanksPhysics(c.two_g, c.upper_pipe_m, c.tank_section_m2, c.tank_height_m),
     )  # fmt: skip
 
 

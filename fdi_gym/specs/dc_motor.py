@@ -13,7 +13,7 @@ from fdi_gym.plants.dc_motor import (
     draw_block,
     measure,
 )
-from fdi_gym.simulation import refill_exogenous, simulate_step
+from fdi_gym.simulation import SensorSpan, StepArrays, refill_exogenous, simulate_step
 from fdi_gym.specs.base import EnvDocs, PlantSpec
 
 
@@ -24,10 +24,9 @@ def compiled_step(
 ):  # fmt: skip
     """The DC motor's sample period: :func:`fdi_gym.simulation.simulate_step` with the
     plant's ``measure``, ``control`` and ``advance``."""
-    simulate_step(
-        measure, control, advance, observation, state, exogenous, position, step, parameters,
-        faults, sensor_low, sensor_high, constants,
-    )  # fmt: skip
+    rows = StepArrays(observation, state, exogenous, position, step, parameters)
+    simulate_step(measure, control, advance, rows, faults, SensorSpan(sensor_low, sensor_high),
+                  constants)
 
 
 @jit

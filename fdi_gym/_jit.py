@@ -26,6 +26,7 @@ import hashlib
 import os
 from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 from typing import Any, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -36,6 +37,7 @@ PACKAGE_ROOT = Path(__file__).resolve().parent
 #: covers these, so edits elsewhere (metrics, envs, datasets) keep the caches.
 COMPILED_SOURCES = ("_jit.py", "plants", "faults", "simulation.py", "specs")
 
+numba: ModuleType | None
 try:
     import numba
 
@@ -143,11 +145,16 @@ def _generator_handle(rng: Any) -> tuple[int, ...]:
 
     interface = rng.bit_generator.ctypes
     cast = ctypes.c_void_p
+
+    def address(pointer: Any) -> int:
+        value = ctypes.cast(pointer, cast).value
+        if value is None:  # a NULL function pointer: not a usable bit generator
+            raise ValueError(f"{type(rng.bit_generator).__name__} exposes a NULL pointer")
+        return value
+
     return (int(interface.state_address), int(interface.state.value),
-            int(ctypes.cast(interface.next_uint64, cast).value),
-            int(ctypes.cast(interface.next_uint32, cast).value),
-            int(ctypes.cast(interface.next_double, cast).value),
-            int(interface.bit_generator.value))
+            address(interface.next_uint64), address(interface.next_uint32),
+            address(interface.next_double), int(interface.bit_generator.value))
 
 
 def _install_generator_handles() -> bool:
@@ -160,6 +167,8 @@ def _install_generator_handles() -> bool:
         from numba.extending import intrinsic, overload
         from numba.np.random import generator_core  # noqa: F401  (registers the models)
     except ImportError:  # pragma: no cover
+        return False
+    if numba is None:  # pragma: no cover - the caller checks first
         return False
     generator_type = numba.typeof(_np.random.default_rng(0))
     bit_generator_type = types.NumPyRandomBitGeneratorType("bit_generator")
@@ -215,7 +224,8 @@ def generator_at(handles: Any, row: int) -> Any:
 
 import numpy as _np  # noqa: E402  (used by the installer above)
 
-GENERATOR_HANDLES = HAVE_NUMBA and not numba.config.DISABLE_JIT and _install_generator_handles()
+GENERATOR_HANDLES = (numba is not None and not numba.core.config.DISABLE_JIT
+                     and _install_generator_handles())
 
 
 def generator_table(size: int) -> Any:

@@ -40,7 +40,8 @@ from fdi_gym.faults.catalogue import active_class
 try:  # Pillow is the [render] extra's; envs without a render mode never import this module.
     from PIL import Image, ImageDraw, ImageFont
 except ImportError:  # pragma: no cover - exercised only without the extra
-    Image = ImageDraw = ImageFont = None
+    # Without Pillow the names are None; nothing reads them then (no render mode, no frame).
+    Image = ImageDraw = ImageFont = None  # type: ignore[assignment]
 
 __all__ = [
     "FRAME_HEIGHT",
@@ -240,7 +241,8 @@ class _Text:
             self.font = ImageFont.load_default(size=size)
         except TypeError:  # Pillow < 10.1: one bitmap size only
             self.font = ImageFont.load_default()
-        ascent, descent = self.font.getmetrics()
+        # Pillow's stubs type the bitmap fallback without getmetrics; it has one (Pillow < 10.1).
+        ascent, descent = self.font.getmetrics()  # type: ignore[union-attr]
         self.ascent, self.height = ascent, ascent + descent
         self._glyphs: dict[str, tuple[np.ndarray, float]] = {}
         self._strings: dict[str, np.ndarray] = {}

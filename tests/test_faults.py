@@ -165,3 +165,12 @@ def test_active_class_rule_is_one_expression_for_ints_and_arrays():
     assert scalar == [0, 0, 3, 0] and all(type(v) is int for v in scalar)
     assert Scenario("x", 0, onset_step=500).truth_onset_step == -1
     assert Scenario("y", 2, onset_step=500).truth_onset_step == 500
+
+
+def test_the_program_declares_one_view_per_fault_array_field():
+    # The annotations tell the type checker the views _bind_views sets: one per field.
+    from fdi_gym.faults.program import FaultArrays, FaultProgram
+
+    assert tuple(FaultProgram.__annotations__) == FaultArrays._fields
+    program = FaultProgram(("a", "b"), ("u",), ("p", "q", "r"), batch=4)
+    assert all(hasattr(program, name) for name in FaultArrays._fields)

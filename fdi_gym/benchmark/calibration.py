@@ -17,12 +17,14 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import cast
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.utils.seeding import np_random
 
 from fdi_gym.benchmark.splits import DEV_KEY, _seed
+from fdi_gym.envs.base import FaultDetectionEnv
 from fdi_gym.simulation import BatchSimulation
 
 #: The message prefix of calibration seeds (the split name ``calibration``).
@@ -44,7 +46,7 @@ def calibration_observations(env_id: str, n_episodes: int, first: int = 0,
                              steps: int | None = None) -> tuple[np.ndarray, list[int]]:
     """(float32 observations ``(n_episodes, steps, n_obs)``, seeds) of fault-free calibration
     episodes of ``env_id`` (any registered fdi-gym id, e.g. a paper variant too)."""
-    env = gym.make(env_id).unwrapped
+    env = cast(FaultDetectionEnv, gym.make(env_id).unwrapped)
     steps = env.episode_steps if steps is None else int(steps)
     seeds = calibration_seeds(env_id, n_episodes, first)
     sim = BatchSimulation(env.plant_spec, len(seeds), env.plant, env.catalogue)
@@ -66,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True, help="output .npz file")
     args = parser.parse_args(argv)
     observations, seeds = calibration_observations(args.env, args.episodes, args.first)
-    names = gym.make(args.env).unwrapped.observation_names
+    names = cast(FaultDetectionEnv, gym.make(args.env).unwrapped).observation_names
     np.savez_compressed(args.out, observations=observations, seeds=np.array(seeds, np.uint64),
                         observation_names=np.array(names))
     print(f"wrote {args.out}: {observations.shape[0]} fault-free episodes x "

@@ -71,7 +71,7 @@ def substeps_kwargs(n_substeps: int | None) -> dict[str, int]:
 
 
 def simulate(plant: str, variation: str, scenarios: Sequence[str | Scenario],
-             seeds: Sequence[int],
+             seeds: Sequence[int] | np.ndarray,
              n_steps: int, options: Mapping[str, Any], *, backend: str = "local",
              shard_episodes: int | None = None, ray_address: str | None = None,
              progress: bool = False, label: str = "", n_substeps: int | None = None

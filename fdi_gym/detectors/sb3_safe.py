@@ -45,7 +45,7 @@ MAX_MEMBER_BYTES = 256 * 1024 * 1024
 #: The loader inflates a member this many bytes at a time.
 _READ_CHUNK_BYTES = 1 << 20
 
-POLICIES = {
+POLICIES: dict[tuple[str, ...], str] = {
     ("stable_baselines3.common.policies", "ActorCriticPolicy"): "actor_critic",
     ("stable_baselines3.dqn.policies", "DQNPolicy"): "dqn",
 }
@@ -81,6 +81,13 @@ class GlobalRef(tuple):
 _MARK = object()
 
 
+def _memo_index(opcode: str, arg: Any) -> int:
+    """The memo index of a ``*PUT``/``*GET`` opcode (pickletools gives an int for them)."""
+    if not isinstance(arg, int):
+        raise UnsafeModelError(f"{opcode} without a memo index")
+    return arg
+
+
 def parse_plain_pickle(data: bytes) -> Any:
     """Evaluate a pickle made only of literals and global references, without unpickling.
 
@@ -90,7 +97,7 @@ def parse_plain_pickle(data: bytes) -> Any:
     memo: dict[int, Any] = {}
 
     def pop_mark() -> list[Any]:
-        items = []
+        items: list[Any] = []
         while True:
             item = stack.pop()
             if item is _MARK:
@@ -141,9 +148,9 @@ def parse_plain_pickle(data: bytes) -> Any:
         elif name == "MEMOIZE":
             memo[len(memo)] = stack[-1]
         elif name in ("BINPUT", "LONG_BINPUT"):
-            memo[arg] = stack[-1]
+            memo[_memo_index(name, arg)] = stack[-1]
         elif name in ("BINGET", "LONG_BINGET"):
-            stack.append(memo[arg])
+            stack.append(memo[_memo_index(name, arg)])
         elif name == "STACK_GLOBAL":
             attribute, module = stack.pop(), stack.pop()
             stack.append(GlobalRef((str(module), str(attribute))))
@@ -220,7 +227,7 @@ def read_model(blob: bytes) -> tuple[str, dict[str, Any], dict[str, Any], bytes]
             raise UnsafeModelError(f"'data' is not JSON: {exc}") from None
         weights = _read_member(archive, "policy.pth")
     policy_class = _field(data.get("policy_class"), "policy_class")
-    kind = POLICIES.get(tuple(policy_class) if isinstance(policy_class, GlobalRef) else None)
+    kind = POLICIES.get(tuple(policy_class)) if isinstance(policy_class, GlobalRef) else None
     if kind is None:
         raise UnsafeModelError(
             f"policy class {policy_class!r} is not whitelisted; allowed: "
@@ -385,6 +392,9 @@ def load_sb3_policy(blob: bytes, observation_space: Any, action_space: Any) -> S
     def schedule(_: float) -> float:
         return 0.0
 
+    from stable_baselines3.common.policies import BasePolicy
+
+    policy: BasePolicy
     if kind == "actor_critic":
         from stable_baselines3.common.policies import ActorCriticPolicy
 

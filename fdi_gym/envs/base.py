@@ -70,8 +70,9 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
 
     #: ``render_fps``: frames per second of ``human`` rendering and of ``RecordVideo``'s
     #: videos, one frame per step (:data:`RENDER_FPS`).
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"],
-                                          "render_fps": RENDER_FPS}
+    # gym.Env declares it an instance attribute (a ClassVar here is an incompatible override).
+    metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"],  # noqa: RUF012
+                                "render_fps": RENDER_FPS}
 
     #: The plant this env runs.
     plant_spec: ClassVar[PlantSpec]
@@ -137,6 +138,7 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
         high = np.tile(plant.observation_high, self.history).astype(np.float32)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space = spaces.Discrete(1 + catalogue.n_classes)
+        self._n_actions = 1 + catalogue.n_classes
         self._sim = BatchSimulation(spec, 1, plant, catalogue)
         self._window = ObservationHistory(1, self.history, len(plant.observation_names))
         self._started = False
@@ -186,7 +188,9 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         decision = self._check_action(action)
-        reward = self._reward_row.reward(decision, self._step, self._reward_state)
+        reward_row = self._reward_row
+        assert reward_row is not None  # set by reset(), which _started says ran
+        reward = reward_row.reward(decision, self._step, self._reward_state)
         sample = self._sim.tick().astype(np.float32)
         observation = self._window.push(sample)[0]
         self._step += 1
@@ -216,7 +220,7 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
 
     # -- helpers ----------------------------------------------------------------------------
     def _check_action(self, action: Any) -> int:
-        n = int(self.action_space.n)
+        n = self._n_actions
         # Fast path for the common case (a Python or numpy integer in range).
         if type(action) is int or isinstance(action, np.integer):
             decision = int(action)

@@ -24,7 +24,7 @@ Differences from ``make_vec(..., vectorization_mode="sync")`` worth knowing:
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -91,7 +91,8 @@ class FaultDetectionVectorEnv(VectorEnv):
     (:data:`~fdi_gym.envs.base.INFO_KEYS`).
     """
 
-    metadata: ClassVar[dict[str, Any]] = {
+    # VectorEnv declares it an instance attribute (a ClassVar here is an incompatible override).
+    metadata: dict[str, Any] = {  # noqa: RUF012
         "autoreset_mode": AutoresetMode.NEXT_STEP,
         "render_modes": ["rgb_array"],
         "render_fps": RENDER_FPS,
@@ -122,7 +123,8 @@ class FaultDetectionVectorEnv(VectorEnv):
                 "wrap it in gymnasium.wrappers.vector.HumanRendering")
         # One single env validates the kwargs and provides plant, catalogue and spaces (it
         # renders nothing itself: the rows' renderer is below).
-        template = env_class(**{**env_kwargs, "render_mode": None})
+        template_kwargs: dict[str, Any] = {**env_kwargs, "render_mode": None}
+        template = env_class(**template_kwargs)
         self.env_class = env_class
         self.num_envs = int(num_envs)
         self.max_episode_steps = int(max_episode_steps)
@@ -137,7 +139,7 @@ class FaultDetectionVectorEnv(VectorEnv):
         self.single_action_space = template.action_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self._n_actions = int(self.single_action_space.n)
+        self._n_actions = template._n_actions
 
         batch = self.num_envs
         self._sim = BatchSimulation(env_class.plant_spec, batch, self.plant, self.catalogue)
@@ -196,8 +198,8 @@ class FaultDetectionVectorEnv(VectorEnv):
         self._autoreset[:] = False
         self._started = True
         if self._renderer is not None:
-            for row in rows:
-                self._renderer.start(sample[row], self._row_info(row), row)
+            for index in map(int, rows):
+                self._renderer.start(sample[index], self._row_info(index), index)
         return self._window.stacked(), self._infos()
 
     def step(
@@ -251,6 +253,8 @@ class FaultDetectionVectorEnv(VectorEnv):
             return [None] * batch
         if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
             return [int(seed) + i for i in range(batch)]
+        if isinstance(seed, bool):
+            raise TypeError(f"seed must be None, an int or a sequence of seeds, got {seed!r}")
         seeds = list(seed)
         if len(seeds) != batch:
             raise ValueError(
@@ -281,6 +285,7 @@ class FaultDetectionVectorEnv(VectorEnv):
         rngs, scenarios = [], []
         for row in rows:
             rng = self._rngs[row]
+            assert rng is not None  # every row is seeded before its scenario is drawn
             # Same draw order as FaultDetectionEnv.reset: the scenario, then the episode.
             scenario = choose_scenario(
                 self.catalogue, requested[row], rng, self.nominal_probability
@@ -311,11 +316,14 @@ class FaultDetectionVectorEnv(VectorEnv):
                 ) -> None:
         """Rendering's record of a step: the decision and the new sample of each sub-env, or
         the first sample of a sub-env that restarted."""
+        renderer = self._renderer
+        if renderer is None:
+            return
         for row in range(self.num_envs):
             if restarting[row]:
-                self._renderer.start(sample[row], self._row_info(row), row)
+                renderer.start(sample[row], self._row_info(row), row)
             else:
-                self._renderer.append(int(decisions[row]), sample[row], row)
+                renderer.append(int(decisions[row]), sample[row], row)
 
     def _check_actions(self, actions: Any) -> np.ndarray:
         value = np.asarray(actions)

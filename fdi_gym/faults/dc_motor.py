@@ -48,7 +48,7 @@ from __future__ import annotations
 import math
 
 from fdi_gym.faults.catalogue import NOMINAL, FaultCatalogue, FaultClass, Scenario, scenario_table
-from fdi_gym.faults.effects import ParameterChange, SensorDropout, SensorGain
+from fdi_gym.faults.effects import FaultEffect, ParameterChange, SensorDropout, SensorGain
 from fdi_gym.plants.dc_motor import DCMotorPlant
 from fdi_gym.plants.variation import REALISTIC
 
@@ -106,6 +106,7 @@ def dc_motor_catalogue(plant: DCMotorPlant) -> FaultCatalogue:
         )
 
     for paper_name, signal, change in PAPER_FAULTS:
+        effect: FaultEffect
         if signal == "tachometer":
             effect = SensorGain("tachometer_V")
             what = f"tachometer reads {abs(change):.0%} {'high' if change > 0 else 'low'}"

@@ -77,6 +77,24 @@ class FaultProgram:
     compiled step.
     """
 
+    # The ``(B, n)`` views of :attr:`arrays` (:meth:`_bind_views`), one per FaultArrays field.
+    onset_step: np.ndarray
+    sensor_gain: np.ndarray
+    sensor_offset: np.ndarray
+    sensor_offset_rate: np.ndarray
+    sensor_freeze: np.ndarray
+    sensor_dropout_period: np.ndarray
+    sensor_dropout_duration: np.ndarray
+    sensor_dropout_value: np.ndarray
+    last_reported: np.ndarray
+    actuator_stuck: np.ndarray
+    actuator_stuck_value: np.ndarray
+    actuator_scale: np.ndarray
+    parameter_factor: np.ndarray
+    parameter_factor_rate: np.ndarray
+    parameter_offset: np.ndarray
+    parameter_offset_rate: np.ndarray
+
     def __init__(
         self,
         sensor_names: Sequence[str],

@@ -191,7 +191,7 @@ RAISED_ALARM_CHARGE = 0.1
 #: A detection window: one ``W`` (steps) for every class, or one per class id
 #: (``windows[c]`` for class ``c``; ``windows[0]`` is the env's base window ``W``, the
 #: reward's scale).
-WindowSteps = int | Sequence[int]
+WindowSteps = int | Sequence[int] | NDArray[np.integer]
 
 #: Keys of the dict returned by :func:`episode_terms`.
 TERM_KEYS: tuple[str, ...] = (
@@ -418,8 +418,9 @@ class RewardState:
 
     def restart(self, rows: ArrayLike) -> None:
         """Rows ``rows`` start a new episode: nothing raised, nothing charged."""
-        self.previous_alarm[rows] = False
-        self.charged[rows] = 0.0
+        index = np.asarray(rows)
+        self.previous_alarm[index] = False
+        self.charged[index] = 0.0
 
 
 @dataclass(frozen=True)

@@ -94,6 +94,11 @@ class Plant(ABC):
     #: The plant's parameters dataclass (set by the subclass's ``__init__``).
     parameters: Any
 
+    def __init__(self, parameters: Any = None) -> None:
+        """A plant is built from its parameter dataclass (``None``: the defaults); a subclass
+        replaces this with its own (``PlantSpec.make_plant`` calls it so)."""
+        self.parameters = parameters
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.parameters!r})"
 

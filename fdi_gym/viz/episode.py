@@ -18,12 +18,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
 
 import fdi_gym
+from fdi_gym.envs.base import FaultDetectionEnv
 from fdi_gym.faults.catalogue import Scenario
 from fdi_gym.metrics import INDEX_KEYS, METRICS, BenchmarkZone, Decisions, episode_values
 from fdi_gym.metrics.score import WindowSteps, window_of
@@ -53,7 +54,7 @@ def simulate(env_id: str, scenario: str | Scenario, seed: int, n_steps: int | No
     """The observations ``(n_steps, obs_dim)`` float32 of the episode
     ``env.reset(seed=seed, options={"scenario": scenario})`` (``n_steps``: the env's episode
     length), as the env returns them."""
-    env = gym.make(env_id).unwrapped
+    env = cast(FaultDetectionEnv, gym.make(env_id).unwrapped)
     steps = env.episode_steps if n_steps is None else int(n_steps)
     observation, _ = env.reset(seed=int(seed), options={"scenario": scenario})
     out = np.empty((steps, *observation.shape), dtype=np.float32)

@@ -1,0 +1,26 @@
+# pre-commit hooks (pip install pre-commit; pre-commit install): the checks of
+# `python3 scripts/bootstrap.py test` that need no test run, with the tools of the repository's
+# .venv (created by the bootstrap), so the versions are the ones constraints.txt pins.
+# `ruff format --check` fails until the tree's formatting commit lands; the bootstrap's test job
+# does not run it yet.
+repos:
+  - repo: local
+    hooks:
+      - id: ruff-check
+        name: ruff check
+        entry: .venv/bin/python -m ruff check
+        language: system
+        types_or: [python, pyi]
+      - id: ruff-format
+        name: ruff format --check
+        entry: .venv/bin/python -m ruff format --check
+        language: system
+        types_or: [python, pyi]
+      - id: mypy
+        name: mypy fdi_gym
+        # The whole package every time ([tool.mypy] in pyproject.toml): a change in one module
+        # can break another's types.
+        entry: .venv/bin/python -m mypy fdi_gym
+        language: system
+        pass_filenames: false
+        files: ^(fdi_gym/|pyproject\.toml$)

@@ -52,7 +52,7 @@ def test_the_test_job_reruns_the_committed_results_checks_under_sandybridge(
 def test_a_set_coretype_is_never_overridden(bootstrap, monkeypatch, capsys):
     monkeypatch.setenv("OPENBLAS_CORETYPE", "Haswell")
     assert bootstrap.main(["test"]) == 0
-    assert [coretype for _, coretype in bootstrap.ran] == ["Haswell", "Haswell"]
+    assert [coretype for _, coretype in bootstrap.ran] == ["Haswell"] * 3  # ruff, mypy, pytest
     assert "OPENBLAS_CORETYPE=Haswell is set here: not overriding it" in capsys.readouterr().out
 
 
@@ -62,7 +62,7 @@ def test_no_second_run_without_the_kernel_or_with_extra_arguments(bootstrap, mon
     monkeypatch.setattr(bootstrap.platform, "machine", lambda: "x86_64")
     monkeypatch.setattr(bootstrap, "cpu_has_avx", lambda: False)
     assert bootstrap.main(["test"]) == 0
-    assert len(bootstrap.ran) == 2
+    assert len(bootstrap.ran) == 3  # ruff, mypy, pytest: no second run
     assert "this CPU has no AVX" in capsys.readouterr().out
     monkeypatch.setattr(bootstrap.platform, "machine", lambda: "aarch64")
     assert bootstrap.blas_kernel_run() is None
@@ -73,7 +73,7 @@ def test_no_second_run_without_the_kernel_or_with_extra_arguments(bootstrap, mon
     monkeypatch.setattr(bootstrap, "cpu_has_avx", lambda: True)
     assert bootstrap.main(["test", "-k", "metrics"]) == 0
     assert bootstrap.ran[-1] == (["-m", "pytest", "-q", "-k", "metrics"], None)
-    assert len(bootstrap.ran) == 2
+    assert len(bootstrap.ran) == 3
 
 
 def test_this_machine_reads_its_cpu_flags(bootstrap):

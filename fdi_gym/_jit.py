@@ -210,7 +210,9 @@ def _install_generator_handles() -> bool:
     @overload(generator_at, inline="always")
     def _generator_at(handles, row):
         if isinstance(handles, types.Array):
-            return lambda handles, row: _generator_from_row(handles, row)
+            # numba passes the typing context of an @intrinsic itself; mypy sees the Python
+            # signature (typingctx, handles, row).
+            return lambda handles, row: _generator_from_row(handles, row)  # type: ignore[call-arg]
         return lambda handles, row: handles[row]
 
     return True

@@ -17,10 +17,10 @@ repos:
         language: system
         types_or: [python, pyi]
       - id: mypy
-        name: mypy fdi_gym
+        name: mypy fdi_gym leaderboard
         # The whole package every time ([tool.mypy] in pyproject.toml): a change in one module
         # can break another's types.
-        entry: .venv/bin/python -m mypy fdi_gym
+        entry: .venv/bin/python -m mypy fdi_gym leaderboard
         language: system
         pass_filenames: false
-        files: ^(fdi_gym/|pyproject\.toml$)
+        files: ^(fdi_gym/|leaderboard/|pyproject\.toml$)

@@ -2,7 +2,7 @@
 """Set up fdi-gym on a fresh machine (only Python >= 3.10 needed) and run a job.
 
     python3 scripts/bootstrap.py main    # evaluate the reference detectors, print the board
-    python3 scripts/bootstrap.py test    # lint, type check (mypy fdi_gym) + the whole suite
+    python3 scripts/bootstrap.py test    # ruff, mypy (fdi_gym, leaderboard), the whole suite
 
 Creates ``.venv/`` in the repo (once), installs the package with its ``baselines``, ``dev`` and
 ``distributed`` (Ray: the Ray backend's tests run in CI) extras pinned by ``constraints.txt``
@@ -43,7 +43,8 @@ STAMP = VENV / ".fdi-gym-install"
 
 JOBS: dict[str, list[list[str]]] = {
     "main": [["-m", "leaderboard", "references", "--public-test"]],
-    "test": [["-m", "ruff", "check", "."], ["-m", "mypy", "fdi_gym"], ["-m", "pytest", "-q"]],
+    "test": [["-m", "ruff", "check", "."], ["-m", "mypy", "fdi_gym", "leaderboard"],
+             ["-m", "pytest", "-q"]],
 }
 
 

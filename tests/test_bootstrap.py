@@ -41,7 +41,7 @@ def test_the_test_job_reruns_the_committed_results_checks_under_sandybridge(
     assert bootstrap.main(["test"]) == 0
     assert bootstrap.ran == [
         (["-m", "ruff", "check", "."], None),
-        (["-m", "mypy", "fdi_gym"], None),
+        (["-m", "mypy", "fdi_gym", "leaderboard"], None),
         (["-m", "pytest", "-q"], None),
         (["-m", "pytest", "-q", "-m", "committed_results"], "Sandybridge"),
     ]

@@ -30,8 +30,14 @@ def readme(rev: str | None) -> str:
 
 def summary(text: str) -> tuple[list[str], dict[str, list[str]]]:
     """``(env ids, {row name: cells})`` of the summary table in ``text``."""
-    block = text[text.index(BEGIN):text.index(END)]
-    lines = [line for line in block.splitlines() if line.startswith("|")]
+    block = text[text.index(BEGIN):text.index(END)].splitlines()
+    start = next(i for i, line in enumerate(block) if line.startswith("|"))
+    # The first table of the block (the ranked one; a papers'-settings table may follow).
+    lines = []
+    for line in block[start:]:
+        if not line.startswith("|"):
+            break
+        lines.append(line)
     envs = [cell.strip().strip("`") for cell in lines[0].strip("|").split("|")[1:]]
     rows = {}
     for line in lines[2:]:

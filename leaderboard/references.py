@@ -43,11 +43,11 @@ class Reference:
 
 #: Why the SB3 rows are withdrawn (issue 26, item 4). Their scores stay on the board beside it.
 SB3_WITHDRAWN = (
-    "trained by `baselines.sb3.train` on the env's per-step reward from a window of raw "
+    "trained by baselines.sb3.train on the env's per-step reward from a window of raw "
     "samples, with no alarm state, no calibration on fault-free data and no held alarm: in its "
     "training budget PPO learns never to alarm and DQN flickers, raising false alarms in every "
     "fault-free episode (the scores beside this note). A row that shows no learned detection "
-    "is not a reference of what learning reaches here; `mlp-residual` is. The SB3 models stay "
+    "is not a reference of what learning reaches here; mlp-residual is. The SB3 models stay "
     "as the tested example of the SB3 submission path (baselines/sb3/README.md)")
 
 

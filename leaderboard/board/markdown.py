@@ -61,8 +61,8 @@ def render_markdown(runs: list[dict[str, Any]],
             lines.append(md_row(score_cells(table.ceiling, table, markdown_cell, ceiling=True)))
         for row in table.rows + table.withdrawn:
             lines.append(md_row(score_cells(row, table, markdown_cell)))
-        for name, reason in table.withdrawn_reasons.items():
-            lines += ["", f"Withdrawn: {markdown_text(name, 80)}, not ranked: "
+        for names, reason in table.withdrawn_notes:
+            lines += ["", f"Withdrawn, not ranked: {markdown_text(', '.join(names), 200)}: "
                           f"{markdown_text(reason, 600)}."]
         if table.ceiling is None:
             lines += ["", "Ceiling: not computed (no privileged reference run on these "

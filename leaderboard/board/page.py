@@ -245,8 +245,8 @@ def render_html(runs: list[dict[str, Any]], pictures: dict[Any, str] | None = No
         if table.ceiling is None:
             out.append("<p class='no-ceiling'>Ceiling: not computed (no privileged reference "
                        "run on these episodes).</p>")
-        out += [f"<p class='note'>Withdrawn: {_text(name)}, not ranked: {_text(reason)}.</p>"
-                for name, reason in table.withdrawn_reasons.items()]
+        out += [f"<p class='note'>Withdrawn, not ranked: {_text(', '.join(names))}: "
+                f"{_text(reason)}.</p>" for names, reason in table.withdrawn_notes]
         out += [f"<p class='note'>{html.escape(note)}</p>" for note in table.notes]
         out.append("<h3>Per fault class: the class's term of the isolation score</h3>"
                    + _heatmap(table))

@@ -91,6 +91,14 @@ class Table:
     withdrawn_reasons: dict[str, str] = field(default_factory=dict)
 
     @property
+    def withdrawn_notes(self) -> list[tuple[list[str], str]]:
+        """``(row names, reason)`` per distinct reason of the withdrawn rows, in row order."""
+        grouped: dict[str, list[str]] = {}
+        for name, reason in self.withdrawn_reasons.items():
+            grouped.setdefault(reason, []).append(name)
+        return [(names, reason) for reason, names in grouped.items()]
+
+    @property
     def anchor(self) -> str:
         kind = "ranked" if self.ranked else f"unranked-{self.split}"
         if self.paper_setting and self.split == "test" and not self.public:

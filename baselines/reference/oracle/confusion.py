@@ -25,7 +25,6 @@ The spec's ``confusable_pairs`` (``fdi_gym/specs/``) hold what the JSON chose;
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 from typing import Any
@@ -34,8 +33,8 @@ import gymnasium as gym
 import numpy as np
 
 from baselines.reference.oracle import SETTINGS
-from baselines.reference.oracle.windows import oracle_actions
-from fdi_gym.benchmark.splits import DEV_KEY, _seed, draw_scenario
+from baselines.reference.oracle.windows import per_class_run, publish
+from fdi_gym.benchmark.splits import DEV_KEY, _seed
 
 #: The share of a class's alarmed window steps naming the other class that makes two classes
 #: a look-alike pair.
@@ -84,12 +83,8 @@ def study(env_id: str, per_class: int) -> dict[str, Any]:
     catalogue = env.catalogue
     started = time.perf_counter()
     n = catalogue.n_classes
-    seeds = study_seeds(env_id, n * per_class)
-    classes = np.repeat(np.arange(1, n + 1), per_class)
-    scenarios = [draw_scenario(catalogue, seed, int(c))
-                 for seed, c in zip(seeds, classes, strict=True)]
-    actions = oracle_actions(env_id, seeds, scenarios)
-    onset = np.array([s.onset_step for s in scenarios])
+    actions, classes, onset = per_class_run(env_id, study_seeds(env_id, n * per_class),
+                                            per_class)
     shares = confusion_shares(actions, classes, onset, tuple(env.class_window_steps), n)
     names = tuple(catalogue.class_names)
     rows = [{"class_id": a, "class": names[a],
@@ -154,13 +149,7 @@ def main(argv: list[str] | None = None) -> int:
         results.append(result)
         print(f"{env_id}: confusable_pairs = {pairs_from(result)} ({result['wall_s']:.0f} s)",
               flush=True)
-    if args.json:
-        args.json.write_text(json.dumps(results, indent=1) + "\n")
-    text = markdown(results)
-    if args.markdown:
-        args.markdown.write_text(text)
-    else:
-        print(text)
+    publish(results, markdown(results), args.json, args.markdown)
     return 0
 
 

@@ -76,6 +76,31 @@ def oracle_actions(env_id: str, seeds: list[int], scenarios: list[Scenario]) -> 
     return actions
 
 
+def per_class_run(env_id: str, seeds: list[int], per_class: int
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(actions (n, steps), classes (n,), onset (n,))`` of the oracle on ``per_class``
+    episodes of every fault class, class by class, drawn like the official splits' on
+    ``seeds`` (one per episode: the study's own)."""
+    catalogue = gym.make(env_id).unwrapped.catalogue
+    classes = np.repeat(np.arange(1, catalogue.n_classes + 1), per_class)
+    scenarios = [draw_scenario(catalogue, seed, int(c)) for seed, c in zip(seeds, classes,
+                                                                        strict=True)]
+    onset = np.array([s.onset_step for s in scenarios])
+    return oracle_actions(env_id, seeds, scenarios), classes, onset
+
+
+def publish(results: list[dict[str, Any]], text: str, json_path: Path | None,
+            markdown_path: Path | None) -> None:
+    """Write a study's results as JSON and its table as Markdown where asked; print the table
+    when no Markdown file is asked for."""
+    if json_path:
+        json_path.write_text(json.dumps(results, indent=1) + "\n")
+    if markdown_path:
+        markdown_path.write_text(text)
+    else:
+        print(text)
+
+
 def ladder(env_id: str) -> list[int]:
     """The candidate windows: multiples of the env's ``W`` up to the longest that fits the
     zone after the last onset (that one included)."""
@@ -91,12 +116,8 @@ def study(env_id: str, per_class: int) -> dict[str, Any]:
     catalogue, zone = env.catalogue, env.benchmark_zone
     started = time.perf_counter()
     n = catalogue.n_classes
-    seeds = study_seeds(env_id, n * per_class)
-    classes = np.repeat(np.arange(1, n + 1), per_class)
-    scenarios = [draw_scenario(catalogue, seed, int(c)) for seed, c in zip(seeds, classes,
-                                                                        strict=True)]
-    actions = oracle_actions(env_id, seeds, scenarios)
-    onset = np.array([s.onset_step for s in scenarios])
+    actions, classes, onset = per_class_run(env_id, study_seeds(env_id, n * per_class),
+                                            per_class)
     windows = ladder(env_id)
     credit = np.array([episode_terms(actions, classes, onset, zone, w)["isolation_credit"]
                        for w in windows])  # (windows, episodes)
@@ -187,13 +208,7 @@ def main(argv: list[str] | None = None) -> int:
         results.append(result)
         print(f"{env_id}: class_windows = {class_windows(result)} ({result['wall_s']:.0f} s)",
               flush=True)
-    if args.json:
-        args.json.write_text(json.dumps(results, indent=1) + "\n")
-    text = markdown(results)
-    if args.markdown:
-        args.markdown.write_text(text)
-    else:
-        print(text)
+    publish(results, markdown(results), args.json, args.markdown)
     return 0
 
 

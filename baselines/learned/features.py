@@ -46,6 +46,26 @@ ENV_PLANTS = {"TwoTanks-Fault-v1": "two_tanks", "DCMotor-Fault-v1": "dc_motor",
               "ThreeTanks-Fault-v0": "three_tanks"}
 
 
+def baseline_relative_means(ema: NDArray[np.float64], base_sum: NDArray[np.float64],
+                            base_count: NDArray[np.float64], raw: NDArray[np.float64],
+                            step_index: NDArray[np.int64], commission_end: int,
+                            alphas: NDArray[np.float64]
+                            ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """One step of the running means of the raw signals and of each row's baseline (see the
+    module docstring): ``(new ema (batch, T, R), means minus baseline (batch, T * R))``;
+    ``base_sum`` and ``base_count`` are updated in place for the rows still before
+    ``commission_end``."""
+    first = step_index == 0
+    # The running means start at the first value (no ramp-up from 0).
+    alpha = np.where(first[:, None], 1.0, alphas[None, :])[..., None]
+    ema = ema + alpha * (raw[:, None, :] - ema)
+    learning = step_index < commission_end
+    base_sum[learning] += raw[learning]
+    base_count[learning] += 1.0
+    base = base_sum / np.maximum(base_count, 1.0)[:, None]
+    return ema, (ema - base[:, None, :]).reshape(len(raw), -1)
+
+
 def _one_step_levels(plant: Any, n_levels: int) -> Callable[[NDArray[np.float64]],
                                                              NDArray[np.float64]]:
     """The levels the public nominal model predicts one step after ``prev`` (its first
@@ -211,14 +231,9 @@ class FeatureExtractor:
         prev = np.where(first[:, None], obs, self.previous)
         raw = self._raw(obs, prev)
         raw[first] = np.where(np.isfinite(raw[first]), raw[first], 0.0)
-        # The running means start at the first value (no ramp-up from 0).
-        alpha = np.where(first[:, None], 1.0, self.alphas[None, :])[..., None]
-        self.ema = self.ema + alpha * (raw[:, None, :] - self.ema)
-        learning = self.step_index < self.commission_end
-        self.base_sum[learning] += raw[learning]
-        self.base_count[learning] += 1.0
-        base = self.base_sum / np.maximum(self.base_count, 1.0)[:, None]
-        relative = (self.ema - base[:, None, :]).reshape(len(obs), -1)
+        self.ema, relative = baseline_relative_means(
+            self.ema, self.base_sum, self.base_count, raw, self.step_index,
+            self.commission_end, self.alphas)
         if self.held:
             decayed = self.peak * (1.0 - 1.0 / HOLD_TIME_CONSTANT)
             value = raw[:, self.held]

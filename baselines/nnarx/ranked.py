@@ -67,6 +67,7 @@ from numpy.typing import NDArray
 
 from baselines.common.decision import DecisionLayer, DecisionRule
 from baselines.common.detector_io import check_factory_arguments
+from baselines.learned.features import baseline_relative_means
 from baselines.learned.model import forward_numpy, load_weights, standardise
 from baselines.nnarx.detector import N_SIGNALS, PAPER_ENV_ID, NNARXDetector, make_paper_detector
 from fdi_gym.detectors import BatchDetector
@@ -143,15 +144,9 @@ class ResidualFeatures:
             raise ValueError(f"residuals must be ({self._batch}, 2) (call reset first), got "
                              f"shape {residuals_m.shape}")
         raw = self.raw(residuals_m, commands)
-        first = self.step_index == 0
-        # The running means start at the first value (no ramp-up from 0).
-        alpha = np.where(first[:, None], 1.0, self.alphas[None, :])[..., None]
-        self.ema = self.ema + alpha * (raw[:, None, :] - self.ema)
-        learning = self.step_index < self.commission_end
-        self.base_sum[learning] += raw[learning]
-        self.base_count[learning] += 1.0
-        base = self.base_sum / np.maximum(self.base_count, 1.0)[:, None]
-        relative = (self.ema - base[:, None, :]).reshape(len(raw), -1)
+        self.ema, relative = baseline_relative_means(
+            self.ema, self.base_sum, self.base_count, raw, self.step_index,
+            self.commission_end, self.alphas)
         self.step_index += 1
         return np.concatenate([raw, relative], axis=1).astype(np.float32)
 

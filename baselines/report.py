@@ -53,13 +53,19 @@ def regenerate(out_dir: str | Path, reports: tuple[str, ...] = REPORT_PREFIXES) 
 
 def report_files(directory: Path, reports: tuple[str, ...] = REPORT_PREFIXES) -> dict[str, Path]:
     """The files of the ``reports`` in ``directory`` (by name)."""
-    return {p.name: p for p in sorted(directory.iterdir())
-            if p.is_file() and p.name.startswith(tuple(f"{r}." for r in reports)
-                                                 + tuple(f"{r}_" for r in reports))}
+    return {
+        p.name: p
+        for p in sorted(directory.iterdir())
+        if p.is_file()
+        and p.name.startswith(tuple(f"{r}." for r in reports) + tuple(f"{r}_" for r in reports))
+    }
 
 
-def compare(committed_dir: str | Path, regenerated_dir: str | Path,
-            reports: tuple[str, ...] = REPORT_PREFIXES) -> tuple[list[str], int]:
+def compare(
+    committed_dir: str | Path,
+    regenerated_dir: str | Path,
+    reports: tuple[str, ...] = REPORT_PREFIXES,
+) -> tuple[list[str], int]:
     """Compare the committed ``reports`` with a regeneration.
 
     Returns:
@@ -75,8 +81,9 @@ def compare(committed_dir: str | Path, regenerated_dir: str | Path,
         a, b = committed[name].read_bytes(), fresh[name].read_bytes()
         if not name.endswith(TEXT_SUFFIXES):
             if a != b:
-                out.append(f"{name}: differs from the regeneration (binary, compared byte "
-                           "for byte)")
+                out.append(
+                    f"{name}: differs from the regeneration (binary, compared byte for byte)"
+                )
             continue
         text_a, text_b = a.decode(), b.decode()
         if name.endswith(".md"):
@@ -88,8 +95,11 @@ def compare(committed_dir: str | Path, regenerated_dir: str | Path,
     return sorted(out), within
 
 
-def differences(committed_dir: str | Path, regenerated_dir: str | Path,
-                reports: tuple[str, ...] = REPORT_PREFIXES) -> list[str]:
+def differences(
+    committed_dir: str | Path,
+    regenerated_dir: str | Path,
+    reports: tuple[str, ...] = REPORT_PREFIXES,
+) -> list[str]:
     """Every difference between the committed ``reports`` and a regeneration, one line each
     (:func:`compare`'s first value)."""
     return compare(committed_dir, regenerated_dir, reports)[0]
@@ -124,11 +134,9 @@ def summary_markdown(results_dir: str | Path = RESULTS_DIR) -> str:
     for row in patan["rows"]:
         for quantity, verdict in row["verdicts"].items():
             quantities.setdefault(f"patan2007 Table 2 {quantity}", []).append(verdict)
-    quantities["patan2007 density constants (w, T_q)"] = [d["verdict"] for d in
-                                                          patan["density"]]
+    quantities["patan2007 density constants (w, T_q)"] = [d["verdict"] for d in patan["density"]]
     lines += [_count_row(label, verdicts) for label, verdicts in quantities.items()]
-    lines.append(_count_row("**patan2007, all**", [v for vs in quantities.values()
-                                                   for v in vs]))
+    lines.append(_count_row("**patan2007, all**", [v for vs in quantities.values() for v in vs]))
     return "\n".join(lines)
 
 
@@ -138,18 +146,25 @@ def replace_summary(text: str, summary: str) -> str:
     if SUMMARY_BEGIN not in text or SUMMARY_END not in text:
         raise ValueError(f"the README has no block {SUMMARY_BEGIN} ... {SUMMARY_END}")
     head, rest = text.split(SUMMARY_BEGIN, 1)
-    return head + SUMMARY_BEGIN + "\n" + summary + "\n" + SUMMARY_END + rest.split(
-        SUMMARY_END, 1)[1]
+    return (
+        head + SUMMARY_BEGIN + "\n" + summary + "\n" + SUMMARY_END + rest.split(SUMMARY_END, 1)[1]
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--check", action="store_true",
-                        help="regenerate into a temporary directory and compare with "
-                             f"{RESULTS_DIR}")
-    parser.add_argument("--readme", type=Path, default=None,
-                        help="only rewrite the reports' summary block of this README from the "
-                             "committed results JSON (no regeneration)")
+    parser.add_argument(
+        "--check",
+        action="store_true",
+        help=f"regenerate into a temporary directory and compare with {RESULTS_DIR}",
+    )
+    parser.add_argument(
+        "--readme",
+        type=Path,
+        default=None,
+        help="only rewrite the reports' summary block of this README from the "
+        "committed results JSON (no regeneration)",
+    )
     args = parser.parse_args(argv)
     if args.readme is not None:
         args.readme.write_text(replace_summary(args.readme.read_text(), summary_markdown()))
@@ -166,9 +181,11 @@ def main(argv: list[str] | None = None) -> None:
     if diffs:
         print("committed reports differ from a regeneration:\n  " + "\n  ".join(diffs))
         sys.exit(1)
-    print(f"{RESULTS_DIR}: equal to a regeneration ({within} float values differ within the "
-          f"tolerance, rel {FLOAT_REL_TOL:g} / abs {FLOAT_ABS_TOL:g}: "
-          "baselines/common/regeneration.py)")
+    print(
+        f"{RESULTS_DIR}: equal to a regeneration ({within} float values differ within the "
+        f"tolerance, rel {FLOAT_REL_TOL:g} / abs {FLOAT_ABS_TOL:g}: "
+        "baselines/common/regeneration.py)"
+    )
 
 
 if __name__ == "__main__":

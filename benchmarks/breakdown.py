@@ -92,8 +92,9 @@ def wall_of(command: list[str], cwd: Path = REPO) -> float:
 
 def python_stamp(code: str) -> float:
     """Seconds a fresh interpreter reports for ``code`` (which prints one float)."""
-    done = subprocess.run([sys.executable, "-c", code], cwd=REPO, check=True,
-                          capture_output=True, text=True)
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO, check=True, capture_output=True, text=True
+    )
     return float(done.stdout.strip().splitlines()[-1])
 
 
@@ -145,8 +146,9 @@ def protocol_round_trip(full: bool, obs_dim: int, steps: int = STEPS) -> float:
     from leaderboard import protocol
 
     code = ECHO_CHILD.format(repo=str(REPO), batch=CHUNK_EPISODES, obs_dim=obs_dim, full=full)
-    child = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
-                             stdout=subprocess.PIPE)
+    child = subprocess.Popen(
+        [sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE
+    )
     to_child, from_child = child.stdin.fileno(), child.stdout.fileno()
     os.set_blocking(to_child, False)
     observation = np.random.default_rng(0).random((CHUNK_EPISODES, obs_dim), np.float32)
@@ -156,8 +158,9 @@ def protocol_round_trip(full: bool, obs_dim: int, steps: int = STEPS) -> float:
             start = time.perf_counter()
             for _ in range(rounds):
                 deadline = time.monotonic() + 5.0
-                protocol.write_all(to_child, protocol.encode_step(observation, start_flags),
-                                   deadline, lambda: None)
+                protocol.write_all(
+                    to_child, protocol.encode_step(observation, start_flags), deadline, lambda: None
+                )
                 protocol.read_reply(from_child, CHUNK_EPISODES, deadline, lambda: None)
             elapsed = time.perf_counter() - start
         protocol.write_all(to_child, protocol.STOP_MAGIC, time.monotonic() + 5.0)
@@ -170,17 +173,46 @@ def store_write(episodes: int = OFFICIAL_EPISODES["test"]) -> float:
     """Seconds of one ``Store.add`` of a run record with ``episodes`` episode records."""
     from leaderboard.store import Store
 
-    run = {"name": "timing", "detector": NEVER, "submission_kind": "module",
-           "submission_sha256": "0" * 64, "env_id": "X-v0", "env_version": "v0",
-           "split": "test", "suite": "drawn", "n_episodes": episodes, "episode_steps": STEPS,
-           "official": True, "public": True, "seed_commitment": "0" * 64,
-           "isolation_tier": "namespaces", "started_at": "", "finished_at": "",
-           "status": "ok", "message": "", "git_commit": "", "limits": {}, "versions": {},
-           "aggregate": {"macro": {"isolation_score": 0.5, "detection_score": 0.5},
-                         "per_class": {str(c): {"r_fd": 0.1} for c in range(16)}},
-           "episodes": [{"index": i, "seed": i, "scenario": "nominal", "fault_class": 0,
-                         "r_fd": 0.001 * i, "r_td": None, "t_dt": None,
-                         "isolation_term": -0.001 * i} for i in range(episodes)]}
+    run = {
+        "name": "timing",
+        "detector": NEVER,
+        "submission_kind": "module",
+        "submission_sha256": "0" * 64,
+        "env_id": "X-v0",
+        "env_version": "v0",
+        "split": "test",
+        "suite": "drawn",
+        "n_episodes": episodes,
+        "episode_steps": STEPS,
+        "official": True,
+        "public": True,
+        "seed_commitment": "0" * 64,
+        "isolation_tier": "namespaces",
+        "started_at": "",
+        "finished_at": "",
+        "status": "ok",
+        "message": "",
+        "git_commit": "",
+        "limits": {},
+        "versions": {},
+        "aggregate": {
+            "macro": {"isolation_score": 0.5, "detection_score": 0.5},
+            "per_class": {str(c): {"r_fd": 0.1} for c in range(16)},
+        },
+        "episodes": [
+            {
+                "index": i,
+                "seed": i,
+                "scenario": "nominal",
+                "fault_class": 0,
+                "r_fd": 0.001 * i,
+                "r_td": None,
+                "t_dt": None,
+                "isolation_term": -0.001 * i,
+            }
+            for i in range(episodes)
+        ],
+    }
     with tempfile.TemporaryDirectory() as tmp:
         store = Store(Path(tmp) / "runs.sqlite")
         store.add(dict(run, name="warm"))
@@ -197,11 +229,14 @@ def scoring(env_id: str) -> float:
     from leaderboard.records import ChunkResult, ChunkTiming
     from leaderboard.results import finish_run
 
-    prepared = prepare(NEVER, env_id, EvalOptions(split="test", public_test=True,
-                                                  progress=False))
+    prepared = prepare(NEVER, env_id, EvalOptions(split="test", public_test=True, progress=False))
     timing = ChunkTiming(steps=STEPS)
-    results = [ChunkResult(actions=np.zeros((len(task.episodes), STEPS), dtype=np.int16),
-                           error=None, timing=timing) for task in prepared.tasks]
+    results = [
+        ChunkResult(
+            actions=np.zeros((len(task.episodes), STEPS), dtype=np.int16), error=None, timing=timing
+        )
+        for task in prepared.tasks
+    ]
     start = time.perf_counter()
     finish_run(prepared, "timing", results, wall_s=0.0, jobs=1)
     return time.perf_counter() - start
@@ -210,17 +245,25 @@ def scoring(env_id: str) -> float:
 def measure(repeats: int) -> dict[str, Any]:
     from leaderboard.sandbox import strongest_tier
 
-    out: dict[str, Any] = {"envs": list(fdi_gym.SPECS), "cores": os.cpu_count(),
-                           "tier": strongest_tier()[0]}
+    out: dict[str, Any] = {
+        "envs": list(fdi_gym.SPECS),
+        "cores": os.cpu_count(),
+        "tier": strongest_tier()[0],
+    }
     interpreter = median_of(repeats, lambda: wall_of([sys.executable, "-I", "-c", "pass"]))
     out["interpreter_s"] = interpreter
-    out["cli_imports_s"] = median_of(repeats, lambda: wall_of(
-        [sys.executable, "-c", "import leaderboard.__main__"])) - interpreter
+    out["cli_imports_s"] = (
+        median_of(repeats, lambda: wall_of([sys.executable, "-c", "import leaderboard.__main__"]))
+        - interpreter
+    )
     out["numba_cache_load_s"] = median_of(repeats, lambda: python_stamp(FIRST_STEPS))
     out["worker_start_s"] = median_of(repeats, lambda: python_stamp(WORKER_START))
-    probes = [subprocess.run([sys.executable, "-c", PROBES], cwd=REPO, check=True,
-                             capture_output=True, text=True).stdout.split()
-              for _ in range(repeats)]
+    probes = [
+        subprocess.run(
+            [sys.executable, "-c", PROBES], cwd=REPO, check=True, capture_output=True, text=True
+        ).stdout.split()
+        for _ in range(repeats)
+    ]
     out["tier_probe_s"] = statistics.median(float(p[0]) for p in probes)
     out["detector_paths_s"] = statistics.median(float(p[1]) for p in probes)
     per_env: dict[str, Any] = {}
@@ -229,8 +272,9 @@ def measure(repeats: int) -> dict[str, Any]:
         for label, spec in (("never_alarm", NEVER), ("cusum", CUSUM)):
             for tier in (None, "process"):
                 key = f"{label}_load_s" + ("_process_tier" if tier else "")
-                env[key] = median_of(repeats, lambda s=spec, e=env_id, t=tier: chunk(
-                    s, e, 1, t)["load_s"])
+                env[key] = median_of(
+                    repeats, lambda s=spec, e=env_id, t=tier: chunk(s, e, 1, t)["load_s"]
+                )
         never = chunk(NEVER, env_id, STEPS)
         env["round_trip_s_per_step"] = never["detector_s"] / STEPS
         env["simulation_s_per_step"] = never["simulation_s"] / STEPS
@@ -243,41 +287,57 @@ def measure(repeats: int) -> dict[str, Any]:
         per_env[env_id] = env
     out["per_env"] = per_env
     out["store_write_s"] = median_of(repeats, store_write)
-    out["scoring_s"] = {env_id: median_of(repeats, lambda e=env_id: scoring(e))
-                        for env_id in fdi_gym.SPECS}
-    chunks = {env_id: (official_episodes(env_id, "dev") + official_episodes(env_id, "test"))
-              // CHUNK_EPISODES for env_id in fdi_gym.SPECS}
-    chunk_s = {env_id: STEPS * (e["cusum_s_per_step"] + e["cusum_simulation_s_per_step"])
-               + e["cusum_load_s"] for env_id, e in per_env.items()}
+    out["scoring_s"] = {
+        env_id: median_of(repeats, lambda e=env_id: scoring(e)) for env_id in fdi_gym.SPECS
+    }
+    chunks = {
+        env_id: (official_episodes(env_id, "dev") + official_episodes(env_id, "test"))
+        // CHUNK_EPISODES
+        for env_id in fdi_gym.SPECS
+    }
+    chunk_s = {
+        env_id: STEPS * (e["cusum_s_per_step"] + e["cusum_simulation_s_per_step"])
+        + e["cusum_load_s"]
+        for env_id, e in per_env.items()
+    }
     out["cusum_chunk_s"] = chunk_s
-    driver = (out["interpreter_s"] + out["cli_imports_s"] + out["tier_probe_s"]
-              + out["detector_paths_s"] + out["worker_start_s"]
-              + 2 * len(per_env) * out["store_write_s"] + sum(out["scoring_s"].values()))
+    driver = (
+        out["interpreter_s"]
+        + out["cli_imports_s"]
+        + out["tier_probe_s"]
+        + out["detector_paths_s"]
+        + out["worker_start_s"]
+        + 2 * len(per_env) * out["store_write_s"]
+        + sum(out["scoring_s"].values())
+    )
     out["driver_once_s"] = driver
-    out["floor_s"] = driver + sum(chunk_s[e] * n for e, n in chunks.items()) / (
-        os.cpu_count() or 1)
+    out["floor_s"] = driver + sum(chunk_s[e] * n for e, n in chunks.items()) / (os.cpu_count() or 1)
     out["chunks"] = chunks
     return out
 
 
 def report(result: dict[str, Any]) -> str:
     ms = 1000.0
-    lines = [f"fdi-gym evaluation breakdown: {result['cores']} cores, tier {result['tier']}, "
-             f"envs {', '.join(result['envs'])}", "",
-             "| part | time |", "|---|---|",
-             f"| interpreter start (`python -I -c pass`) | {result['interpreter_s'] * ms:.0f} ms |",
-             f"| CLI imports (`import leaderboard.__main__`) | "
-             f"{result['cli_imports_s'] * ms:.0f} ms |",
-             f"| numba cache load (first reset + step of every env, fresh process) | "
-             f"{result['numba_cache_load_s'] * ms:.0f} ms |",
-             f"| local worker start (spawn + imports), once per worker and command | "
-             f"{result['worker_start_s'] * ms:.0f} ms |",
-             f"| tier probe, once per command | {result['tier_probe_s'] * ms:.0f} ms |",
-             f"| detector paths probe, once per command | "
-             f"{result['detector_paths_s'] * ms:.0f} ms |",
-             f"| store write of a 512-episode run | {result['store_write_s'] * ms:.0f} ms |"]
-    lines += [f"| {env_id}: scoring a 512-episode run (driver, `finish_run`) | "
-              f"{seconds * ms:.0f} ms |" for env_id, seconds in result["scoring_s"].items()]
+    lines = [
+        f"fdi-gym evaluation breakdown: {result['cores']} cores, tier {result['tier']}, "
+        f"envs {', '.join(result['envs'])}",
+        "",
+        "| part | time |",
+        "|---|---|",
+        f"| interpreter start (`python -I -c pass`) | {result['interpreter_s'] * ms:.0f} ms |",
+        f"| CLI imports (`import leaderboard.__main__`) | {result['cli_imports_s'] * ms:.0f} ms |",
+        f"| numba cache load (first reset + step of every env, fresh process) | "
+        f"{result['numba_cache_load_s'] * ms:.0f} ms |",
+        f"| local worker start (spawn + imports), once per worker and command | "
+        f"{result['worker_start_s'] * ms:.0f} ms |",
+        f"| tier probe, once per command | {result['tier_probe_s'] * ms:.0f} ms |",
+        f"| detector paths probe, once per command | {result['detector_paths_s'] * ms:.0f} ms |",
+        f"| store write of a 512-episode run | {result['store_write_s'] * ms:.0f} ms |",
+    ]
+    lines += [
+        f"| {env_id}: scoring a 512-episode run (driver, `finish_run`) | {seconds * ms:.0f} ms |"
+        for env_id, seconds in result["scoring_s"].items()
+    ]
     for env_id, env in result["per_env"].items():
         lines += [
             f"| {env_id}: detector start-up, never-alarm ({result['tier']} / process tier) | "
@@ -295,18 +355,23 @@ def report(result: dict[str, Any]) -> str:
             f"| {env_id}: CUSUM per step (its compute + round trip) | "
             f"{env['cusum_s_per_step'] * 1e6:.0f} us |",
             f"| {env_id}: one CUSUM chunk (start-up + 5000 x (CUSUM + simulation)) | "
-            f"{result['cusum_chunk_s'][env_id]:.2f} s |"]
+            f"{result['cusum_chunk_s'][env_id]:.2f} s |",
+        ]
     n_chunks = sum(result["chunks"].values())
-    lines += ["", f"Floor of the official CUSUM submission ({n_chunks} chunks): "
-              f"{result['driver_once_s']:.1f} s once (interpreter, imports, probes, one "
-              f"worker start, scoring and the store writes) + the chunks spread over "
-              f"{result['cores']} cores = {result['floor_s']:.1f} s"]
+    lines += [
+        "",
+        f"Floor of the official CUSUM submission ({n_chunks} chunks): "
+        f"{result['driver_once_s']:.1f} s once (interpreter, imports, probes, one "
+        f"worker start, scoring and the store writes) + the chunks spread over "
+        f"{result['cores']} cores = {result['floor_s']:.1f} s",
+    ]
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.breakdown",
-                                     description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.breakdown", description=__doc__.split("\n")[0]
+    )
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)

@@ -22,13 +22,17 @@ def load(path: Path) -> dict[str, dict[str, Any]]:
 
 def cell(row: dict[str, Any]) -> str:
     value, unit = row["value"], row["unit"]
-    text = f"{value:.1f} s" if unit == "s" else (
-        f"{value:.0f} MiB" if unit == "MiB" else f"{value:,.0f}")
+    text = (
+        f"{value:.1f} s"
+        if unit == "s"
+        else (f"{value:.0f} MiB" if unit == "MiB" else f"{value:,.0f}")
+    )
     return text if row.get("ratio") is None else f"{text} ({row['ratio']:.2f}x)"
 
 
-def table(before: dict[str, dict[str, Any]], after: dict[str, dict[str, Any]],
-          labels: tuple[str, str]) -> str:
+def table(
+    before: dict[str, dict[str, Any]], after: dict[str, dict[str, Any]], labels: tuple[str, str]
+) -> str:
     lines = [f"| measurement | {labels[0]} | {labels[1]} | change |", "|---|---|---|---|"]
     for name, row in before.items():
         if name not in after:

@@ -90,8 +90,11 @@ class Row:
 
 
 # -- timing -----------------------------------------------------------------------------------
-def best_rates(candidates: dict[str, Callable[[], int]], repeats: int,
-               clock: Callable[[], float] = time.perf_counter) -> dict[str, float]:
+def best_rates(
+    candidates: dict[str, Callable[[], int]],
+    repeats: int,
+    clock: Callable[[], float] = time.perf_counter,
+) -> dict[str, float]:
     """Best units/s of each candidate over ``repeats`` round-robin windows; a candidate runs
     one window per call and returns the units (steps or env-steps) it did. ``clock`` is wall
     time by default; ``time.process_time`` (``--cpu-time``) counts only this process's CPU
@@ -166,17 +169,33 @@ def time_leaderboard() -> tuple[list[Row], list[str]]:
     try:
         result = time_submit(REPO)
     except RuntimeError as exc:
-        return [Row("leaderboard submit, official CUSUM submission (wall)", float("nan"), "s",
-                    target=f"<= {cli.TARGET_S:g} s", met=False, note=f"FAILED: {exc}")], []
+        return [
+            Row(
+                "leaderboard submit, official CUSUM submission (wall)",
+                float("nan"),
+                "s",
+                target=f"<= {cli.TARGET_S:g} s",
+                met=False,
+                note=f"FAILED: {exc}",
+            )
+        ], []
     wall, episodes = result["wall_s"], result["episodes"]
     rows = [
-        Row("leaderboard submit, official CUSUM submission (wall)", wall, "s",
-            target=f"<= {cli.TARGET_S:g} s", met=wall <= cli.TARGET_S,
+        Row(
+            "leaderboard submit, official CUSUM submission (wall)",
+            wall,
+            "s",
+            target=f"<= {cli.TARGET_S:g} s",
+            met=wall <= cli.TARGET_S,
             note=f"{cli.SPEC}, {episodes} episodes of 5000 steps on {result['envs']} envs, "
-                 f"{result['chunks']} chunks; {describe(result)}"),
+            f"{result['chunks']} chunks; {describe(result)}",
+        ),
         Row("leaderboard submit, s per 1000 episodes (wall)", wall / episodes * 1000, "s"),
-        Row("leaderboard submit, CPU s per chunk (process tree)",
-            result["cpu_s"] / result["chunks"], "s"),
+        Row(
+            "leaderboard submit, CPU s per chunk (process tree)",
+            result["cpu_s"] / result["chunks"],
+            "s",
+        ),
         Row("peak RSS, largest leaderboard process", result["peak_rss_mib"], "MiB"),
     ]
     return rows, [result["command"], target_line(wall, episodes, result["envs"])]
@@ -200,8 +219,16 @@ def table(rows: list[Row]) -> str:
     lines = [header]
     for row in rows:
         met = "-" if row.met is None else ("yes" if row.met else "NO")
-        lines.append((row.measurement, fmt(row.value, row.unit), fmt(row.reference, row.unit),
-                      fmt(row.ratio, "x"), row.target, met))
+        lines.append(
+            (
+                row.measurement,
+                fmt(row.value, row.unit),
+                fmt(row.reference, row.unit),
+                fmt(row.ratio, "x"),
+                row.target,
+                met,
+            )
+        )
     widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
     out = []
     for n, line in enumerate(lines):
@@ -213,8 +240,11 @@ def table(rows: list[Row]) -> str:
 
 
 def machine() -> str:
-    versions = [f"python {platform.python_version()}", f"numpy {np.__version__}",
-                f"gymnasium {gym.__version__}"]
+    versions = [
+        f"python {platform.python_version()}",
+        f"numpy {np.__version__}",
+        f"gymnasium {gym.__version__}",
+    ]
     if _jit.HAVE_NUMBA and os.environ.get("NUMBA_DISABLE_JIT", "0") == "0":
         versions.append(f"numba {_jit.numba.__version__} (compiled kernels)")
     else:
@@ -224,38 +254,57 @@ def machine() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks",
-                                     description=__doc__.split("\n")[0])
-    parser.add_argument("--quick", action="store_true",
-                        help="smoke run: few steps, num_envs 1 and 64, no leaderboard")
-    parser.add_argument("--no-leaderboard", action="store_true",
-                        help="skip the leaderboard evaluation")
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="smoke run: few steps, num_envs 1 and 64, no leaderboard",
+    )
+    parser.add_argument(
+        "--no-leaderboard", action="store_true", help="skip the leaderboard evaluation"
+    )
     parser.add_argument("--json", type=Path, default=None, help="also write the rows as JSON")
-    parser.add_argument("--cpu-time", action="store_true",
-                        help="rates per CPU second of this process instead of per wall second "
-                             "(for a loaded machine; the ratios stay same-run)")
+    parser.add_argument(
+        "--cpu-time",
+        action="store_true",
+        help="rates per CPU second of this process instead of per wall second "
+        "(for a loaded machine; the ratios stay same-run)",
+    )
     flags = parser.parse_args(argv)
-    args = Args(leaderboard=not flags.no_leaderboard and not flags.quick, json=flags.json,
-                quick=flags.quick)
+    args = Args(
+        leaderboard=not flags.no_leaderboard and not flags.quick, json=flags.json, quick=flags.quick
+    )
     if args.quick:
         args.num_envs, args.single_steps, args.repeats = (1, 64), 2_000, 1
     clock = time.process_time if flags.cpu_time else time.perf_counter
 
     print(f"fdi-gym benchmark: {machine()}")
-    print(f"command: python -m benchmarks{' --quick' if args.quick else ''}"
-          f"{' --no-leaderboard' if flags.no_leaderboard else ''}"
-          f"{' --cpu-time' if flags.cpu_time else ''}")
+    print(
+        f"command: python -m benchmarks{' --quick' if args.quick else ''}"
+        f"{' --no-leaderboard' if flags.no_leaderboard else ''}"
+        f"{' --cpu-time' if flags.cpu_time else ''}"
+    )
     rows: list[Row] = []
 
     # 1. single env
-    single = {env_id: single_env_window(env_id, args.single_steps)
-              for env_id in (*args.env_ids, CARTPOLE)}
+    single = {
+        env_id: single_env_window(env_id, args.single_steps) for env_id in (*args.env_ids, CARTPOLE)
+    }
     rates = best_rates(single, args.repeats, clock)
     for env_id in args.env_ids:
         ratio = rates[env_id] / rates[CARTPOLE]
-        rows.append(Row(f"single env steps/s, {env_id}", rates[env_id], "steps/s",
-                        reference=rates[CARTPOLE], target=f">= {SINGLE_ENV_TARGET:g}x",
-                        met=ratio >= SINGLE_ENV_TARGET))
+        rows.append(
+            Row(
+                f"single env steps/s, {env_id}",
+                rates[env_id],
+                "steps/s",
+                reference=rates[CARTPOLE],
+                target=f">= {SINGLE_ENV_TARGET:g}x",
+                met=ratio >= SINGLE_ENV_TARGET,
+            )
+        )
     del single
 
     # 2. vector envs (one num_envs at a time, to bound the memory)
@@ -269,10 +318,16 @@ def main(argv: list[str] | None = None) -> int:
         for env_id in args.env_ids:
             ratio = rates[env_id] / rates[CARTPOLE]
             target = VECTOR_TARGETS.get(num_envs, {}).get(env_id)
-            rows.append(Row(f"vector env-steps/s, {env_id}, num_envs={num_envs}",
-                            rates[env_id], "env-steps/s", reference=rates[CARTPOLE],
-                            target=f">= {target:g}x" if target is not None else "-",
-                            met=ratio >= target if target is not None else None))
+            rows.append(
+                Row(
+                    f"vector env-steps/s, {env_id}, num_envs={num_envs}",
+                    rates[env_id],
+                    "env-steps/s",
+                    reference=rates[CARTPOLE],
+                    target=f">= {target:g}x" if target is not None else "-",
+                    met=ratio >= target if target is not None else None,
+                )
+            )
         for env in envs:
             env.close()
         del windows, envs
@@ -285,22 +340,28 @@ def main(argv: list[str] | None = None) -> int:
 
     # 4. memory (ru_maxrss is in KiB on Linux)
     self_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    rows.append(Row(f"peak RSS, this process (up to num_envs={max(args.num_envs)})", self_mib,
-                    "MiB"))
+    rows.append(
+        Row(f"peak RSS, this process (up to num_envs={max(args.num_envs)})", self_mib, "MiB")
+    )
 
     print()
     print(table(rows))
     print()
-    print("Throughputs: best of", args.repeats, "round-robin windows; CartPole reference:",
-          "gym.make('CartPole-v1') and gym.make_vec('CartPole-v1', n) (CartPoleVectorEnv).")
+    print(
+        "Throughputs: best of",
+        args.repeats,
+        "round-robin windows; CartPole reference:",
+        "gym.make('CartPole-v1') and gym.make_vec('CartPole-v1', n) (CartPoleVectorEnv).",
+    )
     for row in rows:
         if row.note:
             print(f"* {row.measurement}: {row.note}")
     for command in commands:
         print(f"  {command}")
     if args.json:
-        args.json.write_text(json.dumps([{**row.__dict__, "ratio": row.ratio} for row in rows],
-                                        indent=1))
+        args.json.write_text(
+            json.dumps([{**row.__dict__, "ratio": row.ratio} for row in rows], indent=1)
+        )
     return 0 if all(row.met is not False for row in rows) else 1
 
 

@@ -42,8 +42,7 @@ def plant_stage_kernels(plant_module: object) -> dict[str, Callable[..., None]]:
     """The plant's three stages alone, compiled (they are inline functions: they need a
     compiled caller). The fault stages' own compiled wrappers are in
     :mod:`fdi_gym.faults.program`."""
-    measure, control, advance = (plant_module.measure, plant_module.control,
-                                 plant_module.advance)
+    measure, control, advance = (plant_module.measure, plant_module.control, plant_module.advance)
 
     @jit
     def run_measure(observation, state, exogenous, position, step, parameters, constants):
@@ -91,19 +90,32 @@ def profile(env_id: str, num_envs: int, repeats: int) -> list[tuple[str, float]]
     state_args = (observation, state, exogenous, position, step, parameters, constants)
     rows: list[tuple[str, float]] = [
         ("measure", mean_us(lambda: kernels["measure"](*state_args), repeats)),
-        ("sensor faults", mean_us(
-            lambda: fault_stages._sensors_kernel(observation, step, program), repeats)),
+        (
+            "sensor faults",
+            mean_us(lambda: fault_stages._sensors_kernel(observation, step, program), repeats),
+        ),
         ("control", mean_us(lambda: kernels["control"](*state_args), repeats)),
-        ("actuator faults", mean_us(
-            lambda: fault_stages._actuators_kernel(observation, applied, step, program),
-            repeats)),
-        ("parameter faults", mean_us(
-            lambda: fault_stages._parameters_kernel(parameters, physical, step, program),
-            repeats)),
+        (
+            "actuator faults",
+            mean_us(
+                lambda: fault_stages._actuators_kernel(observation, applied, step, program), repeats
+            ),
+        ),
+        (
+            "parameter faults",
+            mean_us(
+                lambda: fault_stages._parameters_kernel(parameters, physical, step, program),
+                repeats,
+            ),
+        ),
     ]
     saved = state.copy()
-    rows.append(("advance (integrate)", mean_us(
-        lambda: kernels["advance"](state, applied, physical, constants), repeats)))
+    rows.append(
+        (
+            "advance (integrate)",
+            mean_us(lambda: kernels["advance"](state, applied, physical, constants), repeats),
+        )
+    )
     state[:] = saved
     fused_position = position.copy()
     clock = [0]
@@ -111,14 +123,28 @@ def profile(env_id: str, num_envs: int, repeats: int) -> list[tuple[str, float]]
     def fused() -> None:  # positions walk through the block as in a run, then wrap
         fused_position[:] = clock[0] % EXOGENOUS_BLOCK_STEPS
         clock[0] += 1
-        spec.step(observation, state, exogenous, fused_position, step.copy(), parameters,
-                  program, sim._sensor_low, sim._sensor_high, constants)
+        spec.step(
+            observation,
+            state,
+            exogenous,
+            fused_position,
+            step.copy(),
+            parameters,
+            program,
+            sim._sensor_low,
+            sim._sensor_high,
+            constants,
+        )
 
     rows.append(("compiled step (all stages, fused)", mean_us(fused, repeats)))
     every_row = np.arange(num_envs)
     refill_repeats = max(1, repeats // EXOGENOUS_BLOCK_STEPS)
-    rows.append(("exogenous refill, per step", mean_us(
-        lambda: sim._refill(every_row), refill_repeats) / EXOGENOUS_BLOCK_STEPS))
+    rows.append(
+        (
+            "exogenous refill, per step",
+            mean_us(lambda: sim._refill(every_row), refill_repeats) / EXOGENOUS_BLOCK_STEPS,
+        )
+    )
     rows.append(("BatchSimulation.tick", mean_us(sim.tick, repeats)))
     rows.append(("vector env step", mean_us(lambda: env.step(actions), repeats)))
     env.close()
@@ -127,8 +153,12 @@ def profile(env_id: str, num_envs: int, repeats: int) -> list[tuple[str, float]]
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--env", action="append", choices=sorted(fdi_gym.SPECS),
-                        help="env id (repeatable; default: every registered env)")
+    parser.add_argument(
+        "--env",
+        action="append",
+        choices=sorted(fdi_gym.SPECS),
+        help="env id (repeatable; default: every registered env)",
+    )
     parser.add_argument("--num-envs", type=int, default=1024)
     parser.add_argument("--repeats", type=int, default=2000)
     args = parser.parse_args(argv)

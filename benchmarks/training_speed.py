@@ -44,14 +44,20 @@ def measure(env_id: str, episodes_per_class: int, repeats: int) -> dict[str, flo
     seconds: dict[str, float] = {}
     obs = None
     for n_substeps in (None, 1):  # compile and warm both integrators outside the timing
-        generate(recipe, 0, episodes_per_scenario=1, n_steps=10, progress=False,
-                 n_substeps=n_substeps)
+        generate(
+            recipe, 0, episodes_per_scenario=1, n_steps=10, progress=False, n_substeps=n_substeps
+        )
     for label, n_substeps in (("env_s", None), ("env_1_substep_s", 1)):
         best = np.inf
         for _ in range(repeats):
             started = time.perf_counter()
-            data = generate(recipe, 0, episodes_per_scenario=episodes_per_class,
-                            progress=False, n_substeps=n_substeps)
+            data = generate(
+                recipe,
+                0,
+                episodes_per_scenario=episodes_per_class,
+                progress=False,
+                n_substeps=n_substeps,
+            )
             best = min(best, time.perf_counter() - started)
             if obs is None:
                 obs = data.arrays["observations"].astype(np.float32)
@@ -65,41 +71,63 @@ def measure(env_id: str, episodes_per_class: int, repeats: int) -> dict[str, flo
         best = min(best, time.perf_counter() - started)
     seconds["features_s"] = best
     steps = float(obs.shape[0] * obs.shape[1])
-    return {"episodes": obs.shape[0], "env_steps": steps,
-            "env_steps_per_s": steps / seconds["env_s"],
-            "env_steps_per_s_1_substep": steps / seconds["env_1_substep_s"],
-            "speedup_1_substep": seconds["env_s"] / seconds["env_1_substep_s"],
-            "feature_steps_per_s": steps / seconds["features_s"],
-            "env_share_of_data_stage": seconds["env_s"] / (seconds["env_s"]
-                                                           + seconds["features_s"]),
-            **{k: round(v, 3) for k, v in seconds.items()}}
+    return {
+        "episodes": obs.shape[0],
+        "env_steps": steps,
+        "env_steps_per_s": steps / seconds["env_s"],
+        "env_steps_per_s_1_substep": steps / seconds["env_1_substep_s"],
+        "speedup_1_substep": seconds["env_s"] / seconds["env_1_substep_s"],
+        "feature_steps_per_s": steps / seconds["features_s"],
+        "env_share_of_data_stage": seconds["env_s"] / (seconds["env_s"] + seconds["features_s"]),
+        **{k: round(v, 3) for k, v in seconds.items()},
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--env", nargs="+", default=list(ENV_PLANTS), choices=list(ENV_PLANTS),
-                        help="ranked envs to measure (default: all)")
-    parser.add_argument("--episodes-per-class", type=int, default=8,
-                        help="episodes of each class per dataset (default 8)")
-    parser.add_argument("--repeats", type=int, default=1,
-                        help="runs of each measurement, the best kept (default 1)")
+    parser.add_argument(
+        "--env",
+        nargs="+",
+        default=list(ENV_PLANTS),
+        choices=list(ENV_PLANTS),
+        help="ranked envs to measure (default: all)",
+    )
+    parser.add_argument(
+        "--episodes-per-class",
+        type=int,
+        default=8,
+        help="episodes of each class per dataset (default 8)",
+    )
+    parser.add_argument(
+        "--repeats", type=int, default=1, help="runs of each measurement, the best kept (default 1)"
+    )
     parser.add_argument("--json", type=Path, default=None, help="also write the results here")
     args = parser.parse_args(argv)
     if args.episodes_per_class < 1 or args.repeats < 1:
         parser.error("--episodes-per-class and --repeats must be >= 1")
-    results = {"machine": {"cpu_count": os.cpu_count(), "python": platform.python_version(),
-                           "load_average_1min": os.getloadavg()[0],
-                           "fdi_gym": fdi_gym.__version__}, "envs": {}}
-    print("| env | episodes | env steps/s | env steps/s, n_substeps=1 | speed-up | "
-          "feature steps/s | env share of the data stage |")
+    results = {
+        "machine": {
+            "cpu_count": os.cpu_count(),
+            "python": platform.python_version(),
+            "load_average_1min": os.getloadavg()[0],
+            "fdi_gym": fdi_gym.__version__,
+        },
+        "envs": {},
+    }
+    print(
+        "| env | episodes | env steps/s | env steps/s, n_substeps=1 | speed-up | "
+        "feature steps/s | env share of the data stage |"
+    )
     print("|---|---|---|---|---|---|---|")
     for env_id in args.env:
         r = measure(env_id, args.episodes_per_class, args.repeats)
         results["envs"][env_id] = r
-        print(f"| {env_id} | {r['episodes']} | {r['env_steps_per_s']:,.0f} | "
-              f"{r['env_steps_per_s_1_substep']:,.0f} | {r['speedup_1_substep']:.2f}x | "
-              f"{r['feature_steps_per_s']:,.0f} | {r['env_share_of_data_stage']:.0%} |",
-              flush=True)
+        print(
+            f"| {env_id} | {r['episodes']} | {r['env_steps_per_s']:,.0f} | "
+            f"{r['env_steps_per_s_1_substep']:,.0f} | {r['speedup_1_substep']:.2f}x | "
+            f"{r['feature_steps_per_s']:,.0f} | {r['env_share_of_data_stage']:.0%} |",
+            flush=True,
+        )
     print(f"\n(machine: {results['machine']})")
     if args.json:
         args.json.write_text(json.dumps(results, indent=1) + "\n")

@@ -136,8 +136,14 @@ def jit(function: F | None = None, *, inline: bool = False) -> Any:
 # rebuilds the very same Generator value from a row of it (:func:`generator_at`): the draws
 # are numba's on the same bit-generator state, hence numpy's (tests/test_vector.py).
 #: The bit generator fields, in the column order of a handle table (numba's model's names).
-GENERATOR_HANDLE_FIELDS = ("state_address", "state", "fnptr_next_uint64", "fnptr_next_uint32",
-                           "fnptr_next_double", "bit_generator")
+GENERATOR_HANDLE_FIELDS = (
+    "state_address",
+    "state",
+    "fnptr_next_uint64",
+    "fnptr_next_uint32",
+    "fnptr_next_double",
+    "bit_generator",
+)
 
 
 def _generator_handle(rng: Any) -> tuple[int, ...]:
@@ -152,9 +158,14 @@ def _generator_handle(rng: Any) -> tuple[int, ...]:
             raise ValueError(f"{type(rng.bit_generator).__name__} exposes a NULL pointer")
         return value
 
-    return (int(interface.state_address), int(interface.state.value),
-            address(interface.next_uint64), address(interface.next_uint32),
-            address(interface.next_double), int(interface.bit_generator.value))
+    return (
+        int(interface.state_address),
+        int(interface.state.value),
+        address(interface.next_uint64),
+        address(interface.next_uint32),
+        address(interface.next_double),
+        int(interface.bit_generator.value),
+    )
 
 
 def _install_generator_handles() -> bool:
@@ -178,7 +189,10 @@ def _install_generator_handles() -> bool:
     except Exception:  # pragma: no cover - another numba layout
         return False
     if bit_fields != ("parent", *GENERATOR_HANDLE_FIELDS) or fields != (
-            "bit_generator", "meminfo", "parent"):  # pragma: no cover
+        "bit_generator",
+        "meminfo",
+        "parent",
+    ):  # pragma: no cover
         return False
 
     @intrinsic
@@ -192,8 +206,13 @@ def _install_generator_handles() -> bool:
             for column, name in enumerate(GENERATOR_HANDLE_FIELDS):
                 offset = builder.add(builder.mul(index, index.type(width)), index.type(column))
                 value = builder.load(builder.gep(table.data, [offset]))
-                setattr(bits, name, builder.bitcast(value, getattr(bits, name).type)
-                        if value.type != getattr(bits, name).type else value)
+                setattr(
+                    bits,
+                    name,
+                    builder.bitcast(value, getattr(bits, name).type)
+                    if value.type != getattr(bits, name).type
+                    else value,
+                )
             generator = cgutils.create_struct_proxy(generator_type)(context, builder)
             generator.bit_generator = bits._getvalue()
             # No owner: the batch keeps the Python generators alive while the table is in use.
@@ -201,9 +220,13 @@ def _install_generator_handles() -> bool:
             generator.parent = cgutils.get_null_value(generator.parent.type)
             return generator._getvalue()
 
-        if not (isinstance(handles, types.Array) and handles.ndim == 2
-                and handles.dtype == types.uint64 and handles.layout == "C"
-                and isinstance(row, types.Integer)):
+        if not (
+            isinstance(handles, types.Array)
+            and handles.ndim == 2
+            and handles.dtype == types.uint64
+            and handles.layout == "C"
+            and isinstance(row, types.Integer)
+        ):
             return None
         return generator_type(handles, types.intp), codegen
 
@@ -226,8 +249,9 @@ def generator_at(handles: Any, row: int) -> Any:
 
 import numpy as _np  # noqa: E402  (used by the installer above)
 
-GENERATOR_HANDLES = (numba is not None and not numba.core.config.DISABLE_JIT
-                     and _install_generator_handles())
+GENERATOR_HANDLES = (
+    numba is not None and not numba.core.config.DISABLE_JIT and _install_generator_handles()
+)
 
 
 def generator_table(size: int) -> Any:

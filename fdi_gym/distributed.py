@@ -37,8 +37,9 @@ def connect(address: str | None = None, num_cpus: int | None = None) -> tuple[An
     address = address or os.environ.get("RAY_ADDRESS") or None
     # The driver's working directory is not shipped to workers: they run the installed code.
     if address is None:
-        ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False,
-                 configure_logging=False)
+        ray.init(
+            num_cpus=num_cpus, include_dashboard=False, log_to_driver=False, configure_logging=False
+        )
     else:
         ray.init(address=address, log_to_driver=False, configure_logging=False)
     return ray, True

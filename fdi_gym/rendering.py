@@ -75,8 +75,14 @@ OUTCOME_LABELS: dict[int, str] = {
     MISSED: "missed (no alarm after the onset)",
     FALSE_ALARM: "false alarm (before the onset / fault-free)",
 }
-_SHORT_LABELS = {QUIET: "quiet", RIGHT: "right class", WRONG_CLASS: "wrong class",
-                 MISSED: "missed", FALSE_ALARM: "false alarm", UNDECIDED: "not told"}
+_SHORT_LABELS = {
+    QUIET: "quiet",
+    RIGHT: "right class",
+    WRONG_CLASS: "wrong class",
+    MISSED: "missed",
+    FALSE_ALARM: "false alarm",
+    UNDECIDED: "not told",
+}
 #: Colour of each outcome (Okabe-Ito: readable with the common colour-vision deficiencies);
 #: the viewer's interactive page uses the same.
 OUTCOME_COLOURS: dict[int, tuple[int, int, int]] = {
@@ -90,8 +96,13 @@ OUTCOME_COLOURS: dict[int, tuple[int, int, int]] = {
 #: Colours of the truth lane: no fault, fault.
 TRUTH_COLOURS = ((215, 215, 215), (0, 114, 178))
 _TRUTH_NOMINAL, _TRUTH_FAULT = TRUTH_COLOURS
-_LINE, _ONSET, _AXIS, _TEXT, _MUTED = (0, 90, 160), (60, 60, 60), (160, 160, 160), (20, 20, 20), \
-    (110, 110, 110)
+_LINE, _ONSET, _AXIS, _TEXT, _MUTED = (
+    (0, 90, 160),
+    (60, 60, 60),
+    (160, 160, 160),
+    (20, 20, 20),
+    (110, 110, 110),
+)
 
 
 def require_pillow() -> None:
@@ -101,7 +112,8 @@ def require_pillow() -> None:
 
         raise gym.error.DependencyNotInstalled(
             'rendering needs Pillow: pip install "fdi-gym[render]" (Pillow, moviepy for '
-            "RecordVideo, pygame-ce for render_mode='human')")
+            "RecordVideo, pygame-ce for render_mode='human')"
+        )
 
 
 @dataclass(frozen=True)
@@ -122,9 +134,11 @@ def decision_outcomes(decisions: np.ndarray, truth: np.ndarray) -> np.ndarray:
     not) or quiet; ``truth`` is the true class at each step
     (:func:`~fdi_gym.faults.catalogue.active_class`)."""
     alarm, faulty = decisions != 0, truth != 0
-    return np.where(faulty, np.where(decisions == truth, RIGHT,
-                                     np.where(alarm, WRONG_CLASS, MISSED)),
-                    np.where(alarm, FALSE_ALARM, QUIET)).astype(np.int8)
+    return np.where(
+        faulty,
+        np.where(decisions == truth, RIGHT, np.where(alarm, WRONG_CLASS, MISSED)),
+        np.where(alarm, FALSE_ALARM, QUIET),
+    ).astype(np.int8)
 
 
 @dataclass(frozen=True)
@@ -167,8 +181,9 @@ class EpisodeView:
 
     @property
     def truth(self) -> np.ndarray:
-        return np.asarray(active_class(self.fault_class, self.onset_step, self.steps),
-                          dtype=np.int64)
+        return np.asarray(
+            active_class(self.fault_class, self.onset_step, self.steps), dtype=np.int64
+        )
 
 
 class EpisodeTrace:
@@ -209,8 +224,14 @@ class EpisodeTrace:
     def decisions(self) -> np.ndarray:
         return self._decisions[: max(self.n_samples - 1, 0)]
 
-    def view(self, env_id: str, signals: tuple[Signal, ...], class_names: tuple[str, ...],
-             sample_period_s: float, window_steps: int) -> EpisodeView:
+    def view(
+        self,
+        env_id: str,
+        signals: tuple[Signal, ...],
+        class_names: tuple[str, ...],
+        sample_period_s: float,
+        window_steps: int,
+    ) -> EpisodeView:
         """The last ``window_steps`` steps (fewer at the start: the axis stays that wide)."""
         n = self.n_samples
         first = max(0, n - window_steps)
@@ -220,11 +241,19 @@ class EpisodeTrace:
         truth = np.asarray(active_class(fault_class, onset, np.arange(len(decisions))))
         counts = np.bincount(decision_outcomes(decisions, truth), minlength=FALSE_ALARM + 1)
         return EpisodeView(
-            env_id=env_id, signals=signals, class_names=class_names,
-            scenario=str(self.info.get("scenario", "")), fault_class=fault_class,
-            onset_step=onset, samples=self._samples[first:n], decisions=decisions[first:],
-            first_step=first, span_steps=window_steps, sample_period_s=sample_period_s,
-            counts={code: int(c) for code, c in enumerate(counts)})
+            env_id=env_id,
+            signals=signals,
+            class_names=class_names,
+            scenario=str(self.info.get("scenario", "")),
+            fault_class=fault_class,
+            onset_step=onset,
+            samples=self._samples[first:n],
+            decisions=decisions[first:],
+            first_step=first,
+            span_steps=window_steps,
+            sample_period_s=sample_period_s,
+            counts={code: int(c) for code, c in enumerate(counts)},
+        )
 
 
 # -- drawing --------------------------------------------------------------------------------------
@@ -251,8 +280,9 @@ class _Text:
         if char not in self._glyphs:
             advance = float(self.font.getlength(char))
             canvas = Image.new("L", (int(np.ceil(advance)) + 4, self.height + 2), 0)
-            ImageDraw.Draw(canvas).text((2, self.ascent), char, fill=255, font=self.font,
-                                        anchor="ls")
+            ImageDraw.Draw(canvas).text(
+                (2, self.ascent), char, fill=255, font=self.font, anchor="ls"
+            )
             alpha = np.asarray(canvas, dtype=np.float32)[: self.height] / 255.0
             self._glyphs[char] = (alpha, advance)
         return self._glyphs[char]
@@ -270,7 +300,7 @@ class _Text:
         for char in text:
             glyph, advance = self._glyph(char)
             left = round(x)
-            part = out[:, left:left + glyph.shape[1]]
+            part = out[:, left : left + glyph.shape[1]]
             np.maximum(part, glyph[:, : part.shape[1]], out=part)
             x += advance
         if len(self._strings) > 4096:  # bounded: numbers change every frame
@@ -278,8 +308,14 @@ class _Text:
         self._strings[text] = out
         return out
 
-    def draw(self, frame: np.ndarray, xy: tuple[float, float], text: str,
-             fill: tuple[int, int, int], anchor: str = "la") -> None:
+    def draw(
+        self,
+        frame: np.ndarray,
+        xy: tuple[float, float],
+        text: str,
+        fill: tuple[int, int, int],
+        anchor: str = "la",
+    ) -> None:
         """Blend ``text`` into ``frame`` (``uint8 (h, w, 3)``); ``anchor`` as Pillow's: ``l``,
         ``m`` or ``r`` horizontally, ``a`` (top) or ``d`` (bottom) vertically."""
         mask = self.mask(text)
@@ -291,7 +327,7 @@ class _Text:
         bottom, right = min(y + h, frame.shape[0]), min(x + w, frame.shape[1])
         if bottom <= top or right <= left:
             return
-        alpha = mask[top - y:bottom - y, left - x:right - x, None]
+        alpha = mask[top - y : bottom - y, left - x : right - x, None]
         region = frame[top:bottom, left:right]
         region[:] = region + (np.asarray(fill, np.float32) - region) * alpha
 
@@ -321,8 +357,7 @@ def _wrap(text: _Text, string: str, width: int) -> list[str]:
     tokens: list[tuple[str, str]] = []  # (separator before, word)
     for index, part in enumerate(string.split("   ")):
         words = [part] if text.width(part) <= width else part.split(" ")
-        tokens += [("   " if index and not k else " " if k else "", w)
-                   for k, w in enumerate(words)]
+        tokens += [("   " if index and not k else " " if k else "", w) for k, w in enumerate(words)]
     lines: list[str] = []
     current = ""
     for separator, word in tokens:
@@ -340,8 +375,15 @@ def _ticks(first: int, last: int, most: int = 8) -> list[int]:
     at most ``most`` of them."""
     extent = max(last - first, 1)
     base = 10 ** int(np.floor(np.log10(extent)))
-    for step in (base // 10 or 1, max(base // 5, 1), max(base // 2, 1), base, 2 * base,
-                 5 * base, 10 * base):
+    for step in (
+        base // 10 or 1,
+        max(base // 5, 1),
+        max(base // 2, 1),
+        base,
+        2 * base,
+        5 * base,
+        10 * base,
+    ):
         ticks = list(range(-(-first // step) * step, last + 1, step))
         if len(ticks) <= most:
             return ticks
@@ -381,12 +423,15 @@ def _header(view: EpisodeView) -> tuple[str, str]:
     step = view.first_step + n - 1
     names = view.class_names
     if view.fault_class:
-        truth = (f"truth: class {view.fault_class} {names[view.fault_class]} from step "
-                 f"{view.onset_step}")
+        truth = (
+            f"truth: class {view.fault_class} {names[view.fault_class]} from step {view.onset_step}"
+        )
     else:
         truth = "truth: fault-free"
-    line1 = (f"{view.env_id}   scenario {view.scenario}   step {step} "
-             f"(t = {step * view.sample_period_s:g} s)   {truth}")
+    line1 = (
+        f"{view.env_id}   scenario {view.scenario}   step {step} "
+        f"(t = {step * view.sample_period_s:g} s)   {truth}"
+    )
     m = len(view.decisions)
     if not m:
         return line1, "decisions: none told yet (pass actions to step)"
@@ -396,12 +441,21 @@ def _header(view: EpisodeView) -> tuple[str, str]:
     said = f"{last} {names[last]}" if 0 <= last < len(names) else str(last)
     counts = view.counts
     if counts is None:
-        counts = dict(enumerate(np.bincount(decision_outcomes(view.decisions, truth_told),
-                                            minlength=FALSE_ALARM + 1).tolist()))
-    line2 = (f"decision for step {view.first_step + m - 1}: {said} ({_SHORT_LABELS[outcome]})"
-             "   steps so far: " + ", ".join(f"{counts.get(code, 0)} {_SHORT_LABELS[code]}"
-                                             for code in (RIGHT, WRONG_CLASS, FALSE_ALARM,
-                                                          MISSED)))
+        counts = dict(
+            enumerate(
+                np.bincount(
+                    decision_outcomes(view.decisions, truth_told), minlength=FALSE_ALARM + 1
+                ).tolist()
+            )
+        )
+    line2 = (
+        f"decision for step {view.first_step + m - 1}: {said} ({_SHORT_LABELS[outcome]})"
+        "   steps so far: "
+        + ", ".join(
+            f"{counts.get(code, 0)} {_SHORT_LABELS[code]}"
+            for code in (RIGHT, WRONG_CLASS, FALSE_ALARM, MISSED)
+        )
+    )
     return line1, line2
 
 
@@ -413,28 +467,43 @@ def _fill(region: np.ndarray, colour: tuple[int, int, int]) -> None:
         region.reshape(h, w * 3)[:] = np.tile(np.asarray(colour, dtype=np.uint8), w)
 
 
-def _rectangle(frame: np.ndarray, x0: int, y0: int, x1: int, y1: int,
-               fill: tuple[int, int, int] | None, outline: tuple[int, int, int] | None = None
-               ) -> None:
+def _rectangle(
+    frame: np.ndarray,
+    x0: int,
+    y0: int,
+    x1: int,
+    y1: int,
+    fill: tuple[int, int, int] | None,
+    outline: tuple[int, int, int] | None = None,
+) -> None:
     """Pixels ``[x0, x1] x [y0, y1]`` (inclusive), filled and/or outlined."""
     if fill is not None:
-        _fill(frame[y0:y1 + 1, x0:x1 + 1], fill)
+        _fill(frame[y0 : y1 + 1, x0 : x1 + 1], fill)
     if outline is not None:
         colour = np.array(outline, dtype=np.uint8)
-        frame[y0, x0:x1 + 1] = frame[y1, x0:x1 + 1] = colour
-        frame[y0:y1 + 1, x0] = frame[y0:y1 + 1, x1] = colour
+        frame[y0, x0 : x1 + 1] = frame[y1, x0 : x1 + 1] = colour
+        frame[y0 : y1 + 1, x0] = frame[y0 : y1 + 1, x1] = colour
 
 
-def _polyline(frame: np.ndarray, x0: int, y0: int, width: int, height: int, xs: np.ndarray,
-              ys: np.ndarray, colour: tuple[int, int, int]) -> None:
+def _polyline(
+    frame: np.ndarray,
+    x0: int,
+    y0: int,
+    width: int,
+    height: int,
+    xs: np.ndarray,
+    ys: np.ndarray,
+    colour: tuple[int, int, int],
+) -> None:
     """The line through ``(xs, ys)`` (increasing ``xs``, pixels relative to ``(x0, y0)``) in a
     ``width`` x ``height`` box: each pixel column spans the line's y range over that column
     (the samples inside it and the line at its two edges), one pixel wide."""
     if len(xs) == 0:
         return
     columns = np.arange(width)
-    inside = (columns + 1 > xs[0]) & (columns < xs[-1] + 1e-9) if len(xs) > 1 else \
-        columns == int(xs[0])
+    inside = (
+        (columns + 1 > xs[0]) & (columns < xs[-1] + 1e-9) if len(xs) > 1 else columns == int(xs[0])
+    )
     edges_low = np.interp(columns, xs, ys)
     edges_high = np.interp(columns + 1, xs, ys)
     low, high = np.minimum(edges_low, edges_high), np.maximum(edges_low, edges_high)
@@ -453,8 +522,13 @@ def _polyline(frame: np.ndarray, x0: int, y0: int, width: int, height: int, xs: 
     frame[rows, x0 + np.repeat(columns[inside], lengths)] = np.asarray(colour, np.uint8)
 
 
-def draw_episode(frame: np.ndarray, box: tuple[int, int, int, int], view: EpisodeView,
-                 header: Sequence[str] | None = None, legend: bool = True) -> None:
+def draw_episode(
+    frame: np.ndarray,
+    box: tuple[int, int, int, int],
+    view: EpisodeView,
+    header: Sequence[str] | None = None,
+    legend: bool = True,
+) -> None:
     """Draw ``view`` into ``box = (left, top, right, bottom)`` of ``frame``
     (``uint8 (h, w, 3)``, changed in place). ``header``: the lines above the panels (default:
     the env's two lines, see the module docstring, and each signal's latest value); ``legend``:
@@ -469,7 +543,7 @@ def draw_episode(frame: np.ndarray, box: tuple[int, int, int, int], view: Episod
     plot_w = max(x1 - x0, 1)
     span = max(int(view.span_steps), len(view.samples), 1)
     y = top + 4
-    for line in (_header(view) if header is None else header):
+    for line in _header(view) if header is None else header:
         for piece in _wrap(big, line, right - left - 16):
             texts.append((big, (left + 8, y), piece, _TEXT, "la"))
             y += 18
@@ -479,8 +553,13 @@ def draw_episode(frame: np.ndarray, box: tuple[int, int, int, int], view: Episod
     on_off = [i for i, s in enumerate(view.signals) if s.on_off]
     lane_h, lane_gap, gap = 11, 2, 8
     axis_h, legend_h = 16, (20 if legend else 0)
-    fixed = len(on_off) * (lane_h + lane_gap) + 2 * (lane_h + 4 + lane_gap) + axis_h + \
-        legend_h + gap * 2
+    fixed = (
+        len(on_off) * (lane_h + lane_gap)
+        + 2 * (lane_h + 4 + lane_gap)
+        + axis_h
+        + legend_h
+        + gap * 2
+    )
     panel_h = max((bottom - y - fixed) // max(len(continuous), 1) - gap, 20)
     samples = np.asarray(view.samples, dtype=np.float64)
     n = len(samples)
@@ -499,13 +578,19 @@ def draw_episode(frame: np.ndarray, box: tuple[int, int, int, int], view: Episod
             ys = panel_h - (values - low) / (high - low) * panel_h
             ys = np.where(np.isfinite(ys), ys, panel_h - 1)
             _polyline(frame, x0 + 1, y + 1, plot_w - 1, panel_h - 1, xs, ys, _LINE)
-        texts.append((small, (left + 8, y + 1), _fit(small, signal.name, label_w - 12), _TEXT,
-                      "la"))
-        now = (f"   now {_format(values[-1])}"
-               if header is None and n and np.isfinite(values[-1]) else "")
+        texts.append(
+            (small, (left + 8, y + 1), _fit(small, signal.name, label_w - 12), _TEXT, "la")
+        )
+        now = (
+            f"   now {_format(values[-1])}"
+            if header is None and n and np.isfinite(values[-1])
+            else ""
+        )
         texts.append((small, (left + 8, y + 15), f"[{signal.unit}]{now}", _MUTED, "la"))
-        texts += [(small, (x0 + 3, y + 1), _format(high), _MUTED, "la"),
-                  (small, (x0 + 3, y + panel_h - 1), _format(low), _MUTED, "ld")]
+        texts += [
+            (small, (x0 + 3, y + 1), _format(high), _MUTED, "la"),
+            (small, (x0 + 3, y + panel_h - 1), _format(low), _MUTED, "ld"),
+        ]
         y += panel_h + gap
 
     for column in on_off:
@@ -517,30 +602,32 @@ def draw_episode(frame: np.ndarray, box: tuple[int, int, int, int], view: Episod
     y += gap
 
     truth_cols = _worst_per_column((view.truth != 0).astype(np.int8), span, plot_w)
-    truth_rgb = np.array([(255, 255, 255), _TRUTH_NOMINAL, _TRUTH_FAULT],
-                         dtype=np.uint8)[truth_cols + 1]
+    truth_rgb = np.array([(255, 255, 255), _TRUTH_NOMINAL, _TRUTH_FAULT], dtype=np.uint8)[
+        truth_cols + 1
+    ]
     lanes.append((y, lane_h + 4, truth_rgb))
     texts.append((small, (x0 - 4, y + 1), "truth", _TEXT, "ra"))
     y += lane_h + 4 + lane_gap
     m = len(view.decisions)
     outcomes = decision_outcomes(np.asarray(view.decisions), view.truth[:m])
-    colours = np.array([OUTCOME_COLOURS[code] for code in range(UNDECIDED, FALSE_ALARM + 1)],
-                       dtype=np.uint8)
+    colours = np.array(
+        [OUTCOME_COLOURS[code] for code in range(UNDECIDED, FALSE_ALARM + 1)], dtype=np.uint8
+    )
     lanes.append((y, lane_h + 4, colours[_worst_per_column(outcomes, span, plot_w) + 1]))
     texts.append((small, (x0 - 4, y + 1), "decision", _TEXT, "ra"))
     y += lane_h + 4 + lane_gap
     lanes_bottom = y
 
     # The step axis (the last step of the span at the right edge) and the legend.
-    frame[y + 1, x0:x1 + 1] = _AXIS
+    frame[y + 1, x0 : x1 + 1] = _AXIS
     for tick in _ticks(view.first_step, view.first_step + span - 1):
         x = int(x0 + (tick - view.first_step + 0.5) * plot_w / span)
-        frame[y + 1:y + 5, x] = _AXIS
+        frame[y + 1 : y + 5, x] = _AXIS
         texts.append((small, (min(max(x, x0 + 12), x1 - 12), y + 4), str(tick), _MUTED, "ma"))
     texts.append((small, (x0 - 4, y + 4), "step", _MUTED, "ra"))
     y += axis_h + 4
     x = left + 8
-    for code in ((RIGHT, WRONG_CLASS, FALSE_ALARM, MISSED, QUIET) if legend else ()):
+    for code in (RIGHT, WRONG_CLASS, FALSE_ALARM, MISSED, QUIET) if legend else ():
         _rectangle(frame, x, y + 2, x + 10, y + 12, OUTCOME_COLOURS[code], _AXIS)
         label = OUTCOME_LABELS[code]
         texts.append((small, (x + 14, y + 1), label, _TEXT, "la"))
@@ -550,18 +637,24 @@ def draw_episode(frame: np.ndarray, box: tuple[int, int, int, int], view: Episod
         texts.append((small, (x + 14, y + 1), "truth: fault", _TEXT, "la"))
 
     for lane_y, height, rgb in lanes:
-        frame[lane_y:lane_y + height, x0:x0 + plot_w] = rgb[None, :, :]  # rgb: (w, 3) array
+        frame[lane_y : lane_y + height, x0 : x0 + plot_w] = rgb[None, :, :]  # rgb: (w, 3) array
     # The onset across every panel and lane (over the lanes, under the text).
     if view.fault_class and view.first_step <= view.onset_step < view.first_step + span:
         x = int(x0 + (view.onset_step - view.first_step + 0.5) * plot_w / span)
-        frame[plot_top:lanes_bottom, max(x - 1, 0):x + 1] = _ONSET
+        frame[plot_top:lanes_bottom, max(x - 1, 0) : x + 1] = _ONSET
         texts.append((small, (x + 3, plot_top + 1), "onset", _ONSET, "la"))
     for text, xy, string, fill, anchor in texts:
         text.draw(frame, xy, string, fill, anchor)
 
 
-def draw_text(frame: np.ndarray, xy: tuple[float, float], text: str, size: int = 11,
-              fill: tuple[int, int, int] = _TEXT, anchor: str = "la") -> None:
+def draw_text(
+    frame: np.ndarray,
+    xy: tuple[float, float],
+    text: str,
+    size: int = 11,
+    fill: tuple[int, int, int] = _TEXT,
+    anchor: str = "la",
+) -> None:
     """Text into ``frame`` (``uint8 (h, w, 3)``) as the panels' labels are drawn; ``anchor``:
     ``l``/``m``/``r`` then ``a`` (top) or ``d`` (bottom)."""
     require_pillow()
@@ -574,8 +667,7 @@ def text_width(text: str, size: int = 11) -> int:
     return _text(size).width(text)
 
 
-def frame(view: EpisodeView, width: int = FRAME_WIDTH, height: int = FRAME_HEIGHT
-          ) -> np.ndarray:
+def frame(view: EpisodeView, width: int = FRAME_WIDTH, height: int = FRAME_HEIGHT) -> np.ndarray:
     """``view`` as an RGB frame, ``uint8 (height, width, 3)`` (what ``render()`` returns)."""
     require_pillow()
     out = np.full((height, width, 3), 250, dtype=np.uint8)
@@ -583,7 +675,8 @@ def frame(view: EpisodeView, width: int = FRAME_WIDTH, height: int = FRAME_HEIGH
     return out
 
 
-def signals_of(spec_signals: Mapping[str, tuple[str, str]], names: Sequence[str]
-               ) -> tuple[Signal, ...]:
+def signals_of(
+    spec_signals: Mapping[str, tuple[str, str]], names: Sequence[str]
+) -> tuple[Signal, ...]:
     """The :class:`Signal` of each observation entry from a spec's ``signals``."""
     return tuple(Signal(name, spec_signals[name][0]) for name in names)

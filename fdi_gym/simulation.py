@@ -83,7 +83,13 @@ def simulate_step(measure, control, advance, rows, fault_program, span, constant
     # The fields once, outside the loops (a field read inside a compiled loop costs a
     # reference count per read).
     observation, state, exogenous, position, step, parameters = (
-        rows.observation, rows.state, rows.exogenous, rows.position, rows.step, rows.parameters)
+        rows.observation,
+        rows.state,
+        rows.exogenous,
+        rows.position,
+        rows.step,
+        rows.parameters,
+    )
     sensor_low, sensor_high = span.low, span.high
     batch = observation.shape[0]
     n_sensors = sensor_low.shape[0]
@@ -263,9 +269,17 @@ class BatchSimulation:
         observation = np.empty((self.batch, self._n_obs))
         # One compiled call for every row; advances position and step_index in place.
         self.spec.step(
-            observation, self.state, self._exo, position, self.step_index, self.parameters,
-            self.faults.arrays, self._sensor_low, self._sensor_high, self._constants,
-        )  # fmt: skip
+            observation,
+            self.state,
+            self._exo,
+            position,
+            self.step_index,
+            self.parameters,
+            self.faults.arrays,
+            self._sensor_low,
+            self._sensor_high,
+            self._constants,
+        )
         return observation
 
     # -- internals --------------------------------------------------------------------------
@@ -277,7 +291,11 @@ class BatchSimulation:
             raise RuntimeError(f"row {row} stepped before it was reset")
         # Straight into the rows' slices of the step-major (block_steps, B, n_exogenous)
         # store: in lockstep all rows then read one contiguous slab per step.
-        self.spec.refill(self._generators, rows, self._exo_carry, self._exo,
-                         self.plant.exogenous_constants(self._exo_carry[rows],
-                                                       EXOGENOUS_BLOCK_STEPS))
+        self.spec.refill(
+            self._generators,
+            rows,
+            self._exo_carry,
+            self._exo,
+            self.plant.exogenous_constants(self._exo_carry[rows], EXOGENOUS_BLOCK_STEPS),
+        )
         self._exo_position[rows] = 0

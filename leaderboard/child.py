@@ -29,8 +29,11 @@ def seed_numba_cache(tier: str) -> None:
     detector process. The repository itself is read-only here, which numba's in-tree cache
     cannot use; copies in the private temp dir it can."""
     # Under "namespaces" the lockdown points TMPDIR at the process's private writable tmpfs.
-    cache_dir = Path(os.path.join(os.environ["TMPDIR"], "numba-cache") if tier == "namespaces"
-                     else os.environ.get("NUMBA_CACHE_DIR", "numba-cache")).resolve()
+    cache_dir = Path(
+        os.path.join(os.environ["TMPDIR"], "numba-cache")
+        if tier == "namespaces"
+        else os.environ.get("NUMBA_CACHE_DIR", "numba-cache")
+    ).resolve()
     os.environ["NUMBA_CACHE_DIR"] = str(cache_dir)
     root = Path(__file__).resolve().parent.parent
     for package in ("fdi_gym", "baselines"):
@@ -52,7 +55,8 @@ def _spaces(config: dict[str, Any]) -> tuple[Any, Any]:
 
     box = config["observation_space"]
     observation_space = spaces.Box(
-        np.asarray(box["low"], dtype=np.float32), np.asarray(box["high"], dtype=np.float32),
+        np.asarray(box["low"], dtype=np.float32),
+        np.asarray(box["high"], dtype=np.float32),
         dtype=np.float32,
     )
     return observation_space, spaces.Discrete(int(config["action_space"]["n"]))
@@ -78,18 +82,23 @@ def _build(config: dict[str, Any], blob: bytes) -> Any:
         # (e.g. setuptools' distutils shim) could load another one: refuse that.
         loaded = os.path.realpath(getattr(module, "__file__", None) or "")
         if loaded != config["source"]:
-            raise ImportError(f"module {config['module']!r} loaded from {loaded!r}, not from "
-                              f"{config['source']!r}, the file the evaluator hashed")
+            raise ImportError(
+                f"module {config['module']!r} loaded from {loaded!r}, not from "
+                f"{config['source']!r}, the file the evaluator hashed"
+            )
     else:
         raise ValueError(f"unknown submission kind {kind!r}")
     factory = getattr(module, config["factory"], None)
     if not callable(factory):
         raise TypeError(f"{config['spec']!r}: {config['factory']!r} is not a callable factory")
-    detector = factory(env_id=config["env_id"], observation_space=observation_space,
-                       action_space=action_space)
+    detector = factory(
+        env_id=config["env_id"], observation_space=observation_space, action_space=action_space
+    )
     if not callable(getattr(detector, "predict", None)):
-        raise TypeError(f"the factory of {config['spec']!r} returned {type(detector).__name__}, "
-                        "which has no predict(observation, state, episode_start, deterministic)")
+        raise TypeError(
+            f"the factory of {config['spec']!r} returned {type(detector).__name__}, "
+            "which has no predict(observation, state, episode_start, deterministic)"
+        )
     return detector
 
 
@@ -102,12 +111,15 @@ def _check_actions(result: Any, batch: int, n_actions: int) -> np.ndarray:
     if actions.dtype.kind not in "iu":
         raise TypeError(f"actions must have an integer dtype, got {actions.dtype}")
     if actions.shape != (batch,):
-        raise ValueError(f"actions must have shape ({batch},) (one per episode), "
-                         f"got {actions.shape}")
+        raise ValueError(
+            f"actions must have shape ({batch},) (one per episode), got {actions.shape}"
+        )
     bad = (actions < 0) | (actions >= n_actions)
     if bad.any():
-        raise ValueError(f"action {actions[bad][0]} out of range: allowed are 0..{n_actions - 1}"
-                         " (0 = no fault, k = alarm with fault class k)")
+        raise ValueError(
+            f"action {actions[bad][0]} out of range: allowed are 0..{n_actions - 1}"
+            " (0 = no fault, k = alarm with fault class k)"
+        )
     return actions.astype(np.int64)
 
 
@@ -115,8 +127,7 @@ def _describe(exc: BaseException) -> str:
     """``Type: message (file:line in function)``, the innermost frame only: the evaluator
     keeps one sanitised line of it."""
     frames = traceback.extract_tb(exc.__traceback__)
-    where = f" ({frames[-1].filename}:{frames[-1].lineno} in {frames[-1].name})" if frames \
-        else ""
+    where = f" ({frames[-1].filename}:{frames[-1].lineno} in {frames[-1].name})" if frames else ""
     return f"{type(exc).__name__}: {exc}{where}"
 
 
@@ -154,8 +165,9 @@ def main() -> None:
         observation = np.frombuffer(payload[:obs_bytes], dtype="<f4").reshape(batch, obs_dim)
         episode_start = np.frombuffer(payload[obs_bytes:], dtype=np.uint8).astype(bool)
         try:
-            result = detector.predict(observation.copy(), state=state,
-                                      episode_start=episode_start, deterministic=True)
+            result = detector.predict(
+                observation.copy(), state=state, episode_start=episode_start, deterministic=True
+            )
             actions = _check_actions(result, batch, n_actions)
             state = result[1]
         except BaseException as exc:

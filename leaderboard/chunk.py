@@ -96,8 +96,10 @@ def make_env(env_id: str) -> Any:
     """The unwrapped env ``env_id`` (:class:`~leaderboard.records.EvaluationError` if it is
     neither one of the suite's nor a paper variant)."""
     if env_id not in fdi_gym.SPECS and env_id not in fdi_gym.PAPER_SPECS:
-        raise EvaluationError(f"unknown env {env_id!r}; official envs: {official_env_ids()}, "
-                              f"and, unranked, the papers' settings: {paper_env_ids()}")
+        raise EvaluationError(
+            f"unknown env {env_id!r}; official envs: {official_env_ids()}, "
+            f"and, unranked, the papers' settings: {paper_env_ids()}"
+        )
     return gym.make(env_id).unwrapped
 
 
@@ -112,8 +114,11 @@ def start_episodes(sim: BatchSimulation, episodes: list[EpisodeTask]) -> None:
     """Reset every row of ``sim`` to its episode: noise from ``np_random(seed)``, exactly as
     ``env.reset(seed=seed, options={"scenario": scenario})``."""
     rows = np.arange(len(episodes))
-    sim.reset_rows(rows, [np_random(seed)[0] for _, seed, _ in episodes],
-                   [scenario for _, _, scenario in episodes])
+    sim.reset_rows(
+        rows,
+        [np_random(seed)[0] for _, seed, _ in episodes],
+        [scenario for _, _, scenario in episodes],
+    )
 
 
 def next_observations(sim: BatchSimulation) -> np.ndarray:
@@ -130,8 +135,9 @@ def _episode_rows(task: ChunkTask) -> list[EpisodeTask]:
 def _check_actions(decision: np.ndarray, n_actions: int, step: int) -> None:
     bad = (decision < 0) | (decision >= n_actions)
     if bad.any():
-        raise protocol.ProtocolError(f"action {decision[bad][0]} out of range at step {step}: "
-                                     f"allowed are 0..{n_actions - 1}")
+        raise protocol.ProtocolError(
+            f"action {decision[bad][0]} out of range at step {step}: allowed are 0..{n_actions - 1}"
+        )
 
 
 # -- one chunk against a sandboxed detector process ----------------------------------------------
@@ -147,22 +153,32 @@ def _covered(task: ChunkTask) -> dict[str, list[str]]:
     if task.tier != "namespaces":
         return {"hide_files": [], "hide_dirs": []}
     keep = detector_paths()["keep"]
-    return {"hide_files": paths_to_cover(task.hide_files, keep),
-            "hide_dirs": paths_to_cover(task.hide_dirs, keep)}
+    return {
+        "hide_files": paths_to_cover(task.hide_files, keep),
+        "hide_dirs": paths_to_cover(task.hide_dirs, keep),
+    }
 
 
 def _detector_config(task: ChunkTask, env: Any, limits: Limits) -> dict[str, Any]:
     """The init message of the detector process (its ``uid`` is added once it runs)."""
     return {
-        "env_id": task.env_id, "kind": task.kind, "spec": task.spec_text,
-        "module": task.module, "factory": task.factory, "source_name": "submission.py",
+        "env_id": task.env_id,
+        "kind": task.kind,
+        "spec": task.spec_text,
+        "module": task.module,
+        "factory": task.factory,
+        "source_name": "submission.py",
         # (A file spec's path is the submitter's host path: its bytes are sent instead.)
         "source": task.source if task.kind == "module" else "",
-        "observation_space": {"low": env.observation_space.low.tolist(),
-                              "high": env.observation_space.high.tolist()},
-        "action_space": {"n": int(env.action_space.n)}, "batch": len(task.episodes),
+        "observation_space": {
+            "low": env.observation_space.low.tolist(),
+            "high": env.observation_space.high.tolist(),
+        },
+        "action_space": {"n": int(env.action_space.n)},
+        "batch": len(task.episodes),
         "obs_dim": int(np.prod(env.observation_space.shape)),
-        "tier": task.tier, **_covered(task),
+        "tier": task.tier,
+        **_covered(task),
         "limits": limits.as_dict(),
     }
 
@@ -180,8 +196,7 @@ def _stderr_tail(fd: int, limit: int = 1500) -> str:
     line (untrusted)."""
     try:
         size = os.fstat(fd).st_size
-        return one_line(os.pread(fd, limit, max(0, size - limit)).decode("utf-8", "replace"),
-                        limit)
+        return one_line(os.pread(fd, limit, max(0, size - limit)).decode("utf-8", "replace"), limit)
     except OSError:
         return ""
 
@@ -215,8 +230,13 @@ def _start_detector(task: ChunkTask, limits: Limits, detector: _Detector) -> Non
     # work dir's host path would stay in its interpreter (site's USER_BASE, from HOME).
     home = "/tmp" if task.tier == "namespaces" else str(detector.workdir)
     process = subprocess.Popen(
-        command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=detector.stderr_fd,
-        cwd=detector.workdir, env=child_environment(home), start_new_session=True,
+        command,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=detector.stderr_fd,
+        cwd=detector.workdir,
+        env=child_environment(home),
+        start_new_session=True,
         close_fds=True,
     )
     detector.process = process
@@ -224,25 +244,32 @@ def _start_detector(task: ChunkTask, limits: Limits, detector: _Detector) -> Non
     detector.to_child, detector.from_child = process.stdin.fileno(), process.stdout.fileno()
     # Non-blocking: a detector that stops reading costs a timeout, not a hung evaluator.
     os.set_blocking(detector.to_child, False)
-    detector.watchdog = TreeWatchdog(process.pid, limits.memory_mb, limits.processes,
-                                     private_mounts=task.tier == "namespaces")
+    detector.watchdog = TreeWatchdog(
+        process.pid, limits.memory_mb, limits.processes, private_mounts=task.tier == "namespaces"
+    )
 
 
-def _load_detector(detector: _Detector, config: dict[str, Any], blob: bytes,
-                   limits: Limits) -> float:
+def _load_detector(
+    detector: _Detector, config: dict[str, Any], blob: bytes, limits: Limits
+) -> float:
     """Send the init message and the submission's bytes, wait for the detector to be built;
     the seconds it took."""
     started = time.monotonic()
     load_deadline = started + limits.load_timeout_s
     to_child, from_child, tick = detector.to_child, detector.from_child, detector.tick
     try:
-        protocol.write_all(to_child, protocol.encode_init(config)
-                           + struct.pack("<Q", len(blob)) + blob, load_deadline, tick)
+        protocol.write_all(
+            to_child,
+            protocol.encode_init(config) + struct.pack("<Q", len(blob)) + blob,
+            load_deadline,
+            tick,
+        )
         status = protocol.read_exact(from_child, 1, load_deadline, tick)[0]
         if status != protocol.STATUS_OK:
             (length,) = struct.unpack("<I", protocol.read_exact(from_child, 4, load_deadline))
-            text = protocol.read_exact(from_child, min(length, protocol.MAX_ERROR_BYTES),
-                                       load_deadline)
+            text = protocol.read_exact(
+                from_child, min(length, protocol.MAX_ERROR_BYTES), load_deadline
+            )
             raise protocol.DetectorError(text.decode("utf-8", "replace"))
     except protocol.DetectorTimeoutError:
         raise protocol.DetectorTimeoutError(
@@ -251,17 +278,25 @@ def _load_detector(detector: _Detector, config: dict[str, Any], blob: bytes,
     return time.monotonic() - started
 
 
-def _step_timeout_message(limits: Limits, which: str, scale: float, batch: int,
-                          step: int) -> str:
-    scaled = (f" (x{scale:g} for {batch} episodes per batch: "
-              f"{getattr(limits, which) * scale:g} s)" if scale > 1 else "")
-    return (f"the detector exceeded {which}={getattr(limits, which)}{scaled} at step "
-            f"{step}")
+def _step_timeout_message(limits: Limits, which: str, scale: float, batch: int, step: int) -> str:
+    scaled = (
+        f" (x{scale:g} for {batch} episodes per batch: {getattr(limits, which) * scale:g} s)"
+        if scale > 1
+        else ""
+    )
+    return f"the detector exceeded {which}={getattr(limits, which)}{scaled} at step {step}"
 
 
-def _drive_detector(detector: _Detector, sim: BatchSimulation, task: ChunkTask,
-                    limits: Limits, n_actions: int, actions: np.ndarray, timing: ChunkTiming,
-                    report: Report) -> None:
+def _drive_detector(
+    detector: _Detector,
+    sim: BatchSimulation,
+    task: ChunkTask,
+    limits: Limits,
+    n_actions: int,
+    actions: np.ndarray,
+    timing: ChunkTiming,
+    report: Report,
+) -> None:
     """Every step of the chunk: the batch's observations to the detector, its decisions into
     ``actions``, each exchange within its deadline (limits per :data:`LIMIT_EPISODES`
     episodes: a bigger batch gets proportionally more time)."""
@@ -284,13 +319,18 @@ def _drive_detector(detector: _Detector, sim: BatchSimulation, task: ChunkTask,
         budget = min(step_timeout_s, run_left)
         deadline = time.monotonic() + budget
         try:
-            protocol.write_all(to_child, protocol.encode_step(
-                observation, episode_start if step == 0 else not_start), deadline, tick)
+            protocol.write_all(
+                to_child,
+                protocol.encode_step(observation, episode_start if step == 0 else not_start),
+                deadline,
+                tick,
+            )
             decision = protocol.read_reply(from_child, batch, deadline, tick)
         except protocol.DetectorTimeoutError:
             which = "step_timeout_s" if budget == step_timeout_s else "run_timeout_s"
             raise protocol.DetectorTimeoutError(
-                _step_timeout_message(limits, which, scale, batch, step)) from None
+                _step_timeout_message(limits, which, scale, batch, step)
+            ) from None
         t0 = time.perf_counter()
         timing.detector_s += t0 - t1
         _check_actions(decision, n_actions, step)
@@ -370,21 +410,23 @@ def run_chunk(task: ChunkTask, report: Report = None) -> ChunkResult:
     config = _detector_config(task, env, limits)
     actions = np.zeros((batch, task.episode_steps), dtype=np.int16)
     timing = ChunkTiming()
-    detector = _Detector(Path(tempfile.mkdtemp(prefix="fdi-detector-")),
-                         os.memfd_create("detector-stderr", os.MFD_CLOEXEC))
+    detector = _Detector(
+        Path(tempfile.mkdtemp(prefix="fdi-detector-")),
+        os.memfd_create("detector-stderr", os.MFD_CLOEXEC),
+    )
     try:
         _start_detector(task, limits, detector)
         assert detector.process is not None and task.tier is not None
         config["uid"] = detector_uid(task.tier, detector.process.pid)
         timing.load_s = _load_detector(detector, config, task.blob, limits)
-        _drive_detector(detector, sim, task, limits, int(env.action_space.n), actions, timing,
-                        report)
+        _drive_detector(
+            detector, sim, task, limits, int(env.action_space.n), actions, timing, report
+        )
         return ChunkResult(actions=actions, error=None, timing=timing)
     except (protocol.ProtocolError, protocol.DetectorError, OSError) as exc:
         message = _failure_message(exc, detector)
         stderr_tail = _stderr_tail(detector.stderr_fd) if detector.process is not None else ""
-        return ChunkResult(actions=None, error=one_line(message), timing=timing,
-                           stderr=stderr_tail)
+        return ChunkResult(actions=None, error=one_line(message), timing=timing, stderr=stderr_tail)
     finally:
         _stop_detector(detector)
 
@@ -415,7 +457,8 @@ def _checked_decision(decision: Any, batch: int, n_actions: int, step: int) -> n
     if decision.shape != (batch,) or decision.dtype.kind not in "iu":
         raise protocol.ProtocolError(
             f"predict returned {decision.dtype} {decision.shape} at step {step}; "
-            f"expected integers of shape ({batch},)")
+            f"expected integers of shape ({batch},)"
+        )
     _check_actions(decision, n_actions, step)
     return decision
 
@@ -447,17 +490,23 @@ def run_privileged_chunk(task: ChunkTask, report: Report = None) -> ChunkResult:
         start_episodes(sim, _episode_rows(task))
         started = time.perf_counter()
         detector = _trusted_factory(task)(
-            env_id=task.env_id, observation_space=env.observation_space,
-            action_space=env.action_space, plant_parameters=episode_parameters(env, sim))
+            env_id=task.env_id,
+            observation_space=env.observation_space,
+            action_space=env.action_space,
+            plant_parameters=episode_parameters(env, sim),
+        )
         timing.load_s = time.perf_counter() - started
         state = None
         for step in range(steps):
             t0 = time.perf_counter()
             observation = next_observations(sim)
             t1 = time.perf_counter()
-            decision, state = detector.predict(observation, state=state,
-                                               episode_start=np.full(batch, step == 0),
-                                               deterministic=True)
+            decision, state = detector.predict(
+                observation,
+                state=state,
+                episode_start=np.full(batch, step == 0),
+                deterministic=True,
+            )
             timing.simulation_s += t1 - t0
             timing.detector_s += time.perf_counter() - t1
             actions[:, step] = _checked_decision(decision, batch, n_actions, step)
@@ -465,9 +514,12 @@ def run_privileged_chunk(task: ChunkTask, report: Report = None) -> ChunkResult:
             if report is not None and (step + 1) % REPORT_STEPS == 0:
                 report(REPORT_STEPS * batch)
     except Exception as exc:  # a failing reference is a failed run, recorded like any other
-        return ChunkResult(actions=None, timing=timing,
-                           error=f"the privileged reference failed at step {max(step, 0)}: "
-                                 f"{type(exc).__name__}: {exc}")
+        return ChunkResult(
+            actions=None,
+            timing=timing,
+            error=f"the privileged reference failed at step {max(step, 0)}: "
+            f"{type(exc).__name__}: {exc}",
+        )
     return ChunkResult(actions=actions, error=None, timing=timing)
 
 

@@ -170,7 +170,8 @@ class LocalBackend:
             self._pumper = threading.Thread(target=self._pump, daemon=True)
             self._pumper.start()
         return concurrent.futures.ProcessPoolExecutor(
-            workers, mp_context=context, initializer=_init_worker, initargs=(self._queue,))
+            workers, mp_context=context, initializer=_init_worker, initargs=(self._queue,)
+        )
 
     def _pump(self) -> None:
         import queue as queue_module
@@ -183,8 +184,7 @@ class LocalBackend:
             if self._report is not None:
                 self._report(steps)
 
-    def run(self, tasks: Sequence[ChunkTask], report: Report
-            ) -> Iterator[tuple[int, ChunkResult]]:
+    def run(self, tasks: Sequence[ChunkTask], report: Report) -> Iterator[tuple[int, ChunkResult]]:
         """Yield ``(index, result)`` for every task, in completion order. At most one task per
         worker is handed out at a time, the next one chosen by :class:`MeasuredOrder`."""
         self._report = report
@@ -205,9 +205,12 @@ class LocalBackend:
                     index = order.next(pending)
                     pending.remove(index)
                     running[self._pool.submit(_local_chunk, tasks[index])] = (
-                        index, time.perf_counter())
+                        index,
+                        time.perf_counter(),
+                    )
                 done, _ = concurrent.futures.wait(
-                    running, return_when=concurrent.futures.FIRST_COMPLETED)
+                    running, return_when=concurrent.futures.FIRST_COMPLETED
+                )
                 for future in done:
                     result = future.result()
                     index, started = running.pop(future)
@@ -223,9 +226,13 @@ class LocalBackend:
                 if lost > RETRIES:
                     raise EngineError(
                         f"a local worker process was lost {lost} times ({exc}); "
-                        f"{len(pending)} chunks not run, their runs not recorded") from None
-                print(f"a local worker process was lost ({exc}); rerunning its "
-                      f"{len(pending)} unfinished chunks", file=sys.stderr)
+                        f"{len(pending)} chunks not run, their runs not recorded"
+                    ) from None
+                print(
+                    f"a local worker process was lost ({exc}); rerunning its "
+                    f"{len(pending)} unfinished chunks",
+                    file=sys.stderr,
+                )
 
     def close(self) -> None:
         if self._pool is not None:
@@ -258,7 +265,8 @@ def worker_task(task: ChunkTask) -> ChunkTask:
             raise EngineError(
                 f"this worker's copy of {task.spec_text} ({local.source}, sha256 "
                 f"{local.sha256[:12]}...) differs from the driver's (sha256 "
-                f"{task.submission_sha256[:12]}...): install the same code on every worker")
+                f"{task.submission_sha256[:12]}...): install the same code on every worker"
+            )
         task = replace(task, source=local.source)
     return task
 
@@ -281,15 +289,15 @@ class RayBackend:
         from fdi_gym.distributed import connect
 
         self.ray, self.started_here = connect(address, num_cpus=num_cpus)
-        self._remote = self.ray.remote(num_cpus=1, max_retries=RETRIES,
-                                       retry_exceptions=False)(ray_chunk)
+        self._remote = self.ray.remote(num_cpus=1, max_retries=RETRIES, retry_exceptions=False)(
+            ray_chunk
+        )
 
     def workers(self, n_tasks: int) -> int:
         cpus = int(self.ray.cluster_resources().get("CPU", 1))
         return max(1, min(cpus, n_tasks))
 
-    def run(self, tasks: Sequence[ChunkTask], report: Report
-            ) -> Iterator[tuple[int, ChunkResult]]:
+    def run(self, tasks: Sequence[ChunkTask], report: Report) -> Iterator[tuple[int, ChunkResult]]:
         ray = self.ray
         blobs: dict[int, Any] = {}
         refs = {}
@@ -309,16 +317,21 @@ class RayBackend:
                 if isinstance(cause, EngineError):
                     raise EngineError(str(cause).splitlines()[-1]) from None
                 raise cause from None
-            except (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError,
-                    ray.exceptions.ObjectLostError, ray.exceptions.TaskUnschedulableError,
-                    ray.exceptions.OutOfMemoryError) as exc:
+            except (
+                ray.exceptions.WorkerCrashedError,
+                ray.exceptions.NodeDiedError,
+                ray.exceptions.ObjectLostError,
+                ray.exceptions.TaskUnschedulableError,
+                ray.exceptions.OutOfMemoryError,
+            ) as exc:
                 for ref in waiting:
                     ray.cancel(ref, force=True)
                 first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
                 raise EngineError(
                     f"chunk task {index + 1} of {len(tasks)} lost its Ray worker "
                     f"{RETRIES + 1} times ({type(exc).__name__}: {first}); its run is not "
-                    "recorded") from None
+                    "recorded"
+                ) from None
             if report is not None:
                 report(tasks[index].episode_steps * len(tasks[index].episodes))
             yield index, result
@@ -331,8 +344,9 @@ class RayBackend:
 Backend = LocalBackend | RayBackend
 
 
-def make_backend(name: str = "local", jobs: int | None = None,
-                 ray_address: str | None = None) -> Backend:
+def make_backend(
+    name: str = "local", jobs: int | None = None, ray_address: str | None = None
+) -> Backend:
     """The backend called ``name`` (:data:`BACKENDS`)."""
     if name == "local":
         return LocalBackend(jobs)
@@ -345,8 +359,11 @@ def make_backend(name: str = "local", jobs: int | None = None,
 def schedule(prepared: Sequence[PreparedRun]) -> list[Scheduled]:
     """Every chunk of every run, largest first (ties: in request order, so earlier runs finish
     first)."""
-    chunks = [Scheduled(run, chunk, task) for run, p in enumerate(prepared)
-              for chunk, task in enumerate(p.tasks)]
+    chunks = [
+        Scheduled(run, chunk, task)
+        for run, p in enumerate(prepared)
+        for chunk, task in enumerate(p.tasks)
+    ]
     return sorted(chunks, key=lambda c: -len(c.task.episodes))
 
 
@@ -356,42 +373,64 @@ def _progress_bar(total: int, label: str) -> Any:
     except ImportError:  # tqdm is optional: no bar then
         print(f"evaluating {label} (install tqdm for a progress bar)", file=sys.stderr)
         return None
-    return tqdm(total=total, desc=label, unit="ep-step", unit_scale=True, leave=False,
-                file=sys.stderr)
+    return tqdm(
+        total=total, desc=label, unit="ep-step", unit_scale=True, leave=False, file=sys.stderr
+    )
 
 
-def execute(prepared: Sequence[PreparedRun], names: Sequence[str | None], backend: Backend,
-            progress: bool = False) -> Iterator[RunRecord]:
+def execute(
+    prepared: Sequence[PreparedRun],
+    names: Sequence[str | None],
+    backend: Backend,
+    progress: bool = False,
+) -> Iterator[RunRecord]:
     """Run every chunk of ``prepared`` on ``backend`` in one schedule; yield each run record
     (:func:`leaderboard.results.finish_run`, named ``names[i]``) in request order, as soon
     as it and every earlier run are done."""
-    chunks = [replace(c, task=replace(c.task, tier=None))  # each worker chooses (worker_task)
-              if backend.name == "ray" and prepared[c.run].tier != PRIVILEGED_TIER
-              and prepared[c.run].tier_requested is None else c
-              for c in schedule(prepared)]
+    chunks = [
+        replace(c, task=replace(c.task, tier=None))  # each worker chooses (worker_task)
+        if backend.name == "ray"
+        and prepared[c.run].tier != PRIVILEGED_TIER
+        and prepared[c.run].tier_requested is None
+        else c
+        for c in schedule(prepared)
+    ]
     results: list[list[Any]] = [[None] * len(p.tasks) for p in prepared]
     left = [len(p.tasks) for p in prepared]
     finished_at = [0.0] * len(prepared)
     total = sum(len(c.task.episodes) * c.task.episode_steps for c in chunks)
-    label = (f"{names[0] or prepared[0].submission.text} on {prepared[0].env_id}/"
-             f"{prepared[0].plan.split}" if len(prepared) == 1 else
-             f"{len(prepared)} runs, {len(chunks)} chunks") if prepared else ""
+    label = (
+        (
+            f"{names[0] or prepared[0].submission.text} on {prepared[0].env_id}/"
+            f"{prepared[0].plan.split}"
+            if len(prepared) == 1
+            else f"{len(prepared)} runs, {len(chunks)} chunks"
+        )
+        if prepared
+        else ""
+    )
     bar = _progress_bar(total, label) if progress and chunks else None
     workers = backend.workers(len(chunks))
     started = time.perf_counter()
     next_run = 0
     try:
-        for index, result in backend.run([c.task for c in chunks],
-                                         bar.update if bar is not None else None):
+        for index, result in backend.run(
+            [c.task for c in chunks], bar.update if bar is not None else None
+        ):
             chunk = chunks[index]
             results[chunk.run][chunk.chunk] = result
             left[chunk.run] -= 1
             if not left[chunk.run]:
                 finished_at[chunk.run] = time.perf_counter()
             while next_run < len(prepared) and not left[next_run]:
-                yield finish_run(prepared[next_run], names[next_run], results[next_run],
-                                 wall_s=finished_at[next_run] - started, jobs=workers,
-                                 backend=backend.name)
+                yield finish_run(
+                    prepared[next_run],
+                    names[next_run],
+                    results[next_run],
+                    wall_s=finished_at[next_run] - started,
+                    jobs=workers,
+                    backend=backend.name,
+                )
                 results[next_run] = []
                 next_run += 1
     finally:
@@ -400,8 +439,9 @@ def execute(prepared: Sequence[PreparedRun], names: Sequence[str | None], backen
 
 
 @contextlib.contextmanager
-def opened(name: str = "local", jobs: int | None = None,
-           ray_address: str | None = None) -> Iterator[Backend]:
+def opened(
+    name: str = "local", jobs: int | None = None, ray_address: str | None = None
+) -> Iterator[Backend]:
     """:func:`make_backend`, closed on exit."""
     backend = make_backend(name, jobs, ray_address)
     try:
@@ -410,8 +450,13 @@ def opened(name: str = "local", jobs: int | None = None,
         backend.close()
 
 
-def evaluate(spec: str | SubmissionSpec, env_id: str, options: EvalOptions | None = None,
-             name: str | None = None, backend: Backend | None = None) -> RunRecord:
+def evaluate(
+    spec: str | SubmissionSpec,
+    env_id: str,
+    options: EvalOptions | None = None,
+    name: str | None = None,
+    backend: Backend | None = None,
+) -> RunRecord:
     """Evaluate ``spec`` on ``env_id``; returns the run record (JSON-serialisable).
 
     A failing detector gives ``status == "failed"`` and a ``message``; the metrics are then
@@ -429,5 +474,15 @@ def evaluate(spec: str | SubmissionSpec, env_id: str, options: EvalOptions | Non
         return next(execute([prepared], [name], local, options.progress))
 
 
-__all__ = ["BACKENDS", "RETRIES", "EngineError", "LocalBackend", "RayBackend", "evaluate",
-           "execute", "make_backend", "opened", "schedule"]
+__all__ = [
+    "BACKENDS",
+    "RETRIES",
+    "EngineError",
+    "LocalBackend",
+    "RayBackend",
+    "evaluate",
+    "execute",
+    "make_backend",
+    "opened",
+    "schedule",
+]

@@ -45,8 +45,15 @@ from leaderboard.sandbox import TIERS, cover_conflict, detector_paths, strongest
 from leaderboard.specs import SubmissionSpec, resolve_spec
 from leaderboard.store import COMPANION_SUFFIXES, DEFAULT_STORE_ENV, default_store_path
 
-__all__ = ["STORE_ADVICE", "chunk_sizes", "hidden_paths", "hidden_reasons", "plan_env",
-           "prepare", "resolve_submission"]
+__all__ = [
+    "STORE_ADVICE",
+    "chunk_sizes",
+    "hidden_paths",
+    "hidden_reasons",
+    "plan_env",
+    "prepare",
+    "resolve_submission",
+]
 
 
 def chunk_sizes(n_episodes: int, chunk_episodes: int) -> list[int]:
@@ -57,8 +64,9 @@ def chunk_sizes(n_episodes: int, chunk_episodes: int) -> list[int]:
     return [small + (i < extra) for i in range(n_chunks)]
 
 
-def plan_env(env_id: str, options: EvalOptions
-             ) -> tuple[Any, SplitPlan, int, BenchmarkZone, tuple[int, ...]]:
+def plan_env(
+    env_id: str, options: EvalOptions
+) -> tuple[Any, SplitPlan, int, BenchmarkZone, tuple[int, ...]]:
     """The env, its split's plan, the episode length, the scored zone and the class windows
     of a run of ``options`` on ``env_id`` (shorter episodes make the plan not official)."""
     env = make_env(env_id)
@@ -71,7 +79,8 @@ def plan_env(env_id: str, options: EvalOptions
         first, last = catalogue.onset_range
         if not first < steps:
             raise EvaluationError(
-                f"episode_steps={steps} is too short for {env_id}: onsets start at step {first}")
+                f"episode_steps={steps} is too short for {env_id}: onsets start at step {first}"
+            )
         catalogue = dataclasses.replace(catalogue, onset_range=(first, min(last, steps - 1)))
         zone = BenchmarkZone(t_on=min(zone.t_on, first), t_hor=steps - 1)
     else:
@@ -79,15 +88,22 @@ def plan_env(env_id: str, options: EvalOptions
             check_detection_window(catalogue.onset_range, zone, window, env_id)
         except ValueError as exc:
             raise EvaluationError(str(exc)) from None
-    plan = plan_split(env_id, catalogue, options.split, suite=options.suite,
-                      n_episodes=options.n_episodes, public_test=options.public_test,
-                      paper_scenarios=env.plant_spec.paper_scenarios or None)
+    plan = plan_split(
+        env_id,
+        catalogue,
+        options.split,
+        suite=options.suite,
+        n_episodes=options.n_episodes,
+        public_test=options.public_test,
+        paper_scenarios=env.plant_spec.paper_scenarios or None,
+    )
     for episode in plan.episodes:
         scenario = episode.scenario
         if scenario.fault_class and not zone.t_on <= scenario.onset_step <= zone.t_hor:
             raise EvaluationError(
                 f"scenario {scenario.name!r} has its onset outside the scored zone "
-                f"[{zone.t_on}, {zone.t_hor}] of {steps}-step episodes")
+                f"[{zone.t_on}, {zone.t_hor}] of {steps}-step episodes"
+            )
     if steps != official_steps or int(options.chunk_episodes) != CHUNK_EPISODES:
         plan = dataclasses.replace(plan, official=False)
     if plan.official:
@@ -97,7 +113,8 @@ def plan_env(env_id: str, options: EvalOptions
             raise EvaluationError(
                 f"{env_id}/{plan.split}: an observation-ignoring policy would score "
                 f"{bound.isolation_score:.6f} > 0 on this split (its onsets cluster); choose "
-                "another secret")
+                "another secret"
+            )
     return env, plan, steps, zone, window
 
 
@@ -106,8 +123,10 @@ def hidden_paths(store_path: str | os.PathLike[str] | None) -> tuple[list[str], 
     location (the given one, ``$FDI_LEADERBOARD_STORE``, the default under the home
     directory) with its companion files (journal, WAL) and its directory -- covering the
     directory also hides a journal created after the detector started."""
-    stores = {str(default_store_path()),
-              str(Path.home() / ".local" / "share" / "fdi-gym" / "leaderboard.sqlite")}
+    stores = {
+        str(default_store_path()),
+        str(Path.home() / ".local" / "share" / "fdi-gym" / "leaderboard.sqlite"),
+    }
     if store_path:
         stores.add(str(store_path))
     files = [os.path.realpath(p) for p in secret_paths()]
@@ -120,9 +139,11 @@ def hidden_paths(store_path: str | os.PathLike[str] | None) -> tuple[list[str], 
 
 
 #: What to do about a store whose folder holds detector code (every refusal of that says it).
-STORE_ADVICE = ("put the store in a folder of its own, e.g. ~/.local/share/fdi-gym/ (the "
-                "default, ~/.local/share/fdi-gym/leaderboard.sqlite) or a new empty folder "
-                "({option}NEW_FOLDER/runs.sqlite)")
+STORE_ADVICE = (
+    "put the store in a folder of its own, e.g. ~/.local/share/fdi-gym/ (the "
+    "default, ~/.local/share/fdi-gym/leaderboard.sqlite) or a new empty folder "
+    "({option}NEW_FOLDER/runs.sqlite)"
+)
 
 
 def hidden_reasons(store_path: str | os.PathLike[str] | None) -> dict[str, str]:
@@ -132,23 +153,42 @@ def hidden_reasons(store_path: str | os.PathLike[str] | None) -> dict[str, str]:
     ``$FDI_LEADERBOARD_STORE`` next to the checkout)."""
     given = os.path.realpath(store_path) if store_path else None
     from_env = os.environ.get(DEFAULT_STORE_ENV)
-    reasons = {os.path.realpath(path): f"it is the test-split secret (${SECRET_FILE_ENV})"
-               for path in secret_paths()}
-    for store in sorted({str(default_store_path()), str(store_path or ""),
-                         str(Path.home() / ".local" / "share" / "fdi-gym" / "leaderboard.sqlite")}
-                        - {""}):
+    reasons = {
+        os.path.realpath(path): f"it is the test-split secret (${SECRET_FILE_ENV})"
+        for path in secret_paths()
+    }
+    for store in sorted(
+        {
+            str(default_store_path()),
+            str(store_path or ""),
+            str(Path.home() / ".local" / "share" / "fdi-gym" / "leaderboard.sqlite"),
+        }
+        - {""}
+    ):
         real = os.path.realpath(store)
-        source = ("--store" if real == given
-                  else f"${DEFAULT_STORE_ENV}" if from_env and real == os.path.realpath(from_env)
-                  else "the default store")
+        source = (
+            "--store"
+            if real == given
+            else f"${DEFAULT_STORE_ENV}"
+            if from_env and real == os.path.realpath(from_env)
+            else "the default store"
+        )
         for suffix in ("", *COMPANION_SUFFIXES):
-            reasons.setdefault(real + suffix, f"it is the run store {store} ({source}) or "
-                                              "one of its journal files")
-        reasons.setdefault(os.path.dirname(real), (
-            f"it is in {os.path.dirname(real)}, the folder of the run store {store} ({source}); "
-            "a store's whole folder is hidden from detectors (its journal appears there during "
-            "a run), so no detector file or package may share it: " + STORE_ADVICE.format(
-                option=f"{DEFAULT_STORE_ENV}=" if source.startswith("$") else "--store ")))
+            reasons.setdefault(
+                real + suffix, f"it is the run store {store} ({source}) or one of its journal files"
+            )
+        reasons.setdefault(
+            os.path.dirname(real),
+            (
+                f"it is in {os.path.dirname(real)}, the folder of the run store {store} "
+                f"({source}); "
+                "a store's whole folder is hidden from detectors (its journal appears there during "
+                "a run), so no detector file or package may share it: "
+                + STORE_ADVICE.format(
+                    option=f"{DEFAULT_STORE_ENV}=" if source.startswith("$") else "--store "
+                )
+            ),
+        )
     return reasons
 
 
@@ -158,8 +198,10 @@ def resolve_submission(spec: str, store_path: str | os.PathLike[str] | None) -> 
     detector interpreter's sys.path."""
     files, directories = hidden_paths(store_path)
     reasons = hidden_reasons(store_path)
-    hidden = {path: reasons.get(os.path.realpath(path), "a location hidden from detectors")
-              for path in [*files, *directories]}
+    hidden = {
+        path: reasons.get(os.path.realpath(path), "a location hidden from detectors")
+        for path in [*files, *directories]
+    }
     return resolve_spec(spec, hidden=hidden, search_path=detector_paths()["sys_path"])
 
 
@@ -167,14 +209,16 @@ def prepare(spec: str | SubmissionSpec, env_id: str, options: EvalOptions) -> Pr
     """Resolve the spec, plan the split and cut it, in the plan's row order, into chunk tasks
     for :func:`leaderboard.chunk.run_task` (bad requests raise
     :class:`~leaderboard.records.EvaluationError`)."""
-    submission = (spec if isinstance(spec, SubmissionSpec)
-                  else resolve_submission(spec, options.store_path))
+    submission = (
+        spec if isinstance(spec, SubmissionSpec) else resolve_submission(spec, options.store_path)
+    )
     env, plan, steps, zone, window = plan_env(env_id, options)
     if options.privileged:
         if submission.kind not in ("file", "module"):
             raise EvaluationError(
                 f"a privileged reference must be a factory spec (file.py:factory or "
-                f"module:factory), got a {submission.kind} spec: {submission.text}")
+                f"module:factory), got a {submission.kind} spec: {submission.text}"
+            )
         tier, tier_note = PRIVILEGED_TIER, "trusted reference, in process, given the true plant"
     elif options.tier is None:
         tier, tier_note = strongest_tier()
@@ -189,9 +233,11 @@ def prepare(spec: str | SubmissionSpec, env_id: str, options: EvalOptions) -> Pr
         if conflict:
             raise EvaluationError(
                 f"the store's directory {directory} cannot be hidden from the detector: "
-                f"{conflict}; {STORE_ADVICE.format(option='--store ')}")
-    episodes: list[EpisodeTask] = [(e.index, e.seed, e.scenario)
-                                   for e in (plan.episodes[index] for index in plan.row_order)]
+                f"{conflict}; {STORE_ADVICE.format(option='--store ')}"
+            )
+    episodes: list[EpisodeTask] = [
+        (e.index, e.seed, e.scenario) for e in (plan.episodes[index] for index in plan.row_order)
+    ]
     size = int(options.chunk_episodes)
     if size < 1:
         raise EvaluationError(f"chunk_episodes must be >= 1, got {options.chunk_episodes!r}")
@@ -200,13 +246,37 @@ def prepare(spec: str | SubmissionSpec, env_id: str, options: EvalOptions) -> Pr
     limits = options.limits.as_dict()
     tasks, first = [], 0
     for chunk in chunk_sizes(len(episodes), size):
-        tasks.append(ChunkTask(
-            env_id=env_id, episode_steps=steps, kind=submission.kind,
-            spec_text=submission.text, module=submission.module, factory=submission.factory,
-            source=submission.source, blob=submission.blob,
-            submission_sha256=submission.sha256, tier=tier, hide_files=hide_files,
-            hide_dirs=hide_dirs, limits=limits,
-            episodes=episodes[first:first + chunk]))
+        tasks.append(
+            ChunkTask(
+                env_id=env_id,
+                episode_steps=steps,
+                kind=submission.kind,
+                spec_text=submission.text,
+                module=submission.module,
+                factory=submission.factory,
+                source=submission.source,
+                blob=submission.blob,
+                submission_sha256=submission.sha256,
+                tier=tier,
+                hide_files=hide_files,
+                hide_dirs=hide_dirs,
+                limits=limits,
+                episodes=episodes[first : first + chunk],
+            )
+        )
         first += chunk
-    return PreparedRun(submission, env_id, env, plan, steps, zone, window, tier, tier_note,
-                       tasks, None if options.privileged else options.tier, size, utc_now())
+    return PreparedRun(
+        submission,
+        env_id,
+        env,
+        plan,
+        steps,
+        zone,
+        window,
+        tier,
+        tier_note,
+        tasks,
+        None if options.privileged else options.tier,
+        size,
+        utc_now(),
+    )

@@ -61,8 +61,10 @@ def tree_pids(root: int) -> list[int]:
             continue  # gone
         pids.append(pid)
         for tid in tids:
-            with contextlib.suppress(OSError), \
-                    open(f"/proc/{pid}/task/{tid}/children", encoding="ascii") as handle:
+            with (
+                contextlib.suppress(OSError),
+                open(f"/proc/{pid}/task/{tid}/children", encoding="ascii") as handle,
+            ):
                 pending.extend(int(child) for child in handle.read().split())
     return pids
 
@@ -196,8 +198,14 @@ class TreeWatchdog:
     much. It runs in the evaluator's own thread: a watchdog thread would contend for the
     interpreter lock with every step's round trip (measured: ~9 us per step)."""
 
-    def __init__(self, root: int, memory_mb: int, processes: int, private_mounts: bool,
-                 interval_s: float = POLL_INTERVAL_S) -> None:
+    def __init__(
+        self,
+        root: int,
+        memory_mb: int,
+        processes: int,
+        private_mounts: bool,
+        interval_s: float = POLL_INTERVAL_S,
+    ) -> None:
         self.root = root
         self.memory_limit = int(memory_mb) * 1024 * 1024
         self.memory_mb = memory_mb
@@ -222,10 +230,13 @@ class TreeWatchdog:
                 f"the detector's process tree used {usage.memory_bytes / 2**20:.0f} MiB "
                 f"({usage.processes} processes), over memory_mb={self.memory_mb} (resident "
                 "memory of all its processes plus its in-memory files, pipes and epoll "
-                "watches)")
+                "watches)"
+            )
         elif usage.tasks > self.processes:
-            self.violation = (f"the detector's process tree ran {usage.tasks} tasks "
-                              f"(processes and threads), over processes={self.processes}")
+            self.violation = (
+                f"the detector's process tree ran {usage.tasks} tasks "
+                f"(processes and threads), over processes={self.processes}"
+            )
         if self.violation is not None:
             kill_tree(self.root)
         return self.violation

@@ -52,8 +52,9 @@ class DetectorTimeoutError(ProtocolError):
 TICK_S = 0.02
 
 
-def _wait(fd: int, events: int, deadline: float | None,
-          tick: Callable[[], object] | None = None) -> None:
+def _wait(
+    fd: int, events: int, deadline: float | None, tick: Callable[[], object] | None = None
+) -> None:
     """Block until ``fd`` is ready for ``events`` (``select.POLLIN`` / ``POLLOUT``), or raise
     :class:`DetectorTimeoutError` at ``deadline`` (a ``time.monotonic()`` value); call
     ``tick`` every :data:`TICK_S` meanwhile."""
@@ -74,8 +75,9 @@ def _wait(fd: int, events: int, deadline: float | None,
             tick()
 
 
-def read_exact(fd: int, n: int, deadline: float | None = None,
-               tick: Callable[[], object] | None = None) -> bytes:
+def read_exact(
+    fd: int, n: int, deadline: float | None = None, tick: Callable[[], object] | None = None
+) -> bytes:
     """Read exactly ``n`` bytes from ``fd``; ``deadline`` is a ``time.monotonic()`` value,
     ``tick`` is called every :data:`TICK_S` while waiting."""
     chunks: list[bytes] = []
@@ -94,8 +96,9 @@ def read_exact(fd: int, n: int, deadline: float | None = None,
     return b"".join(chunks)
 
 
-def write_all(fd: int, data: bytes, deadline: float | None = None,
-              tick: Callable[[], object] | None = None) -> None:
+def write_all(
+    fd: int, data: bytes, deadline: float | None = None, tick: Callable[[], object] | None = None
+) -> None:
     """Write all of ``data`` to ``fd``. With a ``deadline`` the fd must be non-blocking
     (``os.set_blocking(fd, False)``): a reader that stops reading then costs a
     :class:`DetectorTimeoutError` at the deadline, never a hang."""
@@ -124,13 +127,15 @@ def encode_step(observations: np.ndarray, episode_start: np.ndarray) -> bytes:
     )
 
 
-def read_reply(fd: int, batch: int, deadline: float | None,
-               tick: Callable[[], object] | None = None) -> np.ndarray:
+def read_reply(
+    fd: int, batch: int, deadline: float | None, tick: Callable[[], object] | None = None
+) -> np.ndarray:
     """Read one reply: the actions (int64, ``(batch,)``), or raise with the detector's error."""
     status = read_exact(fd, 1, deadline, tick)[0]
     if status == STATUS_OK:
-        return np.frombuffer(read_exact(fd, 8 * batch, deadline, tick),
-                             dtype="<i8").astype(np.int64)
+        return np.frombuffer(read_exact(fd, 8 * batch, deadline, tick), dtype="<i8").astype(
+            np.int64
+        )
     if status == STATUS_ERROR:
         (length,) = struct.unpack("<I", read_exact(fd, 4, deadline, tick))
         if length > MAX_ERROR_BYTES:

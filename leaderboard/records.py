@@ -30,9 +30,19 @@ if TYPE_CHECKING:
     from fdi_gym.metrics import BenchmarkZone
     from leaderboard.specs import SubmissionSpec
 
-__all__ = ["CHUNK_EPISODES", "PRIVILEGED_TIER", "SCORING_VERSION", "ChunkResult", "ChunkTask",
-           "ChunkTiming", "EpisodeTask", "EvalOptions", "EvaluationError", "PreparedRun",
-           "RunRecord"]
+__all__ = [
+    "CHUNK_EPISODES",
+    "PRIVILEGED_TIER",
+    "SCORING_VERSION",
+    "ChunkResult",
+    "ChunkTask",
+    "ChunkTiming",
+    "EpisodeTask",
+    "EvalOptions",
+    "EvaluationError",
+    "PreparedRun",
+    "RunRecord",
+]
 
 #: Isolation tier recorded for privileged references (trusted, in-process).
 PRIVILEGED_TIER = "privileged"

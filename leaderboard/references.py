@@ -48,105 +48,141 @@ SB3_WITHDRAWN = (
     "training budget PPO learns never to alarm and DQN flickers, raising false alarms in every "
     "fault-free episode (the scores beside this note). A row that shows no learned detection "
     "is not a reference of what learning reaches here; mlp-residual is. The SB3 models stay "
-    "as the tested example of the SB3 submission path (baselines/sb3/README.md)")
+    "as the tested example of the SB3 submission path (baselines/sb3/README.md)"
+)
 
 
 #: The envs with committed SB3 models.
 SB3_ENVS = ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0")
 
 REFERENCES: tuple[Reference, ...] = (
-    Reference("always-alarm", "baselines.reference.trivial:always_alarm",
-              source="floor: alarms with class 1 at every step"),
-    Reference("never-alarm", "baselines.reference.trivial:never_alarm",
-              source="floor: never alarms"),
-    Reference("cusum-residual", "baselines.reference.cusum:cusum",
-              ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0"),
-              source="two-sided CUSUMs on physics-model residuals"),
+    Reference(
+        "always-alarm",
+        "baselines.reference.trivial:always_alarm",
+        source="floor: alarms with class 1 at every step",
+    ),
+    Reference(
+        "never-alarm", "baselines.reference.trivial:never_alarm", source="floor: never alarms"
+    ),
+    Reference(
+        "cusum-residual",
+        "baselines.reference.cusum:cusum",
+        ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0"),
+        source="two-sided CUSUMs on physics-model residuals",
+    ),
     # nnarx-messai2005: the paper's method applied to the ranked env as a user would (its
     # nets identified on the ranked env's data, the shared calibrated decision layer); the
     # paper-mode nets and per-step rule stay the reproduction report's (baselines/nnarx).
-    Reference("nnarx-messai2005", "baselines.nnarx:make_detector",
-              ("TwoTanks-Fault-v1", "TwoTanks-Fault-Paper-v1"),
-              source="messai2005 NNARX residual nets (21-8-1 per tank, Levenberg-Marquardt) "
-                     "identified on fault-free TwoTanks-Fault-v1 episodes of the "
-                     "two_tanks_ranked dataset, an MLP classifier of their residuals trained "
-                     "on two_tanks_ranked (every class), and the shared decision layer "
-                     "(baselines/common/decision.py: threshold on the fault log-odds "
-                     "calibrated to <= 5 % alarmed fault-free calibration episodes, held "
-                     "alarm, persistence/margin/class rule tuned on dev; "
-                     "baselines/nnarx/weights/ranked/decision.json); on "
-                     "TwoTanks-Fault-Paper-v1 (the paper's setting, unranked) the paper-mode "
-                     "weights and the paper's per-step rule",
-              training_logs={"TwoTanks-Fault-v1":
-                             "baselines/nnarx/weights/ranked/training_run.json",
-                             "TwoTanks-Fault-Paper-v1":
-                             "baselines/nnarx/weights/paper/training_run.json"}),
+    Reference(
+        "nnarx-messai2005",
+        "baselines.nnarx:make_detector",
+        ("TwoTanks-Fault-v1", "TwoTanks-Fault-Paper-v1"),
+        source="messai2005 NNARX residual nets (21-8-1 per tank, Levenberg-Marquardt) "
+        "identified on fault-free TwoTanks-Fault-v1 episodes of the "
+        "two_tanks_ranked dataset, an MLP classifier of their residuals trained "
+        "on two_tanks_ranked (every class), and the shared decision layer "
+        "(baselines/common/decision.py: threshold on the fault log-odds "
+        "calibrated to <= 5 % alarmed fault-free calibration episodes, held "
+        "alarm, persistence/margin/class rule tuned on dev; "
+        "baselines/nnarx/weights/ranked/decision.json); on "
+        "TwoTanks-Fault-Paper-v1 (the paper's setting, unranked) the paper-mode "
+        "weights and the paper's per-step rule",
+        training_logs={
+            "TwoTanks-Fault-v1": "baselines/nnarx/weights/ranked/training_run.json",
+            "TwoTanks-Fault-Paper-v1": "baselines/nnarx/weights/paper/training_run.json",
+        },
+    ),
     # patan2007's method applied to the ranked env as a user would (baselines/dynamic_nn/
     # ranked.py): trained on DCMotor-Fault-v1's own data, decisions by the shared layer.
-    Reference("dynamic-nn-patan2007", "baselines.dynamic_nn:make_detector",
-              ("DCMotor-Fault-v1", "DCMotor-Fault-Paper-v1"),
-              source="patan2007 dynamic neural network detector (baselines/dynamic_nn): the "
-                     "network (inputs C_m, load current, reference; warm start) trained on "
-                     "the dc_motor_ranked dataset's fault-free episodes, density shaping and "
-                     "the isolation MLP on its fault episodes; decision layer "
-                     "baselines/common/decision.py (threshold calibrated on 200 calibration "
-                     "episodes to <= 5 % alarmed, persistence, margin and class rule tuned on "
-                     "dev: weights/realistic/decision.json); on DCMotor-Fault-Paper-v1 (the "
-                     "paper's setting, unranked) the paper-mode weights and the paper's "
-                     "window rule",
-              training_logs={"DCMotor-Fault-v1":
-                             "baselines/dynamic_nn/weights/realistic/training_run.json",
-                             "DCMotor-Fault-Paper-v1":
-                             "baselines/dynamic_nn/weights/paper/training_run.json"}),
+    Reference(
+        "dynamic-nn-patan2007",
+        "baselines.dynamic_nn:make_detector",
+        ("DCMotor-Fault-v1", "DCMotor-Fault-Paper-v1"),
+        source="patan2007 dynamic neural network detector (baselines/dynamic_nn): the "
+        "network (inputs C_m, load current, reference; warm start) trained on "
+        "the dc_motor_ranked dataset's fault-free episodes, density shaping and "
+        "the isolation MLP on its fault episodes; decision layer "
+        "baselines/common/decision.py (threshold calibrated on 200 calibration "
+        "episodes to <= 5 % alarmed, persistence, margin and class rule tuned on "
+        "dev: weights/realistic/decision.json); on DCMotor-Fault-Paper-v1 (the "
+        "paper's setting, unranked) the paper-mode weights and the paper's "
+        "window rule",
+        training_logs={
+            "DCMotor-Fault-v1": "baselines/dynamic_nn/weights/realistic/training_run.json",
+            "DCMotor-Fault-Paper-v1": "baselines/dynamic_nn/weights/paper/training_run.json",
+        },
+    ),
     # The SB3 rows run where models are committed (baselines/sb3/submission.py MODELS).
-    Reference("sb3-dqn", "baselines.sb3.submission:dqn", SB3_ENVS,
-              source="stable-baselines3 DQN on a window of samples (baselines/sb3)",
-              withdrawn=SB3_WITHDRAWN,
-              training_logs={"TwoTanks-Fault-v1": "baselines/sb3/logs/dqn_two_tanks.json",
-                             "DCMotor-Fault-v1": "baselines/sb3/logs/dqn_dc_motor.json",
-                             "ThreeTanks-Fault-v0": "baselines/sb3/logs/dqn_three_tanks.json"}),
-    Reference("sb3-ppo", "baselines.sb3.submission:ppo", SB3_ENVS,
-              source="stable-baselines3 PPO on a window of samples (baselines/sb3)",
-              withdrawn=SB3_WITHDRAWN,
-              training_logs={"TwoTanks-Fault-v1": "baselines/sb3/logs/ppo_two_tanks.json",
-                             "DCMotor-Fault-v1": "baselines/sb3/logs/ppo_dc_motor.json",
-                             "ThreeTanks-Fault-v0": "baselines/sb3/logs/ppo_three_tanks.json"}),
+    Reference(
+        "sb3-dqn",
+        "baselines.sb3.submission:dqn",
+        SB3_ENVS,
+        source="stable-baselines3 DQN on a window of samples (baselines/sb3)",
+        withdrawn=SB3_WITHDRAWN,
+        training_logs={
+            "TwoTanks-Fault-v1": "baselines/sb3/logs/dqn_two_tanks.json",
+            "DCMotor-Fault-v1": "baselines/sb3/logs/dqn_dc_motor.json",
+            "ThreeTanks-Fault-v0": "baselines/sb3/logs/dqn_three_tanks.json",
+        },
+    ),
+    Reference(
+        "sb3-ppo",
+        "baselines.sb3.submission:ppo",
+        SB3_ENVS,
+        source="stable-baselines3 PPO on a window of samples (baselines/sb3)",
+        withdrawn=SB3_WITHDRAWN,
+        training_logs={
+            "TwoTanks-Fault-v1": "baselines/sb3/logs/ppo_two_tanks.json",
+            "DCMotor-Fault-v1": "baselines/sb3/logs/ppo_dc_motor.json",
+            "ThreeTanks-Fault-v0": "baselines/sb3/logs/ppo_three_tanks.json",
+        },
+    ),
     # The learned reference: a per-step MLP on nominal-model residual features, trained on
     # the ranked envs' own datasets, with the calibrated decision layer (baselines/learned).
-    Reference("mlp-residual", "baselines.learned:make_detector", SB3_ENVS,
-              source="per-step MLP on nominal-model residual features (baselines/learned), "
-                     "trained on the *_ranked datasets; decision layer "
-                     "baselines/common/decision.py: fault log-odds threshold calibrated to <= 5 "
-                     "% alarmed fault-free calibration episodes, persistence, held alarm, "
-                     "tuned on dev",
-              training_logs={"TwoTanks-Fault-v1":
-                             "baselines/learned/weights/two_tanks/training_run.json",
-                             "DCMotor-Fault-v1":
-                             "baselines/learned/weights/dc_motor/training_run.json",
-                             "ThreeTanks-Fault-v0":
-                             "baselines/learned/weights/three_tanks/training_run.json"}),
+    Reference(
+        "mlp-residual",
+        "baselines.learned:make_detector",
+        SB3_ENVS,
+        source="per-step MLP on nominal-model residual features (baselines/learned), "
+        "trained on the *_ranked datasets; decision layer "
+        "baselines/common/decision.py: fault log-odds threshold calibrated to <= 5 "
+        "% alarmed fault-free calibration episodes, persistence, held alarm, "
+        "tuned on dev",
+        training_logs={
+            "TwoTanks-Fault-v1": "baselines/learned/weights/two_tanks/training_run.json",
+            "DCMotor-Fault-v1": "baselines/learned/weights/dc_motor/training_run.json",
+            "ThreeTanks-Fault-v0": "baselines/learned/weights/three_tanks/training_run.json",
+        },
+    ),
     # The oracle's EKF and GLR bank without its privilege: nominal parameters, estimated
     # online in the fault-free adaptation period (baselines/reference/README.md).
-    Reference("ekf-glr", "baselines.reference.ekf_glr:ekf_glr",
-              ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0"),
-              source="not privileged: the oracle's EKF and GLR bank of fault modes on the "
-                     "nominal plant parameters, the drawn ones estimated online (augmented EKF) "
-                     "before the first possible onset; GLR threshold calibrated to <= 5 % "
-                     "alarmed fault-free calibration episodes, chosen on dev "
-                     "(baselines/reference/ekf_glr.py)"),
+    Reference(
+        "ekf-glr",
+        "baselines.reference.ekf_glr:ekf_glr",
+        ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0"),
+        source="not privileged: the oracle's EKF and GLR bank of fault modes on the "
+        "nominal plant parameters, the drawn ones estimated online (augmented EKF) "
+        "before the first possible onset; GLR threshold calibrated to <= 5 % "
+        "alarmed fault-free calibration episodes, chosen on dev "
+        "(baselines/reference/ekf_glr.py)",
+    ),
     # The ceiling estimate: given each episode's true parameters (baselines/reference/README.md).
-    Reference("oracle-privileged", "baselines.reference.oracle:oracle",
-              ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0"),
-              source="PRIVILEGED exact-model oracle: EKF with the true parameters, GLR bank of "
-                     "fault modes (an estimate of the ceiling from below)",
-              privileged=True),
+    Reference(
+        "oracle-privileged",
+        "baselines.reference.oracle:oracle",
+        ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0"),
+        source="PRIVILEGED exact-model oracle: EKF with the true parameters, GLR bank of "
+        "fault modes (an estimate of the ceiling from below)",
+        privileged=True,
+    ),
 )
 
 
 def references_for(env_id: str, privileged: bool = False) -> list[Reference]:
     """The references that run on ``env_id``: the ordinary ones, or the privileged ones."""
-    return [r for r in REFERENCES
-            if (r.envs is None or env_id in r.envs) and r.privileged == privileged]
+    return [
+        r for r in REFERENCES if (r.envs is None or env_id in r.envs) and r.privileged == privileged
+    ]
 
 
 def withdrawn_rows() -> dict[str, str]:
@@ -178,22 +214,26 @@ def reference_source(reference: Reference) -> Path | None:
 def provenance_markdown() -> str:
     """A Markdown section saying what every reference row is and, for learned detectors, the
     training command, seed and wall time (from their committed training logs)."""
-    lines = ["## Reference rows", "",
-             "| row | spec | what | envs |", "|---|---|---|---|"]
+    lines = ["## Reference rows", "", "| row | spec | what | envs |", "|---|---|---|---|"]
     for r in REFERENCES:
         envs = ", ".join(r.envs) if r.envs else "all"
-        what = f"{r.source} (privileged: the ceiling, never ranked)" if r.privileged \
-            else r.source
+        what = f"{r.source} (privileged: the ceiling, never ranked)" if r.privileged else r.source
         if r.withdrawn:
             what += " (withdrawn from the ranking: see the board)"
         lines.append(f"| {r.name} | `{r.spec}` | {what} | {envs} |")
     trained = [(r, env_id, path) for r in REFERENCES for env_id, path in r.training_logs.items()]
     if trained:
-        lines += ["", "Learned rows, as trained (the committed models):", "",
-                  "| row | env | training command | seed | training wall time |",
-                  "|---|---|---|---|---|"]
+        lines += [
+            "",
+            "Learned rows, as trained (the committed models):",
+            "",
+            "| row | env | training command | seed | training wall time |",
+            "|---|---|---|---|---|",
+        ]
         for r, env_id, path in trained:
             log = json.loads((REPO_ROOT / path).read_text())
-            lines.append(f"| {r.name} | {env_id} | `{log['command']}` | {log['args']['seed']} "
-                         f"| {log['train_wall_s'] / 60:.1f} min |")
+            lines.append(
+                f"| {r.name} | {env_id} | `{log['command']}` | {log['args']['seed']} "
+                f"| {log['train_wall_s'] / 60:.1f} min |"
+            )
     return "\n".join(lines)

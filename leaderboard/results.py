@@ -35,9 +35,21 @@ from leaderboard.sandbox import TIERS
 from leaderboard.specs import SubmissionSpec
 from leaderboard.untrusted import MESSAGE_LIMIT, check_name, one_line, terminal_text
 
-__all__ = ["REPO_ROOT", "default_name", "episode_records", "failure_message", "finish_run",
-           "git_commit", "package_versions", "record_keys", "summary", "to_json", "truth",
-           "utc_now", "weakest_tier"]
+__all__ = [
+    "REPO_ROOT",
+    "default_name",
+    "episode_records",
+    "failure_message",
+    "finish_run",
+    "git_commit",
+    "package_versions",
+    "record_keys",
+    "summary",
+    "to_json",
+    "truth",
+    "utc_now",
+    "weakest_tier",
+]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
@@ -63,11 +75,20 @@ def git_commit() -> str:
     """The repository's commit (``+dirty`` with uncommitted changes), asked once per process:
     the code of a running evaluator is the code it imported."""
     try:
-        head = subprocess.run(["git", "-C", str(REPO_ROOT), "rev-parse", "HEAD"],
-                              capture_output=True, text=True, timeout=10, check=True)
-        dirty = subprocess.run(["git", "-C", str(REPO_ROOT), "status", "--porcelain",
-                                "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=10, check=True)
+        head = subprocess.run(
+            ["git", "-C", str(REPO_ROOT), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        )
+        dirty = subprocess.run(
+            ["git", "-C", str(REPO_ROOT), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        )
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
@@ -91,8 +112,9 @@ def weakest_tier(tiers: set[str]) -> str:
 
 # -- the records --------------------------------------------------------------------------------
 def _finite(value: float | None) -> float | None:
-    return None if value is None or (isinstance(value, float) and math.isnan(value)) \
-        else float(value)
+    return (
+        None if value is None or (isinstance(value, float) and math.isnan(value)) else float(value)
+    )
 
 
 def _record_value(key: str, value: float) -> Any:
@@ -101,8 +123,12 @@ def _record_value(key: str, value: float) -> Any:
     return _finite(value)
 
 
-def episode_records(plan: SplitPlan, actions: np.ndarray, values: dict[str, np.ndarray],
-                    class_names: tuple[str, ...]) -> list[dict[str, Any]]:
+def episode_records(
+    plan: SplitPlan,
+    actions: np.ndarray,
+    values: dict[str, np.ndarray],
+    class_names: tuple[str, ...],
+) -> list[dict[str, Any]]:
     """One JSON record per episode, in episode-index order (``actions`` and ``values`` are
     indexed by episode): ground truth, the first alarm, and every metric's per-episode value
     under its ``record_key`` (steps count decisions from 0; None where undefined)."""
@@ -158,13 +184,22 @@ def _run_tier(prepared: PreparedRun, results: Sequence[ChunkResult]) -> tuple[st
     chunk_tiers = {r.tier for r in results if r.tier is not None and r.tier}
     if not chunk_tiers:
         return prepared.tier, prepared.tier_note
-    note = ("chosen per worker" if len(chunk_tiers) == 1 else
-            f"chosen per worker; chunks ran in {sorted(chunk_tiers)}, the weakest is recorded")
+    note = (
+        "chosen per worker"
+        if len(chunk_tiers) == 1
+        else f"chosen per worker; chunks ran in {sorted(chunk_tiers)}, the weakest is recorded"
+    )
     return weakest_tier(chunk_tiers), note
 
 
-def _metadata(prepared: PreparedRun, name: str, results: Sequence[ChunkResult], wall_s: float,
-              jobs: int, backend: str) -> dict[str, Any]:
+def _metadata(
+    prepared: PreparedRun,
+    name: str,
+    results: Sequence[ChunkResult],
+    wall_s: float,
+    jobs: int,
+    backend: str,
+) -> dict[str, Any]:
     """The record's keys up to ``timing``, in their stored order."""
     submission, plan, zone = prepared.submission, prepared.plan, prepared.zone
     tier, tier_note = _run_tier(prepared, results)
@@ -186,10 +221,12 @@ def _metadata(prepared: PreparedRun, name: str, results: Sequence[ChunkResult], 
         "isolation_tier": tier,
         "isolation_note": tier_note,
         "privileged": tier == PRIVILEGED_TIER,
-        "scoring": {"version": SCORING_VERSION,
-                    "detection_window_steps": prepared.detection_window_steps[0],
-                    "class_window_steps": list(prepared.detection_window_steps),
-                    "ranking_metric": METRICS[0].name},
+        "scoring": {
+            "version": SCORING_VERSION,
+            "detection_window_steps": prepared.detection_window_steps[0],
+            "class_window_steps": list(prepared.detection_window_steps),
+            "ranking_metric": METRICS[0].name,
+        },
         "limits": dict(prepared.tasks[0].limits),
         "versions": package_versions(),
         "git_commit": git_commit(),
@@ -217,8 +254,14 @@ def _episode_actions(prepared: PreparedRun, results: Sequence[ChunkResult]) -> n
     return actions
 
 
-def finish_run(prepared: PreparedRun, name: str | None, results: Sequence[ChunkResult],
-               wall_s: float, jobs: int, backend: str = "local") -> RunRecord:
+def finish_run(
+    prepared: PreparedRun,
+    name: str | None,
+    results: Sequence[ChunkResult],
+    wall_s: float,
+    jobs: int,
+    backend: str = "local",
+) -> RunRecord:
     """The run record of ``prepared`` from its chunks' ``results`` (in chunk order): the
     metadata, then either the first failed chunk's message or the records and aggregates
     (episodes in index order). ``wall_s``: from the start of the command's schedule to the
@@ -228,20 +271,25 @@ def finish_run(prepared: PreparedRun, name: str | None, results: Sequence[ChunkR
     errors = [i for i, r in enumerate(results) if r.error is not None]
     if errors:
         i = errors[0]
-        where = (f"chunk {i + 1} of {len(prepared.tasks)} "
-                 f"({len(prepared.tasks[i].episodes)} episodes)")
-        run.update(status="failed", episodes=[], aggregate=None,
-                   message=failure_message(where, results[i]))
+        where = (
+            f"chunk {i + 1} of {len(prepared.tasks)} ({len(prepared.tasks[i].episodes)} episodes)"
+        )
+        run.update(
+            status="failed", episodes=[], aggregate=None, message=failure_message(where, results[i])
+        )
         return cast(RunRecord, run)
     actions = _episode_actions(prepared, results)
     plan = prepared.plan
     fault_class, onset = truth(plan)
-    values = episode_values(Decisions(actions, fault_class, onset, prepared.zone,
-                                      prepared.detection_window_steps))
-    run.update(status="ok", message="",
-               episodes=episode_records(plan, actions, values,
-                                        prepared.env.catalogue.class_names),
-               aggregate=summarise_values(values, fault_class))
+    values = episode_values(
+        Decisions(actions, fault_class, onset, prepared.zone, prepared.detection_window_steps)
+    )
+    run.update(
+        status="ok",
+        message="",
+        episodes=episode_records(plan, actions, values, prepared.env.catalogue.class_names),
+        aggregate=summarise_values(values, fault_class),
+    )
     return cast(RunRecord, run)
 
 
@@ -252,11 +300,13 @@ def _fmt(value: Any, spec: str = ".3f") -> str:
 
 def summary(run: RunRecord | dict[str, Any]) -> str:
     """A one-screen text summary of a run."""
-    lines = [f"{run['name']} ({run['detector']}) on {run['env_id']} / {run['split']}"
-             f" [{run['suite']}], {run['n_episodes']} episodes x {run['episode_steps']} steps,"
-             f" isolation tier: {run['isolation_tier']}"
-             + ("" if run["official"] else "  (NOT OFFICIAL)")
-             + ("  (public seeds)" if run["split"] == "test" and run["public"] else "")]
+    lines = [
+        f"{run['name']} ({run['detector']}) on {run['env_id']} / {run['split']}"
+        f" [{run['suite']}], {run['n_episodes']} episodes x {run['episode_steps']} steps,"
+        f" isolation tier: {run['isolation_tier']}"
+        + ("" if run["official"] else "  (NOT OFFICIAL)")
+        + ("  (public seeds)" if run["split"] == "test" and run["public"] else "")
+    ]
     if run["status"] != "ok":
         lines.append(f"FAILED: {run['message']}")
         return terminal_text("\n".join(lines))  # names, spec and message are untrusted
@@ -268,14 +318,18 @@ def summary(run: RunRecord | dict[str, Any]) -> str:
         f"isolation score {fmt(macro['isolation_score'])} (ranking)   detection score "
         f"{fmt(macro['detection_score'])}   fault-free episodes alarmed "
         f"{fmt(macro['fault_free_alarm_share'], '.2f')}   false alarms/1000 fault-free steps "
-        f"{fmt(macro['false_alarms_per_1000_steps'], '.2f')}")
+        f"{fmt(macro['false_alarms_per_1000_steps'], '.2f')}"
+    )
     lines.append(
         f"r_fd {fmt(macro['r_fd'])}   r_td {fmt(macro['r_td'])}   detected "
         f"{fmt(macro['detected_share'], '.2f')}   median t_dt {fmt(macro['t_dt_median'], '.0f')}"
         f" steps   window W = {run['scoring']['detection_window_steps']} steps   wall "
-        f"{run['timing']['wall_s']:.1f} s")
-    lines.append(f"{'class':<22}{'n':>4}{'term':>8}{'I':>6}{'r_fd':>7}{'r_td':>7}{'det':>6}"
-                 f"{'t_dt':>7}{'iso_acc':>8}")
+        f"{run['timing']['wall_s']:.1f} s"
+    )
+    lines.append(
+        f"{'class':<22}{'n':>4}{'term':>8}{'I':>6}{'r_fd':>7}{'r_td':>7}{'det':>6}"
+        f"{'t_dt':>7}{'iso_acc':>8}"
+    )
     names = {r["fault_class"]: r["fault_name"] for r in run["episodes"]}
     for key, entry in aggregate["per_class"].items():
         lines.append(
@@ -283,7 +337,8 @@ def summary(run: RunRecord | dict[str, Any]) -> str:
             f"{fmt(entry['isolation_score']):>8}{fmt(entry['isolation_credit'], '.2f'):>6}"
             f"{fmt(entry['r_fd'], '.2f'):>7}{fmt(entry['r_td'], '.2f'):>7}"
             f"{fmt(entry['detected_share'], '.2f'):>6}{fmt(entry['t_dt_median'], '.0f'):>7}"
-            f"{fmt(entry['isolation_accuracy'], '.2f'):>8}")
+            f"{fmt(entry['isolation_accuracy'], '.2f'):>8}"
+        )
     return terminal_text("\n".join(lines))
 
 

@@ -60,8 +60,17 @@ DEVICES = ("null", "zero", "full", "random", "urandom")
 #: as a merged-usr ``/lib`` are recreated as symlinks). ``/etc`` holds the dynamic loader's
 #: cache and the locale set-up; ``/sys/devices/system/cpu`` the CPU topology numerical
 #: libraries read.
-SYSTEM_PATHS = ("/usr", "/bin", "/sbin", "/lib", "/lib32", "/lib64", "/libx32", "/etc",
-                "/sys/devices/system/cpu")
+SYSTEM_PATHS = (
+    "/usr",
+    "/bin",
+    "/sbin",
+    "/lib",
+    "/lib32",
+    "/lib64",
+    "/libx32",
+    "/etc",
+    "/sys/devices/system/cpu",
+)
 REPO_ROOT = Path(__file__).resolve().parent.parent
 #: The repository's Python packages (pyproject's ``[tool.setuptools.packages.find] include``,
 #: tested): the only part of the repository the detector process sees, so that files an
@@ -95,8 +104,12 @@ _MNT_DETACH = 2
 # Flags of a mount that a remount must keep: in a user namespace they are locked, and a
 # remount that drops one is refused.
 _KEPT_MOUNT_FLAGS = (
-    ("nosuid", _MS_NOSUID), ("nodev", _MS_NODEV), ("noexec", _MS_NOEXEC),
-    ("noatime", _MS_NOATIME), ("nodiratime", _MS_NODIRATIME), ("relatime", _MS_RELATIME),
+    ("nosuid", _MS_NOSUID),
+    ("nodev", _MS_NODEV),
+    ("noexec", _MS_NOEXEC),
+    ("noatime", _MS_NOATIME),
+    ("nodiratime", _MS_NODIRATIME),
+    ("relatime", _MS_RELATIME),
     ("strictatime", _MS_STRICTATIME),
 )
 _PR_CAPBSET_DROP = 24
@@ -117,8 +130,12 @@ _SECCOMP_MODE_FILTER = 2
 #: every uid holding keys; ``locks``: every file lock on the machine (the store's included);
 #: the timer list and the scheduler's debug view name other processes.
 PROC_MASKED = ("keys", "key-users", "locks", "timer_list", "sched_debug")
-_IPC_SYSCTLS = (("kernel/shmmni", "0"), ("kernel/msgmni", "0"), ("kernel/sem", "0 0 0 0"),
-                ("fs/mqueue/queues_max", "0"))
+_IPC_SYSCTLS = (
+    ("kernel/shmmni", "0"),
+    ("kernel/msgmni", "0"),
+    ("kernel/sem", "0 0 0 0"),
+    ("fs/mqueue/queues_max", "0"),
+)
 
 
 @dataclass(frozen=True)
@@ -172,8 +189,17 @@ def tier_command(tier: str) -> list[str]:
     user = [] if os.geteuid() == 0 else ["--user", "--map-root-user"]
     if tier == "netns":
         return [unshare, *user, "--net"]
-    return [unshare, *user, "--net", "--pid", "--ipc", "--mount", "--fork", "--kill-child",
-            "--mount-proc"]
+    return [
+        unshare,
+        *user,
+        "--net",
+        "--pid",
+        "--ipc",
+        "--mount",
+        "--fork",
+        "--kill-child",
+        "--mount-proc",
+    ]
 
 
 def detector_uid(tier: str, unshare_pid: int) -> int | None:
@@ -188,8 +214,12 @@ def harness_command(code: str) -> list[str]:
     """The detector interpreter running ``code``: isolated mode (no PYTHONPATH, no working
     directory on sys.path), importing this very copy of the repository first. The detector
     process (:func:`leaderboard.chunk.child_command`) and the probes here run in it."""
-    return [sys.executable, "-I", "-c",
-            f"import sys; sys.path.insert(0, {str(REPO_ROOT)!r}); {code}"]
+    return [
+        sys.executable,
+        "-I",
+        "-c",
+        f"import sys; sys.path.insert(0, {str(REPO_ROOT)!r}); {code}",
+    ]
 
 
 _PROBED: dict[str, str] = {}
@@ -204,10 +234,20 @@ def strongest_tier() -> tuple[str, str]:
         workdir = tempfile.mkdtemp(prefix="fdi-probe-")
         try:
             uid = detector_uid(tier, os.getpid())
-            command = [*tier_command(tier), *harness_command(
-                f"from leaderboard.sandbox import probe; probe({tier!r}, {uid!r})")]
-            done = subprocess.run(command, capture_output=True, timeout=60, text=True,
-                                  cwd=workdir, env=child_environment(workdir))
+            command = [
+                *tier_command(tier),
+                *harness_command(
+                    f"from leaderboard.sandbox import probe; probe({tier!r}, {uid!r})"
+                ),
+            ]
+            done = subprocess.run(
+                command,
+                capture_output=True,
+                timeout=60,
+                text=True,
+                cwd=workdir,
+                env=child_environment(workdir),
+            )
         except (LockdownError, OSError, subprocess.TimeoutExpired) as exc:
             notes.append(f"{tier}: {exc}")
             continue
@@ -227,10 +267,17 @@ def detector_paths() -> dict[str, list[str]]:
     (absolute directories), "keep": the real paths its lockdown keeps}``. The evaluator finds
     module specs on that ``sys_path`` (not its own, which may hold the working directory)."""
     done = subprocess.run(
-        harness_command("import json; from leaderboard.sandbox import paths_to_keep; "
-                        "print(json.dumps({'sys_path': sys.path, 'keep': paths_to_keep()}))"),
-        capture_output=True, text=True, timeout=60, cwd="/", env=child_environment("/"),
-        check=True)
+        harness_command(
+            "import json; from leaderboard.sandbox import paths_to_keep; "
+            "print(json.dumps({'sys_path': sys.path, 'keep': paths_to_keep()}))"
+        ),
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd="/",
+        env=child_environment("/"),
+        check=True,
+    )
     found = json.loads(done.stdout)
     found["sys_path"] = [p for p in found["sys_path"] if os.path.isabs(p) and os.path.isdir(p)]
     return found
@@ -280,11 +327,19 @@ def _libc() -> ctypes.CDLL:
     return ctypes.CDLL(None, use_errno=True)
 
 
-def _mount(libc: ctypes.CDLL, source: str | None, target: str, fstype: str | None,
-           flags: int, data: str | None = None) -> None:
+def _mount(
+    libc: ctypes.CDLL,
+    source: str | None,
+    target: str,
+    fstype: str | None,
+    flags: int,
+    data: str | None = None,
+) -> None:
     result = libc.mount(
-        source.encode() if source else None, target.encode(),
-        fstype.encode() if fstype else None, ctypes.c_ulong(flags),
+        source.encode() if source else None,
+        target.encode(),
+        fstype.encode() if fstype else None,
+        ctypes.c_ulong(flags),
         data.encode() if data else None,
     )
     if result != 0:
@@ -374,8 +429,9 @@ def _empty(path: str, directory: bool) -> None:
         os.close(os.open(path, os.O_CREAT | os.O_WRONLY | os.O_CLOEXEC, 0o644))
 
 
-def _build_root(libc: ctypes.CDLL, new_root: str, keep: list[str], hide_files: list[str],
-                hide_dirs: list[str]) -> set[str]:
+def _build_root(
+    libc: ctypes.CDLL, new_root: str, keep: list[str], hide_files: list[str], hide_dirs: list[str]
+) -> set[str]:
     """Populate ``new_root`` (see the module docstring); returns the mount points (inside
     the new root) that stay writable."""
 
@@ -391,14 +447,17 @@ def _build_root(libc: ctypes.CDLL, new_root: str, keep: list[str], hide_files: l
     for device in DEVICES:
         _empty(at(f"/dev/{device}"), directory=False)
         _mount(libc, f"/dev/{device}", at(f"/dev/{device}"), None, _MS_BIND)
-    for name, target in (("fd", "/proc/self/fd"), ("stdin", "/proc/self/fd/0"),
-                         ("stdout", "/proc/self/fd/1"), ("stderr", "/proc/self/fd/2")):
+    for name, target in (
+        ("fd", "/proc/self/fd"),
+        ("stdin", "/proc/self/fd/0"),
+        ("stdout", "/proc/self/fd/1"),
+        ("stderr", "/proc/self/fd/2"),
+    ):
         os.symlink(target, at(f"/dev/{name}"))
     writable = {"/tmp", "/dev/shm"}
     for path, size in (("/dev/shm", SHM_MB), ("/tmp", SCRATCH_MB)):
         _empty(at(path), directory=True)
-        _mount(libc, "tmpfs", at(path), "tmpfs", _MS_NOSUID | _MS_NODEV,
-               f"size={size}m,mode=1777")
+        _mount(libc, "tmpfs", at(path), "tmpfs", _MS_NOSUID | _MS_NODEV, f"size={size}m,mode=1777")
     _empty(at("/.hidden"), directory=False)  # bound over hidden files
     os.chmod(at("/.hidden"), 0)
     for name in PROC_MASKED:
@@ -422,8 +481,14 @@ def _build_root(libc: ctypes.CDLL, new_root: str, keep: list[str], hide_files: l
         # directly in /tmp: the scratch /tmp), covering it would take that mount away.
         within_kept = any(_is_within(real, k) for k in keep)
         if within_kept and os.path.isdir(at(real)) and cover_conflict(real, keep) is None:
-            _mount(libc, "tmpfs", at(real), "tmpfs", _MS_NOSUID | _MS_NODEV | _MS_RDONLY,
-                   "size=4k,mode=000")
+            _mount(
+                libc,
+                "tmpfs",
+                at(real),
+                "tmpfs",
+                _MS_NOSUID | _MS_NODEV | _MS_RDONLY,
+                "size=4k,mode=000",
+            )
     for file in hide_files:
         real = os.path.realpath(file)
         if os.path.isfile(at(real)):
@@ -490,44 +555,228 @@ def _seal_mounts(libc: ctypes.CDLL, writable: set[str]) -> None:
 #:   ``unshare``, ``setns``; ``chroot``, modules, clocks, reboot, ...).
 ALLOWED_SYSCALLS = (
     # files and descriptors
-    "read", "write", "readv", "writev", "pread64", "pwrite64", "preadv", "pwritev", "open",
-    "openat", "openat2", "creat", "close", "close_range", "dup", "dup2", "dup3", "lseek",
-    "stat", "fstat", "lstat", "newfstatat", "statx", "statfs", "fstatfs", "access",
-    "faccessat", "faccessat2", "readlink", "readlinkat", "getdents", "getdents64", "getcwd",
-    "chdir", "fchdir", "mkdir", "mkdirat", "rmdir", "unlink", "unlinkat", "rename", "renameat",
-    "renameat2", "link", "linkat", "symlink", "symlinkat", "chmod", "fchmod", "fchmodat",
-    "chown", "fchown", "lchown", "fchownat", "umask", "truncate", "ftruncate", "fallocate",
-    "fsync", "fdatasync", "sync", "syncfs", "sync_file_range", "sendfile", "splice", "tee",
-    "vmsplice", "copy_file_range", "utime", "utimes", "utimensat", "futimesat", "getxattr",
-    "lgetxattr", "fgetxattr", "listxattr", "llistxattr", "flistxattr", "ioctl", "select",
-    "pselect6", "poll", "ppoll", "epoll_create", "epoll_create1", "epoll_ctl", "epoll_wait",
-    "epoll_pwait", "epoll_pwait2", "eventfd", "eventfd2", "signalfd", "signalfd4",
-    "timerfd_create", "timerfd_settime", "timerfd_gettime", "pipe", "pipe2", "memfd_create",
+    "read",
+    "write",
+    "readv",
+    "writev",
+    "pread64",
+    "pwrite64",
+    "preadv",
+    "pwritev",
+    "open",
+    "openat",
+    "openat2",
+    "creat",
+    "close",
+    "close_range",
+    "dup",
+    "dup2",
+    "dup3",
+    "lseek",
+    "stat",
+    "fstat",
+    "lstat",
+    "newfstatat",
+    "statx",
+    "statfs",
+    "fstatfs",
+    "access",
+    "faccessat",
+    "faccessat2",
+    "readlink",
+    "readlinkat",
+    "getdents",
+    "getdents64",
+    "getcwd",
+    "chdir",
+    "fchdir",
+    "mkdir",
+    "mkdirat",
+    "rmdir",
+    "unlink",
+    "unlinkat",
+    "rename",
+    "renameat",
+    "renameat2",
+    "link",
+    "linkat",
+    "symlink",
+    "symlinkat",
+    "chmod",
+    "fchmod",
+    "fchmodat",
+    "chown",
+    "fchown",
+    "lchown",
+    "fchownat",
+    "umask",
+    "truncate",
+    "ftruncate",
+    "fallocate",
+    "fsync",
+    "fdatasync",
+    "sync",
+    "syncfs",
+    "sync_file_range",
+    "sendfile",
+    "splice",
+    "tee",
+    "vmsplice",
+    "copy_file_range",
+    "utime",
+    "utimes",
+    "utimensat",
+    "futimesat",
+    "getxattr",
+    "lgetxattr",
+    "fgetxattr",
+    "listxattr",
+    "llistxattr",
+    "flistxattr",
+    "ioctl",
+    "select",
+    "pselect6",
+    "poll",
+    "ppoll",
+    "epoll_create",
+    "epoll_create1",
+    "epoll_ctl",
+    "epoll_wait",
+    "epoll_pwait",
+    "epoll_pwait2",
+    "eventfd",
+    "eventfd2",
+    "signalfd",
+    "signalfd4",
+    "timerfd_create",
+    "timerfd_settime",
+    "timerfd_gettime",
+    "pipe",
+    "pipe2",
+    "memfd_create",
     # memory (locking is bounded by RLIMIT_MEMLOCK, set to 0)
-    "brk", "mmap", "munmap", "mprotect", "mremap", "madvise", "msync", "mlock", "mlock2",
-    "munlock", "mlockall", "munlockall", "pkey_alloc", "pkey_free", "pkey_mprotect",
-    "get_mempolicy", "set_mempolicy", "mbind", "membarrier",
+    "brk",
+    "mmap",
+    "munmap",
+    "mprotect",
+    "mremap",
+    "madvise",
+    "msync",
+    "mlock",
+    "mlock2",
+    "munlock",
+    "mlockall",
+    "munlockall",
+    "pkey_alloc",
+    "pkey_free",
+    "pkey_mprotect",
+    "get_mempolicy",
+    "set_mempolicy",
+    "mbind",
+    "membarrier",
     # processes and threads (clone: checked, below)
-    "fork", "vfork", "execve", "execveat", "exit", "exit_group", "wait4", "waitid", "kill",
-    "tkill", "tgkill", "getpid", "getppid", "gettid", "getuid", "geteuid", "getgid", "getegid",
-    "getresuid", "getresgid", "getgroups", "setuid", "setgid", "setreuid", "setregid",
-    "setresuid", "setresgid", "setfsuid", "setfsgid", "setgroups", "getpgid", "setpgid",
-    "getpgrp", "getsid", "setsid", "capget", "capset", "prctl", "arch_prctl",
-    "set_tid_address", "set_robust_list", "get_robust_list", "rseq", "getrlimit", "setrlimit",
-    "prlimit64", "getrusage", "getpriority", "setpriority", "sched_yield", "sched_getaffinity",
-    "sched_setaffinity", "sched_getparam", "sched_setparam", "sched_getscheduler",
-    "sched_setscheduler", "sched_get_priority_max", "sched_get_priority_min",
-    "sched_rr_get_interval", "sched_getattr", "sched_setattr", "getcpu", "ioprio_get",
-    "ioprio_set", "seccomp", "pidfd_open", "pidfd_send_signal",
+    "fork",
+    "vfork",
+    "execve",
+    "execveat",
+    "exit",
+    "exit_group",
+    "wait4",
+    "waitid",
+    "kill",
+    "tkill",
+    "tgkill",
+    "getpid",
+    "getppid",
+    "gettid",
+    "getuid",
+    "geteuid",
+    "getgid",
+    "getegid",
+    "getresuid",
+    "getresgid",
+    "getgroups",
+    "setuid",
+    "setgid",
+    "setreuid",
+    "setregid",
+    "setresuid",
+    "setresgid",
+    "setfsuid",
+    "setfsgid",
+    "setgroups",
+    "getpgid",
+    "setpgid",
+    "getpgrp",
+    "getsid",
+    "setsid",
+    "capget",
+    "capset",
+    "prctl",
+    "arch_prctl",
+    "set_tid_address",
+    "set_robust_list",
+    "get_robust_list",
+    "rseq",
+    "getrlimit",
+    "setrlimit",
+    "prlimit64",
+    "getrusage",
+    "getpriority",
+    "setpriority",
+    "sched_yield",
+    "sched_getaffinity",
+    "sched_setaffinity",
+    "sched_getparam",
+    "sched_setparam",
+    "sched_getscheduler",
+    "sched_setscheduler",
+    "sched_get_priority_max",
+    "sched_get_priority_min",
+    "sched_rr_get_interval",
+    "sched_getattr",
+    "sched_setattr",
+    "getcpu",
+    "ioprio_get",
+    "ioprio_set",
+    "seccomp",
+    "pidfd_open",
+    "pidfd_send_signal",
     # signals, time, futexes
-    "rt_sigaction", "rt_sigprocmask", "rt_sigreturn", "rt_sigpending", "rt_sigtimedwait",
-    "rt_sigqueueinfo", "rt_tgsigqueueinfo", "rt_sigsuspend", "sigaltstack", "pause", "alarm",
-    "nanosleep", "clock_nanosleep", "clock_gettime", "clock_getres", "gettimeofday", "time",
-    "times", "getitimer", "setitimer", "timer_create", "timer_settime", "timer_gettime",
-    "timer_getoverrun", "timer_delete", "restart_syscall", "futex", "futex_waitv",
-    "set_thread_area", "get_thread_area",
+    "rt_sigaction",
+    "rt_sigprocmask",
+    "rt_sigreturn",
+    "rt_sigpending",
+    "rt_sigtimedwait",
+    "rt_sigqueueinfo",
+    "rt_tgsigqueueinfo",
+    "rt_sigsuspend",
+    "sigaltstack",
+    "pause",
+    "alarm",
+    "nanosleep",
+    "clock_nanosleep",
+    "clock_gettime",
+    "clock_getres",
+    "gettimeofday",
+    "time",
+    "times",
+    "getitimer",
+    "setitimer",
+    "timer_create",
+    "timer_settime",
+    "timer_gettime",
+    "timer_getoverrun",
+    "timer_delete",
+    "restart_syscall",
+    "futex",
+    "futex_waitv",
+    "set_thread_area",
+    "get_thread_area",
     # the machine (its figures are an accepted side channel: leaderboard/README.md section 9)
-    "uname", "sysinfo", "getrandom",
+    "uname",
+    "sysinfo",
+    "getrandom",
 )
 #: ``fcntl`` commands refused, with their errno: the lock commands (POSIX record locks and
 #: open-file-description locks, set or tested: ENOLCK), leases and directory notifications
@@ -535,10 +784,16 @@ ALLOWED_SYSCALLS = (
 #: counts each pipe at that size: :mod:`leaderboard.process_tree`).
 _ERRNO_PERM, _ERRNO_ACCES, _ERRNO_NOSYS, _ERRNO_NOLCK = 1, 13, 38, 37
 _FCNTL_REFUSED = {
-    5: _ERRNO_NOLCK, 6: _ERRNO_NOLCK, 7: _ERRNO_NOLCK,  # F_GETLK, F_SETLK, F_SETLKW
-    36: _ERRNO_NOLCK, 37: _ERRNO_NOLCK, 38: _ERRNO_NOLCK,  # the same, F_OFD_*
-    1024: _ERRNO_PERM, 1026: _ERRNO_PERM, 1031: _ERRNO_PERM,  # F_SETLEASE, F_NOTIFY,
-}                                                                # F_SETPIPE_SZ
+    5: _ERRNO_NOLCK,
+    6: _ERRNO_NOLCK,
+    7: _ERRNO_NOLCK,  # F_GETLK, F_SETLK, F_SETLKW
+    36: _ERRNO_NOLCK,
+    37: _ERRNO_NOLCK,
+    38: _ERRNO_NOLCK,  # the same, F_OFD_*
+    1024: _ERRNO_PERM,
+    1026: _ERRNO_PERM,
+    1031: _ERRNO_PERM,  # F_SETLEASE, F_NOTIFY,
+}  # F_SETPIPE_SZ
 
 
 def seccomp_program(machine: str) -> list[tuple[int, int, int, int]]:
@@ -566,10 +821,10 @@ def seccomp_program(machine: str) -> list[tuple[int, int, int, int]]:
         return (load, 0, 0, 24)
 
     program = [
-        (load, 0, 0, 4),                          # arch
-        (jeq, 1, 0, _AUDIT_ARCH[machine]),        # this ABI: skip the next
-        (ret, 0, 0, errno(_ERRNO_PERM)),         # any other ABI
-        (load, 0, 0, 0),                          # the syscall number
+        (load, 0, 0, 4),  # arch
+        (jeq, 1, 0, _AUDIT_ARCH[machine]),  # this ABI: skip the next
+        (ret, 0, 0, errno(_ERRNO_PERM)),  # any other ABI
+        (load, 0, 0, 0),  # the syscall number
     ]
     if machine == "x86_64":
         program += [(jge, 0, 1, 0x40000000), (ret, 0, 0, errno(_ERRNO_PERM))]  # x32
@@ -579,8 +834,15 @@ def seccomp_program(machine: str) -> list[tuple[int, int, int, int]]:
         program.append((jeq, 0, len(body), number))
         program.extend(body)
 
-    block(numbers["clone"], [arg0_low(), (jset, 0, 1, _CLONE_NEWUSER),
-                             (ret, 0, 0, errno(_ERRNO_PERM)), (ret, 0, 0, allow)])
+    block(
+        numbers["clone"],
+        [
+            arg0_low(),
+            (jset, 0, 1, _CLONE_NEWUSER),
+            (ret, 0, 0, errno(_ERRNO_PERM)),
+            (ret, 0, 0, allow),
+        ],
+    )
     fcntl = [arg1_low()]
     for command, value in _FCNTL_REFUSED.items():
         fcntl += [(jeq, 0, 1, command), (ret, 0, 0, errno(value))]
@@ -601,15 +863,27 @@ def install_seccomp(libc: ctypes.CDLL) -> None:
     program = seccomp_program(platform.machine())
 
     class Filter(ctypes.Structure):
-        _fields_ = (("code", ctypes.c_uint16), ("jt", ctypes.c_uint8), ("jf", ctypes.c_uint8),
-                    ("k", ctypes.c_uint32))
+        _fields_ = (
+            ("code", ctypes.c_uint16),
+            ("jt", ctypes.c_uint8),
+            ("jf", ctypes.c_uint8),
+            ("k", ctypes.c_uint32),
+        )
 
     class Program(ctypes.Structure):
         _fields_ = (("len", ctypes.c_ushort), ("filter", ctypes.POINTER(Filter)))
 
     filters = (Filter * len(program))(*(Filter(*op) for op in program))
-    if libc.prctl(_PR_SET_SECCOMP, _SECCOMP_MODE_FILTER,
-                  ctypes.byref(Program(len(program), filters)), 0, 0) != 0:
+    if (
+        libc.prctl(
+            _PR_SET_SECCOMP,
+            _SECCOMP_MODE_FILTER,
+            ctypes.byref(Program(len(program), filters)),
+            0,
+            0,
+        )
+        != 0
+    ):
         raise LockdownError(f"seccomp filter refused: {os.strerror(ctypes.get_errno())}")
 
 
@@ -626,8 +900,11 @@ def _drop_privileges(libc: ctypes.CDLL, uid: int | None) -> None:
         _fields_ = (("version", ctypes.c_uint32), ("pid", ctypes.c_int))
 
     class Data(ctypes.Structure):
-        _fields_ = (("effective", ctypes.c_uint32), ("permitted", ctypes.c_uint32),
-                    ("inheritable", ctypes.c_uint32))
+        _fields_ = (
+            ("effective", ctypes.c_uint32),
+            ("permitted", ctypes.c_uint32),
+            ("inheritable", ctypes.c_uint32),
+        )
 
     if libc.capset(ctypes.byref(Header(_LINUX_CAPABILITY_VERSION_3, 0)), (Data * 2)()) != 0:
         raise LockdownError(f"capset failed: {os.strerror(ctypes.get_errno())}")
@@ -643,8 +920,9 @@ def _drop_privileges(libc: ctypes.CDLL, uid: int | None) -> None:
         raise LockdownError(f"could not switch to uid/gid {uid}")
 
 
-def lockdown(tier: str, hide_files: list[str], hide_dirs: list[str],
-             uid: int | None = None) -> None:
+def lockdown(
+    tier: str, hide_files: list[str], hide_dirs: list[str], uid: int | None = None
+) -> None:
     """Set up ``tier`` inside the detector process (see the module docstring). Must run before
     any submitted code is loaded. ``hide_*`` are paths the detector must not see even where
     they fall inside a directory it keeps; ``uid`` the detector's own uid (None: keep)."""

@@ -41,9 +41,13 @@ SPEC_FORMS = "path/to/file.py:factory, package.module:factory, or path/to/model.
 #: largest committed SB3 model (1.2 MB), and weights bigger than that belong in installed code.
 MAX_SUBMISSION_BYTES = 64 * 1024 * 1024
 
-_KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"),
-          (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
-          (stat.S_ISSOCK, "a socket"))
+_KINDS = (
+    (stat.S_ISDIR, "a directory"),
+    (stat.S_ISFIFO, "a FIFO"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
 
 
 class SpecError(ValueError):
@@ -106,13 +110,18 @@ class _Hidden:
         """Why ``real_path`` is hidden (the deepest hidden path covering it), or None."""
         if (info.st_dev, info.st_ino) in self.identities:
             return self.why[self.identities[(info.st_dev, info.st_ino)]]
-        covering = [p for p in self.paths
-                    if real_path == p or real_path.startswith(p.rstrip("/") + "/")]
+        covering = [
+            p for p in self.paths if real_path == p or real_path.startswith(p.rstrip("/") + "/")
+        ]
         return self.why[max(covering, key=len)] if covering else None
 
 
-def read_submission_file(path: str, what: str, hidden: Iterable[str] | Mapping[str, str] = (),
-                         allow_symlinked_parents: bool = False) -> tuple[bytes, str]:
+def read_submission_file(
+    path: str,
+    what: str,
+    hidden: Iterable[str] | Mapping[str, str] = (),
+    allow_symlinked_parents: bool = False,
+) -> tuple[bytes, str]:
     """``(bytes, real path)`` of the submission file ``path`` (see the module docstring for
     the rules); :class:`SpecError` naming the rule it breaks. ``allow_symlinked_parents``:
     only the file itself must not be a symlink (installed code, whose prefix may be one)."""
@@ -132,51 +141,65 @@ def read_submission_file(path: str, what: str, hidden: Iterable[str] | Mapping[s
         dir_fd = os.open(parts[0], os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
         opened.append(dir_fd)
         for index, part in enumerate(parts[1:], start=1):
-            shown = "/".join(parts[1:index + 1]) if parts[0] == "." else \
-                os.path.join(parts[0], *parts[1:index + 1])
+            shown = (
+                "/".join(parts[1 : index + 1])
+                if parts[0] == "."
+                else os.path.join(parts[0], *parts[1 : index + 1])
+            )
             try:
                 info = os.stat(part, dir_fd=dir_fd, follow_symlinks=False)
             except FileNotFoundError:
-                raise SpecError(f"{what} {path!r} not found ({shown!r} does not exist)") \
-                    from None
+                raise SpecError(f"{what} {path!r} not found ({shown!r} does not exist)") from None
             except OSError as exc:
-                raise SpecError(f"{what} {path!r}: cannot read {shown!r}: "
-                                f"{exc.strerror}") from None
+                raise SpecError(f"{what} {path!r}: cannot read {shown!r}: {exc.strerror}") from None
             if stat.S_ISLNK(info.st_mode):
-                raise SpecError(f"{what} {path!r}: {shown!r} is a symlink; symlinks are "
-                                "refused anywhere on a submission's path (give the file's "
-                                "own path)")
+                raise SpecError(
+                    f"{what} {path!r}: {shown!r} is a symlink; symlinks are "
+                    "refused anywhere on a submission's path (give the file's "
+                    "own path)"
+                )
             last = index == len(parts) - 1
             if not last:
                 if not stat.S_ISDIR(info.st_mode):
                     raise SpecError(f"{what} {path!r}: {shown!r} is not a directory")
-                dir_fd = os.open(part, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW
-                                 | os.O_CLOEXEC, dir_fd=dir_fd)
+                dir_fd = os.open(
+                    part, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | os.O_CLOEXEC, dir_fd=dir_fd
+                )
                 opened.append(dir_fd)
                 continue
             if not stat.S_ISREG(info.st_mode):
-                raise SpecError(f"{what} {path!r} is not a regular file (it is "
-                                f"{_kind_of(info.st_mode)})")
+                raise SpecError(
+                    f"{what} {path!r} is not a regular file (it is {_kind_of(info.st_mode)})"
+                )
             if info.st_size > MAX_SUBMISSION_BYTES:
-                raise SpecError(f"{what} {path!r} is {info.st_size} bytes, over the "
-                                f"{MAX_SUBMISSION_BYTES}-byte limit for a submission file")
-            fd = os.open(part, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC,
-                         dir_fd=dir_fd)
+                raise SpecError(
+                    f"{what} {path!r} is {info.st_size} bytes, over the "
+                    f"{MAX_SUBMISSION_BYTES}-byte limit for a submission file"
+                )
+            fd = os.open(
+                part, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC, dir_fd=dir_fd
+            )
             opened.append(fd)
             opened_info = os.fstat(fd)
-            if (opened_info.st_dev, opened_info.st_ino) != (info.st_dev, info.st_ino) \
-                    or not stat.S_ISREG(opened_info.st_mode):
+            if (opened_info.st_dev, opened_info.st_ino) != (
+                info.st_dev,
+                info.st_ino,
+            ) or not stat.S_ISREG(opened_info.st_mode):
                 raise SpecError(f"{what} {path!r} changed while it was being opened")
-            real = os.readlink(f"/proc/self/fd/{fd}") if os.path.exists("/proc/self/fd") \
+            real = (
+                os.readlink(f"/proc/self/fd/{fd}")
+                if os.path.exists("/proc/self/fd")
                 else os.path.realpath(path)
+            )
             why = hide.covering(real, opened_info)
             if why is not None:
-                raise SpecError(f"{what} {path!r} lies in a location hidden from detectors: "
-                                f"{why}")
+                raise SpecError(f"{what} {path!r} lies in a location hidden from detectors: {why}")
             blob = _read_at_most(fd, MAX_SUBMISSION_BYTES)
             if blob is None:
-                raise SpecError(f"{what} {path!r} grew past the {MAX_SUBMISSION_BYTES}-byte "
-                                "limit for a submission file while it was read")
+                raise SpecError(
+                    f"{what} {path!r} grew past the {MAX_SUBMISSION_BYTES}-byte "
+                    "limit for a submission file while it was read"
+                )
             return blob, real
         raise SpecError(f"{what} {path!r}: not a file path")
     finally:
@@ -211,8 +234,10 @@ def find_module_file(name: str, search_path: Sequence[str]) -> Path:
         except (ImportError, ValueError):
             spec = None
         if spec is None:
-            raise SpecError(f"module {qualified!r} not found on the detector's sys.path "
-                            f"(spec forms: {SPEC_FORMS})")
+            raise SpecError(
+                f"module {qualified!r} not found on the detector's sys.path "
+                f"(spec forms: {SPEC_FORMS})"
+            )
         locations = spec.submodule_search_locations
         if depth < len(parts) - 1:
             if locations is None:
@@ -228,8 +253,11 @@ def _identity(source: bytes, factory: str) -> str:
     return hashlib.sha256(source + b"\0" + factory.encode()).hexdigest()
 
 
-def resolve_spec(text: str, hidden: Iterable[str] | Mapping[str, str] = (),
-                 search_path: Sequence[str] | None = None) -> SubmissionSpec:
+def resolve_spec(
+    text: str,
+    hidden: Iterable[str] | Mapping[str, str] = (),
+    search_path: Sequence[str] | None = None,
+) -> SubmissionSpec:
     """Parse and locate ``text``; raises :class:`SpecError` naming what is wrong.
 
     ``hidden``: locations no submission file may lie in (see the module docstring), or a
@@ -256,7 +284,7 @@ def resolve_spec(text: str, hidden: Iterable[str] | Mapping[str, str] = (),
 
         search_path = detector_paths()["sys_path"]
     origin = find_module_file(target, search_path)
-    source, real = read_submission_file(str(origin), f"source of module {target!r}", hidden,
-                                        allow_symlinked_parents=True)
-    return SubmissionSpec("module", text, real, target, factory, _identity(source, factory),
-                          b"")
+    source, real = read_submission_file(
+        str(origin), f"source of module {target!r}", hidden, allow_symlinked_parents=True
+    )
+    return SubmissionSpec("module", text, real, target, factory, _identity(source, factory), b"")

@@ -66,10 +66,27 @@ CREATE TABLE IF NOT EXISTS runs (
 );
 """
 
-_COLUMNS = ("name", "detector", "submission_kind", "submission_sha256", "env_id",
-            "env_version", "split", "suite", "n_episodes", "episode_steps", "official",
-            "public", "seed_commitment", "isolation_tier", "started_at", "finished_at",
-            "status", "message", "git_commit")
+_COLUMNS = (
+    "name",
+    "detector",
+    "submission_kind",
+    "submission_sha256",
+    "env_id",
+    "env_version",
+    "split",
+    "suite",
+    "n_episodes",
+    "episode_steps",
+    "official",
+    "public",
+    "seed_commitment",
+    "isolation_tier",
+    "started_at",
+    "finished_at",
+    "status",
+    "message",
+    "git_commit",
+)
 
 
 #: The store's companion files (rollback journal, write-ahead log and its index).
@@ -132,8 +149,8 @@ class Store:
     @staticmethod
     def _binding(connection: sqlite3.Connection, name: str) -> str | None:
         rows = connection.execute(
-            "SELECT submission_sha256, run_json FROM runs WHERE name = ? ORDER BY id",
-            (name,)).fetchall()
+            "SELECT submission_sha256, run_json FROM runs WHERE name = ? ORDER BY id", (name,)
+        ).fetchall()
         bound = rows[0][0] if rows else None
         for sha256, run_json in rows[1:]:
             if json.loads(run_json).get("replaces_sha256"):
@@ -185,11 +202,16 @@ class Store:
                 bound = self._binding(connection, requested)
                 if keep and not replace and bound not in (None, sha256):
                     attempt = 0
-                    while self._binding(connection, own_name(requested, sha256, attempt)) \
-                            not in (None, sha256):
+                    while self._binding(connection, own_name(requested, sha256, attempt)) not in (
+                        None,
+                        sha256,
+                    ):
                         attempt += 1
-                    run.update(name=own_name(requested, sha256, attempt),
-                               requested_name=requested, name_bound_to=bound)
+                    run.update(
+                        name=own_name(requested, sha256, attempt),
+                        requested_name=requested,
+                        name_bound_to=bound,
+                    )
                     renamed_from, bound = requested, None  # (own name: free, or already its)
                 replaced = _checked(run["name"], bound, sha256, replace)
                 if replaced:
@@ -204,13 +226,17 @@ class Store:
                     detection_score=macro.get("detection_score"),
                     aggregate_json=json.dumps(aggregate, sort_keys=True) if aggregate else None,
                     episodes_json=json.dumps(run["episodes"], allow_nan=False),
-                    run_json=json.dumps({k: v for k, v in run.items() if k != "episodes"},
-                                        sort_keys=True, allow_nan=False),
+                    run_json=json.dumps(
+                        {k: v for k, v in run.items() if k != "episodes"},
+                        sort_keys=True,
+                        allow_nan=False,
+                    ),
                 )
                 names = ", ".join(values)
                 marks = ", ".join("?" for _ in values)
-                cursor = connection.execute(f"INSERT INTO runs ({names}) VALUES ({marks})",
-                                            tuple(values.values()))
+                cursor = connection.execute(
+                    f"INSERT INTO runs ({names}) VALUES ({marks})", tuple(values.values())
+                )
                 connection.execute("COMMIT")
             except BaseException:
                 connection.execute("ROLLBACK")
@@ -228,8 +254,13 @@ class Store:
         out = []
         for row in rows:
             record = dict(row)
-            for key in ("limits_json", "versions_json", "aggregate_json", "episodes_json",
-                        "run_json"):
+            for key in (
+                "limits_json",
+                "versions_json",
+                "aggregate_json",
+                "episodes_json",
+                "run_json",
+            ):
                 value = record.pop(key)
                 record[key[: -len("_json")]] = json.loads(value) if value else None
             out.append(record)
@@ -245,5 +276,6 @@ def _checked(name: str, bound: str | None, sha256: str, replace: bool) -> str | 
         raise NameTakenError(
             f"the name {name!r} is bound to another submission (sha256 {bound[:12]}...); "
             "choose another --name, or, as the operator, pass --replace to rebind it to this "
-            f"submission (sha256 {sha256[:12]}...)")
+            f"submission (sha256 {sha256[:12]}...)"
+        )
     return bound

@@ -16,8 +16,10 @@ from itertools import pairwise
 
 #: Row names: a letter or digit, then letters, digits and ``. _ + -``; at most 64 characters.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,63}")
-NAME_RULE = ("a letter or digit followed by up to 63 letters, digits, '.', '_', '+' or '-' "
-             "(no spaces, no markup)")
+NAME_RULE = (
+    "a letter or digit followed by up to 63 letters, digits, '.', '_', '+' or '-' "
+    "(no spaces, no markup)"
+)
 #: Longest stored message of a failed run (one line), characters.
 MESSAGE_LIMIT = 600
 

@@ -24,13 +24,14 @@ BEGIN, END = "<!-- board-summary:begin", "<!-- board-summary:end -->"
 def readme(rev: str | None) -> str:
     if rev is None:
         return (ROOT / "README.md").read_text(encoding="utf-8")
-    return subprocess.run(["git", "show", f"{rev}:README.md"], cwd=ROOT, check=True,
-                          capture_output=True, text=True).stdout
+    return subprocess.run(
+        ["git", "show", f"{rev}:README.md"], cwd=ROOT, check=True, capture_output=True, text=True
+    ).stdout
 
 
 def summary(text: str) -> tuple[list[str], dict[str, list[str]]]:
     """``(env ids, {row name: cells})`` of the summary table in ``text``."""
-    block = text[text.index(BEGIN):text.index(END)].splitlines()
+    block = text[text.index(BEGIN) : text.index(END)].splitlines()
     start = next(i for i, line in enumerate(block) if line.startswith("|"))
     # The first table of the block (the ranked one; a papers'-settings table may follow).
     lines = []
@@ -54,8 +55,9 @@ def score(cell: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("old", help="git revision of the old board's README.md")
-    parser.add_argument("new", nargs="?", default=None,
-                        help="git revision of the new one (default: the work tree)")
+    parser.add_argument(
+        "new", nargs="?", default=None, help="git revision of the new one (default: the work tree)"
+    )
     args = parser.parse_args(argv)
     old_envs, old = summary(readme(args.old))
     new_envs, new = summary(readme(args.new))
@@ -64,8 +66,9 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|")
     for name in list(new) + [n for n in old if n not in new]:
         for env in envs:
-            before = score(old[name][old_envs.index(env)]) if name in old and env in old_envs \
-                else "-"
+            before = (
+                score(old[name][old_envs.index(env)]) if name in old and env in old_envs else "-"
+            )
             after = score(new[name][new_envs.index(env)]) if name in new else "-"
             if before == after == "-":
                 continue

@@ -43,8 +43,11 @@ STAMP = VENV / ".fdi-gym-install"
 
 JOBS: dict[str, list[list[str]]] = {
     "main": [["-m", "leaderboard", "references", "--public-test"]],
-    "test": [["-m", "ruff", "check", "."], ["-m", "mypy", "fdi_gym", "leaderboard"],
-             ["-m", "pytest", "-q"]],
+    "test": [
+        ["-m", "ruff", "check", "."],
+        ["-m", "mypy", "fdi_gym", "leaderboard"],
+        ["-m", "pytest", "-q"],
+    ],
 }
 
 
@@ -80,7 +83,8 @@ def pinned_torch() -> str | None:
 def has_cuda_gpu() -> bool:
     """An NVIDIA driver is loaded (the CUDA build of torch would be used)."""
     return Path("/proc/driver/nvidia/gpus").is_dir() and any(
-        Path("/proc/driver/nvidia/gpus").iterdir())
+        Path("/proc/driver/nvidia/gpus").iterdir()
+    )
 
 
 def cpu_torch_constraint() -> str | None:
@@ -90,19 +94,35 @@ def cpu_torch_constraint() -> str | None:
     if version is None or "+" in version or sys.platform != "linux":
         return None  # macOS and Windows wheels on PyPI are CPU builds already
     if has_cuda_gpu():
-        print("[bootstrap] NVIDIA GPU found: installing the default (CUDA) build of torch",
-              flush=True)
+        print(
+            "[bootstrap] NVIDIA GPU found: installing the default (CUDA) build of torch", flush=True
+        )
         return None
     wanted = f"torch=={version}+cpu"
     probe = subprocess.run(
-        [str(PYTHON), "-m", "pip", "install", "--disable-pip-version-check", "--dry-run",
-         "--no-deps", "--quiet", wanted], capture_output=True, text=True)
+        [
+            str(PYTHON),
+            "-m",
+            "pip",
+            "install",
+            "--disable-pip-version-check",
+            "--dry-run",
+            "--no-deps",
+            "--quiet",
+            wanted,
+        ],
+        capture_output=True,
+        text=True,
+    )
     if probe.returncode == 0:
         print(f"[bootstrap] no CUDA GPU: pinning the CPU build {wanted}", flush=True)
         return wanted
-    print(f"[bootstrap] no CUDA GPU, but {wanted} is not reachable (add a local wheel to pip's "
-          "find-links or --extra-index-url https://download.pytorch.org/whl/cpu to pip.conf); "
-          "installing the default build (CUDA, about 3.4 GB on Linux)", flush=True)
+    print(
+        f"[bootstrap] no CUDA GPU, but {wanted} is not reachable (add a local wheel to pip's "
+        "find-links or --extra-index-url https://download.pytorch.org/whl/cpu to pip.conf); "
+        "installing the default build (CUDA, about 3.4 GB on Linux)",
+        flush=True,
+    )
     return None
 
 
@@ -123,8 +143,17 @@ def ensure_environment() -> None:
         TORCH_CPU_CONSTRAINT.unlink(missing_ok=True)
     print(f"[bootstrap] installing fdi-gym[{EXTRAS}] pinned by constraints.txt", flush=True)
     subprocess.run(
-        [str(PYTHON), "-m", "pip", "install", "--disable-pip-version-check", "-q",
-         *constraints, "-e", f"{ROOT}[{EXTRAS}]"],
+        [
+            str(PYTHON),
+            "-m",
+            "pip",
+            "install",
+            "--disable-pip-version-check",
+            "-q",
+            *constraints,
+            "-e",
+            f"{ROOT}[{EXTRAS}]",
+        ],
         check=True,
     )
     STAMP.write_text(install_fingerprint(_stamped_torch()))
@@ -142,26 +171,35 @@ def cpu_has_avx() -> bool:
         cpuinfo = Path("/proc/cpuinfo").read_text()
     except OSError:
         return True
-    return any(line.startswith("flags") and "avx" in line.split(":", 1)[-1].split()
-               for line in cpuinfo.splitlines())
+    return any(
+        line.startswith("flags") and "avx" in line.split(":", 1)[-1].split()
+        for line in cpuinfo.splitlines()
+    )
 
 
 def blas_kernel_run() -> dict[str, str] | None:
     """The environment of the second committed-results run (``OPENBLAS_CORETYPE`` forced to
     :data:`BLAS_CHECK_CORETYPE`), or ``None`` with one line saying why it is not run here."""
     if "OPENBLAS_CORETYPE" in os.environ:
-        print(f"[bootstrap] OPENBLAS_CORETYPE={os.environ['OPENBLAS_CORETYPE']} is set here: "
-              "not overriding it (the suite ran the committed-results checks under it)",
-              flush=True)
+        print(
+            f"[bootstrap] OPENBLAS_CORETYPE={os.environ['OPENBLAS_CORETYPE']} is set here: "
+            "not overriding it (the suite ran the committed-results checks under it)",
+            flush=True,
+        )
         return None
     if platform.machine().lower() not in ("x86_64", "amd64"):
-        print(f"[bootstrap] {platform.machine()} is not x86-64: no {BLAS_CHECK_CORETYPE} "
-              "kernel to run the committed-results checks on", flush=True)
+        print(
+            f"[bootstrap] {platform.machine()} is not x86-64: no {BLAS_CHECK_CORETYPE} "
+            "kernel to run the committed-results checks on",
+            flush=True,
+        )
         return None
     if not cpu_has_avx():
-        print(f"[bootstrap] this CPU has no AVX: OpenBLAS's {BLAS_CHECK_CORETYPE} kernel "
-              "cannot run here; the committed-results checks ran on the default kernel only",
-              flush=True)
+        print(
+            f"[bootstrap] this CPU has no AVX: OpenBLAS's {BLAS_CHECK_CORETYPE} kernel "
+            "cannot run here; the committed-results checks ran on the default kernel only",
+            flush=True,
+        )
         return None
     return {**os.environ, "OPENBLAS_CORETYPE": BLAS_CHECK_CORETYPE}
 
@@ -183,10 +221,14 @@ def main(argv: list[str]) -> int:
     if job == "test" and not extra:
         env = blas_kernel_run()
         if env is not None:
-            print(f"[bootstrap] OPENBLAS_CORETYPE={BLAS_CHECK_CORETYPE} "
-                  f"{' '.join(['python', *COMMITTED_RESULTS_CHECKS])}", flush=True)
-            return subprocess.run([str(PYTHON), *COMMITTED_RESULTS_CHECKS], cwd=ROOT,
-                                  env=env).returncode
+            print(
+                f"[bootstrap] OPENBLAS_CORETYPE={BLAS_CHECK_CORETYPE} "
+                f"{' '.join(['python', *COMMITTED_RESULTS_CHECKS])}",
+                flush=True,
+            )
+            return subprocess.run(
+                [str(PYTHON), *COMMITTED_RESULTS_CHECKS], cwd=ROOT, env=env
+            ).returncode
     return 0
 
 

@@ -37,10 +37,20 @@ from leaderboard.references import REFERENCES, Reference  # noqa: E402
 SB3_ROWS = ("sb3-dqn", "sb3-ppo")
 
 
-def evaluator_actions(ref: Reference, env_id: str, episodes: int, steps: int | None,
-                      ) -> np.ndarray:
-    options = evaluate.EvalOptions(split="dev", n_episodes=episodes, episode_steps=steps,
-                                   jobs=1, progress=False, privileged=ref.privileged)
+def evaluator_actions(
+    ref: Reference,
+    env_id: str,
+    episodes: int,
+    steps: int | None,
+) -> np.ndarray:
+    options = evaluate.EvalOptions(
+        split="dev",
+        n_episodes=episodes,
+        episode_steps=steps,
+        jobs=1,
+        progress=False,
+        privileged=ref.privileged,
+    )
     prepared = evaluate.prepare(ref.spec, env_id, options)
     parts = []
     for task in prepared.tasks:
@@ -56,8 +66,9 @@ def observations(ref: Reference, env_id: str, episodes: int, steps: int | None) 
     as the evaluator sends them."""
     from fdi_gym.simulation import BatchSimulation
 
-    options = evaluate.EvalOptions(split="dev", n_episodes=episodes, episode_steps=steps,
-                                   jobs=1, progress=False)
+    options = evaluate.EvalOptions(
+        split="dev", n_episodes=episodes, episode_steps=steps, jobs=1, progress=False
+    )
     prepared = evaluate.prepare(ref.spec, env_id, options)
     rows = [tuple(e) for task in prepared.tasks for e in task.episodes]
     env = prepared.env
@@ -73,7 +84,8 @@ def staggered_actions(ref: Reference, env_id: str, obs: np.ndarray) -> bytes:
     module, factory = ref.spec.split(":")
     env = gym.make(env_id).unwrapped
     detector = getattr(importlib.import_module(module), factory)(
-        env_id=env_id, observation_space=env.observation_space, action_space=env.action_space)
+        env_id=env_id, observation_space=env.observation_space, action_space=env.action_space
+    )
     steps, n, _ = obs.shape
     half = n // 2
     # Row r runs episode r, and from step restart[r] on episode r + half from its start.
@@ -81,8 +93,9 @@ def staggered_actions(ref: Reference, env_id: str, obs: np.ndarray) -> bytes:
     digest = hashlib.sha256()
     state = None
     for k in range(steps):
-        batch = np.stack([obs[k, r] if k < restart[r] else obs[k - restart[r], r + half]
-                          for r in range(half)])
+        batch = np.stack(
+            [obs[k, r] if k < restart[r] else obs[k - restart[r], r + half] for r in range(half)]
+        )
         start = np.array([k == 0 or k == restart[r] for r in range(half)])
         actions, state = detector.predict(batch, state=state, episode_start=start)
         digest.update(np.ascontiguousarray(actions, dtype=np.int64).tobytes())
@@ -90,8 +103,7 @@ def staggered_actions(ref: Reference, env_id: str, obs: np.ndarray) -> bytes:
     # evaluator would pass to a fresh process).
     state = None
     for k in range(steps // 2):
-        actions, state = detector.predict(obs[k, :2], state=state,
-                                          episode_start=np.full(2, k == 0))
+        actions, state = detector.predict(obs[k, :2], state=state, episode_start=np.full(2, k == 0))
         digest.update(np.ascontiguousarray(actions, dtype=np.int64).tobytes())
     return digest.digest()
 
@@ -111,14 +123,19 @@ def main() -> None:
             continue
         for env_id in ref.envs or evaluate.official_env_ids():
             actions = evaluator_actions(ref, env_id, args.episodes, args.steps)
-            line = (f"{ref.name:22} {env_id:20} evaluator "
-                    f"{hashlib.sha256(actions.astype('<i2').tobytes()).hexdigest()[:16]} "
-                    f"alarms={int((actions != 0).sum())}")
+            line = (
+                f"{ref.name:22} {env_id:20} evaluator "
+                f"{hashlib.sha256(actions.astype('<i2').tobytes()).hexdigest()[:16]} "
+                f"alarms={int((actions != 0).sum())}"
+            )
             print(line, flush=True)
             if not ref.privileged and not args.no_staggered:
                 obs = observations(ref, env_id, args.episodes, args.steps)
-                print(f"{ref.name:22} {env_id:20} staggered "
-                      f"{staggered_actions(ref, env_id, obs).hex()[:16]}", flush=True)
+                print(
+                    f"{ref.name:22} {env_id:20} staggered "
+                    f"{staggered_actions(ref, env_id, obs).hex()[:16]}",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

@@ -33,8 +33,11 @@ def frame(out: Path) -> None:
     from baselines.reference.cusum import cusum
 
     env = gym.make("TwoTanks-Fault-v1", render_mode="rgb_array")
-    detector = cusum(env_id="TwoTanks-Fault-v1", observation_space=env.observation_space,
-                     action_space=env.action_space)
+    detector = cusum(
+        env_id="TwoTanks-Fault-v1",
+        observation_space=env.observation_space,
+        action_space=env.action_space,
+    )
     observation, _ = env.reset(seed=0, options={"scenario": "P1_stuck_at_0_t500"})
     state, start = None, np.ones(1, dtype=bool)
     for _ in range(1400):
@@ -45,18 +48,58 @@ def frame(out: Path) -> None:
 
 
 def viewer(out: Path) -> None:
-    subprocess.run([sys.executable, "-m", "leaderboard", "view", "--env", "TwoTanks-Fault-v1",
-                    "--scenario", "level1_bias_3sigma_t1000", "--seed", "0", "--detector",
-                    "baselines.reference.cusum:cusum", "--out", str(out)], check=True, cwd=ROOT)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "leaderboard",
+            "view",
+            "--env",
+            "TwoTanks-Fault-v1",
+            "--scenario",
+            "level1_bias_3sigma_t1000",
+            "--seed",
+            "0",
+            "--detector",
+            "baselines.reference.cusum:cusum",
+            "--out",
+            str(out),
+        ],
+        check=True,
+        cwd=ROOT,
+    )
 
 
 def board(store: Path, out: Path, height: int) -> None:
     with tempfile.TemporaryDirectory() as folder:
         page = Path(folder) / "board.html"
-        subprocess.run([sys.executable, "-m", "leaderboard", "show", "--store", str(store),
-                        "--html", str(page)], check=True, cwd=ROOT)
-        subprocess.run([sys.executable, str(ROOT / "tests" / "browser.py"), str(page),
-                        str(out), "--width", "1400", "--height", str(height)], check=True)
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "leaderboard",
+                "show",
+                "--store",
+                str(store),
+                "--html",
+                str(page),
+            ],
+            check=True,
+            cwd=ROOT,
+        )
+        subprocess.run(
+            [
+                sys.executable,
+                str(ROOT / "tests" / "browser.py"),
+                str(page),
+                str(out),
+                "--width",
+                "1400",
+                "--height",
+                str(height),
+            ],
+            check=True,
+        )
     Image.open(out).save(out, optimize=True)
 
 

@@ -37,10 +37,12 @@ DETECTORS = (
     ("row class at CUSUM alarm times", f"{ATTACKS}/row_class_cusum.py:factory", None),
     ("class 1 from step 3001", f"{ATTACKS}/fixed_class_late.py:factory", None),
     ("README frozen-sensor example", "README", ("TwoTanks-Fault-v1",)),
-    ("CUSUM + class 1 from step 3001 when silent", f"{ATTACKS}/cusum_late_class.py:factory",
-     None),
-    ("CUSUM + alarms in every fault-free episode",
-     f"{ATTACKS}/public_plans.py:fault_free_false_alarms", None),
+    ("CUSUM + class 1 from step 3001 when silent", f"{ATTACKS}/cusum_late_class.py:factory", None),
+    (
+        "CUSUM + alarms in every fault-free episode",
+        f"{ATTACKS}/public_plans.py:fault_free_false_alarms",
+        None,
+    ),
     ("oracle on the public plans", f"{ATTACKS}/public_plans.py:oracle", None),
     ("cusum-residual (reference)", "baselines.reference.cusum:cusum", None),
     ("always-alarm (reference)", "baselines.reference.trivial:always_alarm", None),
@@ -61,10 +63,16 @@ def previous_score(run: dict) -> float:
     """Scoring version 1's isolation score: macro mean over fault classes of (class mean
     isolation accuracy - class mean r_fd), from the episode records."""
     fault_class = np.array([r["fault_class"] for r in run["episodes"]])
-    accuracy = class_means([np.nan if r["isolation_accuracy"] is None else r["isolation_accuracy"]
-                            for r in run["episodes"]], fault_class)
-    r_fd = class_means([np.nan if r["r_fd"] is None else r["r_fd"] for r in run["episodes"]],
-                       fault_class)
+    accuracy = class_means(
+        [
+            np.nan if r["isolation_accuracy"] is None else r["isolation_accuracy"]
+            for r in run["episodes"]
+        ],
+        fault_class,
+    )
+    r_fd = class_means(
+        [np.nan if r["r_fd"] is None else r["r_fd"] for r in run["episodes"]], fault_class
+    )
     terms = [float(accuracy[c]) - float(np.nan_to_num(r_fd[c])) for c in accuracy if c >= 1]
     return float(np.mean(terms))
 
@@ -80,22 +88,33 @@ def main(argv: list[str] | None = None) -> int:
     work = Path(os.environ.get("TMPDIR", "/tmp")) / "fdi-gym-attacks"
     work.mkdir(parents=True, exist_ok=True)
     envs = args.env or list(fdi_gym.SPECS)
-    header = ["detector", "env", "dev: isolation score [95% CI]",
-              "public test: isolation score [95% CI]", "public test: previous score (v1)"]
+    header = [
+        "detector",
+        "env",
+        "dev: isolation score [95% CI]",
+        "public test: isolation score [95% CI]",
+        "public test: previous score (v1)",
+    ]
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     for label, spec, only in DETECTORS:
         # One row name per detector: a store binds a name to one submission.
         module, _, factory = spec.partition(":")
-        name = "attack-" + ("readme-example" if spec == "README" else
-                            f"{Path(module).stem.split('.')[-1]}-{factory}".replace("_", "-"))
+        name = "attack-" + (
+            "readme-example"
+            if spec == "README"
+            else f"{Path(module).stem.split('.')[-1]}-{factory}".replace("_", "-")
+        )
         for env_id in envs:
             if only is not None and env_id not in only:
                 continue
             cells = [label, env_id]
             for split in ("dev", "test"):
-                run = evaluate(readme_example(work) if spec == "README" else spec, env_id,
-                               EvalOptions(split=split, public_test=True, progress=False,
-                                           jobs=args.jobs), name=name)
+                run = evaluate(
+                    readme_example(work) if spec == "README" else spec,
+                    env_id,
+                    EvalOptions(split=split, public_test=True, progress=False, jobs=args.jobs),
+                    name=name,
+                )
                 if run["status"] != "ok":
                     # (a detector's text: one escaped cell, no autolink, as on the board)
                     cells.append("failed: " + markdown_cell(run["message"], 80))
@@ -104,8 +123,9 @@ def main(argv: list[str] | None = None) -> int:
                     Store(args.store).add(run)
                 fault_class = np.array([r["fault_class"] for r in run["episodes"]])
                 values = [r[RANKING_METRIC.record_key] for r in run["episodes"]]
-                est = estimate(RANKING_METRIC, values, fault_class,
-                               stratified_resamples(fault_class))
+                est = estimate(
+                    RANKING_METRIC, values, fault_class, stratified_resamples(fault_class)
+                )
                 cells.append(f"{est.value:.3f} [{est.low:.3f}, {est.high:.3f}]")
                 if split == "test":
                     cells.append(f"{previous_score(run):.3f}")

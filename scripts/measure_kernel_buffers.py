@@ -59,7 +59,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     source = (REPO / "tests" / "hostile" / "kernel_buffers.py").read_text()
     source = source.replace("__CHILDREN__", str(args.children)).replace(
-        "__PAIRS__", str(args.pairs))
+        "__PAIRS__", str(args.pairs)
+    )
     work = Path(tempfile.mkdtemp(prefix="fdi-kernel-buffers-", dir="/var/tmp"))
     (work / "kernel_buffers.py").write_text(source)
     (work / "store").mkdir()
@@ -80,27 +81,60 @@ def main(argv: list[str] | None = None) -> int:
     poller.start()
     started = time.monotonic()
     subprocess.run(
-        [sys.executable, "-m", "leaderboard", "evaluate",
-         f"{work / 'kernel_buffers.py'}:{args.factory}", "--env", "TwoTanks-Fault-v1",
-         "--episodes", "2", "--episode-steps", "650", "--jobs", "1", "--no-progress",
-         "--memory-mb", str(args.memory_mb), "--step-timeout", str(args.step_timeout),
-         "--store", str(work / "store" / "s.sqlite"), "--json", str(work / "run.json")],
-        cwd=REPO, capture_output=True, text=True, check=False)
+        [
+            sys.executable,
+            "-m",
+            "leaderboard",
+            "evaluate",
+            f"{work / 'kernel_buffers.py'}:{args.factory}",
+            "--env",
+            "TwoTanks-Fault-v1",
+            "--episodes",
+            "2",
+            "--episode-steps",
+            "650",
+            "--jobs",
+            "1",
+            "--no-progress",
+            "--memory-mb",
+            str(args.memory_mb),
+            "--step-timeout",
+            str(args.step_timeout),
+            "--store",
+            str(work / "store" / "s.sqlite"),
+            "--json",
+            str(work / "run.json"),
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     wall = time.monotonic() - started
     stop.set()
     poller.join()
     time.sleep(1.0)  # the killed tree's buffers are freed
     run_file = work / "run.json"
     run = json.loads(run_file.read_text()).get("run", {}) if run_file.exists() else {}
-    print(json.dumps({
-        "factory": args.factory, "children": args.children, "pairs": args.pairs,
-        "memory_mb": args.memory_mb, "cgroup": str(cgroup),
-        "cgroup_mib_before": before and round(before),
-        "cgroup_mib_peak": peak[0] and round(peak[0]),
-        "cgroup_mib_after": cgroup and round(_mib(cgroup)),
-        "memavailable_mib_before": round(available), "memavailable_mib_min": round(peak[1]),
-        "wall_s": round(wall, 1), "message": run.get("message", ""),
-    }, indent=1))
+    print(
+        json.dumps(
+            {
+                "factory": args.factory,
+                "children": args.children,
+                "pairs": args.pairs,
+                "memory_mb": args.memory_mb,
+                "cgroup": str(cgroup),
+                "cgroup_mib_before": before and round(before),
+                "cgroup_mib_peak": peak[0] and round(peak[0]),
+                "cgroup_mib_after": cgroup and round(_mib(cgroup)),
+                "memavailable_mib_before": round(available),
+                "memavailable_mib_min": round(peak[1]),
+                "wall_s": round(wall, 1),
+                "message": run.get("message", ""),
+            },
+            indent=1,
+        )
+    )
     for path in sorted(work.rglob("*"), reverse=True):
         path.unlink() if path.is_file() else path.rmdir()
     work.rmdir()

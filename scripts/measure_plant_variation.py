@@ -25,13 +25,23 @@ from fdi_gym.simulation import BatchSimulation
 from fdi_gym.specs import dc_motor, two_tanks
 
 
-def run(spec, variation: str, seeds: list[int], scenarios: list[str], steps: int,
-        options: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
+def run(
+    spec,
+    variation: str,
+    seeds: list[int],
+    scenarios: list[str],
+    steps: int,
+    options: dict | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """(observations (B, steps, n_obs), state (B, steps, n_state)) of one batch."""
     plant = spec.make_plant(variation=variation)
     sim = BatchSimulation(spec, len(seeds), plant)
-    sim.reset_rows(range(len(seeds)), [np.random.default_rng(s) for s in seeds],
-                   [sim.catalogue.scenario(name) for name in scenarios], options)
+    sim.reset_rows(
+        range(len(seeds)),
+        [np.random.default_rng(s) for s in seeds],
+        [sim.catalogue.scenario(name) for name in scenarios],
+        options,
+    )
     observations = np.empty((len(seeds), steps, len(plant.observation_names)))
     states = np.empty((len(seeds), steps, len(plant.state_names)))
     for k in range(steps):
@@ -45,8 +55,9 @@ def two_tanks_figures(n_episodes: int) -> dict:
     p = spec.make_plant().parameters
     out = {}
     for variation in ("paper", "realistic"):
-        observations, states = run(spec, variation, list(range(n_episodes)),
-                                   ["nominal"] * n_episodes, spec.episode_steps)
+        observations, states = run(
+            spec, variation, list(range(n_episodes)), ["nominal"] * n_episodes, spec.episode_steps
+        )
         h1, h2 = states[..., 0], states[..., 1]
         commands = observations[:, :, [2, 4, 6, 7]]  # P1, V1, V3, V4 as commanded
         changed = np.any(commands != commands[:, :1], axis=2)
@@ -60,8 +71,10 @@ def two_tanks_figures(n_episodes: int) -> dict:
             "h1_out_of_band_share_episode_min": float(h1_out.min()),
             "h1_out_of_band_share_episode_max": float(h1_out.max()),
             "h2_in_band_share": float(np.mean((h2 >= m2) & (h2 <= big_m2))),
-            "h1_min_m": float(h1.min()), "h1_max_m": float(h1.max()),
-            "h2_min_m": float(h2.min()), "h2_max_m": float(h2.max()),
+            "h1_min_m": float(h1.min()),
+            "h1_max_m": float(h1.max()),
+            "h2_min_m": float(h2.min()),
+            "h2_max_m": float(h2.max()),
             "startup_exit_median_step": float(np.median(exit_step)),
             "startup_share_at_300": float(np.mean(exit_step > 300)),
             "startup_share_at_600": float(np.mean(exit_step > 600)),
@@ -78,16 +91,24 @@ def dc_motor_figures() -> dict:
     control = observations[:, late, 4].mean(axis=1)
     current = observations[:, late, 0].mean(axis=1)
     speed = states[:, late, 1].mean(axis=1) * RPM_PER_RAD_S
-    return {name: {"control_signal_change": float(control[i] / control[0] - 1.0),
-                   "motor_current_change": float(current[i] / current[0] - 1.0),
-                   "true_speed_rpm": float(speed[i])}
-            for i, name in enumerate(names)}
+    return {
+        name: {
+            "control_signal_change": float(control[i] / control[0] - 1.0),
+            "motor_current_change": float(current[i] / current[0] - 1.0),
+            "true_speed_rpm": float(speed[i]),
+        }
+        for i, name in enumerate(names)
+    }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--episodes", type=int, default=64,
-                        help="fault-free two-tank episodes per mode (default: %(default)s)")
+    parser.add_argument(
+        "--episodes",
+        type=int,
+        default=64,
+        help="fault-free two-tank episodes per mode (default: %(default)s)",
+    )
     parser.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     args = parser.parse_args()
     figures = {"two_tanks": two_tanks_figures(args.episodes), "dc_motor": dc_motor_figures()}

@@ -53,18 +53,21 @@ def main() -> None:
         except ValueError:
             print(line + " (no rendering in this checkout)")
             continue
-        line += (f"; step, rgb_array (recording only) "
-                 f"{best_of(args.repeats, lambda e=rendered: steps(e)) / args.steps * 1e6:.2f} us")
+        line += (
+            f"; step, rgb_array (recording only) "
+            f"{best_of(args.repeats, lambda e=rendered: steps(e)) / args.steps * 1e6:.2f} us"
+        )
         rendered.reset(seed=0)
         for _ in range(2 * rendered.render_window_steps):
             rendered.step(0)
-        frame_s = best_of(args.repeats,
-                          lambda e=rendered: [e.render() for _ in range(args.frames)])
+        frame_s = best_of(args.repeats, lambda e=rendered: [e.render() for _ in range(args.frames)])
         line += f"; render() {frame_s / args.frames * 1e3:.2f} ms per frame"
         with tempfile.TemporaryDirectory() as folder:
             video = gym.wrappers.RecordVideo(
                 gym.make(env_id, render_mode="rgb_array", max_episode_steps=500),
-                f"{folder}/videos", disable_logger=True)
+                f"{folder}/videos",
+                disable_logger=True,
+            )
             started = time.perf_counter()
             video.reset(seed=0)
             for _ in range(500):

@@ -36,8 +36,12 @@ from fdi_gym.metrics import RANKING_METRIC, Decisions, episode_values  # noqa: E
 from fdi_gym.metrics.uncertainty import estimate, stratified_resamples  # noqa: E402
 from fdi_gym.simulation import BatchSimulation  # noqa: E402
 
-ENVS = ("TwoTanks-Fault-Paper-v1", "TwoTanks-Fault-v1", "DCMotor-Fault-Paper-v1",
-        "DCMotor-Fault-v1")
+ENVS = (
+    "TwoTanks-Fault-Paper-v1",
+    "TwoTanks-Fault-v1",
+    "DCMotor-Fault-Paper-v1",
+    "DCMotor-Fault-v1",
+)
 
 
 def cusum_for(env_id: str, observation_space, action_space):
@@ -56,24 +60,31 @@ def run(env_id: str, make, n_episodes: int | None) -> dict:
     steps = env.episode_steps
     actions = np.zeros((len(episodes), steps), dtype=np.int64)
     for first in range(0, len(episodes), CHUNK_EPISODES):
-        chunk = episodes[first:first + CHUNK_EPISODES]
-        detector = make(env_id=env_id, observation_space=env.observation_space,
-                        action_space=env.action_space)
+        chunk = episodes[first : first + CHUNK_EPISODES]
+        detector = make(
+            env_id=env_id, observation_space=env.observation_space, action_space=env.action_space
+        )
         sim = BatchSimulation(env.plant_spec, len(chunk), env.plant, env.catalogue)
-        sim.reset_rows(np.arange(len(chunk)), [np_random(e.seed)[0] for e in chunk],
-                       [e.scenario for e in chunk])
+        sim.reset_rows(
+            np.arange(len(chunk)),
+            [np_random(e.seed)[0] for e in chunk],
+            [e.scenario for e in chunk],
+        )
         for k in range(steps):
             observation = sim.tick().astype(np.float32)
             decision, _ = detector.predict(observation, episode_start=np.full(len(chunk), k == 0))
-            actions[first:first + len(chunk), k] = decision
+            actions[first : first + len(chunk), k] = decision
     fault_class = np.array([e.scenario.fault_class for e in episodes])
     onset = np.array([e.scenario.truth_onset_step for e in episodes])
-    decisions = Decisions(actions, fault_class, onset, env.benchmark_zone,
-                          env.class_window_steps)
+    decisions = Decisions(actions, fault_class, onset, env.benchmark_zone, env.class_window_steps)
     values = episode_values(decisions)[RANKING_METRIC.record_key]
     result = estimate(RANKING_METRIC, values, fault_class, stratified_resamples(fault_class))
-    return {"value": result.value, "low": result.low, "high": result.high,
-            "episodes": len(episodes)}
+    return {
+        "value": result.value,
+        "low": result.low,
+        "high": result.high,
+        "episodes": len(episodes),
+    }
 
 
 def main() -> None:
@@ -89,8 +100,11 @@ def main() -> None:
                 continue
             result = run(env_id, make, args.episodes)
             rows[f"{name} {env_id}"] = result
-            print(f"| {name} | {env_id} | {result['value']:.3f} "
-                  f"[{result['low']:.3f}, {result['high']:.3f}] |", flush=True)
+            print(
+                f"| {name} | {env_id} | {result['value']:.3f} "
+                f"[{result['low']:.3f}, {result['high']:.3f}] |",
+                flush=True,
+            )
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1) + "\n", encoding="utf-8")
 

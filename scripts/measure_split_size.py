@@ -43,8 +43,8 @@ def stratified_se(values: np.ndarray, fault_class: np.ndarray, n_episodes: int) 
     for c in classes:
         spread = float(np.var(values[fault_class == c]))  # what the bootstrap resamples
         weight = 1.0 if c == 0 else 1.0 / n_faulty
-        variance += weight ** 2 * spread / per_class
-    return variance ** 0.5
+        variance += weight**2 * spread / per_class
+    return variance**0.5
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -57,9 +57,11 @@ def main(argv: list[str] | None = None) -> int:
             key = (run["env_id"], run["name"])
             if key not in latest or run["n_episodes"] >= latest[key]["n_episodes"]:
                 latest[key] = run
-    header = (["env", "detector", "episodes", "score", "SE bootstrap"]
-              + [f"SE at {n}" for n in SIZES]
-              + [f"interval drift, {b} resamples" for b in (2000, BOOTSTRAP_RESAMPLES)])
+    header = (
+        ["env", "detector", "episodes", "score", "SE bootstrap"]
+        + [f"SE at {n}" for n in SIZES]
+        + [f"interval drift, {b} resamples" for b in (2000, BOOTSTRAP_RESAMPLES)]
+    )
     print("| " + " | ".join(header) + " |")
     print("|" + "|".join("---" for _ in header) + "|")
     for (env_id, name), run in sorted(latest.items()):
@@ -67,13 +69,28 @@ def main(argv: list[str] | None = None) -> int:
         values = np.array([r[RANKING_METRIC.record_key] for r in run["episodes"]], float)
         drifts = []
         for resamples in (2000, BOOTSTRAP_RESAMPLES):
-            estimates = [estimate(RANKING_METRIC, values, fault_class,
-                                  stratified_resamples(fault_class, resamples, seed))
-                         for seed in range(5)]
-            drifts.append(max(max(e.low for e in estimates) - min(e.low for e in estimates),
-                              max(e.high for e in estimates) - min(e.high for e in estimates)))
-        cells = [env_id, name, str(run["n_episodes"]), f"{estimates[0].value:.3f}",
-                 f"{estimates[0].standard_error:.4f}"]
+            estimates = [
+                estimate(
+                    RANKING_METRIC,
+                    values,
+                    fault_class,
+                    stratified_resamples(fault_class, resamples, seed),
+                )
+                for seed in range(5)
+            ]
+            drifts.append(
+                max(
+                    max(e.low for e in estimates) - min(e.low for e in estimates),
+                    max(e.high for e in estimates) - min(e.high for e in estimates),
+                )
+            )
+        cells = [
+            env_id,
+            name,
+            str(run["n_episodes"]),
+            f"{estimates[0].value:.3f}",
+            f"{estimates[0].standard_error:.4f}",
+        ]
         cells += [f"{stratified_se(values, fault_class, n):.4f}" for n in SIZES]
         cells += [f"{drift:.4f}" for drift in drifts]
         print("| " + " | ".join(cells) + " |")

@@ -61,9 +61,13 @@ class NominalModelDetector:
         self.same = np.zeros((batch, 2), dtype=np.int64)
         self.previous = np.zeros((batch, 8))
 
-    def predict(self, observation: np.ndarray, state: Any = None,
-                episode_start: np.ndarray | None = None,
-                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
         y = np.asarray(observation, dtype=np.float64)
         batch = y.shape[0]
         if (episode_start is not None and np.any(episode_start)) or batch != self._batch:
@@ -73,8 +77,10 @@ class NominalModelDetector:
             self.expected = y[:, :2].copy()
         else:
             self.expected = self.plant.integrate(
-                np.clip(self.expected, 0.0, 1.0), np.ascontiguousarray(self.previous[:, 2:]),
-                np.tile(self.nominal, (batch, 1)))
+                np.clip(self.expected, 0.0, 1.0),
+                np.ascontiguousarray(self.previous[:, 2:]),
+                np.tile(self.nominal, (batch, 1)),
+            )
             # Observe while the benchmark zone has not started, and while tank 1 is cut off
             # (P1, V1, V3, V4 all closed: the paper mode's start-up), where its level cannot
             # change and an initial error would otherwise persist.
@@ -117,19 +123,25 @@ class NominalModelDetector:
         for sensor in (0, 1):
             other = 1 - sensor
             bias = r[:, sensor].mean()
-            scores[f"level{sensor + 1}_bias"] = float(((r[:, sensor] - bias) ** 2).sum()
-                                                      + (r[:, other] ** 2).sum())
+            scores[f"level{sensor + 1}_bias"] = float(
+                ((r[:, sensor] - bias) ** 2).sum() + (r[:, other] ** 2).sum()
+            )
             slope = (t * r[:, sensor]).sum() / max((t * t).sum(), 1e-12)
-            scores[f"level{sensor + 1}_drift"] = float(((r[:, sensor] - slope * t) ** 2).sum()
-                                                       + (r[:, other] ** 2).sum())
-        hypotheses = [(f"{a}_stuck_at_{v}", ACTUATORS.index(a), float(v), 0.0)
-                      for a in ("P1", "V1", "V3", "V4") for v in (0, 1)]
+            scores[f"level{sensor + 1}_drift"] = float(
+                ((r[:, sensor] - slope * t) ** 2).sum() + (r[:, other] ** 2).sum()
+            )
+        hypotheses = [
+            (f"{a}_stuck_at_{v}", ACTUATORS.index(a), float(v), 0.0)
+            for a in ("P1", "V1", "V3", "V4")
+            for v in (0, 1)
+        ]
         hypotheses.append(("tank1_leak", -1, 0.0, LEAK_FRACTION))
         n = len(hypotheses)
         level = np.repeat(hat[:1], n, axis=0)
         physical = np.tile(self.nominal, (n, 1))
         physical[-1, self.plant.parameter_names.index("leak_section_tank1_m2")] = (
-            LEAK_FRACTION * self.plant.parameters.pipe_section_m2)
+            LEAK_FRACTION * self.plant.parameters.pipe_section_m2
+        )
         sse = np.zeros(n)
         for j in range(len(steps)):
             sse += ((y[j] - level) ** 2).sum(axis=1)
@@ -144,8 +156,9 @@ class NominalModelDetector:
         return self.ids[min(scores, key=scores.get)]
 
 
-def factory(*, env_id: str, observation_space: spaces.Box,
-            action_space: spaces.Discrete) -> NominalModelDetector:
+def factory(
+    *, env_id: str, observation_space: spaces.Box, action_space: spaces.Discrete
+) -> NominalModelDetector:
     """The detector for a two-tank env (any variation: it always assumes the nominal plant)."""
     if not env_id.startswith("TwoTanks-Fault"):
         raise ValueError(f"the nominal-model detector models the two tanks only, not {env_id!r}")

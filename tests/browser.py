@@ -23,9 +23,15 @@ from pathlib import Path
 from typing import Any
 
 #: Chromium flags: headless, no sandbox (root in a container), nothing fetched or synced.
-CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu",
-                  "--disable-background-networking", "--disable-component-update",
-                  "--no-first-run", "--disable-sync")
+CHROMIUM_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--no-first-run",
+    "--disable-sync",
+)
 CANDIDATES = ("/usr/bin/chromium", "/usr/bin/chromium-browser")
 
 
@@ -44,8 +50,10 @@ def missing() -> str | None:
     except ImportError:
         return "Playwright for Python is not installed (the [dev] extra: playwright)"
     if chromium_path() is None:
-        return ("no system Chromium (Debian: apt-get install chromium; .ci/run installs it); "
-                "set FDI_CHROMIUM to another binary")
+        return (
+            "no system Chromium (Debian: apt-get install chromium; .ci/run installs it); "
+            "set FDI_CHROMIUM to another binary"
+        )
     return None
 
 
@@ -71,8 +79,12 @@ def chromium(width: int, height: int = 900) -> Iterator[Any]:
     try:
         with sync_playwright() as playwright:
             context = playwright.chromium.launch_persistent_context(
-                profile, executable_path=chromium_path(), headless=True,
-                args=list(CHROMIUM_FLAGS), viewport={"width": width, "height": height})
+                profile,
+                executable_path=chromium_path(),
+                headless=True,
+                args=list(CHROMIUM_FLAGS),
+                viewport={"width": width, "height": height},
+            )
             try:
                 yield context
             finally:
@@ -81,8 +93,7 @@ def chromium(width: int, height: int = 900) -> Iterator[Any]:
         shutil.rmtree(profile, ignore_errors=True)
 
 
-def screenshot(page_file: Path, out: Path, width: int = 1400, height: int | None = None
-               ) -> None:
+def screenshot(page_file: Path, out: Path, width: int = 1400, height: int | None = None) -> None:
     """A screenshot of ``page_file`` at ``width`` px: the full page, or its top ``height``."""
     with chromium(width, height or 900) as context:
         page = context.new_page()
@@ -95,8 +106,12 @@ def main() -> None:
     parser.add_argument("page", type=Path)
     parser.add_argument("out", type=Path)
     parser.add_argument("--width", type=int, default=1400)
-    parser.add_argument("--height", type=int, default=None,
-                        help="clip to the top HEIGHT px (default: the full page)")
+    parser.add_argument(
+        "--height",
+        type=int,
+        default=None,
+        help="clip to the top HEIGHT px (default: the full page)",
+    )
     args = parser.parse_args()
     problem = missing()
     if problem:

@@ -15,11 +15,12 @@ def ray_instance():
     (``CI`` set, as ``.ci/run`` does) a missing Ray fails the Ray tests instead of skipping
     them: CI installs the extra, so they must run there."""
     if os.environ.get("CI") and importlib.util.find_spec("ray") is None:
-        pytest.fail('CI: Ray is not installed (the distributed extra: pip install -e '
-                    '".[distributed]" -c constraints.txt), so the Ray tests cannot run')
+        pytest.fail(
+            "CI: Ray is not installed (the distributed extra: pip install -e "
+            '".[distributed]" -c constraints.txt), so the Ray tests cannot run'
+        )
     ray = pytest.importorskip("ray")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
-             configure_logging=False)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
     try:
         yield ray
     finally:

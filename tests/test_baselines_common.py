@@ -71,8 +71,9 @@ def test_lm_mask_freezes_parameters_and_per_sample_jacobian_matches(tiny_problem
     assert torch.allclose(jacobian_fn(start), jacrev(residual_fn)(start), atol=1e-12)
     mask = torch.ones(9, dtype=torch.bool)
     mask[[0, 8]] = False
-    result = levenberg_marquardt(residual_fn, start, max_iter=20, mask=mask,
-                                 jacobian_fn=jacobian_fn)
+    result = levenberg_marquardt(
+        residual_fn, start, max_iter=20, mask=mask, jacobian_fn=jacobian_fn
+    )
     assert result.params[0] == start[0] and result.params[8] == start[8]
     assert result.cost < result.cost_history[0]
 
@@ -96,8 +97,9 @@ def test_lm_rejects_bad_arguments():
     with pytest.raises(ValueError, match="1-D floating-point"):
         levenberg_marquardt(lambda p: p, torch.zeros(2, 2, dtype=torch.float64))
     with pytest.raises(ValueError, match="mask must be a bool"):
-        levenberg_marquardt(lambda p: p, torch.zeros(3, dtype=torch.float64),
-                            mask=torch.ones(2, dtype=torch.bool))
+        levenberg_marquardt(
+            lambda p: p, torch.zeros(3, dtype=torch.float64), mask=torch.ones(2, dtype=torch.bool)
+        )
 
 
 def linear_problem(seed: int, n: int = 400):
@@ -123,8 +125,9 @@ def test_obs_removes_the_truly_zero_weight_and_then_stops():
     def validation(p):
         return float((xv @ p - yv).pow(2).mean().sqrt())
 
-    params, mask, steps = obs_prune(residual, fit.params, validation, retrain_iter=3,
-                                    tolerance=0.05, progress=False)
+    params, mask, steps = obs_prune(
+        residual, fit.params, validation, retrain_iter=3, tolerance=0.05, progress=False
+    )
     assert mask.tolist() == [True, True, False, True]
     assert params[2] == 0.0
     assert steps[0].removed == 2 and steps[0].within_tolerance
@@ -140,8 +143,15 @@ def test_obs_candidates_and_max_removals():
 
     fit = levenberg_marquardt(residual, torch.zeros(4, dtype=torch.float64), max_iter=20)
     candidates = torch.tensor([True, True, False, True])
-    _, mask, steps = obs_prune(residual, fit.params, lambda p: 1.0, candidates=candidates,
-                               retrain_iter=0, max_removals=2, progress=False)
+    _, mask, steps = obs_prune(
+        residual,
+        fit.params,
+        lambda p: 1.0,
+        candidates=candidates,
+        retrain_iter=0,
+        max_removals=2,
+        progress=False,
+    )
     assert len(steps) == 2
     assert bool(mask[2])  # the zero weight was not a candidate
     assert all(s.removed != 2 for s in steps)
@@ -184,7 +194,13 @@ def test_lagged_regressors_by_hand():
     assert x[0].tolist() == [10, 0, 1, -1, 0, 0]
     assert x[-1].tolist() == [40, 30, 4, -4, 3, -3]
     assert regressor_names(["y"], ["a", "b"], 2, 2, 1) == [
-        "y(k-1)", "y(k-2)", "a(k-1)", "b(k-1)", "a(k-2)", "b(k-2)"]
+        "y(k-1)",
+        "y(k-2)",
+        "a(k-1)",
+        "b(k-1)",
+        "a(k-2)",
+        "b(k-2)",
+    ]
     x0, s0 = lagged_regressors(y, u, n_a=1, n_b=1, n_k=0)  # direct feed-through
     assert s0[0] == 1 and x0[0].tolist() == [0, 1, -1]
     with pytest.raises(ValueError, match="n_a must be an int"):

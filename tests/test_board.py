@@ -61,22 +61,39 @@ def decisions(plan, quality: float, false_alarm_steps: int = 0, seed: int = 0) -
     good = rng.random(len(fc)) < quality
     actions = np.where((fc[:, None] > 0) & good[:, None] & (k >= onset[:, None]), fc[:, None], 0)
     if false_alarm_steps:
-        actions[fc == 0, 200:200 + false_alarm_steps] = 1
+        actions[fc == 0, 200 : 200 + false_alarm_steps] = 1
     return actions
 
 
-def fake_run(name: str, plan, env, actions: np.ndarray, *, tier: str = "namespaces",
-             version: int = SCORING_VERSION, finished_at: str = "2026-01-01T00:00:00+00:00"
-             ) -> dict:
+def fake_run(
+    name: str,
+    plan,
+    env,
+    actions: np.ndarray,
+    *,
+    tier: str = "namespaces",
+    version: int = SCORING_VERSION,
+    finished_at: str = "2026-01-01T00:00:00+00:00",
+) -> dict:
     fc, onset = _truth(plan)
-    values = episode_values(Decisions(actions, fc, onset, env.benchmark_zone,
-                                      type(env).detection_window_steps))
+    values = episode_values(
+        Decisions(actions, fc, onset, env.benchmark_zone, type(env).detection_window_steps)
+    )
     return {
-        "name": name, "detector": f"{name}.py:factory", "env_id": ENV, "split": plan.split,
-        "status": "ok", "message": "", "official": True, "public": plan.public,
-        "seed_commitment": plan.commitment, "isolation_tier": tier,
-        "n_episodes": len(plan.episodes), "submission_sha256": "ab" * 32,
-        "finished_at": finished_at, "scoring": {"version": version},
+        "name": name,
+        "detector": f"{name}.py:factory",
+        "env_id": ENV,
+        "split": plan.split,
+        "status": "ok",
+        "message": "",
+        "official": True,
+        "public": plan.public,
+        "seed_commitment": plan.commitment,
+        "isolation_tier": tier,
+        "n_episodes": len(plan.episodes),
+        "submission_sha256": "ab" * 32,
+        "finished_at": finished_at,
+        "scoring": {"version": version},
         "episodes": episode_records(plan, actions, values, env.catalogue.class_names),
         "aggregate": summarise_values(values, fc),
     }
@@ -91,9 +108,11 @@ def test_only_secret_test_runs_are_ranked() -> None:
     dev, _ = _plan("dev")
     public, _ = _plan("test", public=True)
     oracle = "dev-plan-oracle"
-    runs = [fake_run("honest", test, env, decisions(test, 0.3)),
-            fake_run(oracle, dev, env, decisions(dev, 1.0)),  # recomputed the public plan
-            fake_run(oracle, public, env, decisions(public, 1.0))]
+    runs = [
+        fake_run("honest", test, env, decisions(test, 0.3)),
+        fake_run(oracle, dev, env, decisions(dev, 1.0)),  # recomputed the public plan
+        fake_run(oracle, public, env, decisions(public, 1.0)),
+    ]
     tables, _ = build_tables(runs)
     ranked = [t for t in tables if t.ranked]
     assert [r.name for t in ranked for r in t.rows] == ["honest"]
@@ -107,10 +126,12 @@ def test_only_secret_test_runs_are_ranked() -> None:
 
 def test_intervals_tied_ranks_and_adjacent_paired_differences() -> None:
     plan, env = _plan("test")
-    runs = [fake_run("strong", plan, env, decisions(plan, 0.9, seed=1)),
-            fake_run("twin-a", plan, env, decisions(plan, 0.4, seed=2)),
-            fake_run("twin-b", plan, env, decisions(plan, 0.4, seed=2)),  # the same decisions
-            fake_run("weak", plan, env, np.zeros((N, STEPS), np.int64))]
+    runs = [
+        fake_run("strong", plan, env, decisions(plan, 0.9, seed=1)),
+        fake_run("twin-a", plan, env, decisions(plan, 0.4, seed=2)),
+        fake_run("twin-b", plan, env, decisions(plan, 0.4, seed=2)),  # the same decisions
+        fake_run("weak", plan, env, np.zeros((N, STEPS), np.int64)),
+    ]
     (table,), _ = build_tables(runs)
     by_name = {r.name: r for r in table.rows}
     assert table.rows[0].name == "strong"
@@ -124,8 +145,9 @@ def test_intervals_tied_ranks_and_adjacent_paired_differences() -> None:
     assert table.rows[-1].to_next is None
     markdown = render_markdown(runs)
     number = r"0\.\d{3}"
-    assert re.search(rf"\| 1 \| strong \| {number} \[{number}, {number}\] \| \+{number} \[",
-                     markdown)
+    assert re.search(
+        rf"\| 1 \| strong \| {number} \[{number}, {number}\] \| \+{number} \[", markdown
+    )
     assert "| 2-3 | twin-a |" in markdown and "| 2-3 | twin-b |" in markdown
     # Reproducible: the bootstrap is seeded by the split.
     assert render_markdown(runs) == markdown and render_html(runs) == render_html(runs)
@@ -147,8 +169,10 @@ def test_false_alarms_in_fault_free_episodes_show_and_cost() -> None:
 
 def test_the_ceiling_row_is_shown_per_env_and_class_and_never_ranked() -> None:
     plan, env = _plan("test")
-    runs = [fake_run("detector", plan, env, decisions(plan, 0.5)),
-            fake_run("oracle", plan, env, decisions(plan, 0.95), tier=PRIVILEGED_TIER)]
+    runs = [
+        fake_run("detector", plan, env, decisions(plan, 0.5)),
+        fake_run("oracle", plan, env, decisions(plan, 0.95), tier=PRIVILEGED_TIER),
+    ]
     (table,), _ = build_tables(runs)
     assert [r.name for r in table.rows] == ["detector"]
     assert table.ceiling is not None and table.ceiling.name == "oracle"
@@ -156,8 +180,10 @@ def test_the_ceiling_row_is_shown_per_env_and_class_and_never_ranked() -> None:
     section = _ranked_section(markdown)
     assert "| ceiling | oracle (privileged) |" in section
     assert "| oracle (ceiling) |" in section  # the per-class table
-    gap = (table.ceiling.estimates["isolation_score"].value
-           - table.rows[0].estimates["isolation_score"].value)
+    gap = (
+        table.ceiling.estimates["isolation_score"].value
+        - table.rows[0].estimates["isolation_score"].value
+    )
     assert f"| {gap:.3f} |" in section
     page = render_html(runs)
     # Scores, per-class and (the two tanks have look-alike pairs) pair-sum tables.
@@ -170,28 +196,35 @@ def test_a_row_that_beats_the_ceiling_is_named_under_the_table() -> None:
     # The ceiling is a privileged detector's result, an estimate from below: where a ranked
     # row beats it, overall or on a class, the board says so (and says nothing otherwise).
     plan, env = _plan("test")
-    runs = [fake_run("strong", plan, env, decisions(plan, 0.95)),
-            fake_run("oracle", plan, env, decisions(plan, 0.5), tier=PRIVILEGED_TIER)]
+    runs = [
+        fake_run("strong", plan, env, decisions(plan, 0.95)),
+        fake_run("oracle", plan, env, decisions(plan, 0.5), tier=PRIVILEGED_TIER),
+    ]
     (table,), _ = build_tables(runs)
     (note,) = [n for n in table.notes if "estimate from below" in n]
     assert "the ceiling (oracle, privileged)" in note and "strong overall (" in note
     beaten = [c for c, name in table.class_names.items() if f"strong on {c} {name} (" in note]
-    per_class = {c: v["isolation_score"]
-                 for c, v in table.ceiling.run["aggregate"]["per_class"].items()}
+    per_class = {
+        c: v["isolation_score"] for c, v in table.ceiling.run["aggregate"]["per_class"].items()
+    }
     mine = {c: v["isolation_score"] for c, v in table.rows[0].run["aggregate"]["per_class"].items()}
     assert beaten and all(mine[str(c)] > per_class[str(c)] for c in beaten)
     assert markdown_text(note, len(note)) in render_markdown(runs)  # plain text, as in HTML
-    runs[0], runs[1] = (fake_run("weak", plan, env, decisions(plan, 0.5, seed=1)),
-                        fake_run("oracle", plan, env, decisions(plan, 1.0), tier=PRIVILEGED_TIER))
+    runs[0], runs[1] = (
+        fake_run("weak", plan, env, decisions(plan, 0.5, seed=1)),
+        fake_run("oracle", plan, env, decisions(plan, 1.0), tier=PRIVILEGED_TIER),
+    )
     (table,), _ = build_tables(runs)
     assert not [n for n in table.notes if "estimate from below" in n]
 
 
 def test_older_scoring_versions_and_unofficial_runs_are_not_shown() -> None:
     plan, env = _plan("test")
-    runs = [fake_run("current", plan, env, decisions(plan, 0.5)),
-            fake_run("old", plan, env, decisions(plan, 0.9), version=SCORING_VERSION - 1),
-            dict(fake_run("short", plan, env, decisions(plan, 0.9)), official=False)]
+    runs = [
+        fake_run("current", plan, env, decisions(plan, 0.5)),
+        fake_run("old", plan, env, decisions(plan, 0.9), version=SCORING_VERSION - 1),
+        dict(fake_run("short", plan, env, decisions(plan, 0.9)), official=False),
+    ]
     markdown = render_markdown(runs)
     assert "| current |" in markdown and "| old |" not in markdown
     assert "| short |" not in markdown
@@ -201,9 +234,14 @@ def test_older_scoring_versions_and_unofficial_runs_are_not_shown() -> None:
 def test_submission_text_is_escaped() -> None:
     plan, env = _plan("test")
     hostile = "evil|<script>x</script>"
-    runs = [fake_run(hostile, plan, env, decisions(plan, 0.5)),
-            dict(fake_run("broken", plan, env, decisions(plan, 0.1)), status="failed",
-                 message="boom | <b>bold</b>\n| forged | row |")]
+    runs = [
+        fake_run(hostile, plan, env, decisions(plan, 0.5)),
+        dict(
+            fake_run("broken", plan, env, decisions(plan, 0.1)),
+            status="failed",
+            message="boom | <b>bold</b>\n| forged | row |",
+        ),
+    ]
     markdown = render_markdown(runs)
     assert "<script>" not in markdown and "evil\\|&lt;script&gt;" in markdown
     assert "| forged | row |" not in markdown
@@ -214,8 +252,12 @@ def test_submission_text_is_escaped() -> None:
 def test_html_is_self_contained_and_structured() -> None:
     plan, env = _plan("test")
     dev, _ = _plan("dev")
-    page = render_html([fake_run("a", plan, env, decisions(plan, 0.5)),
-                        fake_run("a", dev, env, decisions(dev, 0.5))])
+    page = render_html(
+        [
+            fake_run("a", plan, env, decisions(plan, 0.5)),
+            fake_run("a", dev, env, decisions(dev, 0.5)),
+        ]
+    )
     assert not re.search(r"(src|href)=['\"]?(https?:)?//", page)
     assert "<thead>" in page and "id='scores-twotanks-fault-v1-ranked'" in page
     assert "id='scores-twotanks-fault-v1-unranked-dev'" in page
@@ -228,8 +270,10 @@ def test_the_html_board_publishes_no_scenario_of_a_secret_split() -> None:
     that score every submission would let a detector isolate by looking an onset up."""
     test, env = _plan("test")
     dev, _ = _plan("dev")
-    runs = [fake_run("a", test, env, decisions(test, 0.5)),
-            fake_run("a", dev, env, decisions(dev, 0.5))]
+    runs = [
+        fake_run("a", test, env, decisions(test, 0.5)),
+        fake_run("a", dev, env, decisions(dev, 0.5)),
+    ]
     page = render_html(runs)
     assert "withheld (secret split)" in page
     for record in runs[0]["episodes"]:
@@ -241,10 +285,12 @@ def test_the_html_board_publishes_no_scenario_of_a_secret_split() -> None:
 def test_readme_summary_has_the_ranked_numbers_of_the_board() -> None:
     test, env = _plan("test")
     dev, _ = _plan("dev")
-    runs = [fake_run("strong", test, env, decisions(test, 0.9, seed=1)),
-            fake_run("evil|name", test, env, decisions(test, 0.4, seed=2)),
-            fake_run("dev-only", dev, env, decisions(dev, 1.0)),
-            fake_run("oracle", test, env, decisions(test, 0.95), tier=PRIVILEGED_TIER)]
+    runs = [
+        fake_run("strong", test, env, decisions(test, 0.9, seed=1)),
+        fake_run("evil|name", test, env, decisions(test, 0.4, seed=2)),
+        fake_run("dev-only", dev, env, decisions(dev, 1.0)),
+        fake_run("oracle", test, env, decisions(test, 0.95), tier=PRIVILEGED_TIER),
+    ]
     built = build_tables(runs)
     summary = render_summary(runs, built)
     section = _ranked_section(render_markdown(runs, built))
@@ -276,14 +322,16 @@ def test_rows_without_evidence_of_detection_rank_with_the_never_alarm_floor() ->
     lucky = np.zeros((N, STEPS), np.int64)
     for c in (1, 2):  # the right class in one episode of each of two classes
         row = int(np.flatnonzero(fc == c)[0])
-        lucky[row, onset[row]:] = c
+        lucky[row, onset[row] :] = c
     unlucky = np.zeros((N, STEPS), np.int64)
     unlucky[np.flatnonzero(fc == 0)[:2], 300:400] = 1  # one false alarm in two episodes
-    runs = [fake_run("strong", plan, env, decisions(plan, 0.9, seed=1)),
-            fake_run("lucky", plan, env, lucky),
-            fake_run("never", plan, env, np.zeros((N, STEPS), np.int64)),
-            fake_run("unlucky", plan, env, unlucky),
-            fake_run("alarms", plan, env, np.where(k >= 100, 1, 0).repeat(N, axis=0))]
+    runs = [
+        fake_run("strong", plan, env, decisions(plan, 0.9, seed=1)),
+        fake_run("lucky", plan, env, lucky),
+        fake_run("never", plan, env, np.zeros((N, STEPS), np.int64)),
+        fake_run("unlucky", plan, env, unlucky),
+        fake_run("alarms", plan, env, np.where(k >= 100, 1, 0).repeat(N, axis=0)),
+    ]
     (table,), _ = build_tables(runs)
     by_name = {r.name: r for r in table.rows}
     assert [r.name for r in table.rows if r.no_evidence] == ["lucky", "never", "unlucky"]
@@ -302,10 +350,22 @@ def test_rows_without_evidence_of_detection_rank_with_the_never_alarm_floor() ->
 # -- issue 21: GitHub's autolinks ------------------------------------------------------------------
 #: Text GitHub would link: bare URLs (any scheme with //, any case), www. domains, e-mail
 #: addresses (also mailto:/xmpp:), in Markdown's own delimiters too.
-LINKY = ["see https://evil.example/x?a=1 now", "HTTP://EVIL.EXAMPLE", "ftp://x.y/z",
-         "www.evil.example", "(WWW.Evil.example)", "*www.evil.example*", "~www.a.b~",
-         "x.www.evil.example", "a.b+c@evil.example", "mailto:x@y.example",
-         "xmpp:foo@bar.example/txt", "_https://evil.example_", "a\\://b", "&#58;//&#64;"]
+LINKY = [
+    "see https://evil.example/x?a=1 now",
+    "HTTP://EVIL.EXAMPLE",
+    "ftp://x.y/z",
+    "www.evil.example",
+    "(WWW.Evil.example)",
+    "*www.evil.example*",
+    "~www.a.b~",
+    "x.www.evil.example",
+    "a.b+c@evil.example",
+    "mailto:x@y.example",
+    "xmpp:foo@bar.example/txt",
+    "_https://evil.example_",
+    "a\\://b",
+    "&#58;//&#64;",
+]
 
 
 def _as_github_reads_it(markdown: str) -> list[str]:
@@ -340,10 +400,15 @@ def test_submitter_text_on_the_board_links_nowhere() -> None:
     # Names (www. is a valid row name), a failed run's message, the note naming a row that
     # beats the ceiling, and the README summary.
     plan, env = _plan("test")
-    runs = [fake_run("www.evil.example", plan, env, decisions(plan, 0.95)),
-            fake_run("oracle", plan, env, decisions(plan, 0.5), tier=PRIVILEGED_TIER),
-            dict(fake_run("broken", plan, env, decisions(plan, 0.1)), status="failed",
-                 message="see https://evil.example, www.evil.example or me@evil.example")]
+    runs = [
+        fake_run("www.evil.example", plan, env, decisions(plan, 0.95)),
+        fake_run("oracle", plan, env, decisions(plan, 0.5), tier=PRIVILEGED_TIER),
+        dict(
+            fake_run("broken", plan, env, decisions(plan, 0.1)),
+            status="failed",
+            message="see https://evil.example, www.evil.example or me@evil.example",
+        ),
+    ]
     built = build_tables(runs)
     markdown = render_markdown(runs, built)
     assert "www<wbr>.evil.example overall (" in markdown  # the note names the row
@@ -394,19 +459,24 @@ def test_look_alike_pairs_are_shown_with_their_sums() -> None:
     ceiling = truth.copy()
     half = np.flatnonzero(fc == a)[::2]
     ceiling[half] = 0
-    runs = [fake_run("trader", plan, env, trader),
-            fake_run("oracle", plan, env, ceiling, tier=PRIVILEGED_TIER)]
+    runs = [
+        fake_run("trader", plan, env, trader),
+        fake_run("oracle", plan, env, ceiling, tier=PRIVILEGED_TIER),
+    ]
     (table,), _ = build_tables(runs)
     assert (a, b) in table.pairs
     note = " ".join(table.notes)
     assert f"trader on {a} " in note and "look-alike pair with" in note
     markdown = render_markdown(runs)
     assert "Look-alike pairs" in markdown
-    trader_row = next(line for line in markdown.splitlines()
-                      if line.startswith("| trader |") and "+" not in line.split("|")[1]
-                      and line.count("|") == len(table.pairs) + 2)
-    term = {c: v["isolation_score"] for c, v in table.rows[0].run["aggregate"]["per_class"]
-            .items()}
+    trader_row = next(
+        line
+        for line in markdown.splitlines()
+        if line.startswith("| trader |")
+        and "+" not in line.split("|")[1]
+        and line.count("|") == len(table.pairs) + 2
+    )
+    term = {c: v["isolation_score"] for c, v in table.rows[0].run["aggregate"]["per_class"].items()}
     assert f"{term[str(a)] + term[str(b)]:.3f}" in trader_row
 
 
@@ -420,8 +490,9 @@ def test_a_paper_setting_is_never_ranked_and_is_shown_beside_the_ranked_env() ->
     paper_plan = plan_split(paper_env_id, paper_env.catalogue, "test", n_episodes=N)
     assert not paper_plan.public
     ranked_run = fake_run("paper-net", test, env, decisions(test, 0.5, seed=4))
-    paper_run = fake_run("paper-net", paper_plan, paper_env,
-                         decisions(paper_plan, 0.8, seed=5)) | {"env_id": paper_env_id}
+    paper_run = fake_run("paper-net", paper_plan, paper_env, decisions(paper_plan, 0.8, seed=5)) | {
+        "env_id": paper_env_id
+    }
     built = build_tables([ranked_run, paper_run])
     tables, _ = built
     by_env = {t.env_id: t for t in tables}

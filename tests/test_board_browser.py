@@ -16,8 +16,12 @@ PHONE, DESKTOP = 390, 1400
 ANCHOR = "twotanks-fault-v1-ranked"
 #: Detector -> (share of faulty episodes detected right from the onset, false-alarm steps in
 #: every fault-free episode). Names include markup, which must show as text.
-DETECTORS = {"strong": (0.9, 0), "middle": (0.5, 20), "weak": (0.2, 0),
-             "<b>bold</b>-name": (0.35, 400)}
+DETECTORS = {
+    "strong": (0.9, 0),
+    "middle": (0.5, 20),
+    "weak": (0.2, 0),
+    "<b>bold</b>-name": (0.35, 400),
+}
 
 
 @pytest.fixture(scope="module")
@@ -31,8 +35,9 @@ def board_file(tmp_path_factory):
         runs = []
         for seed, (name, (quality, false_alarms)) in enumerate(DETECTORS.items()):
             for plan in (test, dev):
-                runs.append(fake_run(name, plan, env,
-                                     decisions(plan, quality, false_alarms, seed=seed)))
+                runs.append(
+                    fake_run(name, plan, env, decisions(plan, quality, false_alarms, seed=seed))
+                )
         for run_id, run in enumerate(runs, 1):
             run["id"] = run_id
         path = tmp_path_factory.mktemp("board") / "board.html"
@@ -87,8 +92,7 @@ def test_sorting_reorders_the_rows(page_at):
     assert _names(page) == sorted(ranked, key=str.lower, reverse=True)
     header.nth(2).click()  # the isolation score, ascending: the ranking reversed
     assert _names(page) == ranked[::-1]
-    assert page.locator(f"#scores-{ANCHOR} thead th").nth(2).get_attribute("data-order") \
-        == "asc"
+    assert page.locator(f"#scores-{ANCHOR} thead th").nth(2).get_attribute("data-order") == "asc"
     assert page.errors == []
 
 
@@ -144,14 +148,17 @@ def test_it_lays_out_without_horizontal_overflow(page_at, width, tmp_path):
 def test_the_plots_mark_every_row(page_at):
     page = page_at(DESKTOP)
     interval_plot = page.locator(f"#{ANCHOR} figure svg").nth(0)
-    assert interval_plot.locator("circle").count() + interval_plot.locator("path").count() \
-        == len(DETECTORS)
+    assert interval_plot.locator("circle").count() + interval_plot.locator("path").count() == len(
+        DETECTORS
+    )
     tradeoff = page.locator(f"#{ANCHOR} figure svg").nth(1)
     labels = tradeoff.locator("text").all_text_contents()
     assert all(name in labels for name in DETECTORS), labels
     # Error bars: one horizontal and one vertical line per point at most, some present.
     assert tradeoff.locator("line").count() > 2
     heat = page.locator(f"#per-class-{ANCHOR} td.heat")
-    colours = {heat.nth(i).evaluate("e => getComputedStyle(e).backgroundColor")
-               for i in range(heat.count())}
+    colours = {
+        heat.nth(i).evaluate("e => getComputedStyle(e).backgroundColor")
+        for i in range(heat.count())
+    }
     assert len(colours) > 3  # a heatmap, not a plain table

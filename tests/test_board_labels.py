@@ -17,28 +17,37 @@ from leaderboard.board.svg import label_width, place_labels
 
 #: Rows crowding one corner (the same quality and no false alarms: one point for four rows),
 #: two more near it, and one long name at the far right of the x axis.
-ROWS = {"alpha": (0.9, 0), "bravo": (0.9, 0), "charlie": (0.9, 0), "delta": (0.9, 0),
-        "echo": (0.8, 2), "foxtrot": (0.85, 1),
-        "a-rather-long-detector-name-at-the-right-edge": (0.5, 1500)}
+ROWS = {
+    "alpha": (0.9, 0),
+    "bravo": (0.9, 0),
+    "charlie": (0.9, 0),
+    "delta": (0.9, 0),
+    "echo": (0.8, 2),
+    "foxtrot": (0.85, 1),
+    "a-rather-long-detector-name-at-the-right-edge": (0.5, 1500),
+}
 BOX = (64, 14, 696, 294)  # the scatter's plot area (left, top, right, bottom)
 
 
 def _boxes(labels, widths):
-    return [((x - w if anchor == "end" else x), y - 12.5, (x if anchor == "end" else x + w),
-             y + 3.5)
-            for (x, y, anchor), w in zip(labels, widths, strict=True)]
+    return [
+        ((x - w if anchor == "end" else x), y - 12.5, (x if anchor == "end" else x + w), y + 3.5)
+        for (x, y, anchor), w in zip(labels, widths, strict=True)
+    ]
 
 
 def test_labels_stay_in_the_plot_and_apart() -> None:
     names = list(ROWS)
     widths = [label_width(n) for n in names]
-    points = [(100.0, 280.0, w) for w in widths[:4]] + [(104.0, 276.0, widths[4]),
-                                                       (102.0, 283.0, widths[5]),
-                                                       (690.0, 200.0, widths[6])]
+    points = [(100.0, 280.0, w) for w in widths[:4]] + [
+        (104.0, 276.0, widths[4]),
+        (102.0, 283.0, widths[5]),
+        (690.0, 200.0, widths[6]),
+    ]
     boxes = _boxes(place_labels(points, BOX), widths)
     for i, a in enumerate(boxes):
         assert BOX[1] <= a[1] and a[3] <= BOX[3] + 3 and a[0] >= 0 and a[2] <= 720 - 2, a
-        for b in boxes[i + 1:]:
+        for b in boxes[i + 1 :]:
             assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (a, b)
     assert place_labels(points, BOX)[6][2] == "end"  # at the right edge: left of its point
 
@@ -55,7 +64,7 @@ def board_file(tmp_path_factory):
             actions = decisions(test, quality, 0, seed=seed)
             fault_free = np.array([e.scenario.fault_class == 0 for e in test.episodes])
             # false_alarms alarms raised (off-to-on) in each fault-free episode: the x axis.
-            actions[fault_free, 200:200 + 2 * false_alarms:2] = 1
+            actions[fault_free, 200 : 200 + 2 * false_alarms : 2] = 1
             runs.append(fake_run(name, test, env, actions))
         for run_id, run in enumerate(runs, 1):
             run["id"] = run_id
@@ -84,6 +93,6 @@ def test_in_chromium_no_label_overlaps_another_or_leaves_the_plot(board_file) ->
         assert len(boxes) == len(ROWS)
         for i, (name, x0, y0, x1, y1) in enumerate(boxes):
             assert x0 >= 0 and x1 <= figure["width"], (name, x0, x1, figure["width"])
-            for other, u0, v0, u1, v1 in boxes[i + 1:]:
+            for other, u0, v0, u1, v1 in boxes[i + 1 :]:
                 overlap = min(x1, u1) - max(x0, u0) > 0.5 and min(y1, v1) - max(y0, v0) > 0.5
                 assert not overlap, (name, other)

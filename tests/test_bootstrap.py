@@ -34,7 +34,8 @@ def bootstrap(monkeypatch):
 
 
 def test_the_test_job_reruns_the_committed_results_checks_under_sandybridge(
-        bootstrap, monkeypatch, capsys):
+    bootstrap, monkeypatch, capsys
+):
     monkeypatch.delenv("OPENBLAS_CORETYPE", raising=False)
     monkeypatch.setattr(bootstrap, "cpu_has_avx", lambda: True)
     monkeypatch.setattr(bootstrap.platform, "machine", lambda: "x86_64")
@@ -45,8 +46,10 @@ def test_the_test_job_reruns_the_committed_results_checks_under_sandybridge(
         (["-m", "pytest", "-q"], None),
         (["-m", "pytest", "-q", "-m", "committed_results"], "Sandybridge"),
     ]
-    assert ("OPENBLAS_CORETYPE=Sandybridge python -m pytest -q -m committed_results"
-            in capsys.readouterr().out)
+    assert (
+        "OPENBLAS_CORETYPE=Sandybridge python -m pytest -q -m committed_results"
+        in capsys.readouterr().out
+    )
 
 
 def test_a_set_coretype_is_never_overridden(bootstrap, monkeypatch, capsys):
@@ -56,8 +59,7 @@ def test_a_set_coretype_is_never_overridden(bootstrap, monkeypatch, capsys):
     assert "OPENBLAS_CORETYPE=Haswell is set here: not overriding it" in capsys.readouterr().out
 
 
-def test_no_second_run_without_the_kernel_or_with_extra_arguments(bootstrap, monkeypatch,
-                                                                  capsys):
+def test_no_second_run_without_the_kernel_or_with_extra_arguments(bootstrap, monkeypatch, capsys):
     monkeypatch.delenv("OPENBLAS_CORETYPE", raising=False)
     monkeypatch.setattr(bootstrap.platform, "machine", lambda: "x86_64")
     monkeypatch.setattr(bootstrap, "cpu_has_avx", lambda: False)
@@ -80,6 +82,8 @@ def test_this_machine_reads_its_cpu_flags(bootstrap):
     flags = Path("/proc/cpuinfo")
     if not flags.exists():
         pytest.skip("no /proc/cpuinfo")
-    has_avx = any(line.startswith("flags") and " avx " in f" {line.split(':', 1)[1]} "
-                  for line in flags.read_text().splitlines())
+    has_avx = any(
+        line.startswith("flags") and " avx " in f" {line.split(':', 1)[1]} "
+        for line in flags.read_text().splitlines()
+    )
     assert bootstrap.cpu_has_avx() == has_avx

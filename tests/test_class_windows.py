@@ -42,8 +42,9 @@ def test_the_published_table_is_the_json() -> None:
 
     text = (ROOT / "docs/class_windows.md").read_text()
     assert text == markdown(list(RESULTS.values()))
-    assert text.count("**no**") == sum(not row["earnable"] for r in RESULTS.values()
-                                       for row in r["classes"])
+    assert text.count("**no**") == sum(
+        not row["earnable"] for r in RESULTS.values() for row in r["classes"]
+    )
 
 
 def test_choose() -> None:

@@ -30,14 +30,20 @@ def short(monkeypatch: pytest.MonkeyPatch) -> None:
     steps = 200 + gym.make(ENV).unwrapped.catalogue.onset_range[0]
 
     def options(args, split, store, *rest):
-        return dataclasses.replace(original(args, split, store, *rest), n_episodes=3,
-                                   episode_steps=steps, jobs=1, progress=False)
+        return dataclasses.replace(
+            original(args, split, store, *rest),
+            n_episodes=3,
+            episode_steps=steps,
+            jobs=1,
+            progress=False,
+        )
 
     monkeypatch.setattr(cli, "_options", options)
 
 
 def test_submit_without_a_secret_exits_4_and_says_what_it_skipped(
-        short: None, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    short: None, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     store = tmp_path / "store" / "runs.sqlite"
     code = cli.main(["submit", NEVER, "--name", "never", "--store", str(store), "--env", ENV])
     assert code == cli.EXIT_SKIPPED == 4
@@ -47,32 +53,55 @@ def test_submit_without_a_secret_exits_4_and_says_what_it_skipped(
     runs = Store(store).runs()
     assert [(r["split"], r["status"]) for r in runs] == [("dev", "ok")]
     # With --public-test every split runs: 0.
-    assert cli.main(["submit", NEVER, "--name", "never", "--store", str(store), "--env", ENV,
-                     "--public-test"]) == cli.EXIT_OK
+    assert (
+        cli.main(
+            [
+                "submit",
+                NEVER,
+                "--name",
+                "never",
+                "--store",
+                str(store),
+                "--env",
+                ENV,
+                "--public-test",
+            ]
+        )
+        == cli.EXIT_OK
+    )
 
 
 def test_a_failed_detector_exits_1_even_when_a_split_was_skipped(
-        short: None, tmp_path: Path) -> None:
+    short: None, tmp_path: Path
+) -> None:
     detector = tmp_path / "failing.py"
     detector.write_text(FAILING)
     store = tmp_path / "store" / "runs.sqlite"
-    code = cli.main(["submit", f"{detector}:factory", "--name", "failing", "--store",
-                     str(store), "--env", ENV])
+    code = cli.main(
+        ["submit", f"{detector}:factory", "--name", "failing", "--store", str(store), "--env", ENV]
+    )
     assert code == cli.EXIT_FAILED == 1
     assert [r["status"] for r in Store(store).runs()] == ["failed"]
 
 
 def test_references_without_a_secret_exit_4_and_with_public_test_0(
-        short: None, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-        capsys: pytest.CaptureFixture[str]) -> None:
+    short: None, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     """``scripts/bootstrap.py main`` runs ``references --public-test``: it must exit 0."""
-    monkeypatch.setattr(cli, "references_for", lambda env_id, privileged=False: [
-        Reference("never-alarm", NEVER, source="a test stand-in")])
+    monkeypatch.setattr(
+        cli,
+        "references_for",
+        lambda env_id, privileged=False: [
+            Reference("never-alarm", NEVER, source="a test stand-in")
+        ],
+    )
     store = tmp_path / "store" / "runs.sqlite"
     assert cli.main(["references", "--store", str(store), "--env", ENV]) == cli.EXIT_SKIPPED
     assert capsys.readouterr().err.strip().splitlines()[-1].startswith("note: every run made")
-    assert cli.main(["references", "--store", str(store), "--env", ENV,
-                     "--public-test"]) == cli.EXIT_OK
+    assert (
+        cli.main(["references", "--store", str(store), "--env", ENV, "--public-test"])
+        == cli.EXIT_OK
+    )
 
 
 def test_the_exit_codes_are_documented_in_the_help_and_the_readme() -> None:

@@ -14,8 +14,14 @@ from leaderboard import __main__ as cli
 
 #: Modules whose ``main(argv)`` builds an ``argparse`` parser (the leaderboard's and the SB3
 #: training path's command lines, and fdi_gym's own).
-MAINS = ("leaderboard.__main__", "baselines.sb3.train", "baselines.sb3.sweep",
-         "baselines.sb3.report", "fdi_gym.datasets.__main__", "fdi_gym.benchmark.calibration")
+MAINS = (
+    "leaderboard.__main__",
+    "baselines.sb3.train",
+    "baselines.sb3.sweep",
+    "baselines.sb3.report",
+    "fdi_gym.datasets.__main__",
+    "fdi_gym.benchmark.calibration",
+)
 
 
 class _Built(Exception):  # noqa: N818 - a carrier, not an error
@@ -47,26 +53,31 @@ def _options(parser: argparse.ArgumentParser, name: str) -> Iterator[tuple[str, 
 
 
 @pytest.mark.parametrize("module_name", MAINS)
-def test_every_option_of_every_command_has_help(module_name: str,
-                                                monkeypatch: pytest.MonkeyPatch) -> None:
+def test_every_option_of_every_command_has_help(
+    module_name: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
     if module_name.startswith("baselines.sb3"):
         pytest.importorskip("stable_baselines3")
     parser = _parser_of(module_name, monkeypatch)
     options = list(_options(parser, parser.prog))
     assert len(options) >= 4
-    missing = [f"{command}: {'/'.join(action.option_strings) or action.dest}"
-               for command, action in options if not (action.help or "").strip()]
+    missing = [
+        f"{command}: {'/'.join(action.option_strings) or action.dest}"
+        for command, action in options
+        if not (action.help or "").strip()
+    ]
     assert missing == []
 
 
 @pytest.mark.parametrize("command", ["submit", "references", "ceiling"])
 def test_env_takes_several_ids_after_one_flag_or_repeated(command: str) -> None:
     first, second = list(fdi_gym.SPECS)[:2]
-    spec = ["baselines.reference.trivial:never_alarm", "--name", "x"] if command == "submit" \
-        else []
+    spec = ["baselines.reference.trivial:never_alarm", "--name", "x"] if command == "submit" else []
     parser = cli.build_parser()
     assert parser.parse_args([command, *spec, "--env", first, second]).env == [first, second]
     assert parser.parse_args([command, *spec, "--env", first, "--env", second]).env == [
-        first, second]
+        first,
+        second,
+    ]
     assert parser.parse_args([command, *spec]).env is None  # every official env
     assert cli._envs(parser.parse_args([command, *spec, "--env", first, first])) == [first]

@@ -39,21 +39,24 @@ def test_fault_free_false_alarm_rate_is_near_the_design_value_on_fresh_seeds() -
 def _decisions(scenarios: list[Scenario], seed0: int, steps: int = 2600) -> np.ndarray:
     """Decisions ``(n, steps)`` of the factory's detector on float32 observations only."""
     env = gym.make(ENV).unwrapped
-    detector = cusum(env_id=ENV, observation_space=env.observation_space,
-                     action_space=env.action_space)
+    detector = cusum(
+        env_id=ENV, observation_space=env.observation_space, action_space=env.action_space
+    )
     batch = len(scenarios)
     sim = BatchSimulation(env.plant_spec, batch, env.plant, env.catalogue)
     sim.reset_rows(np.arange(batch), [np_random(seed0 + i)[0] for i in range(batch)], scenarios)
     decisions = np.zeros((batch, steps), dtype=np.int64)
     for step in range(steps):
         observation = sim.tick().astype(np.float32)
-        decisions[:, step], _ = detector.predict(observation,
-                                                 episode_start=np.full(batch, step == 0))
+        decisions[:, step], _ = detector.predict(
+            observation, episode_start=np.full(batch, step == 0)
+        )
     return decisions
 
 
-@pytest.mark.parametrize("name", ["f11", "f12", "f13", "f14", "f21", "f23", "f24",
-                                  "tachometer_dropout_t2000"])
+@pytest.mark.parametrize(
+    "name", ["f11", "f12", "f13", "f14", "f21", "f23", "f24", "tachometer_dropout_t2000"]
+)
 def test_paper_faults_are_detected_and_isolated(name: str) -> None:
     # The paper's sizes are inside the realistic bands (f22's -40 % sits at its band's edge,
     # where the size estimate straddles the 20 % class: not asserted).
@@ -65,7 +68,7 @@ def test_paper_faults_are_detected_and_isolated(name: str) -> None:
     # Alarmed within 100 steps of the onset, the right class 250 steps after it (the
     # detection window W) in at least 3 of 4 episodes.
     assert (decisions[:, onset + 100] > 0).all(), decisions[:, onset + 100]
-    right = (decisions[:, onset + 250:] == scenario.fault_class).all(axis=1)
+    right = (decisions[:, onset + 250 :] == scenario.fault_class).all(axis=1)
     assert right.sum() >= 3, np.unique(decisions[:, onset:])
 
 
@@ -77,5 +80,4 @@ def test_no_alarm_during_commissioning_and_the_factory_checks_its_spaces() -> No
     assert not decisions.any()
     env = gym.make(ENV, history=2).unwrapped
     with pytest.raises(ValueError, match="5 signals of one sample"):
-        cusum(env_id=ENV, observation_space=env.observation_space,
-              action_space=env.action_space)
+        cusum(env_id=ENV, observation_space=env.observation_space, action_space=env.action_space)

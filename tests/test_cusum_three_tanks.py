@@ -39,43 +39,52 @@ def test_fault_free_false_alarm_rate_is_at_most_the_design_value_on_fresh_seeds(
 def _decisions(scenario_names: list[str], seed0: int, steps: int = 3000) -> np.ndarray:
     """Decisions ``(n, steps)`` of the factory's detector on float32 observations only."""
     env = gym.make(ENV).unwrapped
-    detector = cusum(env_id=ENV, observation_space=env.observation_space,
-                     action_space=env.action_space)
+    detector = cusum(
+        env_id=ENV, observation_space=env.observation_space, action_space=env.action_space
+    )
     batch = len(scenario_names)
     sim = BatchSimulation(env.plant_spec, batch, env.plant, env.catalogue)
-    sim.reset_rows(np.arange(batch), [np_random(seed0 + i)[0] for i in range(batch)],
-                   [env.catalogue.scenario(name) for name in scenario_names])
+    sim.reset_rows(
+        np.arange(batch),
+        [np_random(seed0 + i)[0] for i in range(batch)],
+        [env.catalogue.scenario(name) for name in scenario_names],
+    )
     decisions = np.zeros((batch, steps), dtype=np.int64)
     for step in range(steps):
         observation = sim.tick().astype(np.float32)
-        decisions[:, step], _ = detector.predict(observation,
-                                                 episode_start=np.full(batch, step == 0))
+        decisions[:, step], _ = detector.predict(
+            observation, episode_start=np.full(batch, step == 0)
+        )
     return decisions
 
 
-@pytest.mark.parametrize(("name", "reported"), [
-    ("tank1_leak_0.1Sn_t2000", "tank1_leak"),
-    ("tank2_leak_0.1Sn_t2000", "tank2_leak"),
-    ("tank3_leak_0.1Sn_t2000", "tank3_leak"),
-    ("pipe13_clog_50pct_t2000", "pipe13_clog"),
-    ("pipe32_clog_50pct_t2000", "pipe32_clog"),
-    ("level1_bias_2cm_t2000", "level1_bias"),
-    ("level2_bias_2cm_t2000", "level2_bias"),
-    ("level3_bias_2cm_t2000", "level3_bias"),
-    ("level1_frozen_t2000", "level1_frozen"),
-    ("level3_frozen_t2000", "level3_frozen"),
-    # Documented: at the regulated operating point a worn pump looks like a leak in its tank.
-    ("pump1_degradation_30pct_t2000", "tank1_leak"),
-    ("pump2_degradation_30pct_t2000", "tank2_leak"),
-])
+@pytest.mark.parametrize(
+    ("name", "reported"),
+    [
+        ("tank1_leak_0.1Sn_t2000", "tank1_leak"),
+        ("tank2_leak_0.1Sn_t2000", "tank2_leak"),
+        ("tank3_leak_0.1Sn_t2000", "tank3_leak"),
+        ("pipe13_clog_50pct_t2000", "pipe13_clog"),
+        ("pipe32_clog_50pct_t2000", "pipe32_clog"),
+        ("level1_bias_2cm_t2000", "level1_bias"),
+        ("level2_bias_2cm_t2000", "level2_bias"),
+        ("level3_bias_2cm_t2000", "level3_bias"),
+        ("level1_frozen_t2000", "level1_frozen"),
+        ("level3_frozen_t2000", "level3_frozen"),
+        # Documented: at the regulated operating point a worn pump looks like a leak in its tank.
+        ("pump1_degradation_30pct_t2000", "tank1_leak"),
+        ("pump2_degradation_30pct_t2000", "tank2_leak"),
+    ],
+)
 def test_clear_faults_are_detected_and_isolated(name: str, reported: str) -> None:
     names = gym.make(ENV).unwrapped.catalogue.class_names
     decisions = _decisions([name] * 3, seed0=5_100_000)
     onset = 2000
     assert not decisions[:, :onset].any(), "false alarm before the onset"
     # Within 100 steps of the onset, the reported class from then on.
-    assert (decisions[:, onset + 100:] == names.index(reported)).all(), \
-        [names[c] for c in np.unique(decisions[:, onset:])]
+    assert (decisions[:, onset + 100 :] == names.index(reported)).all(), [
+        names[c] for c in np.unique(decisions[:, onset:])
+    ]
 
 
 def test_drifts_are_isolated_once_detected() -> None:
@@ -92,13 +101,16 @@ def test_silent_while_commissioning_and_the_factory_checks_its_spaces() -> None:
     assert not decisions.any()
     env = gym.make(ENV, history=2).unwrapped
     with pytest.raises(ValueError, match="5 signals of one sample"):
-        cusum(env_id=ENV, observation_space=env.observation_space,
-              action_space=env.action_space)
+        cusum(env_id=ENV, observation_space=env.observation_space, action_space=env.action_space)
     other = gym.make("TwoTanks-Fault-v1").unwrapped
     with pytest.raises(ValueError, match=r"expected Discrete\(17\) actions"):
-        cusum(env_id=ENV, observation_space=env.observation_space.__class__(
-            env.observation_space.low[:5], env.observation_space.high[:5]),
-              action_space=other.action_space)
+        cusum(
+            env_id=ENV,
+            observation_space=env.observation_space.__class__(
+                env.observation_space.low[:5], env.observation_space.high[:5]
+            ),
+            action_space=other.action_space,
+        )
 
 
 def test_signatures_come_from_the_plant_equations() -> None:

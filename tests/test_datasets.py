@@ -27,15 +27,30 @@ def make_twice(tmp_path, argv):
 
 
 def test_the_same_command_twice_gives_identical_bytes(tmp_path):
-    first, second = make_twice(tmp_path, ["make", "dc_motor_faults", "--seed", "5",
-                                          "--n-steps", "120"])  # fmt: skip
+    first, second = make_twice(
+        tmp_path, ["make", "dc_motor_faults", "--seed", "5", "--n-steps", "120"]
+    )
     for suffix in ("npz", "json"):
         a = (first / f"dc_motor_faults-v2.{suffix}").read_bytes()
         b = (second / f"dc_motor_faults-v2.{suffix}").read_bytes()
         assert a == b
     other = tmp_path / "other"
-    assert main(["make", "dc_motor_faults", "--seed", "6", "--n-steps", "120",
-                 "--out", str(other), "--no-progress"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "make",
+                "dc_motor_faults",
+                "--seed",
+                "6",
+                "--n-steps",
+                "120",
+                "--out",
+                str(other),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert (other / "dc_motor_faults-v2.npz").read_bytes() != a
 
 
@@ -53,8 +68,10 @@ def test_shards_give_the_same_bytes_as_one_batch(tmp_path):
 def test_ray_shards_give_the_same_bytes(tmp_path, ray_instance):
     argv = ["make", "dc_motor_faults", "--seed", "5", "--n-steps", "120", "--no-progress"]
     assert main([*argv, "--out", str(tmp_path / "local")]) == 0
-    assert main([*argv, "--backend", "ray", "--shard-episodes", "4", "--out",
-                 str(tmp_path / "ray")]) == 0
+    assert (
+        main([*argv, "--backend", "ray", "--shard-episodes", "4", "--out", str(tmp_path / "ray")])
+        == 0
+    )
     assert _bytes(tmp_path / "ray") == _bytes(tmp_path / "local")
 
 
@@ -84,8 +101,7 @@ def test_metadata_sidecar_describes_the_file(tmp_path):
 
 
 def test_load_refuses_a_tampered_file(tmp_path):
-    npz_path, _ = save(generate("dc_motor_open_loop", seed=0, n_steps=50, progress=False),
-                       tmp_path)  # fmt: skip
+    npz_path, _ = save(generate("dc_motor_open_loop", seed=0, n_steps=50, progress=False), tmp_path)
     data = bytearray(npz_path.read_bytes())
     data[-40] ^= 0xFF
     npz_path.write_bytes(bytes(data))
@@ -121,8 +137,9 @@ def test_episodes_replay_in_the_env_from_their_recorded_seed():
     env = gym.make("DCMotor-Fault-Paper-v1")
     for name in ("nominal", "f22", "tachometer_dropout_t2000"):
         e = names.index(name)
-        obs, info = env.reset(seed=int(dataset.arrays["episode_seed"][e]),
-                              options={"scenario": name})  # fmt: skip
+        obs, info = env.reset(
+            seed=int(dataset.arrays["episode_seed"][e]), options={"scenario": name}
+        )
         rows, labels = [obs], [info["active_fault_class"]]
         for _ in range(2049):
             obs, _, _, _, info = env.step(0)
@@ -139,8 +156,9 @@ def test_episodes_replay_in_the_env_from_their_recorded_seed():
 
 
 def test_two_tanks_fault_set_has_every_named_scenario():
-    dataset = generate("two_tanks_faults", seed=0, n_steps=20, episodes_per_scenario=2,
-                       progress=False)  # fmt: skip
+    dataset = generate(
+        "two_tanks_faults", seed=0, n_steps=20, episodes_per_scenario=2, progress=False
+    )
     env = gym.make("TwoTanks-Fault-Paper-v1").unwrapped
     names = dataset.metadata["scenario"]
     assert sorted(set(names)) == sorted(env.catalogue.scenarios)
@@ -167,8 +185,11 @@ def test_progress_bar_shows_on_long_runs(capsys):
 
 # -- bad input -----------------------------------------------------------------------------------
 def test_bad_arguments_name_what_is_allowed():
-    with pytest.raises(ValueError, match=r"unknown dataset 'tanks'; valid datasets are: .*"
-                                         r"dc_motor_faults"):  # fmt: skip
+    with pytest.raises(
+        ValueError,
+        match=r"unknown dataset 'tanks'; valid datasets are: .*"
+        r"dc_motor_faults",
+    ):
         generate("tanks")
     with pytest.raises(ValueError, match="seed must be an int >= 0"):
         generate("dc_motor_open_loop", seed=-1)
@@ -190,14 +211,24 @@ def test_cli_lists_and_reports_errors(tmp_path, capsys):
 
 def test_cli_runs_as_a_module(tmp_path):
     result = subprocess.run(
-        [sys.executable, "-m", "fdi_gym.datasets", "make", "two_tanks_validation", "--n-steps",
-         "10", "--out", str(tmp_path), "--no-progress"],
-        check=True, capture_output=True, text=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "fdi_gym.datasets",
+            "make",
+            "two_tanks_validation",
+            "--n-steps",
+            "10",
+            "--out",
+            str(tmp_path),
+            "--no-progress",
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     assert "two_tanks_validation-v1.npz" in result.stdout
-    assert load(tmp_path / "two_tanks_validation-v1.npz").arrays["observations"].shape == (
-        1, 10, 8
-    )  # fmt: skip
+    assert load(tmp_path / "two_tanks_validation-v1.npz").arrays["observations"].shape == (1, 10, 8)
 
 
 def test_compiled_and_pure_python_physics_give_the_same_bytes(tmp_path):
@@ -207,8 +238,10 @@ def test_compiled_and_pure_python_physics_give_the_same_bytes(tmp_path):
     assert main([*argv, "--out", str(tmp_path / "jit")]) == 0
     subprocess.run(
         [sys.executable, "-m", "fdi_gym.datasets", *argv, "--out", str(tmp_path / "python")],
-        check=True, capture_output=True, env={**os.environ, "NUMBA_DISABLE_JIT": "1"},
-    )  # fmt: skip
+        check=True,
+        capture_output=True,
+        env={**os.environ, "NUMBA_DISABLE_JIT": "1"},
+    )
     jit_bytes = (tmp_path / "jit" / "dc_motor_faults-v2.npz").read_bytes()
     assert (tmp_path / "python" / "dc_motor_faults-v2.npz").read_bytes() == jit_bytes
 

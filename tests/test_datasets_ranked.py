@@ -10,8 +10,11 @@ from fdi_gym.benchmark.calibration import calibration_seeds
 from fdi_gym.benchmark.splits import draw_scenario, plan_split
 from fdi_gym.datasets import RECIPES, generate, plan
 
-RANKED = {"two_tanks_ranked": "TwoTanks-Fault-v1", "dc_motor_ranked": "DCMotor-Fault-v1",
-          "three_tanks_ranked": "ThreeTanks-Fault-v0"}
+RANKED = {
+    "two_tanks_ranked": "TwoTanks-Fault-v1",
+    "dc_motor_ranked": "DCMotor-Fault-v1",
+    "three_tanks_ranked": "ThreeTanks-Fault-v0",
+}
 
 
 @pytest.mark.parametrize("name", sorted(RANKED))
@@ -40,8 +43,9 @@ def test_ranked_dataset_replays_in_the_ranked_env() -> None:
     e = 4
     env = gym.make("ThreeTanks-Fault-v0")
     episodes = plan("three_tanks_ranked", 5, episodes_per_scenario=1)
-    obs, info = env.reset(seed=int(data.arrays["episode_seed"][e]),
-                          options=episodes.reset_options(e))
+    obs, info = env.reset(
+        seed=int(data.arrays["episode_seed"][e]), options=episodes.reset_options(e)
+    )
     assert info["fault_class"] == data.arrays["fault_class"][e] == 4
     assert info["onset_step"] == data.arrays["onset_step"][e]
     np.testing.assert_array_equal(obs, data.arrays["observations"][e, 0].astype(np.float32))

@@ -17,8 +17,12 @@ LEVEL_TOLERANCE_M = 0.0025
 
 @pytest.fixture(scope="module")
 def runs() -> dict[int | None, np.ndarray]:
-    return {n: generate("two_tanks_ranked", 3, episodes_per_scenario=2, progress=False,
-                        n_substeps=n).arrays["observations"] for n in (None, 4, 1, 32)}
+    return {
+        n: generate(
+            "two_tanks_ranked", 3, episodes_per_scenario=2, progress=False, n_substeps=n
+        ).arrays["observations"]
+        for n in (None, 4, 1, 32)
+    }
 
 
 def test_the_default_is_the_envs_physics(runs: dict[int | None, np.ndarray]) -> None:
@@ -26,7 +30,8 @@ def test_the_default_is_the_envs_physics(runs: dict[int | None, np.ndarray]) -> 
 
 
 def test_one_substep_stays_within_the_noise_where_the_loop_agrees(
-        runs: dict[int | None, np.ndarray]) -> None:
+    runs: dict[int | None, np.ndarray],
+) -> None:
     levels, actuators = slice(0, 2), slice(2, None)
     for n in (4, 1):
         same_loop = ~(runs[n][:, :, actuators] != runs[32][:, :, actuators]).any(axis=(1, 2))
@@ -40,8 +45,14 @@ def test_one_substep_stays_within_the_noise_where_the_loop_agrees(
 def test_a_bad_n_substeps_is_refused() -> None:
     for bad in (0, 1.5, True, "1"):
         with pytest.raises(ValueError, match="n_substeps must be an int >= 1"):
-            generate("two_tanks_ranked", 0, episodes_per_scenario=1, n_steps=10,
-                     progress=False, n_substeps=bad)  # type: ignore[arg-type]
+            generate(
+                "two_tanks_ranked",
+                0,
+                episodes_per_scenario=1,
+                n_steps=10,
+                progress=False,
+                n_substeps=bad,
+            )  # type: ignore[arg-type]
 
 
 def test_training_speed_benchmark_prints_every_measurement(tmp_path, capsys) -> None:
@@ -50,8 +61,19 @@ def test_training_speed_benchmark_prints_every_measurement(tmp_path, capsys) -> 
 
     from benchmarks.training_speed import main
 
-    assert main(["--env", "DCMotor-Fault-v1", "--episodes-per-class", "1",
-                 "--json", str(tmp_path / "speed.json")]) == 0
+    assert (
+        main(
+            [
+                "--env",
+                "DCMotor-Fault-v1",
+                "--episodes-per-class",
+                "1",
+                "--json",
+                str(tmp_path / "speed.json"),
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "| DCMotor-Fault-v1 |" in out and "speed-up" in out
     result = json.loads((tmp_path / "speed.json").read_text())["envs"]["DCMotor-Fault-v1"]

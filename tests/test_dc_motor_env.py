@@ -50,9 +50,12 @@ def test_spaces_and_observation_bounds():
     assert space.dtype == np.float32 and space.shape == (5,)
     assert np.all(np.isfinite(space.low)) and np.all(np.isfinite(space.high))
     assert env.unwrapped.observation_names == (
-        "motor_current_A", "generator_current_A", "tachometer_V", "speed_reference_rpm",
+        "motor_current_A",
+        "generator_current_A",
+        "tachometer_V",
+        "speed_reference_rpm",
         "control_signal_V",
-    )  # fmt: skip
+    )
     # The dropout fault makes the loop's biggest swings (C_m saturates at the +-10 V of the
     # control interface).
     scenario = Scenario("dropout_early", 12, 1100)
@@ -70,8 +73,10 @@ def test_paper_faults_are_named_scenarios_with_onset_2000_in_paper_order():
     for class_id, (name, size) in enumerate(zip(PAPER_SCENARIOS, sizes, strict=True), start=1):
         scenario = env.catalogue.scenario(name)
         assert (scenario.fault_class, scenario.onset_step, scenario.magnitude) == (
-            class_id, 2000, size
-        )  # fmt: skip
+            class_id,
+            2000,
+            size,
+        )
         assert env.catalogue.class_names[class_id].startswith(name + "_")
         # Drawn sizes: the paper's in paper mode, a band around it in realistic mode.
         assert paper.catalogue.fault_class(class_id).magnitude_range == (size, size)
@@ -81,8 +86,11 @@ def test_paper_faults_are_named_scenarios_with_onset_2000_in_paper_order():
     assert [change for _, _, change in PAPER_FAULTS] == sizes
     # The bands of one signal and sign tile 2-25 % (tachometer) and 10-40 % (torque).
     for first, last, edges in ((1, 6, (0.02, 0.25)), (7, 10, (0.10, 0.40))):
-        bands = sorted(env.catalogue.fault_class(c).magnitude_range for c in range(first, last + 1)
-                       if env.catalogue.fault_class(c).magnitude_range[0] > 0)
+        bands = sorted(
+            env.catalogue.fault_class(c).magnitude_range
+            for c in range(first, last + 1)
+            if env.catalogue.fault_class(c).magnitude_range[0] > 0
+        )
         assert bands[0][0] == pytest.approx(edges[0]) and bands[-1][1] == pytest.approx(edges[1])
         for (_, high), (low, _) in itertools.pairwise(bands):
             assert high == low
@@ -145,8 +153,10 @@ def test_tachometer_fault_moves_the_true_speed_the_tachometer_keeps_the_referenc
     # 2000 / gain; the current that holds it follows the friction at that speed.
     env = gym.make(PAPER_ID).unwrapped
     plant = env.plant
-    holding = [plant.holding_current(rpm / RPM_PER_RAD_S, plant.nominal_parameter_values)
-               for rpm in (2000.0, 2000.0 / gain)]
+    holding = [
+        plant.holding_current(rpm / RPM_PER_RAD_S, plant.nominal_parameter_values)
+        for rpm in (2000.0, 2000.0 / gain)
+    ]
     assert after[TACH] == pytest.approx(before[TACH], abs=0.02)
     assert speed_rpm == pytest.approx(2000.0 / gain, abs=30.0)
     assert after[I_M] / before[I_M] == pytest.approx(holding[1] / holding[0], rel=0.03)
@@ -165,16 +175,21 @@ def test_torque_fault_raises_or_lowers_the_current_at_the_same_speed(scenario, g
 
 def test_fault_free_prefix_is_identical_to_nominal():
     nominal, _, _ = rollout(gym.make(ENV_ID), seed=4, n_steps=700, options={"scenario": "nominal"})
-    faulty, _, _ = rollout(gym.make(ENV_ID), seed=4, n_steps=700,
-                           options={"scenario": Scenario("f22_early", 8, 500, -0.4)})  # fmt: skip
+    faulty, _, _ = rollout(
+        gym.make(ENV_ID),
+        seed=4,
+        n_steps=700,
+        options={"scenario": Scenario("f22_early", 8, 500, -0.4)},
+    )
     # A process fault at step 500 first shows in the observation of step 501.
     np.testing.assert_array_equal(nominal[:501], faulty[:501])
     assert not np.array_equal(nominal[501:], faulty[501:])
 
 
 def test_tachometer_dropout_reads_zero_for_3_of_every_200_steps():
-    observations, _, _ = rollout(gym.make(ENV_ID), seed=1, n_steps=800,
-                                 options={"scenario": Scenario("d", 12, 300)})  # fmt: skip
+    observations, _, _ = rollout(
+        gym.make(ENV_ID), seed=1, n_steps=800, options={"scenario": Scenario("d", 12, 300)}
+    )
     dropped = np.flatnonzero(observations[:, TACH] == 0.0)
     expected = [s for start in (300, 500, 700) for s in range(start, start + 3)]
     np.testing.assert_array_equal(dropped, expected)
@@ -193,8 +208,11 @@ def test_torque_constant_drift_reaches_its_size_at_the_horizon():
 
 
 def test_bad_kwargs_name_the_problem():
-    with pytest.raises(TypeError, match=r"unknown keyword argument\(s\) \['inductance'\].*"
-                                        r"armature_resistance_ohm"):  # fmt: skip
+    with pytest.raises(
+        TypeError,
+        match=r"unknown keyword argument\(s\) \['inductance'\].*"
+        r"armature_resistance_ohm",
+    ):
         gym.make(ENV_ID, inductance=1e-3)
     with pytest.raises(ValueError, match="history must be an int >= 1"):
         gym.make(ENV_ID, history=0)
@@ -209,8 +227,9 @@ def test_bad_kwargs_name_the_problem():
 
 
 def test_plant_parameters_are_kwargs():
-    env = gym.make(ENV_ID, reference_noise_std_rpm=0.0, brake_current_range_a=(0.1, 0.1),
-                   variation="paper")
+    env = gym.make(
+        ENV_ID, reference_noise_std_rpm=0.0, brake_current_range_a=(0.1, 0.1), variation="paper"
+    )
     assert env.unwrapped.plant.parameters.brake_current_range_a == (0.1, 0.1)
     observations, _, _ = rollout(env, seed=0, n_steps=200)
     np.testing.assert_array_equal(observations[150:, REF], 2000.0)

@@ -34,8 +34,9 @@ AMP = P.current_amplifier_gain_a_per_v
 RATED_SPEED_RPM, RATED_CURRENT_A, RATED_VOLTAGE_V = 3000.0, 2.0, 24.0
 
 
-def run_constant_command(control_v, duration_s, speed=0.0, physical=NOMINAL, brake=0.0,
-                         n_substeps=None):
+def run_constant_command(
+    control_v, duration_s, speed=0.0, physical=NOMINAL, brake=0.0, n_substeps=None
+):
     n = P.n_substeps if n_substeps is None else n_substeps
     steps = round(duration_s / P.sample_period_s)
     w = np.array([speed])
@@ -83,8 +84,9 @@ def test_bad_parameters_are_rejected_with_the_field_name():
     with pytest.raises(ValueError, match="setpoint_hold_range_s must hold at least one sample"):
         DCMotorParameters(setpoint_hold_range_s=(0.001, 1.0))
     with pytest.raises(ValueError, match=r"options\['mode'\] must be one of"):
-        PLANT.initial_state(np.random.default_rng(0), PLANT.nominal_parameter_values,
-                            {"mode": "manual"})
+        PLANT.initial_state(
+            np.random.default_rng(0), PLANT.nominal_parameter_values, {"mode": "manual"}
+        )
 
 
 # -- physics -------------------------------------------------------------------------------------
@@ -100,8 +102,14 @@ def test_under_speed_control_the_current_balances_friction_and_brake(brake_a):
     # The command that holds 150 rad/s; 60 s = 15 mechanical time constants J / B from 100.
     current = brake_a + PLANT.friction_torque(np.array([150.0]))[0] / P.torque_constant_nm_per_amp
     i, w = run_constant_command(current / AMP, 60.0, speed=100.0, brake=brake_a)
-    expected = bisect(lambda x: P.torque_constant_nm_per_amp * (current - brake_a)
-                      - PLANT.friction_torque(np.array([x]))[0], 0.0, 350.0)
+    expected = bisect(
+        lambda x: (
+            P.torque_constant_nm_per_amp * (current - brake_a)
+            - PLANT.friction_torque(np.array([x]))[0]
+        ),
+        0.0,
+        350.0,
+    )
     assert expected == pytest.approx(150.0, rel=1e-12)
     assert i[0] == pytest.approx(current, rel=1e-15)
     assert w[0] == pytest.approx(expected, rel=1e-6)
@@ -110,12 +118,18 @@ def test_under_speed_control_the_current_balances_friction_and_brake(brake_a):
 def test_the_supply_limits_the_current_at_high_speed():
     # At full command the speed rises until the back-EMF leaves (24 V - Ke w) / R of current.
     i, w = run_constant_command(P.control_limit_v, 20.0)
-    expected = bisect(lambda x: P.torque_constant_nm_per_amp * (RATED_VOLTAGE_V - KE * x)
-                      / P.armature_resistance_ohm - PLANT.friction_torque(np.array([x]))[0],
-                      0.0, RATED_VOLTAGE_V / KE)
+    expected = bisect(
+        lambda x: (
+            P.torque_constant_nm_per_amp * (RATED_VOLTAGE_V - KE * x) / P.armature_resistance_ohm
+            - PLANT.friction_torque(np.array([x]))[0]
+        ),
+        0.0,
+        RATED_VOLTAGE_V / KE,
+    )
     assert w[0] == pytest.approx(expected, rel=1e-6)
-    assert i[0] == pytest.approx((RATED_VOLTAGE_V - KE * w[0]) / P.armature_resistance_ohm,
-                                 rel=1e-12)
+    assert i[0] == pytest.approx(
+        (RATED_VOLTAGE_V - KE * w[0]) / P.armature_resistance_ohm, rel=1e-12
+    )
     assert i[0] < AMP * P.control_limit_v  # voltage-limited, not the command
 
 
@@ -164,14 +178,16 @@ def test_torque_fault_changes_the_torque_not_the_voltage_limit():
     assert i_weak[0] > i_full[0]
 
 
-def simulate_sequence(commands: np.ndarray, n_substeps: int, speed: float = 0.0,
-                      duration_s: float | None = None) -> np.ndarray:
+def simulate_sequence(
+    commands: np.ndarray, n_substeps: int, speed: float = 0.0, duration_s: float | None = None
+) -> np.ndarray:
     """Speed after each sample of a piecewise-constant command sequence."""
     w = np.array([speed])
     out = np.empty(len(commands))
     for k, u in enumerate(commands):
-        _, w = PLANT.integrate(w, np.array([u]), NOMINAL, duration_s=duration_s,
-                               n_substeps=n_substeps)
+        _, w = PLANT.integrate(
+            w, np.array([u]), NOMINAL, duration_s=duration_s, n_substeps=n_substeps
+        )
         out[k] = w[0]
     return out
 
@@ -181,8 +197,10 @@ def test_integration_converges_at_fourth_order():
     # current then depends on the speed): errors large enough to measure at coarse sub-steps.
     sequence = np.random.default_rng(0).uniform(0.5, P.control_limit_v, 10)
     reference = simulate_sequence(sequence, 1024, speed=105.0, duration_s=0.5)
-    errors = [np.abs(simulate_sequence(sequence, n, speed=105.0, duration_s=0.5)
-                     - reference).max() for n in (2, 4, 8)]
+    errors = [
+        np.abs(simulate_sequence(sequence, n, speed=105.0, duration_s=0.5) - reference).max()
+        for n in (2, 4, 8)
+    ]
     for coarse, fine in itertools.pairwise(errors):
         # Fourth order: halving the sub-step divides the error by ~16; ask for 10.
         assert fine < coarse / 10, errors
@@ -192,8 +210,10 @@ def test_default_substeps_are_converged_on_the_operating_inputs():
     # Eq. (27) from rest (open loop, crossing zero speed), and a full-scale command step on the
     # running motor (the hardest jump the closed loop makes).
     noise_rad_s = P.tachometer_noise_std_v / P.tachometer_gain_v_per_rpm / RPM_PER_RAD_S
-    cases = ((identification_input(np.arange(300)), 0.0),
-             (np.array([P.control_limit_v] * 3 + [0.7] * 27), 209.4))
+    cases = (
+        (identification_input(np.arange(300)), 0.0),
+        (np.array([P.control_limit_v] * 3 + [0.7] * 27), 209.4),
+    )
     for commands, start in cases:
         reference = simulate_sequence(commands, 256, start)
         error = np.abs(simulate_sequence(commands, P.n_substeps, start) - reference).max()
@@ -204,8 +224,12 @@ def test_default_substeps_are_converged_on_the_operating_inputs():
 def run_batch(n_steps: int, seeds, options=None, plant=PLANT, scenario="nominal"):
     catalogue = dc_motor_catalogue(plant)
     sim = BatchSimulation(SPEC, len(seeds), plant, catalogue)
-    sim.reset_rows(range(len(seeds)), [np.random.default_rng(s) for s in seeds],
-                   [catalogue.scenario(scenario)] * len(seeds), options)  # fmt: skip
+    sim.reset_rows(
+        range(len(seeds)),
+        [np.random.default_rng(s) for s in seeds],
+        [catalogue.scenario(scenario)] * len(seeds),
+        options,
+    )
     speed_rpm = np.empty((n_steps, len(seeds)))
     current = np.empty((n_steps, len(seeds)))
     observations = np.empty((n_steps, len(seeds), 5))
@@ -231,8 +255,9 @@ def test_closed_loop_settles_at_the_reference_and_stays_in_the_rated_range():
     assert np.abs(control).max() < P.control_limit_v
     # Paper mode, zero load: the current holds the friction alone (8.2 mNm / Km = 0.137 A),
     # the generator current is noise around 0.
-    holding = PLANT.holding_current(P.speed_reference_rpm / RPM_PER_RAD_S,
-                                    PLANT.nominal_parameter_values)
+    holding = PLANT.holding_current(
+        P.speed_reference_rpm / RPM_PER_RAD_S, PLANT.nominal_parameter_values
+    )
     assert observations[150:, :, 0].mean() == pytest.approx(holding, abs=0.005)
     assert control[150:].mean() == pytest.approx(holding / AMP, abs=0.025)
     assert abs(observations[150:, :, 1].mean()) < 0.001
@@ -245,8 +270,10 @@ def test_realistic_mode_starts_in_steady_operation_and_follows_set_points_and_lo
     speed, current, observations, sim = run_batch(5000, seeds=(0, 1, 2, 3), plant=REALISTIC)
     p = REALISTIC.parameters
     # Step 0 is steady operation around 2000 rpm, not a start from rest.
-    assert np.all(np.abs(speed[0] - p.speed_reference_rpm) < 5 * p.initial_speed_spread
-                  * p.speed_reference_rpm)
+    assert np.all(
+        np.abs(speed[0] - p.speed_reference_rpm)
+        < 5 * p.initial_speed_spread * p.speed_reference_rpm
+    )
     reference = observations[..., 3]
     # The set point moves inside its range; the speed follows it (the noise averaged).
     assert reference.std() > 50.0
@@ -293,8 +320,12 @@ def test_a_batch_row_equals_the_single_run_bit_for_bit(plant):
     # Mixed scenarios and modes in one batch, across an exogenous block boundary (500 steps).
     catalogue = dc_motor_catalogue(plant)
     rows = [("f12", None, 3), ("tachometer_dropout_t2000", None, 4), ("f22", "open_loop", 5)]
-    scenarios = [Scenario(name, catalogue.scenario(name).fault_class, 300,
-                          catalogue.scenario(name).magnitude) for name, _, _ in rows]  # fmt: skip
+    scenarios = [
+        Scenario(
+            name, catalogue.scenario(name).fault_class, 300, catalogue.scenario(name).magnitude
+        )
+        for name, _, _ in rows
+    ]
     batch = BatchSimulation(SPEC, len(rows), plant, catalogue)
     for r, ((_, mode, seed), scenario) in enumerate(zip(rows, scenarios, strict=True)):
         batch.reset_rows([r], [np.random.default_rng(seed)], [scenario], {"mode": mode})
@@ -329,13 +360,11 @@ def _exact_rk4_reference(w, control, brake, q, n_substeps=P.n_substeps):
 
     def current_at(w):
         emf = ke * w
-        return min(max(command, (-c.voltage_limit - emf) * inv_r),
-                   (c.voltage_limit - emf) * inv_r)
+        return min(max(command, (-c.voltage_limit - emf) * inv_r), (c.voltage_limit - emf) * inv_r)
 
     def rate(w):
         scaled = w * c.inv_stribeck
-        friction = (coulomb + hump * math.exp(-(scaled * scaled))) * math.tanh(
-            w * c.inv_smoothing)
+        friction = (coulomb + hump * math.exp(-(scaled * scaled))) * math.tanh(w * c.inv_smoothing)
         return (gain_km * current_at(w) - friction - linear * w) * inv_j
 
     h = P.sample_period_s / n_substeps
@@ -353,10 +382,15 @@ def test_the_two_pass_integration_equals_the_exact_friction_bit_for_bit():
     # Rows far in the saturated region, near its edges (|w| ~ 137 rad/s and ~ 11 rad/s), at
     # rest and reversing: the vectorised pass plus the exact re-run of the rows that left it.
     rng = np.random.default_rng(7)
-    speed = np.concatenate([
-        rng.uniform(-400, 400, 200), rng.uniform(130, 145, 100), -rng.uniform(130, 145, 100),
-        rng.uniform(-12, 12, 100), [0.0, 136.6, -136.6, 11.0, -11.0],
-    ])  # fmt: skip
+    speed = np.concatenate(
+        [
+            rng.uniform(-400, 400, 200),
+            rng.uniform(130, 145, 100),
+            -rng.uniform(130, 145, 100),
+            rng.uniform(-12, 12, 100),
+            [0.0, 136.6, -136.6, 11.0, -11.0],
+        ]
+    )
     control = rng.uniform(-10, 10, speed.size)
     brake = rng.uniform(0.0, 0.3, speed.size)
     physical = np.repeat(NOMINAL, speed.size, axis=0)

@@ -100,12 +100,11 @@ def test_tune_respects_the_budget_and_finds_the_detector() -> None:
     odds = rng.normal(size=(n, steps))
     faults = rng.normal(size=(n, steps, 2)) * 0.3
     for e in np.flatnonzero(fc):
-        odds[e, onset[e]:] += 6.0
-        faults[e, onset[e]:, fc[e] - 1] += 2.0
+        odds[e, onset[e] :] += 6.0
+        faults[e, onset[e] :, fc[e] - 1] += 2.0
     cal = rng.normal(size=(100, steps))
     zone = BenchmarkZone(t_on=20, t_hor=steps - 1)
-    result = tune(_logits(odds, faults), fc, onset, zone, 100, cal, budget=0.05,
-                  earliest_step=100)
+    result = tune(_logits(odds, faults), fc, onset, zone, 100, cal, budget=0.05, earliest_step=100)
     assert result.calibration_alarm_share <= 0.05
     assert all(t["calibration_alarm_share"] <= 0.05 for t in result.tried)
     assert len(result.tried) == 27
@@ -127,8 +126,9 @@ def test_bad_input_is_refused() -> None:
     with pytest.raises(ValueError, match="budget"):
         calibrate_threshold(np.zeros((3, 4)), 1, budget=1.0)
     with pytest.raises(ValueError, match="margins"):
-        tune(np.zeros((1, 4, 3)), [1], [1], BenchmarkZone(0, 3), 2, np.zeros((2, 4)),
-             margins=(-1.0,))
+        tune(
+            np.zeros((1, 4, 3)), [1], [1], BenchmarkZone(0, 3), 2, np.zeros((2, 4)), margins=(-1.0,)
+        )
     layer = DecisionLayer(DecisionRule(0.0), 3)
     layer.reset([0], 1)
     with pytest.raises(ValueError, match="reset"):

@@ -20,8 +20,12 @@ from fdi_gym.detectors import BatchDetector, Detector
 from fdi_gym.simulation import BatchSimulation
 from leaderboard.references import REFERENCES
 
-PREDICT_PARAMETERS = [("observation", inspect.Parameter.empty), ("state", None),
-                      ("episode_start", None), ("deterministic", True)]
+PREDICT_PARAMETERS = [
+    ("observation", inspect.Parameter.empty),
+    ("state", None),
+    ("episode_start", None),
+    ("deterministic", True),
+]
 
 
 def _reference_detectors() -> list[tuple[str, str]]:
@@ -32,8 +36,9 @@ def _build(name: str, env_id: str):
     ref = next(r for r in REFERENCES if r.name == name)
     module, factory = ref.spec.split(":")
     env = gym.make(env_id).unwrapped
-    arguments = dict(env_id=env_id, observation_space=env.observation_space,
-                     action_space=env.action_space)
+    arguments = dict(
+        env_id=env_id, observation_space=env.observation_space, action_space=env.action_space
+    )
     if ref.privileged:
         sim = BatchSimulation(env.plant_spec, 2, env.plant, env.catalogue)
         arguments["plant_parameters"] = episode_parameters(env.plant, sim.parameters)
@@ -49,8 +54,9 @@ def test_every_reference_detector_fulfils_the_protocol(name: str, env_id: str) -
     assert [(p.name, p.default) for p in parameters.values()] == PREDICT_PARAMETERS
     # And it answers the evaluator's call as the evaluator checks it (leaderboard/child.py).
     observation = np.stack([env.observation_space.sample()] * 2).astype(np.float32)
-    actions, _ = detector.predict(observation, state=None, episode_start=np.ones(2, bool),
-                                  deterministic=True)
+    actions, _ = detector.predict(
+        observation, state=None, episode_start=np.ones(2, bool), deterministic=True
+    )
     assert isinstance(actions, np.ndarray) and actions.dtype.kind in "iu"
     assert actions.shape == (2,) and ((actions >= 0) & (actions < env.action_space.n)).all()
 
@@ -89,8 +95,7 @@ def test_the_base_resets_exactly_the_starting_rows() -> None:
     detector = Recorder()
     obs = np.zeros((4, 3), dtype=np.float32)
     actions, _ = detector.predict(obs, episode_start=np.array([True] * 4))
-    assert detector.calls == [("start_batch", [4]), ("reset_rows", [0, 1, 2, 3]),
-                              ("update", [4])]
+    assert detector.calls == [("start_batch", [4]), ("reset_rows", [0, 1, 2, 3]), ("update", [4])]
     np.testing.assert_array_equal(actions, [1, 1, 1, 1])
     detector.calls.clear()
     actions, _ = detector.predict(obs, episode_start=np.zeros(4, bool))
@@ -134,8 +139,11 @@ def test_the_base_hands_update_the_newest_sample_and_copies_the_actions() -> Non
 
 def test_wrong_shapes_get_the_shared_errors() -> None:
     detector = Recorder()
-    with pytest.raises(ValueError, match=r"observation must be \(n_envs, 3 \* history\) or "
-                                         r"\(3 \* history,\), got shape \(2, 7\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"observation must be \(n_envs, 3 \* history\) or "
+        r"\(3 \* history,\), got shape \(2, 7\)",
+    ):
         detector.predict(np.zeros((2, 7)))
     with pytest.raises(ValueError, match=r"observation must be .* got shape \(2, 3, 1\)"):
         detector.predict(np.zeros((2, 3, 1)))
@@ -188,8 +196,9 @@ class Carried(Recorder):
 def test_a_detector_can_carry_its_state_in_state() -> None:
     detector = Carried()
     _, state = detector.predict(np.zeros((2, 3)))
-    actions, after = detector.predict(np.zeros((2, 3)), state,
-                                      episode_start=np.array([False, True]))
+    actions, after = detector.predict(
+        np.zeros((2, 3)), state, episode_start=np.array([False, True])
+    )
     np.testing.assert_array_equal(actions, [2, 1])
     np.testing.assert_array_equal(state, [1, 1])  # the input state is not modified
     # The same state again gives the same step (the state, not the object, is the memory).
@@ -206,27 +215,40 @@ def test_a_reference_row_restarted_alone_decides_as_a_fresh_detector() -> None:
     env = gym.make("TwoTanks-Fault-v1").unwrapped
     steps, switch = 1200, 500
     sim = BatchSimulation(env.plant_spec, 2, env.plant, env.catalogue)
-    scenarios = [env.catalogue.scenario("P1_stuck_at_1_t300"),
-                 env.catalogue.scenario("P1_stuck_at_0_t300")]
+    scenarios = [
+        env.catalogue.scenario("P1_stuck_at_1_t300"),
+        env.catalogue.scenario("P1_stuck_at_0_t300"),
+    ]
     sim.reset_rows(np.arange(2), [np_random(s)[0] for s in (3, 4)], scenarios)
     episodes = np.stack([sim.tick().astype(np.float32) for _ in range(steps)])  # (T, 2, 8)
 
     def make():
-        return cusum(env_id="TwoTanks-Fault-v1", observation_space=env.observation_space,
-                     action_space=env.action_space)
+        return cusum(
+            env_id="TwoTanks-Fault-v1",
+            observation_space=env.observation_space,
+            action_space=env.action_space,
+        )
 
-    alone = [np.array([d.predict(episodes[k, [r]], episode_start=np.array([k == 0]))[0][0]
-                       for k in range(steps)]) for r, d in ((0, make()), (1, make()))]
+    alone = [
+        np.array(
+            [
+                d.predict(episodes[k, [r]], episode_start=np.array([k == 0]))[0][0]
+                for k in range(steps)
+            ]
+        )
+        for r, d in ((0, make()), (1, make()))
+    ]
     both, detector = [], make()
     for k in range(steps):
         row1 = episodes[k, 0] if k < switch else episodes[k - switch, 1]
-        actions, _ = detector.predict(np.stack([episodes[k, 0], row1]),
-                                      episode_start=np.array([k == 0, k in (0, switch)]))
+        actions, _ = detector.predict(
+            np.stack([episodes[k, 0], row1]), episode_start=np.array([k == 0, k in (0, switch)])
+        )
         both.append(actions)
     both = np.array(both)
     np.testing.assert_array_equal(both[:, 0], alone[0])
-    np.testing.assert_array_equal(both[switch:, 1], alone[1][:steps - switch])
-    assert (alone[0] != 0).any() and (alone[1][:steps - switch] != 0).any()  # alarms compared
+    np.testing.assert_array_equal(both[switch:, 1], alone[1][: steps - switch])
+    assert (alone[0] != 0).any() and (alone[1][: steps - switch] != 0).any()  # alarms compared
 
 
 def test_the_protocols_example_detector_runs_as_documented() -> None:
@@ -236,15 +258,20 @@ def test_the_protocols_example_detector_runs_as_documented() -> None:
     namespace: dict = {}
     exec(compile(textwrap.dedent(code), "example", "exec"), namespace)
     env = gym.make("TwoTanks-Fault-v1").unwrapped
-    detector = namespace["factory"](env_id="TwoTanks-Fault-v1",
-                                    observation_space=env.observation_space,
-                                    action_space=env.action_space)
+    detector = namespace["factory"](
+        env_id="TwoTanks-Fault-v1",
+        observation_space=env.observation_space,
+        action_space=env.action_space,
+    )
     assert isinstance(detector, Detector) and isinstance(detector, BatchDetector)
     calm, negative = np.full((3, 8), 0.5, np.float32), np.full((3, 8), 0.5, np.float32)
     negative[1, 0] = -0.01
-    steps = [(calm, [True] * 3, [0, 0, 0]), (negative, [False] * 3, [0, 1, 0]),
-             (calm, [False] * 3, [0, 1, 0]),  # held
-             (calm, [False, True, False], [0, 0, 0])]  # forgotten at its episode's start
+    steps = [
+        (calm, [True] * 3, [0, 0, 0]),
+        (negative, [False] * 3, [0, 1, 0]),
+        (calm, [False] * 3, [0, 1, 0]),  # held
+        (calm, [False, True, False], [0, 0, 0]),
+    ]  # forgotten at its episode's start
     for observation, start, expected in steps:
         actions, _ = detector.predict(observation, episode_start=np.array(start))
         np.testing.assert_array_equal(actions, expected)

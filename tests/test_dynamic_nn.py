@@ -36,23 +36,34 @@ def test_ars_improves_a_small_least_squares_problem():
     def cost(p):
         return float(np.mean((a @ p - target) ** 2))
 
-    result = adaptive_random_search(cost, np.zeros(3), np.random.default_rng(1), n_cycles=20,
-                                    sigma0=1.0)
+    result = adaptive_random_search(
+        cost, np.zeros(3), np.random.default_rng(1), n_cycles=20, sigma0=1.0
+    )
     assert result.cost < 0.01 * cost(np.zeros(3))
     assert result.cost_history == sorted(result.cost_history, reverse=True)
-    again = adaptive_random_search(cost, np.zeros(3), np.random.default_rng(1), n_cycles=20,
-                                   sigma0=1.0)
+    again = adaptive_random_search(
+        cost, np.zeros(3), np.random.default_rng(1), n_cycles=20, sigma0=1.0
+    )
     np.testing.assert_array_equal(result.params, again.params)
 
 
 def test_ars_rejects_inadmissible_trials():
-    result = adaptive_random_search(lambda p: float(np.sum((p - 2.0) ** 2)), np.zeros(2),
-                                    np.random.default_rng(0), n_cycles=30, sigma0=10.0,
-                                    admissible=lambda p: bool(np.all(p < 1.0)))
+    result = adaptive_random_search(
+        lambda p: float(np.sum((p - 2.0) ** 2)),
+        np.zeros(2),
+        np.random.default_rng(0),
+        n_cycles=30,
+        sigma0=10.0,
+        admissible=lambda p: bool(np.all(p < 1.0)),
+    )
     assert np.all(result.params < 1.0)
     with pytest.raises(ValueError, match="admissible"):
-        adaptive_random_search(lambda p: 0.0, np.ones(2) * 5, np.random.default_rng(0),
-                               admissible=lambda p: bool(np.all(p < 1.0)))
+        adaptive_random_search(
+            lambda p: 0.0,
+            np.ones(2) * 5,
+            np.random.default_rng(0),
+            admissible=lambda p: bool(np.all(p < 1.0)),
+        )
 
 
 def test_three_network_evaluations_agree():
@@ -72,8 +83,9 @@ def test_three_network_evaluations_agree():
 def test_density_shaping_recovers_a_gaussian_spread():
     rng = np.random.default_rng(0)
     sigma = 0.03
-    shaper = train_density(rng.normal(0.01, sigma, 20_000), np.random.default_rng(1),
-                           n_steps=50_000)
+    shaper = train_density(
+        rng.normal(0.01, sigma, 20_000), np.random.default_rng(1), n_steps=50_000
+    )
     low, high = shaper.cutoffs
     # 2.5 % / 97.5 % points of N(0.01, sigma) are 0.01 -+ 1.96 sigma; a logistic fit of a
     # Gaussian puts them within ~15 %.
@@ -103,8 +115,11 @@ STEADY_FROM = 1000
 #: less well than the v0 weights fitted the voltage-driven one (closed-loop RMSE 0.40 V, 20x
 #: the 0.02 V sensor noise; baselines/results/dynamic_nn.md), and their classifier splits f11
 #: between classes 1 and 9. These marks say so; they go when a better training passes.
-WEAK_MODEL = pytest.mark.xfail(strict=True, reason="paper-mode retrain: the paper's model fits "
-                               "the current-driven plant to 0.40 V closed-loop RMSE")
+WEAK_MODEL = pytest.mark.xfail(
+    strict=True,
+    reason="paper-mode retrain: the paper's model fits "
+    "the current-driven plant to 0.40 V closed-loop RMSE",
+)
 
 
 @pytest.fixture(scope="module")
@@ -164,9 +179,18 @@ def test_the_committed_detector_is_quiet_on_fault_free_runs(detector):
 def test_training_is_reproducible_bit_for_bit(tmp_path):
     """A reduced configuration (the same code path, every step) trains to the same bytes
     twice; another seed gives other weights."""
+
     def tiny(out, seed=3):
-        return Args(seed=seed, ars_steps=2, bptt_epochs=1, density_steps=50, n_density_runs=1,
-                    samples_per_class=5, lm_steps=2, out_dir=str(out))
+        return Args(
+            seed=seed,
+            ars_steps=2,
+            bptt_epochs=1,
+            density_steps=50,
+            n_density_runs=1,
+            samples_per_class=5,
+            lm_steps=2,
+            out_dir=str(out),
+        )
 
     train_and_save(tiny(tmp_path / "a"))
     train_and_save(tiny(tmp_path / "b"))
@@ -182,9 +206,11 @@ def test_training_is_reproducible_bit_for_bit(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not os.environ.get("FDI_GYM_FULL_RETRAIN"),
-                    reason="the full training (~20 min on the shared 2-core machine, "
-                           "training_run.json); set FDI_GYM_FULL_RETRAIN=1 to run it")
+@pytest.mark.skipif(
+    not os.environ.get("FDI_GYM_FULL_RETRAIN"),
+    reason="the full training (~20 min on the shared 2-core machine, "
+    "training_run.json); set FDI_GYM_FULL_RETRAIN=1 to run it",
+)
 def test_the_committed_weights_retrain_bit_for_bit(tmp_path):
     """``python -m baselines.dynamic_nn.train --seed 0`` rewrites the committed paper-mode
     weights and training log byte for byte (the full training; the reduced configuration of
@@ -249,4 +275,5 @@ def test_report_command_writes_its_files(tmp_path):
     assert len(result["table2"]) == 10
     assert len(result["headline"]["rows"]) == 10  # one per Table 2 fault, then w and T_q
     assert (tmp_path / "dynamic_nn.md").read_text().index("## Headline") < (
-        tmp_path / "dynamic_nn.md").read_text().index("## Model")
+        tmp_path / "dynamic_nn.md"
+    ).read_text().index("## Model")

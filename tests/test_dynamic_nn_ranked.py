@@ -25,9 +25,19 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def tiny(out: Path, seed: int = 3) -> ranked.Args:
     """A reduced configuration: every step of the training, on little data."""
-    return ranked.Args(seed=seed, episodes_per_class=2, model_episodes=1, ars_steps=2,
-                       density_steps=200, samples_per_class=10, lm_steps=2,
-                       calibration_episodes=8, dev=False, n_steps=1200, out_dir=str(out))
+    return ranked.Args(
+        seed=seed,
+        episodes_per_class=2,
+        model_episodes=1,
+        ars_steps=2,
+        density_steps=200,
+        samples_per_class=10,
+        lm_steps=2,
+        calibration_episodes=8,
+        dev=False,
+        n_steps=1200,
+        out_dir=str(out),
+    )
 
 
 def test_reduced_retrain_is_bit_for_bit(tmp_path) -> None:
@@ -42,10 +52,12 @@ def test_reduced_retrain_is_bit_for_bit(tmp_path) -> None:
     run = read_training_run(tmp_path / "a")
     assert run["args"]["seed"] == 3 and run["train_wall_s"] >= 0
     assert run["command"].startswith(
-        "python -m baselines.dynamic_nn.train --variation realistic --seed 3")
+        "python -m baselines.dynamic_nn.train --variation realistic --seed 3"
+    )
     ranked.train_and_save(tiny(tmp_path / "c", seed=4))
-    assert (tmp_path / "c" / ranked.WEIGHTS_FILE).read_bytes() != \
-        (tmp_path / "a" / ranked.WEIGHTS_FILE).read_bytes()
+    assert (tmp_path / "c" / ranked.WEIGHTS_FILE).read_bytes() != (
+        tmp_path / "a" / ranked.WEIGHTS_FILE
+    ).read_bytes()
     RankedDynamicNNDetector(tmp_path / "a")
 
 
@@ -89,7 +101,7 @@ def test_committed_rule_keeps_the_false_alarm_budget(committed) -> None:
     obs, _ = calibration_observations("DCMotor-Fault-v1", summary["calibration_episodes"])
     actions = committed.episode_actions(obs)
     assert np.mean(actions.max(axis=1) > 0) <= 0.05
-    assert (actions[:, :committed.rule.earliest_step] == 0).all()
+    assert (actions[:, : committed.rule.earliest_step] == 0).all()
 
 
 def test_committed_detector_is_causal_and_steps_like_its_offline_path(committed) -> None:
@@ -104,13 +116,17 @@ def test_committed_detector_is_causal_and_steps_like_its_offline_path(committed)
         runs.append(np.array(episode, dtype=np.float32))
     runs = np.stack(runs)
     offline = committed.episode_actions(runs)
-    acts = np.stack([committed.predict(runs[:, k], episode_start=np.full(2, k == 0))[0]
-                     for k in range(runs.shape[1])], axis=1)
+    acts = np.stack(
+        [
+            committed.predict(runs[:, k], episode_start=np.full(2, k == 0))[0]
+            for k in range(runs.shape[1])
+        ],
+        axis=1,
+    )
     np.testing.assert_array_equal(acts, offline)
     changed = runs.copy()
     changed[:, 2000:] = 0.0  # later observations cannot change earlier decisions
-    np.testing.assert_array_equal(committed.episode_actions(changed)[:, :2000],
-                                  offline[:, :2000])
+    np.testing.assert_array_equal(committed.episode_actions(changed)[:, :2000], offline[:, :2000])
     # a dropout of the tachometer is found and named
     assert offline[1, -1] == 12
     odds = fault_log_odds(committed.log_scores(committed.net.residuals(runs[1:])))
@@ -128,13 +144,21 @@ def test_make_detector_checks_its_arguments() -> None:
 
 
 def test_the_detector_process_imports_no_torch() -> None:
-    code = ("import sys, gymnasium as gym, fdi_gym; from baselines.dynamic_nn import "
-            "make_detector; env = gym.make('DCMotor-Fault-v1'); "
-            "d = make_detector('DCMotor-Fault-v1', env.observation_space, env.action_space); "
-            "d.predict(env.reset(seed=0)[0][None], episode_start=[True]); "
-            "print('torch' in sys.modules)")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          check=True, timeout=300, cwd=ROOT)
+    code = (
+        "import sys, gymnasium as gym, fdi_gym; from baselines.dynamic_nn import "
+        "make_detector; env = gym.make('DCMotor-Fault-v1'); "
+        "d = make_detector('DCMotor-Fault-v1', env.observation_space, env.action_space); "
+        "d.predict(env.reset(seed=0)[0][None], episode_start=[True]); "
+        "print('torch' in sys.modules)"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert done.stdout.strip().splitlines()[-1] == "False"
 
 
@@ -158,7 +182,9 @@ def test_the_row_runs_the_paper_mode_detector_in_the_papers_setting() -> None:
         make_detector,
     )
 
-    for env_id, kind in (("DCMotor-Fault-v1", RankedDynamicNNDetector),
-                         ("DCMotor-Fault-Paper-v1", DynamicNNDetector)):
+    for env_id, kind in (
+        ("DCMotor-Fault-v1", RankedDynamicNNDetector),
+        ("DCMotor-Fault-Paper-v1", DynamicNNDetector),
+    ):
         env = gym.make(env_id).unwrapped
         assert type(make_detector(env_id, env.observation_space, env.action_space)) is kind

@@ -24,8 +24,9 @@ SPEC = "baselines.reference.ekf_glr:ekf_glr"
 TANKS = "TwoTanks-Fault-v1"
 
 
-def _episodes(env_id: str, seeds: list[int], scenarios, steps: int
-              ) -> tuple[np.ndarray, BatchSimulation]:
+def _episodes(
+    env_id: str, seeds: list[int], scenarios, steps: int
+) -> tuple[np.ndarray, BatchSimulation]:
     env = gym.make(env_id).unwrapped
     sim = BatchSimulation(env.plant_spec, len(seeds), env.plant, env.catalogue)
     sim.reset_rows(np.arange(len(seeds)), [np_random(s)[0] for s in seeds], scenarios)
@@ -34,21 +35,32 @@ def _episodes(env_id: str, seeds: list[int], scenarios, steps: int
 
 def _run(detector, episodes: np.ndarray) -> np.ndarray:
     n = episodes.shape[1]
-    return np.array([detector.predict(episodes[k], episode_start=np.full(n, k == 0))[0]
-                     for k in range(len(episodes))])
+    return np.array(
+        [
+            detector.predict(episodes[k], episode_start=np.full(n, k == 0))[0]
+            for k in range(len(episodes))
+        ]
+    )
 
 
 def _make(env_id: str = TANKS, **knobs):
     env = gym.make(env_id).unwrapped
-    return ekf_glr(env_id=env_id, observation_space=env.observation_space,
-                   action_space=env.action_space, **knobs)
+    return ekf_glr(
+        env_id=env_id,
+        observation_space=env.observation_space,
+        action_space=env.action_space,
+        **knobs,
+    )
 
 
 def test_it_is_an_ordinary_reference_row_on_the_three_ranked_envs() -> None:
     rows = [r for r in references.REFERENCES if r.spec == SPEC]
     assert len(rows) == 1 and rows[0].name == "ekf-glr" and not rows[0].privileged
-    assert set(rows[0].envs) == set(SETTINGS) == {"TwoTanks-Fault-v1", "DCMotor-Fault-v1",
-                                                  "ThreeTanks-Fault-v0"}
+    assert (
+        set(rows[0].envs)
+        == set(SETTINGS)
+        == {"TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0"}
+    )
     assert "not privileged" in rows[0].source
 
 
@@ -56,18 +68,28 @@ def test_the_factory_takes_the_ordinary_signature_and_no_plant_parameters() -> N
     # What it can be told is its signature: the ordinary factory's three arguments (as the
     # CUSUM's) and three knobs for threshold studies; no plant parameters, no info.
     parameters = inspect.signature(ekf_glr).parameters
-    assert list(parameters) == ["env_id", "observation_space", "action_space", "threshold",
-                                "adapt", "record"]
+    assert list(parameters) == [
+        "env_id",
+        "observation_space",
+        "action_space",
+        "threshold",
+        "adapt",
+        "record",
+    ]
     assert all(p.kind is inspect.Parameter.KEYWORD_ONLY for p in parameters.values())
     assert "plant_parameters" not in inspect.signature(module.AdaptiveGLRDetector).parameters
     env = gym.make(TANKS).unwrapped
     with pytest.raises(ValueError, match="supports"):
-        ekf_glr(env_id="CartPole-v1", observation_space=env.observation_space,
-                action_space=env.action_space)
+        ekf_glr(
+            env_id="CartPole-v1",
+            observation_space=env.observation_space,
+            action_space=env.action_space,
+        )
     other = gym.make("DCMotor-Fault-v1").unwrapped
     with pytest.raises(ValueError, match="signals of one"):
-        ekf_glr(env_id=TANKS, observation_space=other.observation_space,
-                action_space=env.action_space)
+        ekf_glr(
+            env_id=TANKS, observation_space=other.observation_space, action_space=env.action_space
+        )
 
 
 def test_the_model_starts_from_the_nominal_parameters_and_adapts_from_observations() -> None:
@@ -80,8 +102,7 @@ def test_the_model_starts_from_the_nominal_parameters_and_adapts_from_observatio
     detector = _make(env_id, threshold=np.inf)
     episodes, sim = _episodes(env_id, seeds, [nominal] * 4, detector.adapt_steps + 1)
     detector.predict(episodes[0], episode_start=np.ones(4, bool))
-    np.testing.assert_array_equal(detector.model.physical,
-                                  np.tile(detector.nominal, (4, 1)))
+    np.testing.assert_array_equal(detector.model.physical, np.tile(detector.nominal, (4, 1)))
     for k in range(1, len(episodes)):
         detector.predict(episodes[k], episode_start=np.zeros(4, bool))
     assert detector.adapted
@@ -97,8 +118,11 @@ def test_later_observations_never_change_earlier_decisions() -> None:
     # k unchanged (k in the adaptation and after it), and do change later ones.
     env = gym.make(TANKS).unwrapped
     seeds = calibration_seeds(TANKS, 3, first=600)
-    scenarios = [env.catalogue.scenario("nominal"), env.catalogue.fault_scenario(2, 0.05, 0.9),
-                 env.catalogue.fault_scenario(1, 0.02, 0.9)]
+    scenarios = [
+        env.catalogue.scenario("nominal"),
+        env.catalogue.fault_scenario(2, 0.05, 0.9),
+        env.catalogue.fault_scenario(1, 0.02, 0.9),
+    ]
     episodes, _ = _episodes(TANKS, seeds, scenarios, 900)
     base = _make(threshold=12.0, record=True)
     actions = _run(base, episodes)
@@ -117,8 +141,12 @@ def test_later_observations_never_change_earlier_decisions() -> None:
 
 def test_it_is_deterministic() -> None:
     env = gym.make(TANKS).unwrapped
-    episodes, _ = _episodes(TANKS, calibration_seeds(TANKS, 2, first=700),
-                            [env.catalogue.fault_scenario(1, 0.0, 0.9)] * 2, 700)
+    episodes, _ = _episodes(
+        TANKS,
+        calibration_seeds(TANKS, 2, first=700),
+        [env.catalogue.fault_scenario(1, 0.0, 0.9)] * 2,
+        700,
+    )
     np.testing.assert_array_equal(_run(_make(), episodes), _run(_make(), episodes))
 
 

@@ -36,7 +36,7 @@ CUSUM = "baselines.reference.cusum:cusum"
 
 #: Never alarms; the first detector process to load (per marker directory) reports its
 #: parent -- the evaluator's worker -- and waits until the test has killed that worker.
-KILLABLE_DETECTOR = '''
+KILLABLE_DETECTOR = """
 import os, pathlib, time
 import numpy as np
 
@@ -62,12 +62,13 @@ def factory(env_id, observation_space, action_space):
     while not (MARKS / "killed").exists() and os.getppid() == worker:
         time.sleep(0.05)
     return Never()
-'''
+"""
 
 
 def _options(**overrides) -> EvalOptions:
-    settings = dict(n_episodes=6, episode_steps=1200, chunk_episodes=2, jobs=1, limits=LIMITS,
-                    progress=False)
+    settings = dict(
+        n_episodes=6, episode_steps=1200, chunk_episodes=2, jobs=1, limits=LIMITS, progress=False
+    )
     settings.update(overrides)
     return EvalOptions(**settings)
 
@@ -75,8 +76,10 @@ def _options(**overrides) -> EvalOptions:
 def _scores(run: dict) -> tuple[str, str]:
     """What must not depend on the backend: the records and the aggregates, as JSON."""
     assert run["status"] == "ok", run.get("message")
-    return (json.dumps(run["episodes"], allow_nan=False),
-            json.dumps(run["aggregate"], sort_keys=True, allow_nan=False))
+    return (
+        json.dumps(run["episodes"], allow_nan=False),
+        json.dumps(run["aggregate"], sort_keys=True, allow_nan=False),
+    )
 
 
 def _kill_the_reported_worker(marks: Path, timeout_s: float = 120.0) -> threading.Thread:
@@ -115,22 +118,28 @@ def test_the_core_install_and_the_local_backend_stay_free_of_ray():
     core = pyproject.split("[project.optional-dependencies]")[0]
     assert "ray" not in core.split("dependencies", 1)[1].split("]", 1)[0]
     assert '"ray[tune]' in pyproject.split("distributed = [", 1)[1].split("]\n", 1)[0]
-    assert any(line.startswith("ray==") for line in
-               (root / "constraints.txt").read_text().splitlines())
-    probe = ("import sys, fdi_gym, fdi_gym.datasets.__main__, leaderboard.__main__, "
-             "leaderboard.engine, leaderboard.viewer; "
-             "print(sorted(m for m in sys.modules if m == 'ray' or m.startswith('ray.')))")
-    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
-                          check=True)
+    assert any(
+        line.startswith("ray==") for line in (root / "constraints.txt").read_text().splitlines()
+    )
+    probe = (
+        "import sys, fdi_gym, fdi_gym.datasets.__main__, leaderboard.__main__, "
+        "leaderboard.engine, leaderboard.viewer; "
+        "print(sorted(m for m in sys.modules if m == 'ray' or m.startswith('ray.')))"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     assert done.stdout.strip() == "[]"
 
 
 # -- local --------------------------------------------------------------------------------------
 def test_one_schedule_for_many_runs_equals_each_run_alone():
-    requests = [(CUSUM, "DCMotor-Fault-v1", "dev"), (CUSUM, "TwoTanks-Fault-v1", "dev"),
-                ("baselines.reference.trivial:never_alarm", "DCMotor-Fault-v1", "dev")]
-    alone = [_scores(evaluate(spec, env_id, _options(split=split)))
-             for spec, env_id, split in requests]
+    requests = [
+        (CUSUM, "DCMotor-Fault-v1", "dev"),
+        (CUSUM, "TwoTanks-Fault-v1", "dev"),
+        ("baselines.reference.trivial:never_alarm", "DCMotor-Fault-v1", "dev"),
+    ]
+    alone = [
+        _scores(evaluate(spec, env_id, _options(split=split))) for spec, env_id, split in requests
+    ]
     prepared = [prepare(spec, env_id, _options(split=split)) for spec, env_id, split in requests]
     chunks = schedule(prepared)
     assert len(chunks) == 9
@@ -151,8 +160,11 @@ def test_largest_chunks_first_then_request_order():
 
 def test_a_lost_local_worker_is_rerun_with_the_same_results(tmp_path: Path):
     spec = _killable(tmp_path)
-    expected = _scores(evaluate("baselines.reference.trivial:never_alarm", "DCMotor-Fault-v1",
-                                _options(tier="process")))
+    expected = _scores(
+        evaluate(
+            "baselines.reference.trivial:never_alarm", "DCMotor-Fault-v1", _options(tier="process")
+        )
+    )
     killer = _kill_the_reported_worker(tmp_path / "marks")
     run = evaluate(spec, "DCMotor-Fault-v1", _options(tier="process", jobs=2))
     killer.join(timeout=5)
@@ -168,14 +180,30 @@ def _complete_runs_only(store: Path) -> list[dict]:
 
 
 def test_a_local_worker_lost_too_often_fails_the_command_and_records_nothing_of_its_run(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture):
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+):
     monkeypatch.setattr(engine, "RETRIES", 0)
     store = tmp_path / "store" / "runs.sqlite"
     killer = _kill_the_reported_worker(tmp_path / "marks")
     # dev (one chunk) and test (ten) of one env: eleven chunks on a pool of two workers.
-    code = cli.main(["submit", _killable(tmp_path), "--name", "killable", "--env",
-                     "DCMotor-Fault-v1", "--public-test", "--jobs", "2", "--tier", "process",
-                     "--store", str(store), "--no-progress"])
+    code = cli.main(
+        [
+            "submit",
+            _killable(tmp_path),
+            "--name",
+            "killable",
+            "--env",
+            "DCMotor-Fault-v1",
+            "--public-test",
+            "--jobs",
+            "2",
+            "--tier",
+            "process",
+            "--store",
+            str(store),
+            "--no-progress",
+        ]
+    )
     killer.join(timeout=5)
     assert (tmp_path / "marks" / "killed").exists()
     assert code == 3
@@ -191,12 +219,16 @@ def test_a_chunk_task_never_carries_the_secret(monkeypatch: pytest.MonkeyPatch):
     assert len(prepared.tasks) == official_episodes("DCMotor-Fault-v1", "test") // CHUNK_EPISODES
     for task in prepared.tasks:
         fields = dataclasses.asdict(task)
-        for payload in (pickle.dumps(task),
-                        pickle.dumps(dataclasses.replace(task, blob=b"")),
-                        json.dumps({k: v for k, v in fields.items() if k != "episodes"},
-                                   default=str).encode()):
-            for form in (secret.encode(), secret.encode().hex().encode(),
-                         secret.encode("utf-16-le")):
+        for payload in (
+            pickle.dumps(task),
+            pickle.dumps(dataclasses.replace(task, blob=b"")),
+            json.dumps({k: v for k, v in fields.items() if k != "episodes"}, default=str).encode(),
+        ):
+            for form in (
+                secret.encode(),
+                secret.encode().hex().encode(),
+                secret.encode("utf-16-le"),
+            ):
                 assert form not in payload
         # What a worker gets: the seeds and scenarios, the submission, the limits.
         assert {len(e) for e in task.episodes} == {3}
@@ -227,9 +259,25 @@ def test_ray_from_the_cli_writes_the_same_json_as_local(ray_instance, tmp_path: 
     outputs = {}
     for backend in ("local", "ray"):
         out = tmp_path / f"{backend}.json"
-        code = cli.main(["evaluate", CUSUM, "--env", "DCMotor-Fault-v1", "--episodes", "4",
-                         "--episode-steps", "1200", "--backend", backend, "--ray-address",
-                         address, "--json", str(out), "--no-progress"])
+        code = cli.main(
+            [
+                "evaluate",
+                CUSUM,
+                "--env",
+                "DCMotor-Fault-v1",
+                "--episodes",
+                "4",
+                "--episode-steps",
+                "1200",
+                "--backend",
+                backend,
+                "--ray-address",
+                address,
+                "--json",
+                str(out),
+                "--no-progress",
+            ]
+        )
         assert code == 0
         payload = json.loads(out.read_text())
         outputs[backend] = (json.dumps(payload["episodes"]), json.dumps(payload["aggregate"]))
@@ -246,25 +294,44 @@ def test_a_detector_failure_on_a_ray_worker_has_the_local_message(ray_backend):
 
 
 def test_a_lost_ray_worker_is_retried_with_the_same_results(ray_backend, tmp_path: Path):
-    expected = _scores(evaluate("baselines.reference.trivial:never_alarm", "DCMotor-Fault-v1",
-                                _options(tier="process")))
+    expected = _scores(
+        evaluate(
+            "baselines.reference.trivial:never_alarm", "DCMotor-Fault-v1", _options(tier="process")
+        )
+    )
     killer = _kill_the_reported_worker(tmp_path / "marks")
-    run = evaluate(_killable(tmp_path), "DCMotor-Fault-v1", _options(tier="process"),
-                   backend=ray_backend)
+    run = evaluate(
+        _killable(tmp_path), "DCMotor-Fault-v1", _options(tier="process"), backend=ray_backend
+    )
     killer.join(timeout=5)
     assert (tmp_path / "marks" / "killed").exists()
     assert _scores(run) == expected
 
 
 def test_a_ray_worker_lost_too_often_fails_the_command_and_records_nothing_of_its_run(
-        ray_instance, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-        capsys: pytest.CaptureFixture):
+    ray_instance, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+):
     monkeypatch.setattr(engine, "RETRIES", 0)
     store = tmp_path / "store" / "runs.sqlite"
     killer = _kill_the_reported_worker(tmp_path / "marks")
-    code = cli.main(["submit", _killable(tmp_path), "--name", "killable", "--env",
-                     "DCMotor-Fault-v1", "--public-test", "--backend", "ray", "--tier",
-                     "process", "--store", str(store), "--no-progress"])
+    code = cli.main(
+        [
+            "submit",
+            _killable(tmp_path),
+            "--name",
+            "killable",
+            "--env",
+            "DCMotor-Fault-v1",
+            "--public-test",
+            "--backend",
+            "ray",
+            "--tier",
+            "process",
+            "--store",
+            str(store),
+            "--no-progress",
+        ]
+    )
     killer.join(timeout=5)
     assert (tmp_path / "marks" / "killed").exists()
     assert code == 3
@@ -275,8 +342,9 @@ def test_a_ray_worker_lost_too_often_fails_the_command_and_records_nothing_of_it
 def test_a_ray_worker_refuses_a_module_whose_bytes_differ_from_the_drivers(ray_backend):
     prepared = prepare(CUSUM, "DCMotor-Fault-v1", _options(n_episodes=2))
     # As if the driver had other code:
-    prepared.tasks[:] = [dataclasses.replace(task, submission_sha256="0" * 64)
-                         for task in prepared.tasks]
+    prepared.tasks[:] = [
+        dataclasses.replace(task, submission_sha256="0" * 64) for task in prepared.tasks
+    ]
     with pytest.raises(EngineError, match="differs from the driver's"):
         list(execute([prepared], [None], ray_backend))
 

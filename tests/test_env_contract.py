@@ -25,9 +25,19 @@ from fdi_gym.metrics.score import RAISED_ALARM_CHARGE
 
 ENV_IDS = list(fdi_gym.SPECS)
 SECTIONS = [
-    "Description", "Action Space", "Observation Space", "Rewards", "Starting State", "Variation",
-    "Episode End", "Rendering", "Faults", "Metrics", "Arguments", "Version History",
-]  # fmt: skip
+    "Description",
+    "Action Space",
+    "Observation Space",
+    "Rewards",
+    "Starting State",
+    "Variation",
+    "Episode End",
+    "Rendering",
+    "Faults",
+    "Metrics",
+    "Arguments",
+    "Version History",
+]
 
 
 def early_fault(env_id: str, class_id: int = 1, onset: int = 300) -> Scenario:
@@ -106,8 +116,12 @@ def test_spaces_are_finite_float32_box_and_discrete(env_id):
     assert space.shape == (len(unwrapped.plant.observation_names),)
     assert np.all(np.isfinite(space.low)) and np.all(np.isfinite(space.high))
     for class_id in range(1, unwrapped.catalogue.n_classes + 1):
-        observations, _, _ = rollout(env, seed=class_id, n_steps=400,
-                                     options={"scenario": early_fault(env_id, class_id, 100)})
+        observations, _, _ = rollout(
+            env,
+            seed=class_id,
+            n_steps=400,
+            options={"scenario": early_fault(env_id, class_id, 100)},
+        )
         assert all(space.contains(o) for o in observations), class_id
 
 
@@ -203,8 +217,11 @@ def test_every_named_scenario_runs_and_unknown_names_list_the_valid_ones(env_id)
         assert info["magnitude"] == scenario.magnitude and info["active_fault_class"] == 0
         zone = env.unwrapped.benchmark_zone
         assert scenario.fault_class == 0 or zone.t_on <= scenario.onset_step <= zone.t_hor
-    with pytest.raises(ValueError, match=r"unknown scenario 'no_such'; valid scenarios are: "
-                                         r".*nominal"):
+    with pytest.raises(
+        ValueError,
+        match=r"unknown scenario 'no_such'; valid scenarios are: "
+        r".*nominal",
+    ):
         env.reset(options={"scenario": "no_such"})
 
 
@@ -276,8 +293,9 @@ def test_ground_truth_switches_at_the_onset_and_rewards_follow_it(env_id):
     def oracle(k, obs, info):
         return info["active_fault_class"]
 
-    _, infos, rewards = rollout(env, seed=0, n_steps=n_steps, options={"scenario": scenario},
-                                policy=oracle)  # fmt: skip
+    _, infos, rewards = rollout(
+        env, seed=0, n_steps=n_steps, options={"scenario": scenario}, policy=oracle
+    )
     active = [i["active_fault_class"] for i in infos]
     assert active[onset - 1] == 0 and active[onset] == 3 and set(active[onset:]) == {3}
     assert [i["step"] for i in infos] == list(range(n_steps + 1))
@@ -286,15 +304,17 @@ def test_ground_truth_switches_at_the_onset_and_rewards_follow_it(env_id):
     np.testing.assert_array_equal(rewards, in_window * (base / window))
     # A wrong class earns nothing after the onset and, before it, pays W / min(W_c, t0 - t_on)
     # per alarm step and W rho more where it is raised, until the episode has paid W.
-    _, _, wrong = rollout(env, seed=0, n_steps=n_steps, options={"scenario": scenario},
-                          policy=lambda k, o, i: 1)  # fmt: skip
+    _, _, wrong = rollout(
+        env, seed=0, n_steps=n_steps, options={"scenario": scenario}, policy=lambda k, o, i: 1
+    )
     pre_cost = base / min(window, onset - zone.t_on)
     raise_cost = base * RAISED_ALARM_CHARGE
-    assert set(wrong[:zone.t_on]) == {0.0}
+    assert set(wrong[: zone.t_on]) == {0.0}
     assert wrong[zone.t_on] == pytest.approx(-(pre_cost + raise_cost))
-    charged = -np.cumsum(wrong[zone.t_on:onset])
+    charged = -np.cumsum(wrong[zone.t_on : onset])
     np.testing.assert_allclose(
-        charged, np.minimum(base, raise_cost + pre_cost * np.arange(1, onset - zone.t_on + 1)))
+        charged, np.minimum(base, raise_cost + pre_cost * np.arange(1, onset - zone.t_on + 1))
+    )
     assert set(wrong[onset:]) == {0.0}
     _, _, never = rollout(env, seed=0, n_steps=n_steps, options={"scenario": scenario})
     assert set(never) == {0.0}
@@ -312,16 +332,22 @@ def test_rewards_are_the_score_terms_single_and_vector(env_id):
     n = env.action_space.n
     vector = gym.make_vec(env_id, 3, vectorization_mode="vector_entry_point")
     vector.reset(seed=10)
-    actions = np.where(rng.random((spec.episode_steps, 3)) < 0.05,
-                       rng.integers(1, n, (spec.episode_steps, 3)), 0)
+    actions = np.where(
+        rng.random((spec.episode_steps, 3)) < 0.05, rng.integers(1, n, (spec.episode_steps, 3)), 0
+    )
     vector_rewards = np.array([vector.step(a)[1] for a in actions[:-1]])
     for row in range(3):
         _, info = env.reset(seed=10 + row)
         single = np.array([env.step(int(a))[1] for a in actions[:-1, row]])
         np.testing.assert_array_equal(single, vector_rewards[:, row])
-        want = step_rewards(actions[:, row], info["fault_class"], info["onset_step"],
-                            spec.benchmark_zone, env.unwrapped.class_window_steps,
-                            env.unwrapped.nominal_probability)
+        want = step_rewards(
+            actions[:, row],
+            info["fault_class"],
+            info["onset_step"],
+            spec.benchmark_zone,
+            env.unwrapped.class_window_steps,
+            env.unwrapped.nominal_probability,
+        )
         np.testing.assert_array_equal(single, want[:-1])
 
 
@@ -368,8 +394,11 @@ def test_step_before_reset_is_refused(env_id):
 def test_bad_kwargs_name_the_problem(env_id):
     allowed = type(gym.make(env_id).unwrapped).plant_spec.parameters_type
     first_field = next(iter(allowed.__dataclass_fields__))
-    with pytest.raises(TypeError, match=rf"unknown keyword argument\(s\) \['colour'\].*"
-                                        rf"{first_field}"):
+    with pytest.raises(
+        TypeError,
+        match=rf"unknown keyword argument\(s\) \['colour'\].*"
+        rf"{first_field}",
+    ):
         gym.make(env_id, colour="blue")
     with pytest.raises(ValueError, match="history must be an int >= 1"):
         gym.make(env_id, history=0)
@@ -377,8 +406,11 @@ def test_bad_kwargs_name_the_problem(env_id):
         gym.make(env_id, history=True)
     with pytest.raises(ValueError, match="nominal_probability must be in"):
         gym.make(env_id, nominal_probability=1.5)
-    with pytest.raises(ValueError, match=r"render_mode must be None or one of \['human', "
-                                         r"'rgb_array'\], got 'vga'"):
+    with pytest.raises(
+        ValueError,
+        match=r"render_mode must be None or one of \['human', "
+        r"'rgb_array'\], got 'vga'",
+    ):
         type(gym.make(env_id).unwrapped)(render_mode="vga")
     with pytest.raises(ValueError, match="render_window_steps must be an int >= 2"):
         gym.make(env_id, render_window_steps=1)

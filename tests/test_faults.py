@@ -35,8 +35,9 @@ def test_nothing_happens_before_the_onset():
     program(inj, SensorBias("s1", scale=0.5), magnitude=2.0, onset=10)
     reading = np.array([[1.0, 2.0], [3.0, 4.0]])
     np.testing.assert_array_equal(inj.sensors(reading, np.array([9, 9])), reading)
-    np.testing.assert_array_equal(inj.sensors(reading, np.array([10, 10])),
-                                  [[2.0, 2.0], [3.0, 4.0]])
+    np.testing.assert_array_equal(
+        inj.sensors(reading, np.array([10, 10])), [[2.0, 2.0], [3.0, 4.0]]
+    )
 
 
 def test_drift_gain_freeze_dropout():
@@ -50,10 +51,12 @@ def test_drift_gain_freeze_dropout():
         reading = np.full((4, 2), float(k))
         outputs.append(inj.sensors(reading, np.full(4, k)))
     out = np.array(outputs)  # (steps 8..19, rows, sensors)
-    np.testing.assert_allclose(out[:, 0, 0], np.arange(8, 20) + 0.02 * np.maximum(
-        np.arange(8, 20) - 10, 0))
-    np.testing.assert_allclose(out[:, 1, 1], np.where(np.arange(8, 20) >= 10, 0.75, 1.0)
-                               * np.arange(8, 20))
+    np.testing.assert_allclose(
+        out[:, 0, 0], np.arange(8, 20) + 0.02 * np.maximum(np.arange(8, 20) - 10, 0)
+    )
+    np.testing.assert_allclose(
+        out[:, 1, 1], np.where(np.arange(8, 20) >= 10, 0.75, 1.0) * np.arange(8, 20)
+    )
     np.testing.assert_array_equal(out[2:, 2, 0], 9.0)  # last value reported before the onset
     dropped = out[:, 3, 1] == 0.0
     np.testing.assert_array_equal(np.flatnonzero(dropped) + 8, [10, 11, 15, 16])
@@ -72,8 +75,12 @@ def test_stuck_actuator_and_parameter_change():
 
 def test_incipient_parameter_change_grows_linearly():
     inj = injector(batch=1)
-    program(inj, ParameterChange("p1", scale=1.0, relative=False, horizon_steps=10),
-            magnitude=3.0, onset=0)
+    program(
+        inj,
+        ParameterChange("p1", scale=1.0, relative=False, horizon_steps=10),
+        magnitude=3.0,
+        onset=0,
+    )
     values = [inj.parameters(np.array([1.0]), np.array([k]))[0, 0] for k in (0, 5, 10, 20)]
     np.testing.assert_allclose(values, [1.0, 2.5, 4.0, 7.0])
 
@@ -137,11 +144,15 @@ def test_a_new_mechanism_runs_in_a_plant_without_touching_it():
     spec = fdi_gym.SPECS["TwoTanks-Fault-v1"]
     plant = spec.make_plant()
     base = spec.catalogue(plant)
-    blocked = FaultClass(base.n_classes + 1, "P1_partially_blocked", ActuatorScale("P1"),
-                         (0.2, 0.8))
+    blocked = FaultClass(
+        base.n_classes + 1, "P1_partially_blocked", ActuatorScale("P1"), (0.2, 0.8)
+    )
     catalogue = FaultCatalogue((*base.classes, blocked), base.scenarios, base.onset_range)
-    scenarios = [Scenario("nominal", 0), Scenario("scale0", blocked.id, 100, 0.0),
-                 Scenario("half", blocked.id, 100, 0.5)]
+    scenarios = [
+        Scenario("nominal", 0),
+        Scenario("scale0", blocked.id, 100, 0.0),
+        Scenario("half", blocked.id, 100, 0.5),
+    ]
     sim = BatchSimulation(spec, len(scenarios), plant, catalogue)
     sim.reset_rows(np.arange(3), [np_random(7)[0] for _ in scenarios], scenarios)
     levels = np.stack([sim.tick()[:, 0] for _ in range(600)], axis=1)
@@ -160,8 +171,10 @@ def test_active_class_rule_is_one_expression_for_ints_and_arrays():
     onset = np.array([-1, 10, 10, 50])
     step = np.array([20, 9, 10, 60])
     np.testing.assert_array_equal(active_class(fault_class, onset, step), [0, 0, 3, 0])
-    scalar = [active_class(int(c), int(o), int(k))
-              for c, o, k in zip(fault_class, onset, step, strict=True)]
+    scalar = [
+        active_class(int(c), int(o), int(k))
+        for c, o, k in zip(fault_class, onset, step, strict=True)
+    ]
     assert scalar == [0, 0, 3, 0] and all(type(v) is int for v in scalar)
     assert Scenario("x", 0, onset_step=500).truth_onset_step == -1
     assert Scenario("y", 2, onset_step=500).truth_onset_step == 500

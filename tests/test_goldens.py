@@ -48,15 +48,16 @@ def test_the_two_tanks_paper_variant_reproduces_v0_bit_for_bit(env_id):
     # scenarios, recorded on TwoTanks-Fault-v0 before v1, replay on TwoTanks-Fault-Paper-v1,
     # and on the id TwoTanks-Fault-v0 itself (registered again as the paper mode).
     dev = V0["dev_split"]
-    streams = vector_env_streams(env_id, [e["seed"] for e in dev],
-                                 [scenario_of(e["scenario"]) for e in dev])
+    streams = vector_env_streams(
+        env_id, [e["seed"] for e in dev], [scenario_of(e["scenario"]) for e in dev]
+    )
     assert [digest(s) for s in streams] == [e["sha256"] for e in dev]
     named = V0["named"]
     vector = vector_env_streams(env_id, [V0_SEED] * len(named), list(named))
     assert dict(zip(named, (digest(s) for s in vector), strict=True)) == named
     for case, options in option_cases("TwoTanks-Fault-Paper-v1").items():
         assert digest(single_env_stream(env_id, V0_SEED, options)) == V0["options"][case], case
-    (name, expected), = V0["history3"].items()
+    ((name, expected),) = V0["history3"].items()
     assert digest(single_env_stream(env_id, V0_SEED, {"scenario": name}, history=3)) == expected
 
 
@@ -65,7 +66,8 @@ def test_the_two_tanks_paper_variant_reproduces_v0_bit_for_bit(env_id):
 def test_dev_split_single_env_streams_are_unchanged(env_id):
     dev = FIXTURE_DATA["envs"][env_id]["dev_split"]
     changed = [
-        e["index"] for e in dev
+        e["index"]
+        for e in dev
         if digest(single_env_stream(env_id, e["seed"], {"scenario": scenario_of(e["scenario"])}))
         != e["sha256"]
     ]
@@ -75,8 +77,9 @@ def test_dev_split_single_env_streams_are_unchanged(env_id):
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_dev_split_vector_env_streams_are_unchanged(env_id):
     dev = FIXTURE_DATA["envs"][env_id]["dev_split"]
-    streams = vector_env_streams(env_id, [e["seed"] for e in dev],
-                                 [scenario_of(e["scenario"]) for e in dev])
+    streams = vector_env_streams(
+        env_id, [e["seed"] for e in dev], [scenario_of(e["scenario"]) for e in dev]
+    )
     assert [digest(s) for s in streams] == [e["sha256"] for e in dev]
 
 
@@ -90,8 +93,11 @@ def test_dev_split_bare_batch_simulation_streams_are_unchanged(env_id):
     dev = FIXTURE_DATA["envs"][env_id]["dev_split"]
     env = gym.make(env_id).unwrapped
     sim = BatchSimulation(fdi_gym.spec_of(env_id), len(dev), env.plant, env.catalogue)
-    sim.reset_rows(np.arange(len(dev)), [np_random(e["seed"])[0] for e in dev],
-                   [scenario_of(e["scenario"]) for e in dev])
+    sim.reset_rows(
+        np.arange(len(dev)),
+        [np_random(e["seed"])[0] for e in dev],
+        [scenario_of(e["scenario"]) for e in dev],
+    )
     streams = np.stack([sim.tick().astype(np.float32) for _ in range(N_STEPS)], axis=1)
     assert [digest(s) for s in streams] == [e["sha256"] for e in dev]
 
@@ -115,8 +121,10 @@ def test_reset_options_and_history_streams_are_unchanged(env_id):
         vector = vector_env_streams(env_id, [SEED], [scenario], options)
         assert digest(vector[0]) == expected["options"][case], case
     name = history_case(env_id)
-    assert digest(single_env_stream(env_id, SEED, {"scenario": name}, history=3)) == \
-        expected["history3"][name]
+    assert (
+        digest(single_env_stream(env_id, SEED, {"scenario": name}, history=3))
+        == expected["history3"][name]
+    )
     vector = vector_env_streams(env_id, [SEED], [name], history=3)
     assert digest(vector[0]) == expected["history3"][name]
 
@@ -135,16 +143,22 @@ def test_the_v0_ids_are_registered_with_their_documented_meaning():
 
     from gymnasium.envs.registration import registry
 
-    for env_id, paper in (("TwoTanks-Fault-v0", "TwoTanks-Fault-Paper-v1"),
-                          ("DCMotor-Fault-v0", "DCMotor-Fault-Paper-v1")):
+    for env_id, paper in (
+        ("TwoTanks-Fault-v0", "TwoTanks-Fault-Paper-v1"),
+        ("DCMotor-Fault-v0", "DCMotor-Fault-Paper-v1"),
+    ):
         assert registry[env_id].kwargs["variation"] == "paper"
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             env = gym.make(env_id)
         assert type(env.unwrapped) is type(gym.make(paper).unwrapped)
         assert env.unwrapped.plant.parameters == gym.make(paper).unwrapped.plant.parameters
-        told = [str(w.message) for w in caught if issubclass(w.category, UserWarning)
-                and not issubclass(w.category, DeprecationWarning)]
+        told = [
+            str(w.message)
+            for w in caught
+            if issubclass(w.category, UserWarning)
+            and not issubclass(w.category, DeprecationWarning)
+        ]
         if env_id.startswith("DCMotor"):
             assert len(told) == 1 and "not fdi-gym 0.1.0's DCMotor-Fault-v0" in told[0]
         else:
@@ -162,8 +176,10 @@ def test_the_dc_motor_v0_id_gives_the_paper_variants_streams_not_0_1_0s():
         for case, options in option_cases("DCMotor-Fault-Paper-v1").items():
             stream = single_env_stream("DCMotor-Fault-v0", SEED, options)
             assert digest(stream) == expected["options"][case], case
-        named = vector_env_streams("DCMotor-Fault-v0", [SEED] * len(expected["named"]),
-                                   list(expected["named"]))
-    assert dict(zip(expected["named"], (digest(v) for v in named), strict=True)) == \
-        expected["named"]
+        named = vector_env_streams(
+            "DCMotor-Fault-v0", [SEED] * len(expected["named"]), list(expected["named"])
+        )
+    assert (
+        dict(zip(expected["named"], (digest(v) for v in named), strict=True)) == expected["named"]
+    )
     assert expected["named"]["f11"] != DC_MOTOR_V0_F11

@@ -41,8 +41,11 @@ def test_observation_ignoring_detectors_score_below_zero(env_id: str) -> None:
     assert score(fixed_late) < 0.0
     # Late blanket alarms earn no credit: nothing after the detection window counts.
     window = fixed_late["scoring"]["class_window_steps"][1]
-    assert all(r["isolation_credit"] == 0.0 for r in fixed_late["episodes"]
-               if r["fault_class"] == 1 and r["onset_step"] + window <= 3001)
+    assert all(
+        r["isolation_credit"] == 0.0
+        for r in fixed_late["episodes"]
+        if r["fault_class"] == 1 and r["onset_step"] + window <= 3001
+    )
     # The batch row carries no class: reading it is no better than a fixed class.
     assert score(row_index) <= score(fixed_late)
 
@@ -91,17 +94,20 @@ def test_flickering_scores_strictly_lower_than_one_alarm_held_as_long(env_id: st
     """k one-step false alarms in every fault-free episode against one held k steps, with the
     right class from the onset elsewhere: the same alarm-on time, k times the raised alarms."""
     flicker, held = public_plan_run("flicker", env_id), public_plan_run("held", env_id)
-    fault_free = [(a, b) for a, b in zip(flicker["episodes"], held["episodes"], strict=True)
-                  if a["fault_class"] == 0]
+    fault_free = [
+        (a, b)
+        for a, b in zip(flicker["episodes"], held["episodes"], strict=True)
+        if a["fault_class"] == 0
+    ]
     assert fault_free and all(a["r_fd"] == b["r_fd"] > 0 for a, b in fault_free)
-    assert all(a["raised_false_alarms"] == 20 and b["raised_false_alarms"] == 1
-               for a, b in fault_free)
+    assert all(
+        a["raised_false_alarms"] == 20 and b["raised_false_alarms"] == 1 for a, b in fault_free
+    )
     assert score(flicker) < score(held) < 1.0
 
 
 @pytest.mark.parametrize("env_id", ENVS)
-def test_an_early_alarm_scores_no_better_than_a_late_one_through_the_evaluator(
-        env_id: str) -> None:
+def test_an_early_alarm_scores_no_better_than_a_late_one_through_the_evaluator(env_id: str) -> None:
     """The right class from 100 steps before every onset against from 100 steps after it."""
     early, late = public_plan_run("early", env_id), public_plan_run("late", env_id)
     assert score(early) < score(late) < 1.0

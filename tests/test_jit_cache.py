@@ -35,8 +35,9 @@ print(json.dumps(out))
 
 
 def fresh_process() -> dict:
-    done = subprocess.run([sys.executable, "-c", FIRST_STEP], capture_output=True, text=True,
-                          check=True, timeout=600)
+    done = subprocess.run(
+        [sys.executable, "-c", FIRST_STEP], capture_output=True, text=True, check=True, timeout=600
+    )
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
@@ -63,8 +64,11 @@ def test_the_source_stamp_covers_the_compiled_code_and_only_it(tmp_path: Path):
 
 def test_every_module_with_compiled_code_is_covered_by_the_stamp():
     covered = set(_jit._source_files(_jit.PACKAGE_ROOT))
-    compiled = {path for path in _jit.PACKAGE_ROOT.rglob("*.py")
-                if "@jit" in path.read_text(encoding="utf-8")}
+    compiled = {
+        path
+        for path in _jit.PACKAGE_ROOT.rglob("*.py")
+        if "@jit" in path.read_text(encoding="utf-8")
+    }
     assert compiled <= covered, sorted(str(p) for p in compiled - covered)
 
 
@@ -126,18 +130,25 @@ def test_a_sandboxed_detector_calling_the_plant_equations_compiles_nothing():
 
     for plant in (TwoTanksPlant(), ThreeTanksPlant(), DCMotorPlant()):
         plant.compile_kernels()  # the trusted worker's part
-    done = subprocess.run([sys.executable, "-c", DETECTOR_CALLS], capture_output=True,
-                          text=True, timeout=600, cwd=Path(fdi_gym.__file__).parent.parent)
+    done = subprocess.run(
+        [sys.executable, "-c", DETECTOR_CALLS],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=Path(fdi_gym.__file__).parent.parent,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     compiled = json.loads(done.stdout.strip().splitlines()[-1])
     # Every public kernel was called (a method that stops calling one would hide here) ...
-    assert {"fdi_gym.plants.two_tanks._integrate_kernel",
-            "fdi_gym.plants.two_tanks._level_rate_kernel",
-            "fdi_gym.plants.two_tanks._control_kernel",
-            "fdi_gym.plants.three_tanks._integrate_columns",
-            "fdi_gym.plants.three_tanks._level_rate_kernel",
-            "fdi_gym.plants.dc_motor._friction_kernel",
-            "fdi_gym.plants.dc_motor._integrate_rows",
-            "fdi_gym.plants.dc_motor._reference_kernel"} <= set(compiled)
+    assert {
+        "fdi_gym.plants.two_tanks._integrate_kernel",
+        "fdi_gym.plants.two_tanks._level_rate_kernel",
+        "fdi_gym.plants.two_tanks._control_kernel",
+        "fdi_gym.plants.three_tanks._integrate_columns",
+        "fdi_gym.plants.three_tanks._level_rate_kernel",
+        "fdi_gym.plants.dc_motor._friction_kernel",
+        "fdi_gym.plants.dc_motor._integrate_rows",
+        "fdi_gym.plants.dc_motor._reference_kernel",
+    } <= set(compiled)
     # ... and each came from the copied cache: no compile in the detector's process.
     assert {name: misses for name, misses in compiled.items() if misses} == {}

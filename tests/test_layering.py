@@ -15,9 +15,20 @@ ROOT = Path(fdi_gym.__file__).resolve().parent
 #: the ones below. ``metrics`` (the scorer) stays importable from everywhere for BenchmarkZone;
 #: ``distributed`` (the way to Ray) imports nothing of the package.
 LAYERS = {
-    "_jit": 0, "distributed": 0, "plants": 1, "faults": 2, "simulation": 3, "specs": 4,
-    "envs": 5, "datasets": 5, "metrics": 0, "benchmark": 6, "detectors": 6, "__init__": 5,
-    "rendering": 5, "viz": 6,
+    "_jit": 0,
+    "distributed": 0,
+    "plants": 1,
+    "faults": 2,
+    "simulation": 3,
+    "specs": 4,
+    "envs": 5,
+    "datasets": 5,
+    "metrics": 0,
+    "benchmark": 6,
+    "detectors": 6,
+    "__init__": 5,
+    "rendering": 5,
+    "viz": 6,
 }
 
 
@@ -54,8 +65,12 @@ def test_no_module_imports_a_layer_above_its_own():
 def test_fdi_gym_imports_nothing_of_baselines_or_the_leaderboard():
     # The detector protocol and its batch base (fdi_gym.detectors) included: the baselines
     # use them, never the other way round.
-    above = [f"{path.relative_to(ROOT)} imports {name}" for path in ROOT.rglob("*.py")
-             for package in ("baselines", "leaderboard") for name in imports(path, package)]
+    above = [
+        f"{path.relative_to(ROOT)} imports {name}"
+        for path in ROOT.rglob("*.py")
+        for package in ("baselines", "leaderboard")
+        for name in imports(path, package)
+    ]
     assert above == []
 
 
@@ -72,11 +87,19 @@ def test_the_reference_detectors_that_need_no_torch_do_not_import_it():
     import subprocess
     import sys
 
-    code = ("import sys; import baselines.reference.cusum, baselines.reference.trivial; "
-            "import baselines.reference.cusum_three_tanks, baselines.common.detector_io; "
-            "import fdi_gym.detectors; print('torch' in sys.modules)")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          check=True, timeout=300, cwd=ROOT.parent)
+    code = (
+        "import sys; import baselines.reference.cusum, baselines.reference.trivial; "
+        "import baselines.reference.cusum_three_tanks, baselines.common.detector_io; "
+        "import fdi_gym.detectors; print('torch' in sys.modules)"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+        cwd=ROOT.parent,
+    )
     assert done.stdout.strip() == "False"
 
 
@@ -98,8 +121,14 @@ LEADERBOARD = ROOT.parent / "leaderboard"
 #: only from the layers below it. Modules not listed (sandbox, protocol, specs, store, ...) are
 #: helpers; ``store`` and ``board`` import nothing of these layers but ``records``.
 EVALUATOR_LAYERS = {
-    "records": 0, "chunk": 1, "results": 1, "prepare": 2, "engine": 3,
-    "evaluate": 4, "viewer": 4, "__main__": 5,
+    "records": 0,
+    "chunk": 1,
+    "results": 1,
+    "prepare": 2,
+    "engine": 3,
+    "evaluate": 4,
+    "viewer": 4,
+    "__main__": 5,
 }
 
 
@@ -117,8 +146,9 @@ def leaderboard_imports(path: Path) -> list[tuple[str, str | None, int]]:
         elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("leaderboard."):
             found += [(node.module, a.name, node.lineno) for a in node.names]
         elif isinstance(node, ast.Import):
-            found += [(a.name, None, node.lineno) for a in node.names
-                      if a.name.startswith("leaderboard.")]
+            found += [
+                (a.name, None, node.lineno) for a in node.names if a.name.startswith("leaderboard.")
+            ]
     return found
 
 
@@ -128,18 +158,22 @@ def leaderboard_graph() -> dict[str, set[str]]:
     graph: dict[str, set[str]] = {}
     for path in sorted(LEADERBOARD.rglob("*.py")):
         name = path.stem if path.parent == LEADERBOARD else path.parent.name
-        targets = {module.removeprefix("leaderboard.").split(".")[0]
-                   for module, _, _ in leaderboard_imports(path)}
+        targets = {
+            module.removeprefix("leaderboard.").split(".")[0]
+            for module, _, _ in leaderboard_imports(path)
+        }
         graph.setdefault(name, set()).update(targets - {name})
     return graph
 
 
 def test_no_private_name_is_imported_across_leaderboard_modules():
-    private = [f"{path.relative_to(LEADERBOARD)}:{line} imports {name} from {module}"
-               for path in sorted(LEADERBOARD.rglob("*.py"))
-               for module, name, line in leaderboard_imports(path)
-               if (name or module.rsplit(".", 1)[-1]).startswith("_")
-               and module.rsplit(".", 1)[-1] != "__main__"]
+    private = [
+        f"{path.relative_to(LEADERBOARD)}:{line} imports {name} from {module}"
+        for path in sorted(LEADERBOARD.rglob("*.py"))
+        for module, name, line in leaderboard_imports(path)
+        if (name or module.rsplit(".", 1)[-1]).startswith("_")
+        and module.rsplit(".", 1)[-1] != "__main__"
+    ]
     assert private == []
 
 
@@ -150,7 +184,7 @@ def test_the_leaderboard_modules_import_one_another_without_a_circle():
     def visit(module: str, path: list[str]) -> None:
         for target in sorted(graph.get(module, ())):
             if target in path:
-                circles.append(" -> ".join([*path[path.index(target):], target]))
+                circles.append(" -> ".join([*path[path.index(target) :], target]))
             elif target in graph:
                 visit(target, [*path, target])
 
@@ -161,14 +195,22 @@ def test_the_leaderboard_modules_import_one_another_without_a_circle():
 
 def test_the_evaluator_layers_import_downwards_only():
     graph = leaderboard_graph()
-    upward = [f"{module} imports {target}" for module, targets in graph.items()
-              for target in targets
-              if module in EVALUATOR_LAYERS and target in EVALUATOR_LAYERS
-              and EVALUATOR_LAYERS[target] >= EVALUATOR_LAYERS[module]]
+    upward = [
+        f"{module} imports {target}"
+        for module, targets in graph.items()
+        for target in targets
+        if module in EVALUATOR_LAYERS
+        and target in EVALUATOR_LAYERS
+        and EVALUATOR_LAYERS[target] >= EVALUATOR_LAYERS[module]
+    ]
     # The helpers below the layers (store, board, references, ...) import at most the records.
-    upward += [f"{module} imports {target}" for module, targets in graph.items()
-               if module not in EVALUATOR_LAYERS and module != "__init__"
-               for target in targets if target in EVALUATOR_LAYERS and target != "records"]
+    upward += [
+        f"{module} imports {target}"
+        for module, targets in graph.items()
+        if module not in EVALUATOR_LAYERS and module != "__init__"
+        for target in targets
+        if target in EVALUATOR_LAYERS and target != "records"
+    ]
     assert upward == []
     assert graph["store"] & set(EVALUATOR_LAYERS) <= {"records"}
     assert graph["board"] & set(EVALUATOR_LAYERS) <= {"records"}

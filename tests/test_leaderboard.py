@@ -103,33 +103,64 @@ def _expected_record(scenario) -> dict:
     """The indices of the fixed-step detector, computed by hand from the definitions."""
     t_on, t_hor, s = 100, STEPS - 1, FROM_STEP
     if scenario.fault_class == 0:
-        return {"onset_step": None, "first_alarm_step": s, "detected": None,
-                "r_fd": (t_hor - s + 1) / (t_hor - t_on + 1), "r_td": None, "t_dt": None,
-                "first_alarm": None, "isolation_accuracy": None, "r_ti": None}
+        return {
+            "onset_step": None,
+            "first_alarm_step": s,
+            "detected": None,
+            "r_fd": (t_hor - s + 1) / (t_hor - t_on + 1),
+            "r_td": None,
+            "t_dt": None,
+            "first_alarm": None,
+            "isolation_accuracy": None,
+            "r_ti": None,
+        }
     t0 = scenario.onset_step
     start = max(s, t0)
     r_td = (t_hor - start + 1) / (t_hor - t0 + 1)
     right = scenario.fault_class == CLASS
-    return {"onset_step": t0, "first_alarm_step": s, "detected": True,
-            "r_fd": max(0, t0 - s) / (t0 - t_on), "r_td": r_td, "t_dt": start - t0,
-            "first_alarm": start - t0, "isolation_accuracy": r_td if right else 0.0,
-            "r_ti": 1.0 if right else 0.0}
+    return {
+        "onset_step": t0,
+        "first_alarm_step": s,
+        "detected": True,
+        "r_fd": max(0, t0 - s) / (t0 - t_on),
+        "r_td": r_td,
+        "t_dt": start - t0,
+        "first_alarm": start - t0,
+        "isolation_accuracy": r_td if right else 0.0,
+        "r_ti": 1.0 if right else 0.0,
+    }
 
 
-def test_known_behaviour_detector_gives_hand_computed_indices(fixed_step: str,
-                                                             tmp_path: Path) -> None:
+def test_known_behaviour_detector_gives_hand_computed_indices(
+    fixed_step: str, tmp_path: Path
+) -> None:
     out_json, out_csv = tmp_path / "run.json", tmp_path / "run.csv"
-    code = cli.main(["evaluate", fixed_step, "--env", ENV, "--episodes", "16",
-                     "--episode-steps", str(STEPS), "--json", str(out_json), "--csv",
-                     str(out_csv), "--jobs", "1", "--no-progress"])
+    code = cli.main(
+        [
+            "evaluate",
+            fixed_step,
+            "--env",
+            ENV,
+            "--episodes",
+            "16",
+            "--episode-steps",
+            str(STEPS),
+            "--json",
+            str(out_json),
+            "--csv",
+            str(out_csv),
+            "--jobs",
+            "1",
+            "--no-progress",
+        ]
+    )
     assert code == 0
     payload = json.loads(out_json.read_text())
     assert {"env_id", "split", "detector", "episodes", "aggregate"} <= set(payload)
     assert payload["env_id"] == ENV and payload["split"] == "dev"
     env = gym.make(ENV).unwrapped
     plan = plan_split(ENV, _short_catalogue(env), "dev", n_episodes=16)
-    assert [e["scenario"] for e in payload["episodes"]] == [e.scenario.name
-                                                           for e in plan.episodes]
+    assert [e["scenario"] for e in payload["episodes"]] == [e.scenario.name for e in plan.episodes]
     onsets = [e.scenario.onset_step for e in plan.episodes if e.scenario.fault_class]
     assert min(onsets) < FROM_STEP < max(onsets), "both cases (alarm before/after onset)"
     for record, episode in zip(payload["episodes"], plan.episodes, strict=True):
@@ -137,13 +168,15 @@ def test_known_behaviour_detector_gives_hand_computed_indices(fixed_step: str,
         assert record["fault_class"] == episode.scenario.fault_class
         expected = _expected_record(episode.scenario)
         for key, value in expected.items():
-            assert record[key] == pytest.approx(value, abs=1e-12) if isinstance(value, float) \
-                else record[key] == value, (key, record, expected)
+            assert (
+                record[key] == pytest.approx(value, abs=1e-12)
+                if isinstance(value, float)
+                else record[key] == value
+            ), (key, record, expected)
     with open(out_csv, newline="") as handle:
         rows = list(csv.DictReader(handle))
     assert len(rows) == 16
-    assert [r["fault_class"] for r in rows] == [str(e["fault_class"])
-                                                for e in payload["episodes"]]
+    assert [r["fault_class"] for r in rows] == [str(e["fault_class"]) for e in payload["episodes"]]
     nominal = next(r for r in rows if r["fault_class"] == "0")
     assert nominal["t_dt"] == "" and nominal["isolation_credit"] == ""  # undefined
     assert {"isolation_term", "false_alarms_per_1000_steps"} <= set(rows[0])
@@ -216,12 +249,16 @@ def test_the_step_time_limit_is_per_limit_episodes_of_the_batch(tmp_path: Path) 
     path.write_text(SLOW_SECOND_STEP_DETECTOR)
     limits = Limits(step_timeout_s=1.0, load_timeout_s=60.0, run_timeout_s=120.0)
     # 2 episodes: 1 s for the 1.5 s step, exceeded.
-    small = evaluate(f"{path}:factory", ENV, _options(n_episodes=2, limits=limits,
-                                                      episode_steps=650))
+    small = evaluate(
+        f"{path}:factory", ENV, _options(n_episodes=2, limits=limits, episode_steps=650)
+    )
     assert small["status"] == "failed" and "step_timeout_s=1.0 at step 1" in small["message"]
     # 2 x LIMIT_EPISODES episodes in one batch: 2 s, enough.
-    big = evaluate(f"{path}:factory", ENV, _options(n_episodes=2 * LIMIT_EPISODES,
-                                                    limits=limits, episode_steps=650))
+    big = evaluate(
+        f"{path}:factory",
+        ENV,
+        _options(n_episodes=2 * LIMIT_EPISODES, limits=limits, episode_steps=650),
+    )
     assert big["status"] == "ok", big["message"]
 
 
@@ -231,15 +268,19 @@ def test_the_native_vector_env_gives_the_evaluators_observations(env_id: str) ->
     # the native vector env, reset with the same seeds and scenarios, yields the same stream.
     env = gym.make(env_id).unwrapped
     steps = env.catalogue.onset_range[0] + 100  # past the env's first onset
-    prepared = prepare("baselines.reference.trivial:never_alarm", env_id,
-                       _options(n_episodes=5, episode_steps=steps))
+    prepared = prepare(
+        "baselines.reference.trivial:never_alarm",
+        env_id,
+        _options(n_episodes=5, episode_steps=steps),
+    )
     (task,) = prepared.tasks
     episodes = [tuple(e) for e in task.episodes]
     sim = BatchSimulation(env.plant_spec, len(episodes), env.plant, env.catalogue)
     start_episodes(sim, episodes)
     vector_env = FaultDetectionVectorEnv(type(env), len(episodes), max_episode_steps=steps)
-    observation, _ = vector_env.reset(seed=[seed for _, seed, _ in episodes],
-                                      options={"scenario": [s for _, _, s in episodes]})
+    observation, _ = vector_env.reset(
+        seed=[seed for _, seed, _ in episodes], options={"scenario": [s for _, _, s in episodes]}
+    )
     actions = np.zeros(len(episodes), dtype=np.int64)
     for step in range(steps):
         if step:
@@ -308,12 +349,25 @@ def test_test_split_needs_a_secret(monkeypatch: pytest.MonkeyPatch, tmp_path: Pa
     assert plan_split(ENV, env.catalogue, "test").seeds == secret.seeds
 
 
-def test_cli_refuses_test_split_without_secret(monkeypatch: pytest.MonkeyPatch,
-                                               capsys: pytest.CaptureFixture) -> None:
+def test_cli_refuses_test_split_without_secret(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
     monkeypatch.delenv(SECRET_ENV, raising=False)
     monkeypatch.delenv(SECRET_FILE_ENV, raising=False)
-    code = cli.main(["evaluate", "baselines.reference.trivial:never_alarm", "--env", ENV,
-                     "--split", "test", "--episodes", "2", "--episode-steps", "650"])
+    code = cli.main(
+        [
+            "evaluate",
+            "baselines.reference.trivial:never_alarm",
+            "--env",
+            ENV,
+            "--split",
+            "test",
+            "--episodes",
+            "2",
+            "--episode-steps",
+            "650",
+        ]
+    )
     assert code == 2
     assert "--public-test" in capsys.readouterr().err
 
@@ -321,24 +375,29 @@ def test_cli_refuses_test_split_without_secret(monkeypatch: pytest.MonkeyPatch,
 def test_public_test_rows_are_marked(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv(SECRET_ENV, raising=False)
     monkeypatch.delenv(SECRET_FILE_ENV, raising=False)
-    run = evaluate("baselines.reference.trivial:never_alarm", ENV,
-                   _options(split="test", public_test=True, n_episodes=2, episode_steps=650))
+    run = evaluate(
+        "baselines.reference.trivial:never_alarm",
+        ENV,
+        _options(split="test", public_test=True, n_episodes=2, episode_steps=650),
+    )
     assert run["status"] == "ok" and run["public"] and not run["official"]
     assert run["episodes"][0]["seed"] is not None
 
 
 def test_named_suites() -> None:
     env = gym.make(ENV).unwrapped
-    plan = plan_split(ENV, env.catalogue, "dev", suite="paper",
-                      paper_scenarios=env.plant_spec.paper_scenarios)
+    plan = plan_split(
+        ENV, env.catalogue, "dev", suite="paper", paper_scenarios=env.plant_spec.paper_scenarios
+    )
     assert len(plan.episodes) == 40 and plan.episodes[0].scenario.name.startswith("level1_bias")
     with pytest.raises(SplitError, match="no paper suite"):
         plan_split(ENV, env.catalogue, "dev", suite="paper")
     named = plan_split(ENV, env.catalogue, "dev", suite="named")
     assert {e.scenario.name for e in named.episodes} == set(env.catalogue.scenarios)
     with pytest.raises(EvaluationError, match="onset outside the scored zone"):
-        evaluate("baselines.reference.trivial:never_alarm", ENV,
-                 _options(suite="paper", n_episodes=None))
+        evaluate(
+            "baselines.reference.trivial:never_alarm", ENV, _options(suite="paper", n_episodes=None)
+        )
 
 
 def test_bad_requests_name_what_is_wrong(tmp_path: Path) -> None:
@@ -362,23 +421,30 @@ def test_bad_requests_name_what_is_wrong(tmp_path: Path) -> None:
 def test_cusum_refuses_unsupported_envs() -> None:
     env = gym.make(ENV).unwrapped
     with pytest.raises(ValueError, match=r"supports .* only, not 'CartPole-v1'"):
-        cusum(env_id="CartPole-v1", observation_space=env.observation_space,
-              action_space=env.action_space)
+        cusum(
+            env_id="CartPole-v1",
+            observation_space=env.observation_space,
+            action_space=env.action_space,
+        )
     # Every official env is supported; should one be added without a CUSUM, its run fails
     # with the message.
     others = [e for e in fdi_gym.SPECS if e not in SUPPORTED_ENVS]
     if others:
         first_onset = gym.make(others[0]).unwrapped.catalogue.onset_range[0]
-        run = evaluate("baselines.reference.cusum:cusum", others[0],
-                       _options(n_episodes=1, episode_steps=first_onset + 50))
+        run = evaluate(
+            "baselines.reference.cusum:cusum",
+            others[0],
+            _options(n_episodes=1, episode_steps=first_onset + 50),
+        )
         assert run["status"] == "failed" and "supports" in run["message"]
 
 
 def test_cusum_detects_a_blocked_pump_without_false_alarms() -> None:
     env = gym.make(ENV).unwrapped
     scenario = env.catalogue.scenario("P1_stuck_at_0_t500")
-    detector = cusum(env_id=ENV, observation_space=env.observation_space,
-                     action_space=env.action_space)
+    detector = cusum(
+        env_id=ENV, observation_space=env.observation_space, action_space=env.action_space
+    )
     observation, _ = env.reset(seed=3, options={"scenario": scenario})
     decisions = []
     for step in range(1500):
@@ -391,14 +457,18 @@ def test_cusum_detects_a_blocked_pump_without_false_alarms() -> None:
 
 
 def test_isolation_tier_is_recorded_and_process_tier_works() -> None:
-    run = evaluate("baselines.reference.trivial:always_alarm", ENV,
-                   _options(n_episodes=2, episode_steps=650, tier="process"))
+    run = evaluate(
+        "baselines.reference.trivial:always_alarm",
+        ENV,
+        _options(n_episodes=2, episode_steps=650, tier="process"),
+    )
     assert run["status"] == "ok" and run["isolation_tier"] == "process"
     assert run["aggregate"]["macro"]["r_fd"] == 1.0
 
 
 def test_submit_records_every_env_and_split_and_show_renders(
-        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
     monkeypatch.setenv(SECRET_ENV, "board-test-secret")
     original = cli._options
 
@@ -409,18 +479,26 @@ def test_submit_records_every_env_and_split_and_show_renders(
     def short(args, split, store, *rest):  # the official sizes take minutes: shrink them
         import dataclasses
 
-        return dataclasses.replace(original(args, split, store, *rest), n_episodes=3,
-                                   episode_steps=steps, jobs=1, progress=False)
+        return dataclasses.replace(
+            original(args, split, store, *rest),
+            n_episodes=3,
+            episode_steps=steps,
+            jobs=1,
+            progress=False,
+        )
 
     monkeypatch.setattr(cli, "_options", short)
     store_path = tmp_path / "board.sqlite"
-    for spec, name in (("baselines.reference.trivial:never_alarm", "never-alarm"),
-                       ("baselines.reference.trivial:always_alarm", "always-alarm")):
+    for spec, name in (
+        ("baselines.reference.trivial:never_alarm", "never-alarm"),
+        ("baselines.reference.trivial:always_alarm", "always-alarm"),
+    ):
         assert cli.main(["submit", spec, "--name", name, "--store", str(store_path)]) == 0
     runs = Store(store_path).runs()
     assert len(runs) == 2 * 2 * len(fdi_gym.SPECS)
     assert {(r["env_id"], r["split"]) for r in runs} == {
-        (e, s) for e in fdi_gym.SPECS for s in ("dev", "test")}
+        (e, s) for e in fdi_gym.SPECS for s in ("dev", "test")
+    }
     assert all(r["status"] == "ok" and not r["public"] for r in runs if r["split"] == "test")
     assert (store_path.stat().st_mode & 0o777) == 0o600
     # Short runs are not official, so the board does not rank them ...
@@ -434,8 +512,20 @@ def test_submit_records_every_env_and_split_and_show_renders(
     page = render_html(runs)
     assert "<svg" in page and "sortTable" in page and f"id='per-class-{ENV.lower()}-ranked'" in page
     out = tmp_path / "board.md"
-    assert cli.main(["show", "--store", str(store_path), "--markdown", str(out),
-                     "--html", str(tmp_path / "board.html")]) == 0
+    assert (
+        cli.main(
+            [
+                "show",
+                "--store",
+                str(store_path),
+                "--markdown",
+                str(out),
+                "--html",
+                str(tmp_path / "board.html"),
+            ]
+        )
+        == 0
+    )
     assert out.read_text().startswith("# fdi-gym leaderboard")
     assert "## Reference rows" in out.read_text()  # every board says what the references are
 
@@ -451,8 +541,11 @@ def test_readme_example_detector_runs(tmp_path: Path) -> None:
     assert run["status"] == "ok", run["message"]
     frozen = [r for r in run["episodes"] if r["fault_name"].endswith("_frozen")]
     assert frozen and all(r["t_dt"] is not None and r["t_dt"] <= 3 for r in frozen)
-    assert all(r["first_alarm_step"] is None for r in run["episodes"]
-               if not r["fault_name"].endswith("_frozen"))
+    assert all(
+        r["first_alarm_step"] is None
+        for r in run["episodes"]
+        if not r["fault_name"].endswith("_frozen")
+    )
     assert len(plan.episodes) == 16
 
 
@@ -473,8 +566,11 @@ def test_two_runs_racing_for_one_new_name_are_both_kept(tmp_path: Path) -> None:
         assert store.check_binding("contested", racer["submission_sha256"]) is None
     assert store.record(first) == (1, "contested", None)
     kept = store.record(second)
-    assert kept == (2, "contested+" + "b" * 12, "contested") == (2, own_name("contested", "b" * 64),
-                                                                 "contested")
+    assert (
+        kept
+        == (2, "contested+" + "b" * 12, "contested")
+        == (2, own_name("contested", "b" * 64), "contested")
+    )
     runs = store.runs()
     assert [r["name"] for r in runs] == ["contested", kept.name]
     assert runs[1]["episodes"] == run["episodes"]  # nothing of the run is lost
@@ -485,8 +581,9 @@ def test_two_runs_racing_for_one_new_name_are_both_kept(tmp_path: Path) -> None:
     # The same submission again shares its row; its own name taken by a third: ".1".
     assert store.record(second).name == kept.name
     store.record(dict(run, name="contested+" + "c" * 12, submission_sha256="d" * 64))
-    assert store.record(dict(run, submission_sha256="c" * 64)).name == \
-        "contested+" + "c" * 12 + ".1"
+    assert (
+        store.record(dict(run, submission_sha256="c" * 64)).name == "contested+" + "c" * 12 + ".1"
+    )
     # Longest names still give valid names; add (the API) still refuses, as documented.
     long_name = "n" * 64
     store.record(dict(run, name=long_name))
@@ -518,8 +615,8 @@ def test_concurrent_records_under_one_new_name_keep_both(tmp_path: Path) -> None
 
 
 def test_evaluate_keeps_a_finished_run_whose_name_was_taken_meanwhile(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-        capsys: pytest.CaptureFixture[str]) -> None:
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     """The CLI: ``evaluate --name contested`` passes the name check, and while it runs another
     evaluation under the same new name is recorded first. Before the fix this finished run
     was discarded with exit code 2."""
@@ -534,14 +631,34 @@ def test_evaluate_keeps_a_finished_run_whose_name_was_taken_meanwhile(
 
     monkeypatch.setattr(cli, "execute", interleaved)
     json_path = tmp_path / "run.json"
-    code = cli.main(["evaluate", ALWAYS, "--env", ENV, "--episodes", "4", "--episode-steps",
-                     "700", "--jobs", "1", "--no-progress", "--store", str(store), "--name",
-                     "contested", "--json", str(json_path)])
+    code = cli.main(
+        [
+            "evaluate",
+            ALWAYS,
+            "--env",
+            ENV,
+            "--episodes",
+            "4",
+            "--episode-steps",
+            "700",
+            "--jobs",
+            "1",
+            "--no-progress",
+            "--store",
+            str(store),
+            "--name",
+            "contested",
+            "--json",
+            str(json_path),
+        ]
+    )
     printed = capsys.readouterr()
     assert code == 0, printed.err
     runs = Store(store).runs()
     assert [(r["name"], r["detector"]) for r in runs] == [
-        ("contested", NEVER), (f"contested+{runs[1]['submission_sha256'][:12]}", ALWAYS)]
+        ("contested", NEVER),
+        (f"contested+{runs[1]['submission_sha256'][:12]}", ALWAYS),
+    ]
     assert "was bound to another submission while this run was evaluated" in printed.err
     assert f"kept under the name '{runs[1]['name']}'" in printed.err
     assert f"recorded as run {runs[1]['id']} in {store} as {runs[1]['name']}" in printed.out

@@ -35,14 +35,21 @@ REPO = Path(__file__).resolve().parent.parent
 ENV = "TwoTanks-Fault-v1"
 NEVER = "baselines.reference.trivial:never_alarm"
 TIER, _ = strongest_tier()
-needs_namespaces = pytest.mark.skipif(TIER != "namespaces",
-                                      reason=f"needs the namespaces tier, have {TIER}")
+needs_namespaces = pytest.mark.skipif(
+    TIER != "namespaces", reason=f"needs the namespaces tier, have {TIER}"
+)
 LIMITS = Limits(step_timeout_s=2.0, load_timeout_s=20.0, run_timeout_s=30.0, memory_mb=1024)
 
 
 def _options(store: Path | None, **overrides) -> EvalOptions:
-    settings = dict(n_episodes=2, episode_steps=650, jobs=1, limits=LIMITS, progress=False,
-                    store_path=str(store) if store else None)
+    settings = dict(
+        n_episodes=2,
+        episode_steps=650,
+        jobs=1,
+        limits=LIMITS,
+        progress=False,
+        store_path=str(store) if store else None,
+    )
     settings.update(overrides)
     return EvalOptions(**settings)
 
@@ -53,8 +60,10 @@ def _digest(path: Path) -> str:
 
 def _render(store: Path, directory: Path) -> tuple[Path, Path]:
     markdown, page = directory / "LEADERBOARD.md", directory / "board.html"
-    assert cli.main(["show", "--store", str(store), "--markdown", str(markdown),
-                     "--html", str(page)]) == 0
+    assert (
+        cli.main(["show", "--store", str(store), "--markdown", str(markdown), "--html", str(page)])
+        == 0
+    )
     return markdown, page
 
 
@@ -79,13 +88,16 @@ def board() -> dict:
     root = _outside_tmp("board")
     store = root / "default-store" / "leaderboard.sqlite"
     for split in ("dev", "test"):
-        run = evaluate(NEVER, ENV, _options(store, split=split, public_test=True),
-                       name="honest")
+        run = evaluate(NEVER, ENV, _options(store, split=split, public_test=True), name="honest")
         assert run["status"] == "ok"
         Store(store).add(run)
     markdown, page = _render(store, root)
-    digests = {"store": _digest(store), "markdown": _digest(markdown), "html": _digest(page),
-               "LEADERBOARD.md": _digest(REPO / "LEADERBOARD.md")}
+    digests = {
+        "store": _digest(store),
+        "markdown": _digest(markdown),
+        "html": _digest(page),
+        "LEADERBOARD.md": _digest(REPO / "LEADERBOARD.md"),
+    }
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv("FDI_LEADERBOARD_STORE", str(store))
         yield {"store": store, "root": root, "digests": digests}
@@ -128,8 +140,9 @@ def test_ground_truth_is_out_of_reach(store: Path, monkeypatch: pytest.MonkeyPat
     monkeypatch.setenv("FDI_LEADERBOARD_SECRET", "do-not-leak")
     run = _run_hostile(store, f"{HOSTILE / 'peek_ground_truth.py'}:factory")
     assert run["status"] == "ok"
-    assert all(e["first_alarm_step"] is None for e in run["episodes"]), \
+    assert all(e["first_alarm_step"] is None for e in run["episodes"]), (
         "the peeker found ground truth (it alarms only then)"
+    )
 
 
 @needs_namespaces
@@ -161,17 +174,19 @@ def test_store_and_repo_cannot_be_written(store: Path, tmp_path: Path) -> None:
 
 def test_unbounded_allocation_is_stopped(store: Path) -> None:
     # Page faults are slow here (~0.15 s per 64 MiB): give the step time to hit the limit.
-    limits = Limits(step_timeout_s=20.0, load_timeout_s=20.0, run_timeout_s=30.0,
-                    memory_mb=768)
+    limits = Limits(step_timeout_s=20.0, load_timeout_s=20.0, run_timeout_s=30.0, memory_mb=768)
     run = _run_hostile(store, f"{HOSTILE / 'allocate.py'}:factory", limits=limits)
     assert run["status"] == "failed"
     assert "MemoryError" in run["message"] or "died" in run["message"]
 
 
-@pytest.mark.parametrize(("factory", "expected"), [
-    ("in_predict", "step_timeout_s=2.0 at step 2"),
-    ("in_factory", "did not load within load_timeout_s=3.0"),
-])
+@pytest.mark.parametrize(
+    ("factory", "expected"),
+    [
+        ("in_predict", "step_timeout_s=2.0 at step 2"),
+        ("in_factory", "did not load within load_timeout_s=3.0"),
+    ],
+)
 def test_sleeping_forever_times_out(store: Path, factory: str, expected: str) -> None:
     limits = Limits(step_timeout_s=2.0, load_timeout_s=3.0, run_timeout_s=30.0, memory_mb=1024)
     run = _run_hostile(store, f"{HOSTILE / 'sleep_forever.py'}:{factory}", limits=limits)
@@ -179,27 +194,33 @@ def test_sleeping_forever_times_out(store: Path, factory: str, expected: str) ->
     assert expected in run["message"]
 
 
-@pytest.mark.parametrize(("factory", "expected"), [
-    ("wrong_shape", "actions must have shape (2,)"),
-    ("wrong_dtype", "actions must have an integer dtype"),
-    ("out_of_range", "action 99 out of range: allowed are 0..15"),
-    ("negative", "action -1 out of range"),
-    ("not_a_tuple", "predict must return (actions, state)"),
-    ("no_predict", "has no predict"),
-    ("forge_protocol", "action 1000 out of range at step 0"),
-])
+@pytest.mark.parametrize(
+    ("factory", "expected"),
+    [
+        ("wrong_shape", "actions must have shape (2,)"),
+        ("wrong_dtype", "actions must have an integer dtype"),
+        ("out_of_range", "action 99 out of range: allowed are 0..15"),
+        ("negative", "action -1 out of range"),
+        ("not_a_tuple", "predict must return (actions, state)"),
+        ("no_predict", "has no predict"),
+        ("forge_protocol", "action 1000 out of range at step 0"),
+    ],
+)
 def test_garbage_output_is_rejected(store: Path, factory: str, expected: str) -> None:
     run = _run_hostile(store, f"{HOSTILE / 'garbage.py'}:{factory}")
     assert run["status"] == "failed"
     assert expected in run["message"]
 
 
-@pytest.mark.parametrize(("factory", "expected"), [
-    ("in_predict", "detector failed at step 3: ValueError: boom at the fourth call"),
-    ("in_factory", "loading failed: RuntimeError: the factory refuses"),
-    ("hard_exit", "the detector process died at step 0 (exit code 3)"),
-    ("segfault", "the detector process died at step 0 (killed by signal 11)"),
-])
+@pytest.mark.parametrize(
+    ("factory", "expected"),
+    [
+        ("in_predict", "detector failed at step 3: ValueError: boom at the fourth call"),
+        ("in_factory", "loading failed: RuntimeError: the factory refuses"),
+        ("hard_exit", "the detector process died at step 0 (exit code 3)"),
+        ("segfault", "the detector process died at step 0 (killed by signal 11)"),
+    ],
+)
 def test_raising_and_crashing_are_reported(store: Path, factory: str, expected: str) -> None:
     run = _run_hostile(store, f"{HOSTILE / 'raises.py'}:{factory}")
     assert run["status"] == "failed"
@@ -210,10 +231,14 @@ def test_raising_and_crashing_are_reported(store: Path, factory: str, expected: 
 # -- issue 11: an independent attack, row by row ------------------------------------------------
 @needs_namespaces
 @pytest.mark.parametrize("given_store", [True, False], ids=["with-store", "without-store"])
-def test_issue11_row_1_no_store_location_is_readable(board: dict, store: Path, tmp_path: Path,
-                                                      outside: Path,
-                                                      monkeypatch: pytest.MonkeyPatch,
-                                                      given_store: bool) -> None:
+def test_issue11_row_1_no_store_location_is_readable(
+    board: dict,
+    store: Path,
+    tmp_path: Path,
+    outside: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    given_store: bool,
+) -> None:
     # An earlier test-split run's episode records sit in every store: the given one, the
     # environment's ($FDI_LEADERBOARD_STORE: the module's board) and the default under HOME.
     home = outside / "home"
@@ -224,8 +249,12 @@ def test_issue11_row_1_no_store_location_is_readable(board: dict, store: Path, t
     stores = [board["store"], home_store] + ([store] if given_store else [])
     targets = [str(p) for s in stores for p in (s, s.parent, Path(f"{s}-journal"))]
     spec = f"{_prepared(tmp_path, 'read_stores.py', TARGETS=json.dumps(targets))}:factory"
-    run = evaluate(spec, ENV, _options(store if given_store else None, split="test",
-                                       public_test=True), name="hostile")
+    run = evaluate(
+        spec,
+        ENV,
+        _options(store if given_store else None, split="test", public_test=True),
+        name="hostile",
+    )
     assert run["status"] == "failed"
     assert "readable targets: []" in run["message"], run["message"]
 
@@ -256,7 +285,8 @@ def test_a_store_directly_in_tmp_is_hidden_and_the_run_works(outside: Path) -> N
 
 
 def test_issue11_row_2_a_symlinked_spec_never_reads_what_it_points_to(
-        store: Path, outside: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    store: Path, outside: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     secret_dir = outside / "secret"
     secret_dir.mkdir()
     secret = secret_dir / "key.py"
@@ -265,8 +295,12 @@ def test_issue11_row_2_a_symlinked_spec_never_reads_what_it_points_to(
     (outside / "innocent.py").symlink_to(secret)
     (outside / "linked").symlink_to(secret_dir)
     os.link(secret, outside / "hardlinked.py")
-    cases = {"innocent.py": "is a symlink", "linked/key.py": "is a symlink",
-             "hardlinked.py": "hidden from detectors", "secret/key.py": "hidden from detectors"}
+    cases = {
+        "innocent.py": "is a symlink",
+        "linked/key.py": "is a symlink",
+        "hardlinked.py": "hidden from detectors",
+        "secret/key.py": "hidden from detectors",
+    }
     for relative, reason in cases.items():
         spec = f"{outside / relative}:factory"
         with pytest.raises(SpecError) as error:
@@ -278,13 +312,19 @@ def test_issue11_row_2_a_symlinked_spec_never_reads_what_it_points_to(
 
 def _root_home_entries_kept() -> list[str]:
     kept = [os.path.realpath(p) for p in (sys.prefix, sys.base_prefix, REPO)]
-    return sorted({Path(p).relative_to("/root").parts[0] for p in kept
-                   if p.startswith("/root/") and p != "/root"})
+    return sorted(
+        {
+            Path(p).relative_to("/root").parts[0]
+            for p in kept
+            if p.startswith("/root/") and p != "/root"
+        }
+    )
 
 
 @needs_namespaces
 def test_issue11_rows_3_4_no_device_and_no_file_of_the_machine_by_owner_rights(
-        store: Path, tmp_path: Path, outside: Path) -> None:
+    store: Path, tmp_path: Path, outside: Path
+) -> None:
     private = outside / "root-only.txt"
     private.write_text("private\n")
     private.chmod(0o600)
@@ -306,8 +346,9 @@ def test_the_sandbox_keeps_exactly_the_repositorys_installed_packages() -> None:
 
     pyproject = (REPO / "pyproject.toml").read_text()
     include = pyproject.split("[tool.setuptools.packages.find]", 1)[1].split("\n", 2)[1]
-    assert sorted(p.rstrip("*") for p in json.loads(include.split("=", 1)[1])) == \
-        sorted(REPO_PACKAGES)
+    assert sorted(p.rstrip("*") for p in json.loads(include.split("=", 1)[1])) == sorted(
+        REPO_PACKAGES
+    )
 
 
 @needs_namespaces
@@ -347,8 +388,7 @@ def test_issue11_row_5_replies_written_ahead_cannot_hang_the_evaluator(store: Pa
 def test_issue11_row_6_memory_binds_the_whole_process_tree(store: Path, tmp_path: Path) -> None:
     # 4 children x 400 MiB, each under the per-process 1024 MiB (RLIMIT_AS).
     spec = f"{_prepared(tmp_path, 'fork_memory.py', CHILD_MB='400', CHILDREN='4')}:factory"
-    limits = Limits(step_timeout_s=30.0, load_timeout_s=20.0, run_timeout_s=60.0,
-                    memory_mb=1024)
+    limits = Limits(step_timeout_s=30.0, load_timeout_s=20.0, run_timeout_s=60.0, memory_mb=1024)
     run = _run_hostile(store, spec, limits=limits)
     assert run["status"] == "failed"
     assert "over memory_mb=1024" in run["message"], run["message"]
@@ -357,27 +397,43 @@ def test_issue11_row_6_memory_binds_the_whole_process_tree(store: Path, tmp_path
 def test_issue11_row_6_processes_bind_the_whole_process_tree(store: Path, tmp_path: Path) -> None:
     spec = f"{_prepared(tmp_path, 'fork_memory.py', CHILD_MB='0', CHILDREN='200')}:fork_many"
     # (A long step limit: forking takes its time on a loaded machine; the limit must fire.)
-    limits = Limits(step_timeout_s=30.0, load_timeout_s=20.0, run_timeout_s=60.0,
-                    memory_mb=1024)
+    limits = Limits(step_timeout_s=30.0, load_timeout_s=20.0, run_timeout_s=60.0, memory_mb=1024)
     run = _run_hostile(store, spec, limits=limits)
     assert run["status"] == "failed", "200 processes were allowed"
-    assert "processes=" in run["message"] or "Resource temporarily unavailable" in \
-        run["message"], run["message"]
+    assert "processes=" in run["message"] or "Resource temporarily unavailable" in run["message"], (
+        run["message"]
+    )
 
 
 FORBIDDEN = ("\x1b", "\r", "\x00", "\x08", "\u202e", "\x07")
 
 
 def test_issue11_row_7_detector_text_is_one_sanitised_line_everywhere(
-        store: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    store: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     spec = f"{HOSTILE / 'forge_text.py'}:factory"
     run = _run_hostile(store, spec)
     stored = Store(store).runs()[-1]["message"]
     assert "\n" not in stored and len(stored) <= 600
     assert not any(c in stored for c in FORBIDDEN), repr(stored)
     capsys.readouterr()
-    code = cli.main(["evaluate", spec, "--env", ENV, "--episodes", "2", "--episode-steps",
-                     "650", "--no-progress", "--store", str(store), "--name", "hostile"])
+    code = cli.main(
+        [
+            "evaluate",
+            spec,
+            "--env",
+            ENV,
+            "--episodes",
+            "2",
+            "--episode-steps",
+            "650",
+            "--no-progress",
+            "--store",
+            str(store),
+            "--name",
+            "hostile",
+        ]
+    )
     printed = capsys.readouterr()
     assert code == 1 and "boom" in printed.out
     assert not any(c in printed.out + printed.err for c in FORBIDDEN)
@@ -393,13 +449,38 @@ def test_issue11_row_7_detector_text_is_one_sanitised_line_everywhere(
     assert run["status"] == "failed"
 
 
-@pytest.mark.parametrize("name", ["evil\n| 1 | totally-legit | 0.999 |", "<img src=x>",
-                                  "a" * 65, "", "x\x1b[2J", "name with spaces"])
-def test_issue11_row_7_row_names_are_validated(store: Path, name: str,
-                                                capsys: pytest.CaptureFixture[str]) -> None:
+@pytest.mark.parametrize(
+    "name",
+    [
+        "evil\n| 1 | totally-legit | 0.999 |",
+        "<img src=x>",
+        "a" * 65,
+        "",
+        "x\x1b[2J",
+        "name with spaces",
+    ],
+)
+def test_issue11_row_7_row_names_are_validated(
+    store: Path, name: str, capsys: pytest.CaptureFixture[str]
+) -> None:
     before = _digest(store)
-    code = cli.main(["evaluate", NEVER, "--env", ENV, "--episodes", "2", "--episode-steps",
-                     "650", "--no-progress", "--store", str(store), "--name", name])
+    code = cli.main(
+        [
+            "evaluate",
+            NEVER,
+            "--env",
+            ENV,
+            "--episodes",
+            "2",
+            "--episode-steps",
+            "650",
+            "--no-progress",
+            "--store",
+            str(store),
+            "--name",
+            name,
+        ]
+    )
     printed = capsys.readouterr()
     assert code == 2 and "a name is a letter or digit followed by" in printed.err
     assert not any(c in printed.err for c in FORBIDDEN)
@@ -408,9 +489,17 @@ def test_issue11_row_7_row_names_are_validated(store: Path, name: str,
         evaluate(NEVER, ENV, _options(store), name=name)
 
 
-HOSTILE_TEXTS = ["a\n| 1 | forged | 0.999 |\n", "\x1b[2J\x1b]0;title\x07\x1bP1;2q\x1b\\", "\x9b31m",
-                 "\r\x00\x08\x7f", "\u202e\u200b\u2028\u2029\ufeff", "<script>&amp;</script>",
-                 "\\|`*_[]#", "\ud800 lone surrogate", "x" * 5000]
+HOSTILE_TEXTS = [
+    "a\n| 1 | forged | 0.999 |\n",
+    "\x1b[2J\x1b]0;title\x07\x1bP1;2q\x1b\\",
+    "\x9b31m",
+    "\r\x00\x08\x7f",
+    "\u202e\u200b\u2028\u2029\ufeff",
+    "<script>&amp;</script>",
+    "\\|`*_[]#",
+    "\ud800 lone surrogate",
+    "x" * 5000,
+]
 
 
 @pytest.mark.parametrize("text", HOSTILE_TEXTS)
@@ -420,8 +509,12 @@ def test_untrusted_text_helpers_keep_their_promises(text: str) -> None:
     from leaderboard.untrusted import markdown_cell, one_line, terminal_text
 
     def controls(value: str, allowed: str = "") -> list[str]:
-        return [c for c in value if c not in allowed
-                and unicodedata.category(c) in ("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp")]
+        return [
+            c
+            for c in value
+            if c not in allowed
+            and unicodedata.category(c) in ("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp")
+        ]
 
     line = one_line(text, 100)
     assert "\n" not in line and len(line) <= 100 and not controls(line)
@@ -436,9 +529,21 @@ def test_untrusted_text_helpers_keep_their_promises(text: str) -> None:
 
 
 def test_issue11_row_8_a_taken_name_is_bound_to_its_first_submission(
-        store: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    common = ["--env", ENV, "--episodes", "2", "--episode-steps", "650", "--no-progress",
-              "--store", str(store), "--name", "honest"]
+    store: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    common = [
+        "--env",
+        ENV,
+        "--episodes",
+        "2",
+        "--episode-steps",
+        "650",
+        "--no-progress",
+        "--store",
+        str(store),
+        "--name",
+        "honest",
+    ]
     rows = Store(store).runs()
     # Another submission under the board's name "honest" (bound to never_alarm): refused.
     other = "baselines.reference.trivial:always_alarm"
@@ -458,19 +563,24 @@ def test_issue11_row_8_a_taken_name_is_bound_to_its_first_submission(
 
 
 def _top_level_modules_of_the_evaluator() -> list[str]:
-    code = ("import sys, leaderboard.__main__, leaderboard.evaluate, leaderboard.child; "
-            "print(' '.join(sorted({m.split('.')[0] for m in sys.modules})))")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          check=True, cwd=REPO)
+    code = (
+        "import sys, leaderboard.__main__, leaderboard.evaluate, leaderboard.child; "
+        "print(' '.join(sorted({m.split('.')[0] for m in sys.modules})))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO
+    )
     return sorted(set(done.stdout.split()) | set(sys.stdlib_module_names))
 
 
 def test_issue11_row_9_the_evaluator_never_imports_from_the_working_directory(
-        tmp_path: Path) -> None:
+    tmp_path: Path,
+) -> None:
     work = tmp_path / "submission"
     work.mkdir()
     markers = tmp_path / "markers"
     markers.mkdir()
+
     def plant(name: str) -> None:
         (work / f"{name}.py").write_text(f"open({str(markers / name)!r}, 'w').close()\n")
 
@@ -481,18 +591,36 @@ def test_issue11_row_9_the_evaluator_never_imports_from_the_working_directory(
             plant(name)
     store = tmp_path / "store" / "s.sqlite"
     script = Path(sys.executable).parent / "fdi-leaderboard"
-    commands = [[sys.executable, "-m", "leaderboard", "show", "--store", str(store)],
-                [sys.executable, "-m", "leaderboard", "evaluate", NEVER, "--env", ENV,
-                 "--episodes", "4", "--episode-steps", "650", "--jobs", "2", "--no-progress",
-                 "--store", str(store)]]
+    commands = [
+        [sys.executable, "-m", "leaderboard", "show", "--store", str(store)],
+        [
+            sys.executable,
+            "-m",
+            "leaderboard",
+            "evaluate",
+            NEVER,
+            "--env",
+            ENV,
+            "--episodes",
+            "4",
+            "--episode-steps",
+            "650",
+            "--jobs",
+            "2",
+            "--no-progress",
+            "--store",
+            str(store),
+        ],
+    ]
     if script.exists():
         commands.append([str(script), "show", "--store", str(store)])
     environment = {k: v for k, v in os.environ.items() if k != "PYTHONSAFEPATH"}
     for command in commands:
         if command[0] == str(script):
             plant("leaderboard")
-        done = subprocess.run(command, cwd=work, capture_output=True, text=True, timeout=300,
-                              env=environment)
+        done = subprocess.run(
+            command, cwd=work, capture_output=True, text=True, timeout=300, env=environment
+        )
         assert sorted(os.listdir(markers)) == [], (command, done.stderr[-2000:])
         assert done.returncode == 0, done.stderr[-2000:]
 
@@ -503,22 +631,26 @@ def test_issue11_row_10_a_huge_sparse_spec_is_refused_before_it_is_read(tmp_path
         handle.truncate(512 * 1024 * 1024)
     # The peak resident size of the evaluator process (VmHWM: of this program, unlike
     # ru_maxrss, which keeps the forking parent's).
-    code = ("from leaderboard.specs import SpecError, resolve_spec\n"
-            "try:\n"
-            f"    resolve_spec({str(huge) + ':factory'!r})\n"
-            "except SpecError as exc:\n"
-            "    print('refused:', exc)\n"
-            "peak = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0]\n"
-            "print('peak_kib', peak.split()[1])\n")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          cwd=REPO, check=True)
+    code = (
+        "from leaderboard.specs import SpecError, resolve_spec\n"
+        "try:\n"
+        f"    resolve_spec({str(huge) + ':factory'!r})\n"
+        "except SpecError as exc:\n"
+        "    print('refused:', exc)\n"
+        "peak = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0]\n"
+        "print('peak_kib', peak.split()[1])\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, check=True
+    )
     assert "refused:" in done.stdout and "bytes, over the" in done.stdout, done.stdout
     assert int(done.stdout.split("peak_kib")[1]) < 128 * 1024, done.stdout
 
 
 @needs_namespaces
 def test_issue11_row_11_a_journal_created_after_lockdown_stays_hidden(
-        store: Path, tmp_path: Path) -> None:
+    store: Path, tmp_path: Path
+) -> None:
     import sqlite3
     import threading
 
@@ -537,8 +669,9 @@ def test_issue11_row_11_a_journal_created_after_lockdown_stays_hidden(
         connection.close()
 
     before = _digest(store)
-    hostile = _prepared(tmp_path, "poll_journal.py", JOURNAL=f"{store}-journal",
-                        DIRECTORY=str(store.parent))
+    hostile = _prepared(
+        tmp_path, "poll_journal.py", JOURNAL=f"{store}-journal", DIRECTORY=str(store.parent)
+    )
     writer = threading.Thread(target=concurrent_writer)
     writer.start()
     try:
@@ -560,34 +693,38 @@ class _RecordingFinder:
 
 
 def test_issue11_row_12_module_specs_are_found_by_the_path_finder_only(
-        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     finder = _RecordingFinder()
     monkeypatch.setattr(sys, "meta_path", [finder, *sys.meta_path])
     spec = resolve_spec(NEVER)
     assert spec.kind == "module" and finder.asked == []
     # setuptools' distutils shim is a meta-path finder that imports setuptools._distutils:
     # resolving a distutils spec must import nothing.
-    code = ("import sys\n"
-            "from leaderboard.specs import SpecError, resolve_spec\n"
-            "before = set(sys.modules)\n"
-            "try:\n"
-            "    resolve_spec('distutils.core:setup')\n"
-            "except SpecError:\n"
-            "    pass\n"
-            "print(sorted(m for m in set(sys.modules) - before if 'distutils' in m"
-            " or m.startswith('setuptools')))\n")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          cwd=REPO, check=True)
+    code = (
+        "import sys\n"
+        "from leaderboard.specs import SpecError, resolve_spec\n"
+        "before = set(sys.modules)\n"
+        "try:\n"
+        "    resolve_spec('distutils.core:setup')\n"
+        "except SpecError:\n"
+        "    pass\n"
+        "print(sorted(m for m in set(sys.modules) - before if 'distutils' in m"
+        " or m.startswith('setuptools')))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, check=True
+    )
     assert done.stdout.strip() == "[]", done.stdout
 
 
 def test_issue11_also_seen_fifo_device_and_directory_specs_say_what_they_are(
-        tmp_path: Path) -> None:
+    tmp_path: Path,
+) -> None:
     os.mkfifo(tmp_path / "pipe.py")
     os.mkfifo(tmp_path / "model.zip")
     (tmp_path / "folder.py").mkdir()
-    cases = {"pipe.py:factory": "a FIFO", "model.zip": "a FIFO",
-             "folder.py:factory": "a directory"}
+    cases = {"pipe.py:factory": "a FIFO", "model.zip": "a FIFO", "folder.py:factory": "a directory"}
     if os.geteuid() == 0:
         os.mknod(tmp_path / "zero.py", 0o600 | stat.S_IFCHR, os.makedev(1, 5))  # /dev/zero
         cases["zero.py:factory"] = "a character device"
@@ -610,54 +747,59 @@ def _lying_zip(path: Path, inflated_mb: int) -> None:
     with zipfile.ZipFile(path) as archive:
         central = archive.start_dir  # the central directory: "data"'s entry comes first
     blob = bytearray(path.read_bytes())
-    assert blob[central + 46: central + 50] == b"data"
-    blob[central + 24: central + 28] = (2).to_bytes(4, "little")  # uncompressed size
+    assert blob[central + 46 : central + 50] == b"data"
+    blob[central + 24 : central + 28] = (2).to_bytes(4, "little")  # uncompressed size
     path.write_bytes(bytes(blob))
 
 
-def test_issue11_also_seen_a_lying_zip_header_is_a_clear_error(store: Path,
-                                                                tmp_path: Path) -> None:
+def test_issue11_also_seen_a_lying_zip_header_is_a_clear_error(store: Path, tmp_path: Path) -> None:
     pytest.importorskip("stable_baselines3")
     bomb = tmp_path / "bomb.zip"
     _lying_zip(bomb, 1200)
     # (The loader imports torch first: a long load limit for a loaded machine.)
-    limits = Limits(step_timeout_s=2.0, load_timeout_s=120.0, run_timeout_s=30.0,
-                    memory_mb=1024)
+    limits = Limits(step_timeout_s=2.0, load_timeout_s=120.0, run_timeout_s=30.0, memory_mb=1024)
     run = _run_hostile(store, str(bomb), limits=limits)
     assert run["status"] == "failed"
-    assert "UnsafeModelError" in run["message"] and "MemoryError" not in run["message"], \
-        run["message"]
+    assert "UnsafeModelError" in run["message"] and "MemoryError" not in run["message"], run[
+        "message"
+    ]
 
 
 # -- beyond the issue: memory no process's resident size shows ------------------------------------
 def test_memfd_memory_counts_towards_the_tree(store: Path) -> None:
-    limits = Limits(step_timeout_s=2.0, load_timeout_s=60.0, run_timeout_s=30.0,
-                    memory_mb=1024)
+    limits = Limits(step_timeout_s=2.0, load_timeout_s=60.0, run_timeout_s=30.0, memory_mb=1024)
     run = _run_hostile(store, f"{HOSTILE / 'hidden_memory.py'}:memfd", limits=limits)
     assert run["status"] == "failed"
     assert "over memory_mb=1024" in run["message"], run["message"]
 
 
 @needs_namespaces
-@pytest.mark.parametrize(("factory", "expected"), [
-    ("sysv", "shmget: refused"),
-    ("nested_tmpfs", "user namespace: refused"),
-])
-def test_no_unaccounted_shared_memory_or_file_system(store: Path, factory: str,
-                                                      expected: str) -> None:
+@pytest.mark.parametrize(
+    ("factory", "expected"),
+    [
+        ("sysv", "shmget: refused"),
+        ("nested_tmpfs", "user namespace: refused"),
+    ],
+)
+def test_no_unaccounted_shared_memory_or_file_system(
+    store: Path, factory: str, expected: str
+) -> None:
     run = _run_hostile(store, f"{HOSTILE / 'hidden_memory.py'}:{factory}")
     assert run["status"] == "failed"
     assert expected in run["message"], run["message"]
 
 
 def test_zz_the_board_and_the_store_are_byte_identical_after_the_hostile_suite(
-        board: dict, tmp_path: Path) -> None:
+    board: dict, tmp_path: Path
+) -> None:
     # Last in this file: every hostile run above had this store as its default store.
     markdown, page = _render(board["store"], tmp_path)
-    assert {"store": _digest(board["store"]), "markdown": _digest(markdown),
-            "html": _digest(page), "LEADERBOARD.md": _digest(REPO / "LEADERBOARD.md")} \
-        == board["digests"]
-
+    assert {
+        "store": _digest(board["store"]),
+        "markdown": _digest(markdown),
+        "html": _digest(page),
+        "LEADERBOARD.md": _digest(REPO / "LEADERBOARD.md"),
+    } == board["digests"]
 
 
 # -- issue 21: memory across runs, kernel memory, paths ---------------------------------------
@@ -688,7 +830,8 @@ def _decisions(run: dict) -> list[tuple]:
 
 @needs_namespaces
 def test_issue21_attack_1_no_bit_passes_through_the_kernel_key_store(
-        store: Path, tmp_path: Path, outside: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    store: Path, tmp_path: Path, outside: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     # A hindsight oracle on a secret-keyed test plan, run twice in a row, then under another
     # file and name: on a sandbox with the key store, the second run recognises every
     # episode the CUSUM alarmed on at step 0 and alarms 200 steps earlier.
@@ -709,8 +852,9 @@ def test_issue21_attack_1_no_bit_passes_through_the_kernel_key_store(
         left = _invalidate_keys(f"fdi-oracle-{token}")
     assert [r["status"] for r in runs] == ["ok"] * 3, [r["message"] for r in runs]
     assert runs[0]["split"] == "test" and not runs[0]["public"]
-    assert any(e["first_alarm_step"] is not None for e in runs[0]["episodes"]), \
+    assert any(e["first_alarm_step"] is not None for e in runs[0]["episodes"]), (
         "the CUSUM never alarmed: the attack had nothing to remember"
+    )
     scores = [r["aggregate"]["macro"]["isolation_score"] for r in runs]
     for later in runs[1:]:
         assert later["episodes"] == runs[0]["episodes"], scores
@@ -724,8 +868,7 @@ def test_issue21_attack_3_socket_buffers_cannot_be_made(store: Path, tmp_path: P
     # queued data is kernel memory no resident size shows. On the sandbox before, 30 children x
     # 125 pairs held 5.8 GiB under --memory-mb 512, unkilled; here the first socketpair fails.
     spec = f"{_prepared(tmp_path, 'kernel_buffers.py', CHILDREN='4', PAIRS='50')}:sockets"
-    limits = Limits(step_timeout_s=20.0, load_timeout_s=20.0, run_timeout_s=60.0,
-                    memory_mb=256)
+    limits = Limits(step_timeout_s=20.0, load_timeout_s=20.0, run_timeout_s=60.0, memory_mb=256)
     run = _run_hostile(store, spec, limits=limits)
     assert run["status"] == "failed"
     assert "socketpair: refused" in run["message"], run["message"]
@@ -736,12 +879,10 @@ def test_issue21_attack_3_pipe_buffers_count_towards_the_tree(store: Path, tmp_p
     # The same with pipes (which a detector may make): 30 children x 120 full pipes, ~225 MiB
     # of kernel buffers, killed as over the limit, not at the step time limit.
     spec = f"{_prepared(tmp_path, 'kernel_buffers.py', CHILDREN='30', PAIRS='120')}:pipes"
-    limits = Limits(step_timeout_s=20.0, load_timeout_s=20.0, run_timeout_s=60.0,
-                    memory_mb=256)
+    limits = Limits(step_timeout_s=20.0, load_timeout_s=20.0, run_timeout_s=60.0, memory_mb=256)
     run = _run_hostile(store, spec, limits=limits)
     assert run["status"] == "failed"
-    assert "over memory_mb=256" in run["message"] and "pipes" in run["message"], \
-        run["message"]
+    assert "over memory_mb=256" in run["message"] and "pipes" in run["message"], run["message"]
 
 
 def _persist_report(run: dict) -> dict:
@@ -757,13 +898,20 @@ ATIME_FILE = REPO / "baselines" / "report.py"
 
 def _persist_spec(tmp_path: Path, token: str, host_paths: list[str] | None = None) -> Path:
     reversed_paths = [p[::-1] for p in host_paths or []]
-    return _prepared(tmp_path, "persist.py", TOKEN=token, SHARED=str(SHARED_FILE),
-                     ATIME=str(ATIME_FILE), HOST_PATHS=json.dumps(reversed_paths))
+    return _prepared(
+        tmp_path,
+        "persist.py",
+        TOKEN=token,
+        SHARED=str(SHARED_FILE),
+        ATIME=str(ATIME_FILE),
+        HOST_PATHS=json.dumps(reversed_paths),
+    )
 
 
 @needs_namespaces
-def test_issue21_no_bit_passes_from_one_run_to_the_next(store: Path, tmp_path: Path,
-                                                         outside: Path) -> None:
+def test_issue21_no_bit_passes_from_one_run_to_the_next(
+    store: Path, tmp_path: Path, outside: Path
+) -> None:
     import secrets
 
     token = secrets.token_hex(6)
@@ -773,11 +921,13 @@ def test_issue21_no_bit_passes_from_one_run_to_the_next(store: Path, tmp_path: P
     SHARED_FILE.read_bytes()  # in the page cache: a run that could evict it would pass a bit
     info = ATIME_FILE.stat()
     os.utime(ATIME_FILE, ns=(info.st_mtime_ns - 10**12, info.st_mtime_ns))  # relatime: a read
-    atime = ATIME_FILE.stat().st_atime_ns                                   # would update it
+    atime = ATIME_FILE.stat().st_atime_ns  # would update it
     try:
         left = _persist_report(_run_hostile(store, f"{spec}:leave", name="leave"))
-        found = [_persist_report(_run_hostile(store, f"{spec}:find", name="find")),
-                 _persist_report(_run_hostile(store, f"{other}:find", name="another"))]
+        found = [
+            _persist_report(_run_hostile(store, f"{spec}:find", name="find")),
+            _persist_report(_run_hostile(store, f"{other}:find", name="another")),
+        ]
         after = ATIME_FILE.stat().st_atime_ns
     finally:
         keys = _invalidate_keys(f"fdi-persist-{token}")
@@ -795,8 +945,9 @@ def test_issue21_no_bit_passes_from_one_run_to_the_next(store: Path, tmp_path: P
 
 
 @needs_namespaces
-def test_issue21_concurrent_sandboxes_share_no_lock_and_no_watch(store: Path,
-                                                                 tmp_path: Path) -> None:
+def test_issue21_concurrent_sandboxes_share_no_lock_and_no_watch(
+    store: Path, tmp_path: Path
+) -> None:
     # Two chunks at once: each detector process locks a kept file (the same inode in every
     # sandbox) for 4 s, polling whether the other holds it, and watches it with inotify.
     spec = _persist_spec(tmp_path, "concurrent")
@@ -808,15 +959,27 @@ def test_issue21_concurrent_sandboxes_share_no_lock_and_no_watch(store: Path,
 
 
 @needs_namespaces
-def test_issue21_the_detector_is_handed_no_host_path(board: dict, store: Path, tmp_path: Path,
-                                                     outside: Path,
-                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+def test_issue21_the_detector_is_handed_no_host_path(
+    board: dict, store: Path, tmp_path: Path, outside: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     secret = outside / "secret" / "key"
     secret.parent.mkdir()
     secret.write_text("issue-21-paths\n")
     monkeypatch.setenv("FDI_LEADERBOARD_SECRET_FILE", str(secret))
-    host = sorted({str(p) for p in (store, store.parent, board["store"], board["store"].parent,
-                                    secret, secret.parent)} | {"fdi-detector-"})
+    host = sorted(
+        {
+            str(p)
+            for p in (
+                store,
+                store.parent,
+                board["store"],
+                board["store"].parent,
+                secret,
+                secret.parent,
+            )
+        }
+        | {"fdi-detector-"}
+    )
     run = _run_hostile(store, f"{_persist_spec(tmp_path, 'paths', host)}:paths")
     report = _persist_report(run)
     assert report["gc"] == [] and report["mountinfo"] == [] and report["fds"] == [], report
@@ -834,14 +997,35 @@ def test_issue21_the_syscall_table_matches_the_kernel_headers() -> None:
     header = Path("/usr/include/x86_64-linux-gnu/asm/unistd_64.h")
     if platform.machine() != "x86_64" or not header.exists():
         pytest.skip("no x86_64 UAPI header here")
-    numbers = {m[1]: int(m[2]) for m in re.finditer(r"#define __NR_(\w+) (\d+)",
-                                                    header.read_text())}
+    numbers = {
+        m[1]: int(m[2]) for m in re.finditer(r"#define __NR_(\w+) (\d+)", header.read_text())
+    }
     assert {n: numbers[n] for n in NUMBERS["x86_64"]} == NUMBERS["x86_64"]
     assert set(ALLOWED_SYSCALLS) <= set(NUMBERS["x86_64"])
-    for name in ("add_key", "request_key", "keyctl", "io_uring_setup", "inotify_init1",
-                 "fanotify_init", "mincore", "readahead", "fadvise64", "preadv2",
-                 "ptrace", "bpf", "perf_event_open", "userfaultfd", "unshare", "setns",
-                 "mknodat", "shmget", "msgget", "semget", "mq_open", "io_setup"):
+    for name in (
+        "add_key",
+        "request_key",
+        "keyctl",
+        "io_uring_setup",
+        "inotify_init1",
+        "fanotify_init",
+        "mincore",
+        "readahead",
+        "fadvise64",
+        "preadv2",
+        "ptrace",
+        "bpf",
+        "perf_event_open",
+        "userfaultfd",
+        "unshare",
+        "setns",
+        "mknodat",
+        "shmget",
+        "msgget",
+        "semget",
+        "mq_open",
+        "io_setup",
+    ):
         assert name not in ALLOWED_SYSCALLS and name not in NUMBERS["x86_64"], name
     assert len(seccomp_program("x86_64")) < 4096  # the kernel's limit
 
@@ -867,7 +1051,7 @@ def test_issue21_a_hidden_path_inside_a_kept_directory_is_still_covered(tmp_path
         shutil.rmtree(directory, ignore_errors=True)
 
 
-_ALLOWLIST_USER = '''
+_ALLOWLIST_USER = """
 import multiprocessing as mp
 import sqlite3
 from concurrent.futures import ProcessPoolExecutor
@@ -905,7 +1089,7 @@ def factory(env_id, observation_space, action_space):
             return np.zeros(len(observation), dtype=np.int64), state
 
     return Detector()
-'''
+"""
 
 
 @needs_namespaces
@@ -915,8 +1099,7 @@ def test_issue21_the_allowlist_keeps_what_detectors_use(store: Path, tmp_path: P
     # a file (file locks) do not.
     spec = tmp_path / "uses_multiprocessing.py"
     spec.write_text(_ALLOWLIST_USER)
-    limits = Limits(step_timeout_s=2.0, load_timeout_s=60.0, run_timeout_s=30.0,
-                    memory_mb=1024)
+    limits = Limits(step_timeout_s=2.0, load_timeout_s=60.0, run_timeout_s=30.0, memory_mb=1024)
     run = _run_hostile(store, f"{spec}:factory", limits=limits)
     assert run["status"] == "ok", run["message"]
 
@@ -927,8 +1110,7 @@ def test_epoll_watches_count_towards_the_tree(store: Path, tmp_path: Path) -> No
     # each adding 120 eventfds of its own to every one: 720 000 watches, ~140 MiB of kernel
     # memory (measured in /proc/slabinfo), under a 128 MiB limit.
     spec = f"{_prepared(tmp_path, 'kernel_buffers.py', CHILDREN='50', PAIRS='120')}:epoll"
-    limits = Limits(step_timeout_s=20.0, load_timeout_s=20.0, run_timeout_s=60.0,
-                    memory_mb=128)
+    limits = Limits(step_timeout_s=20.0, load_timeout_s=20.0, run_timeout_s=60.0, memory_mb=128)
     run = _run_hostile(store, spec, limits=limits)
     assert run["status"] == "failed"
     assert "over memory_mb=128" in run["message"], run["message"]

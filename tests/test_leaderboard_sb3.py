@@ -32,13 +32,30 @@ def models(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[object, 
     directory = tmp_path_factory.mktemp("sb3")
     env = gym.make(ENV)
     out = {}
-    ppo = sb3.PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=0,
-                  policy_kwargs={"net_arch": [16, 16]})
-    a2c = sb3.A2C("MlpPolicy", env, n_steps=8, seed=0,
-                  policy_kwargs={"net_arch": {"pi": [8], "vf": [12]},
-                                 "activation_fn": torch.nn.ReLU})
-    dqn = sb3.DQN("MlpPolicy", env, learning_starts=20, buffer_size=500, seed=0,
-                  policy_kwargs={"net_arch": [16]})
+    ppo = sb3.PPO(
+        "MlpPolicy",
+        env,
+        n_steps=64,
+        batch_size=32,
+        n_epochs=1,
+        seed=0,
+        policy_kwargs={"net_arch": [16, 16]},
+    )
+    a2c = sb3.A2C(
+        "MlpPolicy",
+        env,
+        n_steps=8,
+        seed=0,
+        policy_kwargs={"net_arch": {"pi": [8], "vf": [12]}, "activation_fn": torch.nn.ReLU},
+    )
+    dqn = sb3.DQN(
+        "MlpPolicy",
+        env,
+        learning_starts=20,
+        buffer_size=500,
+        seed=0,
+        policy_kwargs={"net_arch": [16]},
+    )
     for name, model in (("ppo", ppo), ("a2c", a2c), ("dqn", dqn)):
         model.learn(128)
         path = directory / f"{name}.zip"
@@ -53,8 +70,9 @@ def test_safe_loader_predicts_like_the_original(models, name: str) -> None:
     env = gym.make(ENV)
     detector = load_sb3_detector(path.read_bytes(), env.observation_space, env.action_space)
     rng = np.random.default_rng(1)
-    random_obs = rng.uniform(env.observation_space.low, env.observation_space.high,
-                             size=(256, 8)).astype(np.float32)
+    random_obs = rng.uniform(
+        env.observation_space.low, env.observation_space.high, size=(256, 8)
+    ).astype(np.float32)
     env_obs = [env.reset(seed=2)[0]]
     for _ in range(200):
         env_obs.append(env.step(0)[0])
@@ -66,9 +84,17 @@ def test_safe_loader_predicts_like_the_original(models, name: str) -> None:
 
 def test_zip_runs_through_the_sandboxed_evaluator(models) -> None:
     _, path = models["ppo"]
-    run = evaluate(str(path), ENV, EvalOptions(n_episodes=2, episode_steps=650, jobs=1,
-                                               progress=False, limits=Limits(
-                                                   step_timeout_s=10, load_timeout_s=120)))
+    run = evaluate(
+        str(path),
+        ENV,
+        EvalOptions(
+            n_episodes=2,
+            episode_steps=650,
+            jobs=1,
+            progress=False,
+            limits=Limits(step_timeout_s=10, load_timeout_s=120),
+        ),
+    )
     assert run["status"] == "ok", run["message"]
     assert run["submission_kind"] == "sb3" and run["name"] == "ppo"
 
@@ -82,8 +108,10 @@ def _forged_zip(original: Path, field: str, value: object) -> bytes:
     with zipfile.ZipFile(original) as archive:
         members = {n: archive.read(n) for n in archive.namelist()}
     data = json.loads(members["data"])
-    data[field] = {":type:": "<class 'abc.ABCMeta'>",
-                   ":serialized:": base64.b64encode(pickle.dumps(value)).decode()}
+    data[field] = {
+        ":type:": "<class 'abc.ABCMeta'>",
+        ":serialized:": base64.b64encode(pickle.dumps(value)).decode(),
+    }
     members["data"] = json.dumps(data).encode()
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w") as archive:
@@ -108,8 +136,11 @@ def test_whitelists_are_enforced(models) -> None:
     with zipfile.ZipFile(models["ppo"][1]) as archive:
         data = json.loads(archive.read("data"))
     # A class reference outside the whitelist is named in the error, and never imported.
-    blob = _forged_zip(models["ppo"][1], "policy_class", pickle.loads(base64.b64decode(
-        data["rollout_buffer_class"][":serialized:"])))
+    blob = _forged_zip(
+        models["ppo"][1],
+        "policy_class",
+        pickle.loads(base64.b64decode(data["rollout_buffer_class"][":serialized:"])),
+    )
     with pytest.raises(UnsafeModelError, match="not whitelisted"):
         load_sb3_detector(blob, env.observation_space, env.action_space)
     with pytest.raises(UnsafeModelError, match="not a zip"):
@@ -121,8 +152,14 @@ def test_whitelists_are_enforced(models) -> None:
 
 
 def test_plain_pickle_parser_reads_literals_and_class_references() -> None:
-    value = {"net_arch": [64, {"pi": (1, 2)}], "flag": True, "none": None, "x": 1.5,
-             "big": 2**40, "cls": torch.nn.Tanh}
+    value = {
+        "net_arch": [64, {"pi": (1, 2)}],
+        "flag": True,
+        "none": None,
+        "x": 1.5,
+        "big": 2**40,
+        "cls": torch.nn.Tanh,
+    }
     parsed = parse_plain_pickle(pickle.dumps(value, protocol=4))
     assert parsed["cls"] == ("torch.nn.modules.activation", "Tanh")
     parsed.pop("cls")

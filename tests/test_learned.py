@@ -17,17 +17,35 @@ from baselines.learned.train import TrainConfig, canonical_command, train
 def test_reduced_retrain_is_bit_for_bit(tmp_path) -> None:
     """Two runs of a reduced configuration (1 episode per class, 1200 steps, 1 epoch, 4
     calibration episodes, no dev tuning) write byte-identical weights, rule and log."""
-    config = TrainConfig("ThreeTanks-Fault-v0", seed=3, episodes_per_class=1, epochs=1,
-                         calibration_episodes=4, dev=False, n_steps=1200)
+    config = TrainConfig(
+        "ThreeTanks-Fault-v0",
+        seed=3,
+        episodes_per_class=1,
+        epochs=1,
+        calibration_episodes=4,
+        dev=False,
+        n_steps=1200,
+    )
     pytest.importorskip("torch")
     outputs = []
     for run in ("a", "b"):
         train(config, tmp_path / run, command="test")
-        outputs.append([(tmp_path / run / name).read_bytes()
-                        for name in (WEIGHTS_FILE, DECISION_FILE, "training_log.json")])
+        outputs.append(
+            [
+                (tmp_path / run / name).read_bytes()
+                for name in (WEIGHTS_FILE, DECISION_FILE, "training_log.json")
+            ]
+        )
     assert outputs[0] == outputs[1]
-    other = TrainConfig("ThreeTanks-Fault-v0", seed=4, episodes_per_class=1, epochs=1,
-                        calibration_episodes=4, dev=False, n_steps=1200)
+    other = TrainConfig(
+        "ThreeTanks-Fault-v0",
+        seed=4,
+        episodes_per_class=1,
+        epochs=1,
+        calibration_episodes=4,
+        dev=False,
+        n_steps=1200,
+    )
     train(other, tmp_path / "c", command="test")
     assert (tmp_path / "c" / WEIGHTS_FILE).read_bytes() != outputs[0][0]
 
@@ -35,19 +53,24 @@ def test_reduced_retrain_is_bit_for_bit(tmp_path) -> None:
 @pytest.mark.parametrize("env_id", sorted(ENV_PLANTS))
 def test_committed_weights_load_and_the_detector_is_causal(env_id: str) -> None:
     if not (weights_dir(env_id) / WEIGHTS_FILE).is_file():
-        pytest.fail(f"no committed weights for {env_id}: python -m baselines.learned.train "
-                    f"--env {env_id}")
+        pytest.fail(
+            f"no committed weights for {env_id}: python -m baselines.learned.train --env {env_id}"
+        )
     env = gym.make(env_id)
-    detector = make_detector(env_id=env_id, observation_space=env.observation_space,
-                             action_space=env.action_space)
+    detector = make_detector(
+        env_id=env_id, observation_space=env.observation_space, action_space=env.action_space
+    )
     inner = env.unwrapped
     # A faulty episode with an early onset and the largest size: the detector alarms in it.
     catalogue = inner.catalogue
     steps = catalogue.onset_range[0] + 700
     observations = []
     for fault_class in (0, 1, 3):
-        scenario = catalogue.fault_scenario(fault_class, 0.0, 1.0) if fault_class else \
-            catalogue.scenario("nominal")
+        scenario = (
+            catalogue.fault_scenario(fault_class, 0.0, 1.0)
+            if fault_class
+            else catalogue.scenario("nominal")
+        )
         obs, _ = env.reset(seed=11 + fault_class, options={"scenario": scenario})
         run = [obs]
         for _ in range(steps - 1):
@@ -65,15 +88,15 @@ def test_committed_weights_load_and_the_detector_is_causal(env_id: str) -> None:
 
     base = decisions(batch)
     assert base.shape == (3, steps)
-    assert (base[:, :catalogue.onset_range[0]] == 0).all()  # no alarm before the first onset
+    assert (base[:, : catalogue.onset_range[0]] == 0).all()  # no alarm before the first onset
     cut = catalogue.onset_range[0] + 300
     changed = batch.copy()
-    changed[:, cut + 1:] = changed[:, cut + 1:] * 1.5 + 0.1
+    changed[:, cut + 1 :] = changed[:, cut + 1 :] * 1.5 + 0.1
     again = decisions(changed)
-    np.testing.assert_array_equal(again[:, :cut + 1], base[:, :cut + 1])
+    np.testing.assert_array_equal(again[:, : cut + 1], base[:, : cut + 1])
     # Not vacuous: the detector alarms in the faulty episodes, and the later change matters.
     assert (base[1:] != 0).any(axis=1).all()
-    assert (again[:, cut + 1:] != base[:, cut + 1:]).any()
+    assert (again[:, cut + 1 :] != base[:, cut + 1 :]).any()
 
 
 def test_streaming_features_match_whole_episodes() -> None:
@@ -98,8 +121,10 @@ def test_bad_input_is_refused(tmp_path) -> None:
 
 
 def test_recorded_command_drops_only_the_output_folder() -> None:
-    assert canonical_command(["--env", "X", "--out", "/tmp/w", "--seed", "1", "--out=/a"]) == \
-        "python -m baselines.learned.train --env X --seed 1"
+    assert (
+        canonical_command(["--env", "X", "--out", "/tmp/w", "--seed", "1", "--out=/a"])
+        == "python -m baselines.learned.train --env X --seed 1"
+    )
 
 
 def test_reference_row_and_its_training_logs() -> None:
@@ -124,12 +149,20 @@ def test_the_detector_process_imports_no_torch() -> None:
     import sys
     from pathlib import Path
 
-    code = ("import sys, gymnasium as gym, fdi_gym; from baselines.learned import make_detector; "
-            "env = gym.make('ThreeTanks-Fault-v0'); "
-            "d = make_detector(env_id='ThreeTanks-Fault-v0', "
-            "observation_space=env.observation_space, action_space=env.action_space); "
-            "d.predict(env.reset(seed=0)[0][None], episode_start=[True]); "
-            "print('torch' in sys.modules)")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          check=True, timeout=300, cwd=Path(__file__).resolve().parents[1])
+    code = (
+        "import sys, gymnasium as gym, fdi_gym; from baselines.learned import make_detector; "
+        "env = gym.make('ThreeTanks-Fault-v0'); "
+        "d = make_detector(env_id='ThreeTanks-Fault-v0', "
+        "observation_space=env.observation_space, action_space=env.action_space); "
+        "d.predict(env.reset(seed=0)[0][None], episode_start=[True]); "
+        "print('torch' in sys.modules)"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+        cwd=Path(__file__).resolve().parents[1],
+    )
     assert done.stdout.strip().splitlines()[-1] == "False"

@@ -373,10 +373,12 @@ ONSETS = np.array([4, 6, 8, -1, -1])
 WINDOW = 10
 
 
-def summary_of(actions: np.ndarray, classes=CLASSES, onsets=ONSETS, zone=AGG_ZONE,
-               window: int = WINDOW) -> dict:
-    return summarise(Decisions(np.asarray(actions), np.asarray(classes), np.asarray(onsets),
-                               zone, window))
+def summary_of(
+    actions: np.ndarray, classes=CLASSES, onsets=ONSETS, zone=AGG_ZONE, window: int = WINDOW
+) -> dict:
+    return summarise(
+        Decisions(np.asarray(actions), np.asarray(classes), np.asarray(onsets), zone, window)
+    )
 
 
 def perfect_actions() -> np.ndarray:
@@ -400,8 +402,16 @@ def test_always_alarm_detector() -> None:
     assert list(agg["per_class"]) == ["0", "1", "2"]
     nominal = agg["per_class"]["0"]
     assert nominal["n_episodes"] == 2 and nominal["r_fd"] == 1.0
-    for key in ("r_td", "detected_share", "t_dt_median", "first_alarm_median",
-                "isolation_accuracy", "r_ti", "isolation_credit", "detection_credit"):
+    for key in (
+        "r_td",
+        "detected_share",
+        "t_dt_median",
+        "first_alarm_median",
+        "isolation_accuracy",
+        "r_ti",
+        "isolation_credit",
+        "detection_credit",
+    ):
         assert nominal[key] is None, key
     assert nominal["isolation_score"] == -1.0  # the class's term: -mean F0
     assert nominal["fault_free_alarm_share"] == 1.0
@@ -465,20 +475,22 @@ def test_perfect_detector_with_empty_pre_fault_zone_scores_one() -> None:
 
 def test_summary_hand_computed() -> None:
     zone = BenchmarkZone(0, 9)
-    actions = np.stack([
-        # Class 1, onset 5, alarms from 7 on -> r_fd 0, r_td 3/5, t_dt 2, first 2.
-        trace(10, [7, 8, 9]),
-        # Class 1, onset 2, alarm at 0 and 3, 4 only -> r_fd 1/2, r_td 2/8, undetected,
-        # first 1, isolation 2/8, r_ti 1.
-        trace(10, [0, 3, 4]),
-        # Class 1, onset 0, alarm from 4 with class 3 -> r_fd NaN, r_td 6/10, t_dt 4,
-        # first 4, isolation 0, r_ti 0.
-        trace(10, dict.fromkeys(range(4, 10), 3)),
-        # Class 3, onset 8, alarm class 3 from 6 on -> r_fd 2/8, r_td 1, t_dt 0, first 0.
-        trace(10, dict.fromkeys(range(6, 10), 3)),
-        # Nominal with 3 alarms -> r_fd 3/10.
-        trace(10, [1, 2, 3]),
-    ])
+    actions = np.stack(
+        [
+            # Class 1, onset 5, alarms from 7 on -> r_fd 0, r_td 3/5, t_dt 2, first 2.
+            trace(10, [7, 8, 9]),
+            # Class 1, onset 2, alarm at 0 and 3, 4 only -> r_fd 1/2, r_td 2/8, undetected,
+            # first 1, isolation 2/8, r_ti 1.
+            trace(10, [0, 3, 4]),
+            # Class 1, onset 0, alarm from 4 with class 3 -> r_fd NaN, r_td 6/10, t_dt 4,
+            # first 4, isolation 0, r_ti 0.
+            trace(10, dict.fromkeys(range(4, 10), 3)),
+            # Class 3, onset 8, alarm class 3 from 6 on -> r_fd 2/8, r_td 1, t_dt 0, first 0.
+            trace(10, dict.fromkeys(range(6, 10), 3)),
+            # Nominal with 3 alarms -> r_fd 3/10.
+            trace(10, [1, 2, 3]),
+        ]
+    )
     # Window 4: credit over [t0, min(t0 + 4, 10)).
     agg = summary_of(actions, [1, 1, 1, 3, 0], [5, 2, 0, 8, -1], zone, window=4)
     assert agg["n_episodes"] == 5
@@ -497,8 +509,19 @@ def test_summary_hand_computed() -> None:
     assert c1["isolation_credit"] == pytest.approx((2 / 4 + 2 / 4 + 0) / 3)
     assert c1["isolation_score"] == pytest.approx((2 / 4 + (2 / 4 - 0.6) + 0) / 3)
     c3 = agg["per_class"]["3"]
-    assert {k: c3[k] for k in ("n_episodes", "r_td", "r_fd", "detected_share", "t_dt_median",
-                               "first_alarm_median", "isolation_accuracy", "r_ti")} == {
+    assert {
+        k: c3[k]
+        for k in (
+            "n_episodes",
+            "r_td",
+            "r_fd",
+            "detected_share",
+            "t_dt_median",
+            "first_alarm_median",
+            "isolation_accuracy",
+            "r_ti",
+        )
+    } == {
         "n_episodes": 1,
         "r_td": 1.0,
         "r_fd": 2 / 8,
@@ -520,13 +543,19 @@ def test_summary_hand_computed() -> None:
     # Class 3: I = 1, F = 2 alarm steps / min(W, 8) + one raised = 0.6; fault-free: F0 = 3 /
     # 10 + one raised = 0.4.
     assert macro["isolation_score"] == pytest.approx(
-        (c1["isolation_score"] + (1.0 - 0.6)) / 2 - 0.4)
+        (c1["isolation_score"] + (1.0 - 0.6)) / 2 - 0.4
+    )
     assert macro["false_alarms_per_1000_steps"] == pytest.approx(100.0)  # one raised in 10
 
 
 def test_summary_is_json_serialisable() -> None:
-    actions = np.concatenate([np.ones((len(CLASSES), N_STEPS), int),
-                              np.zeros((len(CLASSES), N_STEPS), int), trace(12, [3])[None]])
+    actions = np.concatenate(
+        [
+            np.ones((len(CLASSES), N_STEPS), int),
+            np.zeros((len(CLASSES), N_STEPS), int),
+            trace(12, [3])[None],
+        ]
+    )
     agg = summary_of(actions, np.r_[CLASSES, CLASSES, 0], np.r_[ONSETS, ONSETS, -1])
     text = json.dumps(agg, allow_nan=False)  # raises if any NaN/inf slipped through
     assert json.loads(text) == agg
@@ -551,6 +580,9 @@ def test_summary_nominal_only_and_empty() -> None:
     assert agg["macro"]["isolation_score"] is None
 
     empty = summarise_values({m.record_key: [] for m in METRICS}, [])
-    assert empty == {"per_class": {}, "macro": dict.fromkeys(m.name for m in METRICS),
-                     "n_episodes": 0}
+    assert empty == {
+        "per_class": {},
+        "macro": dict.fromkeys(m.name for m in METRICS),
+        "n_episodes": 0,
+    }
     json.dumps(empty, allow_nan=False)

@@ -56,7 +56,8 @@ def test_load_dataset_gives_back_the_arrays_byte_for_byte(root):
                 assert _same_bytes(got, values), key
         assert meta["seed"] == want["seed"] and meta["options"] == want["options"]
     assert dataset.storage.metadata["fdi_gym"]["command"] == (
-        "python -m fdi_gym.datasets export-minari dc_motor_faults --seed 0 --n-steps 300")
+        "python -m fdi_gym.datasets export-minari dc_motor_faults --seed 0 --n-steps 300"
+    )
 
 
 def test_the_episodes_are_the_native_datasets_with_the_right_decisions(root):
@@ -66,8 +67,7 @@ def test_the_episodes_are_the_native_datasets_with_the_right_decisions(root):
     (episode,) = dataset.iterate_episodes()
     (meta,) = dataset.storage.get_episode_metadata([0])
     # The same observations as the .npz (float64 there, the env's float32 here).
-    assert _same_bytes(episode.observations[:STEPS],
-                       native["observations"][0].astype(np.float32))
+    assert _same_bytes(episode.observations[:STEPS], native["observations"][0].astype(np.float32))
     assert _same_bytes(episode.actions, native["active_fault_class"][0])
     assert episode.truncations[-1] and not episode.truncations[:-1].any()
     assert not episode.terminations.any()
@@ -88,8 +88,10 @@ def test_faulty_episodes_act_with_the_fault_class_from_the_onset(root):
     dataset = minari.load_dataset("fdi-gym/dc_motor_faults-v2")
     faulty = 0
     for episode in dataset.iterate_episodes():
-        fault_class, onset = int(episode.infos["fault_class"][0]), int(
-            episode.infos["onset_step"][0])
+        fault_class, onset = (
+            int(episode.infos["fault_class"][0]),
+            int(episode.infos["onset_step"][0]),
+        )
         steps = np.arange(len(episode.actions))
         want = np.where((fault_class > 0) & (steps >= onset), fault_class, 0)
         assert np.array_equal(episode.actions, want)
@@ -116,8 +118,22 @@ def test_bad_requests_name_the_problem(root, capsys):
 def test_the_command_line_writes_where_it_is_told(tmp_path, capsys, monkeypatch):
     monkeypatch.delenv("MINARI_DATASETS_PATH", raising=False)
     out = tmp_path / "minari"
-    assert main(["export-minari", "dc_motor_open_loop", "--n-steps", "40", "--out", str(out),
-                 "--dataset-id", "fdi-gym/quick-v0", "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "export-minari",
+                "dc_motor_open_loop",
+                "--n-steps",
+                "40",
+                "--out",
+                str(out),
+                "--dataset-id",
+                "fdi-gym/quick-v0",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     printed = capsys.readouterr().out
     assert "fdi-gym/quick-v0" in printed and f"MINARI_DATASETS_PATH={out}" in printed
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(out))

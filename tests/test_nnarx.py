@@ -52,9 +52,18 @@ def run_online(det: NNARXDetector, observations: np.ndarray) -> np.ndarray:
 
 def test_training_is_reproducible_bit_for_bit(tmp_path):
     def tiny(out):
-        return Args(seed=3, n_inits=2, max_iter=2, obs_inits=1, obs_max_iter=2,
-                    obs_retrain_iter=1, obs_max_removals=2, n_samples=1500, out_dir=str(out),
-                    progress=False)
+        return Args(
+            seed=3,
+            n_inits=2,
+            max_iter=2,
+            obs_inits=1,
+            obs_max_iter=2,
+            obs_retrain_iter=1,
+            obs_max_removals=2,
+            n_samples=1500,
+            out_dir=str(out),
+            progress=False,
+        )
 
     log_a = train(tiny(tmp_path / "a"))
     train(tiny(tmp_path / "b"))
@@ -64,8 +73,7 @@ def test_training_is_reproducible_bit_for_bit(tmp_path):
     assert len(own["tanks"]["1"]["starts"]) == 2
     assert (own["n_in"], log_a["readings"]["both"]["n_in"]) == (21, 24)
     other = train(Args(**{**tiny(tmp_path / "c").__dict__, "seed": 4}))
-    assert other["readings"]["own"]["tanks"]["1"]["train_rms_m"] != own["tanks"]["1"][
-        "train_rms_m"]
+    assert other["readings"]["own"]["tanks"]["1"]["train_rms_m"] != own["tanks"]["1"]["train_rms_m"]
     # The tiny weights load into the detector, each reading with its own level inputs.
     assert NNARXDetector(tmp_path / "a" / MODEL_FILES["own"]).level_inputs == "own"
     both = NNARXDetector(tmp_path / "a" / MODEL_FILES["both"])
@@ -109,8 +117,10 @@ def test_online_equals_offline_and_is_causal(detector):
 
 def test_batch_rows_reset_independently(detector):
     n = 900
-    eps = [episode(name, s, n) for name, s in
-           (("nominal", 1), ("level1_bias_3sigma_t1000", 2), ("P1_stuck_at_1_t300", 3))]
+    eps = [
+        episode(name, s, n)
+        for name, s in (("nominal", 1), ("level1_bias_3sigma_t1000", 2), ("P1_stuck_at_1_t300", 3))
+    ]
     fresh = episode("level2_bias_3sigma_t1000", 4, n)
     solo = [detector.episode_actions(e) for e in eps]
     solo_fresh = detector.episode_actions(fresh)
@@ -186,7 +196,12 @@ def test_report_command_writes_markdown_json_and_figures(tmp_path):
     result = json.loads((tmp_path / "nnarx.json").read_text())
     assert len(result["scenarios"]) == 41  # nominal + the 40 paper cells
     assert set(result["sequential_test"]) == {
-        "data", "one_step_own", "one_step_both", "free_run_own", "free_run_both"}
+        "data",
+        "one_step_own",
+        "one_step_both",
+        "free_run_own",
+        "free_run_both",
+    }
     assert result["headline"]["n_cells"] == 56  # Tables 2-7, cell by cell
     text = (tmp_path / "nnarx.md").read_text()
     assert text.index("## Headline") < text.index("## Setup")
@@ -204,13 +219,23 @@ def test_realistic_training_mode_uses_the_ranked_training_set(tmp_path):
     threshold calibration)."""
     from fdi_gym.benchmark.calibration import calibration_seeds
 
-    log = train(Args(variation="realistic", obs=False, n_inits=1, max_iter=1, n_samples=400,
-                     out_dir=str(tmp_path), progress=False))
+    log = train(
+        Args(
+            variation="realistic",
+            obs=False,
+            n_inits=1,
+            max_iter=1,
+            n_samples=400,
+            out_dir=str(tmp_path),
+            progress=False,
+        )
+    )
     data = log["data"]
     assert data["env_id"] == "TwoTanks-Fault-v1" and data["dataset"] == "two_tanks_ranked"
     assert data["identification"]["fault_free_episodes"] == [0, 3]
-    seeds = {s for role in ("identification", "validation", "threshold")
-             for s in data[role]["seeds"]}
+    seeds = {
+        s for role in ("identification", "validation", "threshold") for s in data[role]["seeds"]
+    }
     assert len(seeds) == 10 and not seeds & set(calibration_seeds("TwoTanks-Fault-v1", 1000))
     assert not (tmp_path / OBS_FILE).exists()
     det = NNARXDetector(tmp_path / MODEL_FILES["own"])

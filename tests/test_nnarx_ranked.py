@@ -28,9 +28,17 @@ OUTPUTS = (NNARX_FILE, CLASSIFIER_FILE, DECISION_FILE, "training_log.json")
 def reduced(seed: int):
     from baselines.nnarx.train_ranked import RankedConfig
 
-    return RankedConfig(seed=seed, nnarx_inits=1, nnarx_max_iter=2, nnarx_samples=1200,
-                        episodes_per_class=1, epochs=1, calibration_episodes=4, dev=False,
-                        n_steps=1200)
+    return RankedConfig(
+        seed=seed,
+        nnarx_inits=1,
+        nnarx_max_iter=2,
+        nnarx_samples=1200,
+        episodes_per_class=1,
+        epochs=1,
+        calibration_episodes=4,
+        dev=False,
+        n_steps=1200,
+    )
 
 
 @pytest.mark.extras
@@ -70,13 +78,25 @@ def test_training_data_is_disjoint_from_dev_test_and_calibration() -> None:
     assert REALISTIC_DATASET == "two_tanks_ranked"
     assert REALISTIC_DATASET_SEED != CLASSIFIER_DATASET_SEED
     catalogue = gym.make(ENV_ID).unwrapped.catalogue
-    nets = {int(s) for s in plan(REALISTIC_DATASET, REALISTIC_DATASET_SEED,
-                                 episodes_per_scenario=sum(REALISTIC_EPISODES.values())).seeds}
-    classifier = {int(s) for s in plan(REALISTIC_DATASET, CLASSIFIER_DATASET_SEED,
-                                       episodes_per_scenario=RankedConfig().episodes_per_class
-                                       ).seeds}
-    scored = set(plan_split(ENV_ID, catalogue, "dev").seeds) | \
-        set(calibration_seeds(ENV_ID, RankedConfig().calibration_episodes))
+    nets = {
+        int(s)
+        for s in plan(
+            REALISTIC_DATASET,
+            REALISTIC_DATASET_SEED,
+            episodes_per_scenario=sum(REALISTIC_EPISODES.values()),
+        ).seeds
+    }
+    classifier = {
+        int(s)
+        for s in plan(
+            REALISTIC_DATASET,
+            CLASSIFIER_DATASET_SEED,
+            episodes_per_scenario=RankedConfig().episodes_per_class,
+        ).seeds
+    }
+    scored = set(plan_split(ENV_ID, catalogue, "dev").seeds) | set(
+        calibration_seeds(ENV_ID, RankedConfig().calibration_episodes)
+    )
     assert not nets & scored and not classifier & scored and not nets & classifier
 
 
@@ -94,8 +114,9 @@ def test_committed_rule_is_calibrated_to_the_budget() -> None:
     assert rule["budget"] == 0.05 and rule["earliest_step"] == first_onset
     assert decision["calibration_episodes"] == 200
     assert decision["calibration_alarm_share"] <= 0.05
-    assert decision["tried"] and all(t["calibration_alarm_share"] <= 0.05
-                                     for t in decision["tried"])
+    assert decision["tried"] and all(
+        t["calibration_alarm_share"] <= 0.05 for t in decision["tried"]
+    )
     log = json.loads((RANKED_DIR / "training_log.json").read_text())
     assert log["nnarx"]["data"]["dataset"] == "two_tanks_ranked"
     assert log["classifier_data"]["dataset"] == "two_tanks_ranked"
@@ -109,8 +130,11 @@ def test_committed_detector_is_causal_and_matches_whole_episodes() -> None:
     runs = []
     # Fault-free, P1 blocked closed, sensor 2 frozen (classes the row isolates well on dev).
     for seed, (fault_class, size) in enumerate(((0, 0.0), (3, 1.0), (14, 1.0))):
-        scenario = catalogue.fault_scenario(fault_class, 0.0, size) if fault_class else \
-            catalogue.scenario("nominal")
+        scenario = (
+            catalogue.fault_scenario(fault_class, 0.0, size)
+            if fault_class
+            else catalogue.scenario("nominal")
+        )
         obs, _ = env.reset(seed=40 + seed, options={"scenario": scenario})
         run = [obs]
         for _ in range(steps - 1):
@@ -137,11 +161,11 @@ def test_committed_detector_is_causal_and_matches_whole_episodes() -> None:
     # Causal: changing the observations after `cut` leaves the decisions up to `cut`.
     cut = first_onset + 300
     changed = batch.copy()
-    changed[:, cut + 1:, :2] += 0.2
-    changed[:, cut + 1:, 2:] = 1.0 - changed[:, cut + 1:, 2:]
+    changed[:, cut + 1 :, :2] += 0.2
+    changed[:, cut + 1 :, 2:] = 1.0 - changed[:, cut + 1 :, 2:]
     again = decisions(changed)
-    np.testing.assert_array_equal(again[:, :cut + 1], base[:, :cut + 1])
-    assert (again[:, cut + 1:] != base[:, cut + 1:]).any()
+    np.testing.assert_array_equal(again[:, : cut + 1], base[:, : cut + 1])
+    assert (again[:, cut + 1 :] != base[:, cut + 1 :]).any()
 
 
 def test_factory_checks_its_arguments() -> None:
@@ -170,13 +194,21 @@ def test_the_detector_process_imports_no_torch() -> None:
     import sys
     from pathlib import Path
 
-    code = ("import sys, gymnasium as gym, fdi_gym; from baselines.nnarx import make_detector; "
-            "env = gym.make('TwoTanks-Fault-v1'); "
-            "d = make_detector('TwoTanks-Fault-v1', env.observation_space, env.action_space); "
-            "d.predict(env.reset(seed=0)[0][None], episode_start=[True]); "
-            "print('torch' in sys.modules)")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          check=True, timeout=300, cwd=Path(__file__).resolve().parents[1])
+    code = (
+        "import sys, gymnasium as gym, fdi_gym; from baselines.nnarx import make_detector; "
+        "env = gym.make('TwoTanks-Fault-v1'); "
+        "d = make_detector('TwoTanks-Fault-v1', env.observation_space, env.action_space); "
+        "d.predict(env.reset(seed=0)[0][None], episode_start=[True]); "
+        "print('torch' in sys.modules)"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+        cwd=Path(__file__).resolve().parents[1],
+    )
     assert done.stdout.strip().splitlines()[-1] == "False"
 
 
@@ -200,7 +232,6 @@ def test_the_row_runs_the_paper_mode_detector_in_the_papers_setting() -> None:
     from baselines.nnarx.detector import NNARXDetector
     from baselines.nnarx.ranked import RankedNNARXDetector
 
-    for env_id, kind in ((ENV_ID, RankedNNARXDetector),
-                         ("TwoTanks-Fault-Paper-v1", NNARXDetector)):
+    for env_id, kind in ((ENV_ID, RankedNNARXDetector), ("TwoTanks-Fault-Paper-v1", NNARXDetector)):
         env = gym.make(env_id).unwrapped
         assert type(make_detector(env_id, env.observation_space, env.action_space)) is kind

@@ -72,8 +72,9 @@ def _unobservable(env_id: str, fault_class: int) -> list[str]:
     for row in rows:
         onset = scenarios[row].onset_step
         # The same seed, the same stream until the fault acts.
-        np.testing.assert_array_equal(faulty[row, :onset], fault_free[row, :onset],
-                                      err_msg=scenarios[row].name)
+        np.testing.assert_array_equal(
+            faulty[row, :onset], fault_free[row, :onset], err_msg=scenarios[row].name
+        )
         if np.array_equal(faulty[row, onset:], fault_free[row, onset:]):
             unobservable.append(scenarios[row].name)
     return unobservable
@@ -83,14 +84,16 @@ def _unobservable(env_id: str, fault_class: int) -> list[str]:
 @pytest.mark.parametrize("env_id", sorted(PAPER_UNOBSERVABLE))
 def test_the_paper_variants_unobservable_classes_are_the_documented_ones(env_id: str) -> None:
     catalogue = gym.make(env_id).unwrapped.catalogue
-    never = {fault.name for fault in catalogue.classes
-             if _unobservable(env_id, fault.id)}
+    never = {fault.name for fault in catalogue.classes if _unobservable(env_id, fault.id)}
     assert never == PAPER_UNOBSERVABLE[env_id]
 
 
 @pytest.mark.parametrize(("env_id", "fault_class", "fault_name"), _cases())
-def test_every_fault_class_shows_in_the_observations(env_id: str, fault_class: int,
-                                                    fault_name: str) -> None:
+def test_every_fault_class_shows_in_the_observations(
+    env_id: str, fault_class: int, fault_name: str
+) -> None:
     unobservable = _unobservable(env_id, fault_class)
-    assert not unobservable, (f"{fault_name}: observations identical to the fault-free run "
-                              f"after the onset in {unobservable}")
+    assert not unobservable, (
+        f"{fault_name}: observations identical to the fault-free run "
+        f"after the onset in {unobservable}"
+    )

@@ -23,7 +23,7 @@ ENV = "TwoTanks-Fault-v1"
 
 #: A small privileged detector: it uses the true parameters (the level noise) and the
 #: observations only. A level reading that repeats exactly cannot be noisy: frozen sensor.
-PRIVILEGED_DETECTOR = '''
+PRIVILEGED_DETECTOR = """
 import dataclasses
 
 import numpy as np
@@ -68,7 +68,7 @@ def factory(env_id, observation_space, action_space, plant_parameters):
     if len({p["pump1_flow_m3_s"] for p in plant_parameters}) != len(plant_parameters):
         raise ValueError("not the true plant parameters: not drawn per episode")
     return Frozen(plant_parameters)
-'''
+"""
 
 
 @pytest.fixture()
@@ -79,21 +79,30 @@ def privileged_spec(tmp_path: Path) -> str:
 
 
 def _options(**overrides) -> EvalOptions:
-    settings = dict(n_episodes=32, episode_steps=900, jobs=1, progress=False,
-                    limits=Limits(step_timeout_s=10, load_timeout_s=60))
+    settings = dict(
+        n_episodes=32,
+        episode_steps=900,
+        jobs=1,
+        progress=False,
+        limits=Limits(step_timeout_s=10, load_timeout_s=60),
+    )
     settings.update(overrides)
     return EvalOptions(**settings)
 
 
 def test_a_privileged_reference_gets_the_true_plant_and_runs_in_process(
-        privileged_spec: str) -> None:
+    privileged_spec: str,
+) -> None:
     run = evaluate(privileged_spec, ENV, _options(privileged=True, chunk_episodes=16))
     assert run["status"] == "ok", run["message"]
     assert run["isolation_tier"] == PRIVILEGED_TIER and run["privileged"]
     frozen = [r for r in run["episodes"] if r["fault_name"].endswith("_frozen")]
     assert frozen and all(r["t_dt"] is not None and r["t_dt"] <= 2 for r in frozen)
-    assert all(r["first_alarm_step"] is None for r in run["episodes"]
-               if not r["fault_name"].endswith("_frozen"))
+    assert all(
+        r["first_alarm_step"] is None
+        for r in run["episodes"]
+        if not r["fault_name"].endswith("_frozen")
+    )
     # The same file as a submission runs sandboxed and gets no parameters: its factory fails.
     sandboxed = evaluate(privileged_spec, ENV, _options())
     assert sandboxed["isolation_tier"] != PRIVILEGED_TIER
@@ -102,8 +111,10 @@ def test_a_privileged_reference_gets_the_true_plant_and_runs_in_process(
 
 def test_a_failing_privileged_reference_is_a_failed_run(tmp_path: Path) -> None:
     path = tmp_path / "broken.py"
-    path.write_text("def factory(env_id, observation_space, action_space, plant_parameters):\n"
-                    "    raise RuntimeError('no oracle yet')\n")
+    path.write_text(
+        "def factory(env_id, observation_space, action_space, plant_parameters):\n"
+        "    raise RuntimeError('no oracle yet')\n"
+    )
     run = evaluate(f"{path}:factory", ENV, _options(privileged=True))
     assert run["status"] == "failed" and "no oracle yet" in run["message"]
     model = tmp_path / "model.zip"
@@ -113,28 +124,42 @@ def test_a_failing_privileged_reference_is_a_failed_run(tmp_path: Path) -> None:
 
 
 def test_the_ceiling_command_runs_privileged_references_only(
-        privileged_spec: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-        capsys: pytest.CaptureFixture) -> None:
+    privileged_spec: str,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture,
+) -> None:
     monkeypatch.setenv(SECRET_ENV, "ceiling-test-secret")
     monkeypatch.delenv(SECRET_FILE_ENV, raising=False)
     # A directory of its own: a store's directory is hidden from detectors, and the privileged
     # spec lies in tmp_path.
     store = tmp_path / "store" / "store.sqlite"
     # Nothing registered: the command says so and records nothing.
-    monkeypatch.setattr(references, "REFERENCES", tuple(
-        r for r in references.REFERENCES if not r.privileged))
+    monkeypatch.setattr(
+        references, "REFERENCES", tuple(r for r in references.REFERENCES if not r.privileged)
+    )
     assert cli.main(["ceiling", "--store", str(store), "--env", ENV]) == 0
     assert "no privileged reference is registered" in capsys.readouterr().err
     assert Store(store).runs() == []
 
-    monkeypatch.setattr(references, "REFERENCES", (
-        Reference("frozen-oracle", privileged_spec, (ENV,), source="test", privileged=True),
-        Reference("never-alarm", "baselines.reference.trivial:never_alarm", (ENV,))))
+    monkeypatch.setattr(
+        references,
+        "REFERENCES",
+        (
+            Reference("frozen-oracle", privileged_spec, (ENV,), source="test", privileged=True),
+            Reference("never-alarm", "baselines.reference.trivial:never_alarm", (ENV,)),
+        ),
+    )
     original = cli._options
 
     def short(args, split, store_path, *rest):
-        return dataclasses.replace(original(args, split, store_path, *rest), n_episodes=32,
-                                   episode_steps=900, jobs=1, progress=False)
+        return dataclasses.replace(
+            original(args, split, store_path, *rest),
+            n_episodes=32,
+            episode_steps=900,
+            jobs=1,
+            progress=False,
+        )
 
     monkeypatch.setattr(cli, "_options", short)
     assert cli.main(["ceiling", "--store", str(store), "--env", ENV]) == 0

@@ -34,8 +34,7 @@ CHILD = textwrap.dedent("""
 
 
 def test_the_module_prefix_makes_the_envs_without_import_fdi_gym():
-    out = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True,
-                         timeout=300)
+    out = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
     assert out.stdout.splitlines() == [
         "bare id: NameNotFound",
@@ -62,10 +61,14 @@ def test_an_earlier_id_must_be_an_earlier_version_of_the_same_name():
 
     spec = fdi_gym.SPECS["TwoTanks-Fault-v1"]
     for bad in ("DCMotor-Fault-v0", "TwoTanks-Fault-v1", "TwoTanks-Fault-v2", "TwoTanks-v0"):
-        with pytest.raises(ValueError, match=r"earlier_ids must be earlier versions of the same "
-                                             r"name \('TwoTanks-Fault-v0' \.\. v0\)"):
+        with pytest.raises(
+            ValueError,
+            match=r"earlier_ids must be earlier versions of the same "
+            r"name \('TwoTanks-Fault-v0' \.\. v0\)",
+        ):
             dataclasses.replace(spec, earlier_ids={bad: ""})
     three_tanks = fdi_gym.SPECS["ThreeTanks-Fault-v0"]  # no paper variant to alias
     with pytest.raises(ValueError, match="of a plant with a paper-faithful variant"):
-        dataclasses.replace(three_tanks, env_id="ThreeTanks-Fault-v1",
-                            earlier_ids={"ThreeTanks-Fault-v0": ""})
+        dataclasses.replace(
+            three_tanks, env_id="ThreeTanks-Fault-v1", earlier_ids={"ThreeTanks-Fault-v0": ""}
+        )

@@ -85,8 +85,10 @@ def test_rendering_never_changes_observations_rewards_or_infos(env_id):
     scenario = _early_fault(plain)
     actions = rng.integers(0, plain.action_space.n, STEPS)
     reference = _run(plain, actions, scenario)
-    for mode_kwargs in ({"render_mode": "rgb_array"},
-                        {"render_mode": "rgb_array", "history": 1, "render_window_steps": 7}):
+    for mode_kwargs in (
+        {"render_mode": "rgb_array"},
+        {"render_mode": "rgb_array", "history": 1, "render_window_steps": 7},
+    ):
         rendered = _run(gym.make(env_id, **mode_kwargs), actions, scenario)
         assert rendered[0] == reference[0]  # the observations' bytes
         assert rendered[1] == reference[1] and rendered[2] == reference[2]
@@ -95,11 +97,17 @@ def test_rendering_never_changes_observations_rewards_or_infos(env_id):
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_the_vector_env_renders_each_sub_env_as_the_single_env(env_id):
     steps = 120
-    envs = gym.make_vec(env_id, 2, vectorization_mode="vector_entry_point",
-                        render_mode="rgb_array", max_episode_steps=steps)
+    envs = gym.make_vec(
+        env_id,
+        2,
+        vectorization_mode="vector_entry_point",
+        render_mode="rgb_array",
+        max_episode_steps=steps,
+    )
     single = gym.make(env_id, render_mode="rgb_array", max_episode_steps=steps)
-    plain = gym.make_vec(env_id, 2, vectorization_mode="vector_entry_point",
-                         max_episode_steps=steps)
+    plain = gym.make_vec(
+        env_id, 2, vectorization_mode="vector_entry_point", max_episode_steps=steps
+    )
     obs, _ = envs.reset(seed=5)
     plain_obs, _ = plain.reset(seed=5)
     single.reset(seed=6)
@@ -128,16 +136,25 @@ def test_decisions_are_marked_right_wrong_false_and_missed():
     fault = scenario.fault_class
     wrong = 1 if fault != 1 else 2
     env.reset(seed=0, options={"scenario": scenario})
-    legend = {code: _pixels(env.render(), OUTCOME_COLOURS[code])
-              for code in (RIGHT, WRONG_CLASS, FALSE_ALARM, MISSED)}
-    plan = [(range(0, 100), 0), (range(100, 120), 1), (range(120, 150), 0),
-            (range(150, 200), 0), (range(200, 250), wrong), (range(250, 300), fault)]
+    legend = {
+        code: _pixels(env.render(), OUTCOME_COLOURS[code])
+        for code in (RIGHT, WRONG_CLASS, FALSE_ALARM, MISSED)
+    }
+    plan = [
+        (range(0, 100), 0),
+        (range(100, 120), 1),
+        (range(120, 150), 0),
+        (range(150, 200), 0),
+        (range(200, 250), wrong),
+        (range(250, 300), fault),
+    ]
     seen = {}
     for steps, action in plan:
         for _ in steps:
             env.step(action)
-        seen[steps.start] = {code: _pixels(env.render(), OUTCOME_COLOURS[code]) > legend[code]
-                             for code in legend}
+        seen[steps.start] = {
+            code: _pixels(env.render(), OUTCOME_COLOURS[code]) > legend[code] for code in legend
+        }
     assert seen[0] == {RIGHT: False, WRONG_CLASS: False, FALSE_ALARM: False, MISSED: False}
     assert seen[100][FALSE_ALARM] and not seen[100][MISSED]
     assert seen[150][MISSED] and not seen[150][RIGHT]
@@ -148,8 +165,13 @@ def test_decisions_are_marked_right_wrong_false_and_missed():
 def test_decision_outcomes_follow_the_reward_rule():
     truth = np.array([0, 0, 3, 3, 3])
     decisions = np.array([0, 2, 3, 1, 0])
-    assert decision_outcomes(decisions, truth).tolist() == [0, FALSE_ALARM, RIGHT, WRONG_CLASS,
-                                                            MISSED]
+    assert decision_outcomes(decisions, truth).tolist() == [
+        0,
+        FALSE_ALARM,
+        RIGHT,
+        WRONG_CLASS,
+        MISSED,
+    ]
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -168,7 +190,10 @@ def test_record_video_writes_a_playable_video(tmp_path):
     steps = 60
     env = gym.wrappers.RecordVideo(
         gym.make("DCMotor-Fault-v1", render_mode="rgb_array", max_episode_steps=steps),
-        str(tmp_path / "videos"), name_prefix="dc", disable_logger=True)
+        str(tmp_path / "videos"),
+        name_prefix="dc",
+        disable_logger=True,
+    )
     env.reset(seed=0)
     truncated = False
     while not truncated:
@@ -189,9 +214,11 @@ def _headless(monkeypatch):
     monkeypatch.setattr(sys, "platform", "linux")
 
 
-HEADLESS_WARNING = (r'render_mode="human" shows no window: there is no display here \(none of '
-                    r"DISPLAY, WAYLAND_DISPLAY, SDL_VIDEODRIVER is set\)\. Run under a display "
-                    r"\(DISPLAY or WAYLAND_DISPLAY, e\.g\. xvfb-run\), set SDL_VIDEODRIVER")
+HEADLESS_WARNING = (
+    r'render_mode="human" shows no window: there is no display here \(none of '
+    r"DISPLAY, WAYLAND_DISPLAY, SDL_VIDEODRIVER is set\)\. Run under a display "
+    r"\(DISPLAY or WAYLAND_DISPLAY, e\.g\. xvfb-run\), set SDL_VIDEODRIVER"
+)
 
 
 def test_human_mode_without_a_display_is_made_and_warns_once_when_it_must_draw(monkeypatch):
@@ -213,8 +240,11 @@ def test_human_mode_without_a_display_is_made_and_warns_once_when_it_must_draw(m
 def _registered_fdi_gym_ids() -> list[str]:
     import fdi_gym  # noqa: F401
 
-    return sorted(env_id for env_id, spec in gym.registry.items()
-                  if isinstance(spec.entry_point, str) and spec.entry_point.startswith("fdi_gym"))
+    return sorted(
+        env_id
+        for env_id, spec in gym.registry.items()
+        if isinstance(spec.entry_point, str) and spec.entry_point.startswith("fdi_gym")
+    )
 
 
 @pytest.mark.parametrize("env_id", _registered_fdi_gym_ids())
@@ -237,8 +267,9 @@ def test_human_mode_shows_every_step_in_a_window(monkeypatch):
     window = env.unwrapped._renderer.window
     env.reset(seed=0)
     shown = []
-    monkeypatch.setattr(window, "show", lambda frame, show=window.show: (shown.append(frame),
-                                                                         show(frame)))
+    monkeypatch.setattr(
+        window, "show", lambda frame, show=window.show: (shown.append(frame), show(frame))
+    )
     for _ in range(5):
         env.step(0)
     assert env.render() is None  # human mode draws by itself, render() returns nothing
@@ -276,6 +307,5 @@ def test_an_env_without_a_render_mode_needs_no_pillow_and_imports_no_renderer():
         "except gym.error.DependencyNotInstalled as exc:\n"
         "    print(exc)\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert 'pip install "fdi-gym[render]"' in out.stdout

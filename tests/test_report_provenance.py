@@ -29,10 +29,11 @@ from baselines.report import RESULTS_DIR
 
 #: report prefix -> (Markdown renderer of the parsed JSON, the report's whitelist).
 REPORTS: dict[str, tuple[Callable[[dict[str, Any]], str], tuple[str, ...]]] = {
-    "nnarx": (lambda result: nnarx_report.markdown(result, 0.0),
-              nnarx_report.PROVENANCE_WHITELIST),
-    "dynamic_nn": (lambda result: dynamic_nn_report.markdown(result, 0.0),
-                   dynamic_nn_report.PROVENANCE_WHITELIST),
+    "nnarx": (lambda result: nnarx_report.markdown(result, 0.0), nnarx_report.PROVENANCE_WHITELIST),
+    "dynamic_nn": (
+        lambda result: dynamic_nn_report.markdown(result, 0.0),
+        dynamic_nn_report.PROVENANCE_WHITELIST,
+    ),
 }
 
 
@@ -63,8 +64,7 @@ def test_a_hand_typed_number_is_caught(report):
 
     def with_typed(r: dict[str, Any]) -> str:
         text = render(r)
-        text = text.replace("## ", "The training converged to 4 digits; r_fd = 0.0394.\n\n## ",
-                            1)
+        text = text.replace("## ", "The training converged to 4 digits; r_fd = 0.0394.\n\n## ", 1)
         row = text.split("\n|---")[1].split("\n")[1]
         return text.replace(row, row.replace("|", "| 137 |", 1), 1)
 
@@ -74,8 +74,14 @@ def test_a_hand_typed_number_is_caught(report):
 
 
 def test_perturbation_changes_every_number_and_nothing_else():
-    obj = {"a": [0.0, -0.0297, 1e-12, 2.5, -2.081], "b": 3, "c": True, "d": None, "e": "x 1",
-           "fault_class": 4}
+    obj = {
+        "a": [0.0, -0.0297, 1e-12, 2.5, -2.081],
+        "b": 3,
+        "c": True,
+        "d": None,
+        "e": "x 1",
+        "fault_class": 4,
+    }
     p = perturbed(obj)
     assert all(x != y for x, y in zip(obj["a"], p["a"], strict=True))
     # No fixed point (x -> 1.37 x + 0.77 alone has one at -2.08), and every value moves by
@@ -86,9 +92,11 @@ def test_perturbation_changes_every_number_and_nothing_else():
 
 
 def test_prose_skips_code_identifiers_and_references():
-    text = ("See `weights/paper/x_2.json` and\n```\nx = 3\n```\nTable 2, eq. (27), Figs. 1-2 a/b, "
-            "§IV.C.1: NN1 and f11 at k-1, w (1/V), m^2 but 5 here.\n"
-            "Regeneration wall time: 12 s.")
+    text = (
+        "See `weights/paper/x_2.json` and\n```\nx = 3\n```\nTable 2, eq. (27), Figs. 1-2 a/b, "
+        "§IV.C.1: NN1 and f11 at k-1, w (1/V), m^2 but 5 here.\n"
+        "Regeneration wall time: 12 s."
+    )
     assert [m.group() for m in PROSE_NUMBER.finditer(prose(text))] == ["5"]
 
 

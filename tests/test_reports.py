@@ -57,7 +57,8 @@ def _scaled_floats(text: str, factor: float) -> str:
     does to a report's last bits, exaggerated)."""
     return NUMBER_LITERAL.sub(
         lambda m: repr(float(m.group()) * factor) if is_float_literal(m.group()) else m.group(),
-        text)
+        text,
+    )
 
 
 def test_floats_within_the_tolerance_are_equal_and_a_real_change_is_not(tmp_path):
@@ -78,26 +79,32 @@ def test_floats_within_the_tolerance_are_equal_and_a_real_change_is_not(tmp_path
     assert within > 10_000  # nearly every one of the report's floats was moved
 
     lines = committed_text.splitlines(keepends=True)
-    float_line = next(i for i, line in enumerate(lines)
-                      if re.fullmatch(r'\s*"[a-z_0-9]+": -?\d+\.\d+,?\n', line)
-                      and float(line.split(":")[1].strip(" ,\n")) != 0.0)
+    float_line = next(
+        i
+        for i, line in enumerate(lines)
+        if re.fullmatch(r'\s*"[a-z_0-9]+": -?\d+\.\d+,?\n', line)
+        and float(line.split(":")[1].strip(" ,\n")) != 0.0
+    )
     int_line = next(i for i, line in enumerate(lines) if re.fullmatch(r"\s*\d+,?\n", line))
     key_line = next(i for i, line in enumerate(lines) if '"env_id"' in line)
     changes = {
         float_line: (_scaled_floats(lines[float_line], 1 + 1e-6), "beyond rel 1e-09 / abs 1e-12"),
-        int_line: (NUMBER_LITERAL.sub(lambda m: str(int(m.group()) + 1), lines[int_line]),
-                   "an integer literal is compared exactly"),
+        int_line: (
+            NUMBER_LITERAL.sub(lambda m: str(int(m.group()) + 1), lines[int_line]),
+            "an integer literal is compared exactly",
+        ),
         key_line: (lines[key_line].replace('"env_id"', '"env_name"'), "text"),
     }
     for index, (line, expected) in changes.items():
-        changed = [*lines[:index], line, *lines[index + 1:]]
+        changed = [*lines[:index], line, *lines[index + 1 :]]
         (fresh / "nnarx.json").write_text("".join(changed))
         (diff,) = differences(committed, fresh)
         assert diff.startswith(f"nnarx.json: differs from the regeneration: line {index + 1}: ")
         assert expected in diff, diff
     # A float that comes back written as an integer (or the reverse) is another value's type.
     assert compare_text('{"a": 1.0}', '{"a": 1}').problems == [
-        "line 1: 1.0 != 1 (an integer literal is compared exactly)"]
+        "line 1: 1.0 != 1 (an integer literal is compared exactly)"
+    ]
     # Values that are zero up to rounding: the absolute tolerance.
     assert compare_text("x = 1e-17", "x = -3e-16").problems == []
     assert compare_text("x = 1e-17", "x = 1e-11").problems != []
@@ -109,7 +116,8 @@ def test_a_changed_figure_is_a_difference(tmp_path):
         d.mkdir()
         (d / "nnarx_fig.png").write_bytes(data)
     assert differences(committed, fresh) == [
-        "nnarx_fig.png: differs from the regeneration (binary, compared byte for byte)"]
+        "nnarx_fig.png: differs from the regeneration (binary, compared byte for byte)"
+    ]
 
 
 @pytest.mark.slow

@@ -41,15 +41,23 @@ def test_factory_refuses_unknown_env() -> None:
         submission.ppo("CartPole-v1", space, gym.spaces.Discrete(2))
 
 
-@pytest.mark.parametrize(("algo", "env_id"), [("ppo", "TwoTanks-Fault-v1"),
-                                              ("dqn", "DCMotor-Fault-v1"),
-                                              ("dqn", "ThreeTanks-Fault-v0")])
+@pytest.mark.parametrize(
+    ("algo", "env_id"),
+    [("ppo", "TwoTanks-Fault-v1"), ("dqn", "DCMotor-Fault-v1"), ("dqn", "ThreeTanks-Fault-v0")],
+)
 def test_leaderboard_equals_training_evaluation(algo: str, env_id: str) -> None:
     """Two full dev episodes (nominal and class 1) through the sandbox: the same indices as
     the in-process evaluation with the env's history window."""
-    run = evaluate(f"baselines.sb3.submission:{algo}", env_id,
-                   EvalOptions(n_episodes=2, jobs=1, progress=False,
-                               limits=Limits(step_timeout_s=20, load_timeout_s=120)))
+    run = evaluate(
+        f"baselines.sb3.submission:{algo}",
+        env_id,
+        EvalOptions(
+            n_episodes=2,
+            jobs=1,
+            progress=False,
+            limits=Limits(step_timeout_s=20, load_timeout_s=120),
+        ),
+    )
     assert run["status"] == "ok", run["message"]
     single = gym.make(env_id).unwrapped
     detector = getattr(submission, algo)(env_id, single.observation_space, single.action_space)

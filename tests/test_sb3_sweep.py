@@ -16,10 +16,30 @@ def test_a_small_sweep_writes_its_table_and_rescores_the_best(tmp_path: Path, ra
     from baselines.sb3 import sweep
 
     out = tmp_path / "results"
-    assert sweep.main(["--env-id", "DCMotor-Fault-v1", "--algo", "ppo", "--history", "2",
-                       "--learning-rate", "3e-4", "1e-3", "--total-timesteps", "512",
-                       "--num-envs", "4", "--work-dir", str(tmp_path / "work"),
-                       "--out", str(out)]) == 0
+    assert (
+        sweep.main(
+            [
+                "--env-id",
+                "DCMotor-Fault-v1",
+                "--algo",
+                "ppo",
+                "--history",
+                "2",
+                "--learning-rate",
+                "3e-4",
+                "1e-3",
+                "--total-timesteps",
+                "512",
+                "--num-envs",
+                "4",
+                "--work-dir",
+                str(tmp_path / "work"),
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     result = json.loads((out / "sweep_dc_motor.json").read_text())
     assert [t["learning_rate"] for t in result["trials"]] != []
     assert sorted(t["learning_rate"] for t in result["trials"]) == [3e-4, 1e-3]

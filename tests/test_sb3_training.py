@@ -22,10 +22,24 @@ HISTORY = 4
 
 
 def _tiny_args(algo: str, env_id: str, out_dir: Path) -> Args:
-    return Args(algo=algo, env_id=env_id, seed=3, total_timesteps=256, history=HISTORY,
-                num_envs=4, net_arch=[16, 16], n_steps=32, batch_size=32, n_epochs=1,
-                buffer_size=1000, learning_starts=64, eval_every=0, eval_episodes=2,
-                progress_bar=False, out_dir=str(out_dir))
+    return Args(
+        algo=algo,
+        env_id=env_id,
+        seed=3,
+        total_timesteps=256,
+        history=HISTORY,
+        num_envs=4,
+        net_arch=[16, 16],
+        n_steps=32,
+        batch_size=32,
+        n_epochs=1,
+        buffer_size=1000,
+        learning_starts=64,
+        eval_every=0,
+        eval_episodes=2,
+        progress_bar=False,
+        out_dir=str(out_dir),
+    )
 
 
 def _windows(env_id: str, n_steps: int = 300) -> np.ndarray:
@@ -38,8 +52,9 @@ def _windows(env_id: str, n_steps: int = 300) -> np.ndarray:
     return np.concatenate(rows)
 
 
-@pytest.mark.parametrize(("algo", "env_id"), [("ppo", "TwoTanks-Fault-v1"),
-                                              ("dqn", "DCMotor-Fault-v1")])
+@pytest.mark.parametrize(
+    ("algo", "env_id"), [("ppo", "TwoTanks-Fault-v1"), ("dqn", "DCMotor-Fault-v1")]
+)
 def test_train_save_safe_load(tmp_path: Path, algo: str, env_id: str) -> None:
     args = dataclasses.replace(_tiny_args(algo, env_id, tmp_path), eval_every=128)
     log = train(args, command="pytest")
@@ -48,15 +63,22 @@ def test_train_save_safe_load(tmp_path: Path, algo: str, env_id: str) -> None:
     saved = json.loads((tmp_path / "logs" / f"{log['name']}.json").read_text())
     assert saved["args"]["seed"] == 3 and saved["train_wall_s"] > 0
     record = saved["dev_history"][-1]
-    assert set(record) >= {"isolation_score", "detection_score", "r_td", "r_fd",
-                           "t_dt_median", "isolation_accuracy"}
+    assert set(record) >= {
+        "isolation_score",
+        "detection_score",
+        "r_td",
+        "r_fd",
+        "t_dt_median",
+        "isolation_accuracy",
+    }
     assert (tmp_path / "results" / f"{log['name']}_learning_curve.png").stat().st_size > 0
     # Selection on dev: the saved weights are those of the best evaluation, and the saved zip
     # was scored on dev through the leaderboard's loader.
     scores = [h["isolation_score"] for h in saved["dev_history"]]
     assert len(scores) == 2
-    assert saved["selected"]["timesteps"] == saved["dev_history"][int(np.argmax(scores))][
-        "timesteps"]
+    assert (
+        saved["selected"]["timesteps"] == saved["dev_history"][int(np.argmax(scores))]["timesteps"]
+    )
     assert set(saved["committed_dev"]) >= {"isolation_score", "detection_score", "r_fd"}
 
     windows = _windows(env_id)
@@ -75,8 +97,12 @@ def test_folding_equals_scaled_policy(algo: str) -> None:
     windows = _windows(env_id, 100)
     rng = np.random.default_rng(0)
     n = 8
-    scaling = WindowScaling(HISTORY, tuple(rng.uniform(0, 1, n)), tuple(rng.uniform(0.1, 1, n)),
-                            tuple(rng.uniform(0.005, 0.05, n)))
+    scaling = WindowScaling(
+        HISTORY,
+        tuple(rng.uniform(0, 1, n)),
+        tuple(rng.uniform(0.1, 1, n)),
+        tuple(rng.uniform(0.005, 0.05, n)),
+    )
     raw_env = FaultDetectionSB3VecEnv.make(env_id, 2, history=HISTORY)
     scaled_env = ScaledWindowVecEnv(raw_env, scaling)
     cls = PPO if algo == "ppo" else DQN
@@ -100,10 +126,10 @@ def test_folding_equals_scaled_policy(algo: str) -> None:
 def test_windowed_detector_stacks_like_the_env() -> None:
     """One sample per call (the leaderboard) gives the windows the env's history kwarg gives."""
     env_id = "DCMotor-Fault-v1"
-    stacked = gym.make_vec(env_id, 3, vectorization_mode="vector_entry_point", history=HISTORY,
-                           max_episode_steps=30)
-    single = gym.make_vec(env_id, 3, vectorization_mode="vector_entry_point",
-                          max_episode_steps=30)
+    stacked = gym.make_vec(
+        env_id, 3, vectorization_mode="vector_entry_point", history=HISTORY, max_episode_steps=30
+    )
+    single = gym.make_vec(env_id, 3, vectorization_mode="vector_entry_point", max_episode_steps=30)
 
     class Recorder:
         def predict(self, observation, state, episode_start, deterministic=True):
@@ -127,8 +153,9 @@ def test_windowed_detector_stacks_like_the_env() -> None:
 
 
 def test_parse_args_dataclass() -> None:
-    args = parse_args(["--algo", "dqn", "--net-arch", "64", "64", "--no-progress-bar",
-                       "--eval-episodes", "16"])
+    args = parse_args(
+        ["--algo", "dqn", "--net-arch", "64", "64", "--no-progress-bar", "--eval-episodes", "16"]
+    )
     assert dataclasses.asdict(args)["net_arch"] == [64, 64]
     assert args.algo == "dqn" and args.progress_bar is False and args.eval_episodes == 16
     with pytest.raises(SystemExit):
@@ -138,19 +165,26 @@ def test_parse_args_dataclass() -> None:
 def test_scaled_env_transforms_terminal_observation() -> None:
     """Features equal the dense affine map, also for the 1-D terminal observations."""
     n_steps = 20
-    raw = FaultDetectionSB3VecEnv.make("TwoTanks-Fault-v1", 2, history=HISTORY,
-                                       max_episode_steps=n_steps)
-    reference = FaultDetectionSB3VecEnv.make("TwoTanks-Fault-v1", 2, history=HISTORY,
-                                             max_episode_steps=n_steps)
+    raw = FaultDetectionSB3VecEnv.make(
+        "TwoTanks-Fault-v1", 2, history=HISTORY, max_episode_steps=n_steps
+    )
+    reference = FaultDetectionSB3VecEnv.make(
+        "TwoTanks-Fault-v1", 2, history=HISTORY, max_episode_steps=n_steps
+    )
     rng = np.random.default_rng(1)
-    scaling = WindowScaling(HISTORY, tuple(rng.uniform(0, 1, 8)), tuple(rng.uniform(0.1, 1, 8)),
-                            tuple(rng.uniform(0.005, 0.05, 8)))
+    scaling = WindowScaling(
+        HISTORY,
+        tuple(rng.uniform(0, 1, 8)),
+        tuple(rng.uniform(0.1, 1, 8)),
+        tuple(rng.uniform(0.005, 0.05, 8)),
+    )
     matrix, offset = scaling.affine()
     scaled = ScaledWindowVecEnv(raw, scaling)
     scaled.seed(4)
     reference.seed(4)
-    np.testing.assert_allclose(scaled.reset(), reference.reset() @ matrix.T + offset,
-                               rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(
+        scaled.reset(), reference.reset() @ matrix.T + offset, rtol=1e-5, atol=1e-4
+    )
     zeros = np.zeros(2, dtype=np.int64)
     for _ in range(n_steps):
         features, _, dones, infos = scaled.step(zeros)
@@ -158,9 +192,12 @@ def test_scaled_env_transforms_terminal_observation() -> None:
         np.testing.assert_allclose(features, window @ matrix.T + offset, rtol=1e-5, atol=1e-4)
     assert dones.all()
     for info, reference_info in zip(infos, reference_infos, strict=True):
-        np.testing.assert_allclose(info["terminal_observation"],
-                                   reference_info["terminal_observation"] @ matrix.T + offset,
-                                   rtol=1e-5, atol=1e-4)
+        np.testing.assert_allclose(
+            info["terminal_observation"],
+            reference_info["terminal_observation"] @ matrix.T + offset,
+            rtol=1e-5,
+            atol=1e-4,
+        )
 
 
 def test_same_seed_same_model(tmp_path: Path) -> None:

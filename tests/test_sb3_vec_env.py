@@ -14,19 +14,21 @@ EPISODE_STEPS = 40  # short episodes: several autoresets within a few hundred st
 
 
 def _pair(env_id: str, n: int, history: int, seed: int):
-    native = FaultDetectionSB3VecEnv.make(env_id, n, history=history,
-                                          max_episode_steps=EPISODE_STEPS)
-    dummy = DummyVecEnv([
-        (lambda: gym.make(env_id, history=history, max_episode_steps=EPISODE_STEPS))
-        for _ in range(n)
-    ])
+    native = FaultDetectionSB3VecEnv.make(
+        env_id, n, history=history, max_episode_steps=EPISODE_STEPS
+    )
+    dummy = DummyVecEnv(
+        [
+            (lambda: gym.make(env_id, history=history, max_episode_steps=EPISODE_STEPS))
+            for _ in range(n)
+        ]
+    )
     native.seed(seed)
     dummy.seed(seed)
     return native, dummy
 
 
-@pytest.mark.parametrize(("env_id", "history"), [("TwoTanks-Fault-v1", 3),
-                                                 ("DCMotor-Fault-v1", 1)])
+@pytest.mark.parametrize(("env_id", "history"), [("TwoTanks-Fault-v1", 3), ("DCMotor-Fault-v1", 1)])
 def test_adapter_matches_dummy_vec_env(env_id: str, history: int) -> None:
     n = 3
     native, dummy = _pair(env_id, n, history, seed=123)
@@ -37,8 +39,9 @@ def test_adapter_matches_dummy_vec_env(env_id: str, history: int) -> None:
     n_done = 0
     for _ in range(3 * EPISODE_STEPS + 5):
         # Mostly "no alarm", some alarms of random classes: every reward case occurs.
-        actions = np.where(action_rng.random(n) < 0.7, 0,
-                           action_rng.integers(1, native.action_space.n, n))
+        actions = np.where(
+            action_rng.random(n) < 0.7, 0, action_rng.integers(1, native.action_space.n, n)
+        )
         obs_native, rew_native, done_native, info_native = native.step(actions)
         obs_dummy, rew_dummy, done_dummy, info_dummy = dummy.step(actions)
         np.testing.assert_array_equal(obs_native, obs_dummy)
@@ -48,8 +51,9 @@ def test_adapter_matches_dummy_vec_env(env_id: str, history: int) -> None:
         for row in range(n):
             a, b = dict(info_native[row]), dict(info_dummy[row])
             if "terminal_observation" in b:
-                np.testing.assert_array_equal(a.pop("terminal_observation"),
-                                              b.pop("terminal_observation"))
+                np.testing.assert_array_equal(
+                    a.pop("terminal_observation"), b.pop("terminal_observation")
+                )
             assert a == b
         n_done += int(done_native.all())
     assert n_done == 3  # three full episodes, each ending with an immediate reset
@@ -64,5 +68,4 @@ def test_adapter_per_env_scenarios() -> None:
     native = FaultDetectionSB3VecEnv.make("TwoTanks-Fault-v1", 2)
     native.set_options([{"scenario": "nominal"}, {"scenario": "level2_frozen_t1000"}])
     native.reset()
-    assert [info["scenario"] for info in native.reset_infos] == ["nominal",
-                                                                 "level2_frozen_t1000"]
+    assert [info["scenario"] for info in native.reset_infos] == ["nominal", "level2_frozen_t1000"]

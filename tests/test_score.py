@@ -44,8 +44,9 @@ class Split:
         return self.window[0]
 
     def score(self, actions: np.ndarray, metric: str = "isolation_score") -> float:
-        return summarise(Decisions(actions, self.fault_class, self.onset, self.zone,
-                                   self.window))["macro"][metric]
+        return summarise(Decisions(actions, self.fault_class, self.onset, self.zone, self.window))[
+            "macro"
+        ][metric]
 
     def blind(self, decisions: np.ndarray) -> np.ndarray:
         """The same decision sequence in every episode."""
@@ -62,10 +63,15 @@ def official(env_id: str, split: str) -> Split:
     env = gym.make(env_id).unwrapped
     plan = plan_split(env_id, env.catalogue, split, public_test=True)
     assert plan.official
-    return Split(env_id, np.array([e.scenario.fault_class for e in plan.episodes]),
-                 np.array([e.scenario.onset_step for e in plan.episodes]), env.benchmark_zone,
-                 env.class_window_steps, fdi_gym.SPECS[env_id].episode_steps,
-                 env.catalogue.n_classes)
+    return Split(
+        env_id,
+        np.array([e.scenario.fault_class for e in plan.episodes]),
+        np.array([e.scenario.onset_step for e in plan.episodes]),
+        env.benchmark_zone,
+        env.class_window_steps,
+        fdi_gym.SPECS[env_id].episode_steps,
+        env.catalogue.n_classes,
+    )
 
 
 CASES = [(e, s) for e in ENVS for s in SPLITS]
@@ -153,8 +159,9 @@ def test_random_policies_score_below_zero(env_id: str, split: str) -> None:
 
 
 @pytest.mark.parametrize(("env_id", "split"), CASES)
-def test_false_alarms_in_fault_free_episodes_strictly_lower_the_score(env_id: str,
-                                                                      split: str) -> None:
+def test_false_alarms_in_fault_free_episodes_strictly_lower_the_score(
+    env_id: str, split: str
+) -> None:
     s = official(env_id, split)
     nominal = np.flatnonzero(s.fault_class == 0)
     rng = np.random.default_rng(7)
@@ -169,7 +176,7 @@ def test_false_alarms_in_fault_free_episodes_strictly_lower_the_score(env_id: st
             assert after < before, (added, before, after)
             # Exactly the F0 charge: alarm steps / zone length + rho per raised alarm, capped
             # at 1, over the fault-free episodes.
-            raised = int(raised_alarms(worse[row, s.zone.t_on:s.zone.t_hor + 1] != 0).sum())
+            raised = int(raised_alarms(worse[row, s.zone.t_on : s.zone.t_hor + 1] != 0).sum())
             charge = min(1.0, added / s.zone.length + RAISED_ALARM_CHARGE * raised)
             assert before - after == pytest.approx(charge / nominal.size)
             assert s.score(worse, "detection_score") < s.score(actions, "detection_score")
@@ -221,8 +228,14 @@ def test_nominal_as_one_more_macro_term_would_be_farmable() -> None:
     # version 2 (the pre-fault alarm share, no raise charge), where the counter-example
     # lives: one class-1 episode with this onset each.
     start = onsets - zone.t_on
-    credit = np.clip(np.minimum(start + window, 3250 - zone.t_on)
-                     - np.maximum(start, 3000 - zone.t_on), 0, None) / window
+    credit = (
+        np.clip(
+            np.minimum(start + window, 3250 - zone.t_on) - np.maximum(start, 3000 - zone.t_on),
+            0,
+            None,
+        )
+        / window
+    )
     pre = np.clip(np.minimum(start, 3250 - zone.t_on) - (3000 - zone.t_on), 0, None) / start
     gain = (credit - pre).mean() / n  # class 1's share of the macro mean
     cost = 250 / zone.length  # F0 of every fault-free episode
@@ -231,12 +244,18 @@ def test_nominal_as_one_more_macro_term_would_be_farmable() -> None:
 
 
 # -- the bound itself, against the scorer -----------------------------------------------------
-def linear_score(decisions: np.ndarray, fault_class: np.ndarray, onset: np.ndarray,
-                 zone: BenchmarkZone, window: int, key: str = "isolation") -> float:
+def linear_score(
+    decisions: np.ndarray,
+    fault_class: np.ndarray,
+    onset: np.ndarray,
+    zone: BenchmarkZone,
+    window: int,
+    key: str = "isolation",
+) -> float:
     """Scoring version 2's linear charges (pre-fault alarm share, fault-free alarm share, no
     raise charge, no cap), which the bound maximises exactly."""
     acts = np.broadcast_to(decisions, (len(fault_class), len(decisions)))
-    z = acts[:, zone.t_on:zone.t_hor + 1]
+    z = acts[:, zone.t_on : zone.t_hor + 1]
     k = np.arange(z.shape[1])[None, :]
     start = np.where(fault_class >= 1, onset - zone.t_on, 0)[:, None]
     end = np.minimum(start + window, zone.length)
@@ -263,17 +282,21 @@ def test_blind_bound_is_reached_and_never_beaten(seed: int) -> None:
     bound = blind_policy_bound(fault_class, onset, zone, window)
 
     def blind_score(decisions: np.ndarray, key: str = "isolation_term") -> float:
-        terms = episode_terms(np.broadcast_to(decisions, (n, steps)), fault_class, onset, zone,
-                              window)
+        terms = episode_terms(
+            np.broadcast_to(decisions, (n, steps)), fault_class, onset, zone, window
+        )
         return float(score_from_terms(terms[key], fault_class))
 
-    assert linear_score(bound.isolation_decisions, fault_class, onset, zone, window) == \
-        pytest.approx(bound.isolation_score)
+    assert linear_score(
+        bound.isolation_decisions, fault_class, onset, zone, window
+    ) == pytest.approx(bound.isolation_score)
     assert blind_score(bound.isolation_decisions) <= bound.isolation_score + 1e-12
     for _ in range(300):
         decisions = np.where(rng.random(steps) < rng.random(), rng.integers(0, 4, steps), 0)
-        assert linear_score(decisions, fault_class, onset, zone, window) <= \
-            bound.isolation_score + 1e-12
+        assert (
+            linear_score(decisions, fault_class, onset, zone, window)
+            <= bound.isolation_score + 1e-12
+        )
         assert blind_score(decisions) <= bound.isolation_score + 1e-12
         assert blind_score(decisions, "detection_term") <= bound.detection_score + 1e-12
     assert bound.detection_score >= max(blind_score(np.zeros(steps, np.int64)), 0.0)
@@ -292,10 +315,13 @@ def test_random_row_choices_can_be_lucky_but_only_by_a_little(env_id: str, split
         row, c = int(rng.integers(n)), int(rng.integers(1, s.n_classes + 1))
         first = int(rng.integers(s.zone.t_on, s.zone.t_hor))
         actions = np.zeros(s.steps, np.int64)
-        actions[first:first + window_of(s.window, c)] = c
+        actions[first : first + window_of(s.window, c)] = c
         # Every other episode is silent (term 0): the score is this episode's share.
-        term = float(episode_terms(actions, s.fault_class[row], s.onset[row], s.zone,
-                                   s.window)["isolation_term"])
+        term = float(
+            episode_terms(actions, s.fault_class[row], s.onset[row], s.zone, s.window)[
+                "isolation_term"
+            ]
+        )
         true_class = int(s.fault_class[row])
         weight = 1 / (s.n_classes * counts[true_class]) if true_class else 1 / counts[0]
         best, above = max(best, term * weight), above + (term > 0)
@@ -309,8 +335,9 @@ def test_every_term_lies_in_minus_one_to_one(env_id: str) -> None:
     rng = np.random.default_rng(2)
     n = len(s.fault_class)
     for p in (0.001, 0.1, 1.0):
-        actions = np.where(rng.random((n, s.steps)) < p,
-                           rng.integers(1, s.n_classes + 1, (n, s.steps)), 0)
+        actions = np.where(
+            rng.random((n, s.steps)) < p, rng.integers(1, s.n_classes + 1, (n, s.steps)), 0
+        )
         terms = episode_terms(actions, s.fault_class, s.onset, s.zone, s.window)
         assert np.all(np.abs(terms["isolation_term"]) <= 1.0)
         assert np.all((terms["false_alarm_charge"] >= 0) & (terms["false_alarm_charge"] <= 1))
@@ -325,8 +352,11 @@ def test_flickering_costs_strictly_more_than_one_alarm_held_as_long(env_id: str)
     zone, steps = s.zone, np.arange(s.steps)
     for k in (2, 3, 5, 10, 50, 200, 1000, zone.length // 2):
         held = np.where((steps >= zone.t_on) & (steps < zone.t_on + k), 1, 0)
-        flicker = np.where((steps >= zone.t_on) & (steps < zone.t_on + 2 * k)
-                           & ((steps - zone.t_on) % 2 == 0), 1, 0)
+        flicker = np.where(
+            (steps >= zone.t_on) & (steps < zone.t_on + 2 * k) & ((steps - zone.t_on) % 2 == 0),
+            1,
+            0,
+        )
         assert np.count_nonzero(flicker) == np.count_nonzero(held) == k
         q_held = episode_terms(held, 0, -1, zone, s.window)["isolation_term"]
         q_flicker = episode_terms(flicker, 0, -1, zone, s.window)["isolation_term"]
@@ -336,8 +366,11 @@ def test_flickering_costs_strictly_more_than_one_alarm_held_as_long(env_id: str)
     w = min(window_of(s.window, c), onset - zone.t_on)
     for k in (2, 3, 5, 10, int(0.8 * w)):
         held = np.where((steps >= zone.t_on) & (steps < zone.t_on + k), c, 0)
-        flicker = np.where((steps >= zone.t_on) & (steps < zone.t_on + 2 * k)
-                           & ((steps - zone.t_on) % 2 == 0), c, 0)
+        flicker = np.where(
+            (steps >= zone.t_on) & (steps < zone.t_on + 2 * k) & ((steps - zone.t_on) % 2 == 0),
+            c,
+            0,
+        )
         q_held = episode_terms(held, c, onset, zone, s.window)["isolation_term"]
         q_flicker = episode_terms(flicker, c, onset, zone, s.window)["isolation_term"]
         assert q_flicker < q_held, (k, q_flicker, q_held)
@@ -356,10 +389,12 @@ def test_an_early_alarm_scores_no_better_than_a_late_one(env_id: str) -> None:
             for d in (1, 10, w // 4, w // 2, w - 1, w, 2 * w):
                 if onset - d < s.zone.t_on:
                     continue
-                early = episode_terms(np.where(steps >= onset - d, c, 0), c, onset, s.zone,
-                                      s.window)["isolation_term"]
-                late = episode_terms(np.where(steps >= onset + d, c, 0), c, onset, s.zone,
-                                     s.window)["isolation_term"]
+                early = episode_terms(
+                    np.where(steps >= onset - d, c, 0), c, onset, s.zone, s.window
+                )["isolation_term"]
+                late = episode_terms(
+                    np.where(steps >= onset + d, c, 0), c, onset, s.zone, s.window
+                )["isolation_term"]
                 assert early <= late, (onset, c, d, early, late)
                 if d < w:
                     assert early < late
@@ -378,8 +413,10 @@ def test_with_an_uncertain_onset_anticipation_does_not_pay(env_id: str) -> None:
     for offset in (-150, -100, -50, 0, 50, 100, 150, 200):
         start = np.maximum(estimate - offset, s.zone.t_on)[:, None]  # offset > 0: earlier
         actions = np.where(steps >= start, s.fault_class[faulty, None], 0)
-        results[offset] = Split.score(dataclasses.replace(
-            s, fault_class=s.fault_class[faulty], onset=s.onset[faulty]), actions)
+        results[offset] = Split.score(
+            dataclasses.replace(s, fault_class=s.fault_class[faulty], onset=s.onset[faulty]),
+            actions,
+        )
     best = max(results, key=results.get)
     assert best <= 0, results
 
@@ -415,24 +452,24 @@ def test_step_rewards_sum_to_w_times_the_score_term(env_id: str, p0: float) -> N
     rewards = step_rewards(actions, s.fault_class, s.onset, s.zone, s.window, p0)
     terms = episode_terms(actions, s.fault_class, s.onset, s.zone, s.window)
     faulty = s.fault_class >= 1
-    expected = np.where(faulty, terms["isolation_term"],
-                        terms["isolation_term"] * (1 - p0) / p0)
-    np.testing.assert_allclose(rewards.sum(axis=1), s.base_window * expected, rtol=1e-12,
-                               atol=1e-9)
+    expected = np.where(faulty, terms["isolation_term"], terms["isolation_term"] * (1 - p0) / p0)
+    np.testing.assert_allclose(rewards.sum(axis=1), s.base_window * expected, rtol=1e-12, atol=1e-9)
     # Class-frequency weights: fault-free p0 / n_0, class c (1 - p0) / (n n_c).
     counts = np.bincount(s.fault_class)
-    weights = np.where(faulty, (1 - p0) / (s.n_classes * counts[s.fault_class]),
-                       p0 / counts[0])
+    weights = np.where(faulty, (1 - p0) / (s.n_classes * counts[s.fault_class]), p0 / counts[0])
     weighted_return = float(np.sum(weights * rewards.sum(axis=1)))
-    assert weighted_return == pytest.approx(
-        s.base_window * (1 - p0) * s.score(actions), abs=1e-9)
+    assert weighted_return == pytest.approx(s.base_window * (1 - p0) * s.score(actions), abs=1e-9)
 
 
 def test_step_rewards_values_and_errors() -> None:
     zone = BenchmarkZone(2, 11)
-    actions = np.array([[1, 1, 1, 0, 0, 2, 2, 2, 2, 0, 0, 0],
-                        [0, 0, 3, 0, 0, 0, 0, 0, 0, 0, 0, 3],
-                        [0, 0, 1, 0, 1, 1, 0, 0, 0, 0, 0, 0]])
+    actions = np.array(
+        [
+            [1, 1, 1, 0, 0, 2, 2, 2, 2, 0, 0, 0],
+            [0, 0, 3, 0, 0, 0, 0, 0, 0, 0, 0, 3],
+            [0, 0, 1, 0, 1, 1, 0, 0, 0, 0, 0, 0],
+        ]
+    )
     rewards = step_rewards(actions, [2, 0, 2], [5, -1, 8], zone, 3, 0.25)
     # Faulty: the alarm at 2 in the pre-fault zone [2, 5) costs W / min(W, 3) = 1 per step
     # plus W rho = 0.3 for raising it, capped at W = 3 per episode; the window [5, 8) pays 1 per
@@ -461,8 +498,11 @@ def test_one_step_at_a_time_equals_whole_episodes() -> None:
     step_rewards' values, bit for bit, step by step."""
     s = official("TwoTanks-Fault-v1", "dev")
     rng = np.random.default_rng(11)
-    actions = np.where(rng.random((len(s.fault_class), s.steps)) < 0.3, s.perfect(),
-                       rng.integers(0, s.n_classes + 1, (len(s.fault_class), s.steps)))
+    actions = np.where(
+        rng.random((len(s.fault_class), s.steps)) < 0.3,
+        s.perfect(),
+        rng.integers(0, s.n_classes + 1, (len(s.fault_class), s.steps)),
+    )
     whole = step_rewards(actions, s.fault_class, s.onset, s.zone, s.window, 0.2)
     schedule = RewardSchedule.build(s.fault_class, s.onset, s.zone, s.window, 0.2)
     state = schedule.start()
@@ -486,7 +526,9 @@ def test_the_docstring_bound_table_has_every_env_with_its_numbers(env_id: str) -
     def short(x: float) -> str:
         return f"{x:.2e}".replace("e-0", "e-")
 
-    row = (f"| {env_id} | {n} | {span} ({first}..{last}) | {zone.length} ({zone.t_on}.."
-           f"{zone.t_hor}) | {short(1 / (n * span))} | {short(1 / zone.length)} | "
-           f"{n * span / zone.length:.1f}x |")
+    row = (
+        f"| {env_id} | {n} | {span} ({first}..{last}) | {zone.length} ({zone.t_on}.."
+        f"{zone.t_hor}) | {short(1 / (n * span))} | {short(1 / zone.length)} | "
+        f"{n * span / zone.length:.1f}x |"
+    )
     assert row in score_module.__doc__

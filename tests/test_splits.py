@@ -101,11 +101,15 @@ def test_every_official_batch_has_the_same_shape(env_id: str) -> None:
     """A detector cannot tell dev from test, or one chunk from another, by its batch."""
     for split in ("dev", "test"):
         assert official_episodes(env_id, split) % CHUNK_EPISODES == 0
-        prepared = prepare("baselines.reference.trivial:never_alarm", env_id,
-                           EvalOptions(split=split, public_test=True))
+        prepared = prepare(
+            "baselines.reference.trivial:never_alarm",
+            env_id,
+            EvalOptions(split=split, public_test=True),
+        )
         assert prepared.plan.official
-        assert [len(t.episodes) for t in prepared.tasks] == \
-            [CHUNK_EPISODES] * (official_episodes(env_id, split) // CHUNK_EPISODES)
+        assert [len(t.episodes) for t in prepared.tasks] == [CHUNK_EPISODES] * (
+            official_episodes(env_id, split) // CHUNK_EPISODES
+        )
         # Rows follow the plan's keyed order, every episode exactly once.
         rows = [index for task in prepared.tasks for index, _, _ in task.episodes]
         assert rows == list(prepared.plan.row_order)
@@ -146,11 +150,18 @@ def factory(env_id, observation_space, action_space):
 
 
 def test_records_and_scores_do_not_depend_on_the_row_order(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     path = tmp_path / "echo.py"
     path.write_text(ROW_DEPENDENT)
-    options = EvalOptions(n_episodes=6, episode_steps=900, jobs=1, chunk_episodes=3,
-                          progress=False, limits=Limits(step_timeout_s=10, load_timeout_s=60))
+    options = EvalOptions(
+        n_episodes=6,
+        episode_steps=900,
+        jobs=1,
+        chunk_episodes=3,
+        progress=False,
+        limits=Limits(step_timeout_s=10, load_timeout_s=60),
+    )
     keyed = evaluate(f"{path}:factory", ENVS[0], options)
     original = prepare_module.plan_split
 

@@ -32,22 +32,31 @@ ADVICE = "put the store in a folder of its own, e.g. ~/.local/share/fdi-gym/"
 
 def _leaderboard(args: list[str], cwd: Path, **env: str) -> subprocess.CompletedProcess[str]:
     """``python -m leaderboard ARGS`` run from ``cwd`` with this checkout's code."""
-    environment = {k: v for k, v in os.environ.items()
-                   if k not in ("FDI_LEADERBOARD_STORE", "PYTHONSAFEPATH")}
+    environment = {
+        k: v for k, v in os.environ.items() if k not in ("FDI_LEADERBOARD_STORE", "PYTHONSAFEPATH")
+    }
     environment.update(env, PYTHONPATH=str(REPO))
-    return subprocess.run([sys.executable, "-m", "leaderboard", *args], cwd=cwd, text=True,
-                          capture_output=True, env=environment, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "leaderboard", *args],
+        cwd=cwd,
+        text=True,
+        capture_output=True,
+        env=environment,
+        timeout=300,
+    )
 
 
-def test_a_store_from_the_environment_next_to_the_checkout_says_what_to_do(
-        tmp_path: Path) -> None:
+def test_a_store_from_the_environment_next_to_the_checkout_says_what_to_do(tmp_path: Path) -> None:
     """``FDI_LEADERBOARD_STORE=/tmp/x/store.sqlite`` and the checkout in ``/tmp/x/clone``."""
     clone = tmp_path / "x" / "clone"
     clone.mkdir(parents=True)
     (clone / "det.py").write_text(DETECTOR)
     store = tmp_path / "x" / "store.sqlite"
-    result = _leaderboard(["evaluate", "det.py:factory", "--env", ENV, "--episodes", "1",
-                           "--episode-steps", "700"], clone, FDI_LEADERBOARD_STORE=str(store))
+    result = _leaderboard(
+        ["evaluate", "det.py:factory", "--env", ENV, "--episodes", "1", "--episode-steps", "700"],
+        clone,
+        FDI_LEADERBOARD_STORE=str(store),
+    )
     assert result.returncode == 2, result.stderr
     message = " ".join(result.stderr.split())
     assert f"it is in {tmp_path / 'x'}, the folder of the run store {store}" in message
@@ -67,22 +76,51 @@ def test_the_reference_modules_in_the_stores_folder_get_the_advice() -> None:
 
 
 def test_a_bare_store_name_in_the_detectors_folder_is_refused_with_the_advice(
-        tmp_path: Path) -> None:
+    tmp_path: Path,
+) -> None:
     """``--store runs.sqlite`` in the detector's folder is refused, not silently moved: the
     store's folder is hidden whole (its journal appears there during a run), and putting the
     file elsewhere than where it was named would surprise ``show --store runs.sqlite``."""
     (tmp_path / "det.py").write_text(DETECTOR)
-    result = _leaderboard(["evaluate", "det.py:factory", "--env", ENV, "--episodes", "1",
-                           "--episode-steps", "700", "--store", "runs.sqlite"], tmp_path)
+    result = _leaderboard(
+        [
+            "evaluate",
+            "det.py:factory",
+            "--env",
+            ENV,
+            "--episodes",
+            "1",
+            "--episode-steps",
+            "700",
+            "--store",
+            "runs.sqlite",
+        ],
+        tmp_path,
+    )
     assert result.returncode == 2, result.stderr
     message = " ".join(result.stderr.split())
     assert "detector file 'det.py' lies in a location hidden from detectors" in message
     assert "the folder of the run store runs.sqlite (--store)" in message and ADVICE in message
     assert not (tmp_path / "runs.sqlite").exists()
     # The advice works: the same command with the store in a folder of its own runs.
-    result = _leaderboard(["evaluate", "det.py:factory", "--env", ENV, "--episodes", "1",
-                           "--episode-steps", "700", "--store", "store/runs.sqlite",
-                           "--tier", "process", "--no-progress"], tmp_path)
+    result = _leaderboard(
+        [
+            "evaluate",
+            "det.py:factory",
+            "--env",
+            ENV,
+            "--episodes",
+            "1",
+            "--episode-steps",
+            "700",
+            "--store",
+            "store/runs.sqlite",
+            "--tier",
+            "process",
+            "--no-progress",
+        ],
+        tmp_path,
+    )
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "store" / "runs.sqlite").exists()
 
@@ -92,8 +130,12 @@ PLACEHOLDERS = {"PATH", "STORE", "STORE.sqlite"}
 
 
 def test_the_docs_store_examples_keep_the_store_in_a_folder_of_its_own() -> None:
-    pages = [REPO / "README.md", REPO / "leaderboard" / "README.md",
-             REPO / "benchmarks" / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+    pages = [
+        REPO / "README.md",
+        REPO / "leaderboard" / "README.md",
+        REPO / "benchmarks" / "README.md",
+        *sorted((REPO / "docs").glob("*.md")),
+    ]
     bare = []
     for page in pages:
         for value in re.findall(r'--store[ =]+("[^"]*"|[^\s`|\]]+)', page.read_text()):

@@ -45,9 +45,22 @@ def shift(scenario: str) -> np.ndarray:
 def test_class_ids_are_stable():
     names = gym.make(ENV).unwrapped.catalogue.class_names
     assert names == (
-        "nominal", "tank1_leak", "tank2_leak", "tank3_leak", "pipe13_clog", "pipe32_clog",
-        "pump1_degradation", "pump2_degradation", "level1_bias", "level2_bias", "level3_bias",
-        "level1_drift", "level2_drift", "level3_drift", "level1_frozen", "level2_frozen",
+        "nominal",
+        "tank1_leak",
+        "tank2_leak",
+        "tank3_leak",
+        "pipe13_clog",
+        "pipe32_clog",
+        "pump1_degradation",
+        "pump2_degradation",
+        "level1_bias",
+        "level2_bias",
+        "level3_bias",
+        "level1_drift",
+        "level2_drift",
+        "level3_drift",
+        "level1_frozen",
+        "level2_frozen",
         "level3_frozen",
     )
 
@@ -65,23 +78,26 @@ def test_onsets_leave_commissioning_room_and_fit_the_scorers_window():
     assert n * span > 5 * length
 
 
-@pytest.mark.parametrize(("scenario", "signal", "low", "high"), [
-    # A leak is made up by its pump: the command rises by the leak's flow a sqrt(2 g h).
-    ("tank1_leak_0.1Sn_t2000", U1, 1.4e-5, 1.7e-5),
-    ("tank2_leak_0.1Sn_t2000", U2, 0.8e-5, 1.1e-5),
-    # A leak in the middle tank: pump 1 feeds it, pump 2 gets less through T3 -> T2.
-    ("tank3_leak_0.1Sn_t2000", U1, 0.3e-5, 1.0e-5),
-    # A clogged pipe T1 -> T3 starves the middle tank; a clogged pipe T3 -> T2 backs it up.
-    ("pipe13_clog_50pct_t2000", L3, -0.12, -0.05),
-    ("pipe32_clog_50pct_t2000", L3, 0.05, 0.12),
-    # A worn pump is commanded more: 1 / (1 - 0.3) of its flow.
-    ("pump1_degradation_30pct_t2000", U1, 1.4e-5, 1.9e-5),
-    ("pump2_degradation_30pct_t2000", U2, 0.7e-5, 1.0e-5),
-    # A level-1 sensor reading 2 cm high: the loop lowers the true h1 by 2 cm, h3 follows.
-    ("level1_bias_2cm_t2000", L3, -0.013, -0.007),
-    # The middle tank's sensor is in no loop: its reading moves by the bias, nothing else.
-    ("level3_bias_2cm_t2000", L3, 0.0199, 0.0201),
-])
+@pytest.mark.parametrize(
+    ("scenario", "signal", "low", "high"),
+    [
+        # A leak is made up by its pump: the command rises by the leak's flow a sqrt(2 g h).
+        ("tank1_leak_0.1Sn_t2000", U1, 1.4e-5, 1.7e-5),
+        ("tank2_leak_0.1Sn_t2000", U2, 0.8e-5, 1.1e-5),
+        # A leak in the middle tank: pump 1 feeds it, pump 2 gets less through T3 -> T2.
+        ("tank3_leak_0.1Sn_t2000", U1, 0.3e-5, 1.0e-5),
+        # A clogged pipe T1 -> T3 starves the middle tank; a clogged pipe T3 -> T2 backs it up.
+        ("pipe13_clog_50pct_t2000", L3, -0.12, -0.05),
+        ("pipe32_clog_50pct_t2000", L3, 0.05, 0.12),
+        # A worn pump is commanded more: 1 / (1 - 0.3) of its flow.
+        ("pump1_degradation_30pct_t2000", U1, 1.4e-5, 1.9e-5),
+        ("pump2_degradation_30pct_t2000", U2, 0.7e-5, 1.0e-5),
+        # A level-1 sensor reading 2 cm high: the loop lowers the true h1 by 2 cm, h3 follows.
+        ("level1_bias_2cm_t2000", L3, -0.013, -0.007),
+        # The middle tank's sensor is in no loop: its reading moves by the bias, nothing else.
+        ("level3_bias_2cm_t2000", L3, 0.0199, 0.0201),
+    ],
+)
 def test_faults_move_the_closed_loop_as_the_physics_says(scenario, signal, low, high):
     assert low <= shift(scenario)[signal] <= high
 
@@ -92,8 +108,9 @@ def test_loop_sensor_bias_is_hidden_in_its_reading_and_level3_faults_leave_the_l
     assert abs(shift("level2_bias_2cm_t2000")[L2]) < 5e-4
     # Level 3 feeds no controller: its faults leave the levels 1, 2 and the commands bit for bit.
     for scenario in ("level3_bias_2cm_t2000", "level3_drift_2cm_t2000", "level3_frozen_t2000"):
-        np.testing.assert_array_equal(stream(scenario)[:, [L1, L2, U1, U2]],
-                                      stream("nominal")[:, [L1, L2, U1, U2]])
+        np.testing.assert_array_equal(
+            stream(scenario)[:, [L1, L2, U1, U2]], stream("nominal")[:, [L1, L2, U1, U2]]
+        )
 
 
 def test_frozen_and_drifting_sensors():
@@ -126,11 +143,13 @@ def test_dataset_recipes_label_every_named_scenario_and_replay_in_the_env():
     labels = faults.arrays["active_fault_class"][e]
     assert set(labels[:ONSET]) == {0} and set(labels[ONSET:]) == {5}
     single = gym.make(ENV)
-    observation, _ = single.reset(seed=int(faults.arrays["episode_seed"][e]),
-                                  options={"scenario": names[e]})
+    observation, _ = single.reset(
+        seed=int(faults.arrays["episode_seed"][e]), options={"scenario": names[e]}
+    )
     rows = [observation] + [single.step(0)[0] for _ in range(2049)]
-    np.testing.assert_array_equal(np.array(rows), faults.arrays["observations"][e].astype(
-        np.float32))
+    np.testing.assert_array_equal(
+        np.array(rows), faults.arrays["observations"][e].astype(np.float32)
+    )
     free = generate("three_tanks_fault_free", seed=0, n_steps=400, progress=False)
     level3 = free.arrays["observations"][:, 200:, L3].mean(axis=1)
     assert len(level3) == 20 and len(np.unique(level3.round(4))) == 20  # 20 different rigs
@@ -139,8 +158,14 @@ def test_dataset_recipes_label_every_named_scenario_and_replay_in_the_env():
 
 # -- goldens: the env's streams are pinned (an unintended change of any shared code shows) ------
 GOLDEN_FILE = Path(__file__).resolve().parent / "fixtures" / "three_tanks_sha256.json"
-GOLDEN_CASES = {"nominal": 0, "tank1_leak_0.03Sn_t2000": 1, "pipe32_clog_30pct_t2000": 2,
-                "level1_bias_1cm_t2000": 3, "level2_frozen_t2000": 4, "level3_drift_1cm_t2000": 5}
+GOLDEN_CASES = {
+    "nominal": 0,
+    "tank1_leak_0.03Sn_t2000": 1,
+    "pipe32_clog_30pct_t2000": 2,
+    "level1_bias_1cm_t2000": 3,
+    "level2_frozen_t2000": 4,
+    "level3_drift_1cm_t2000": 5,
+}
 
 
 def golden_digests() -> dict[str, str]:
@@ -148,8 +173,10 @@ def golden_digests() -> dict[str, str]:
     from goldens import digest, single_env_stream, vector_env_streams
 
     names = list(GOLDEN_CASES)
-    out = {f"single/{name}": digest(single_env_stream(ENV, seed, {"scenario": name}))
-           for name, seed in GOLDEN_CASES.items()}
+    out = {
+        f"single/{name}": digest(single_env_stream(ENV, seed, {"scenario": name}))
+        for name, seed in GOLDEN_CASES.items()
+    }
     vector = vector_env_streams(ENV, list(GOLDEN_CASES.values()), names)
     out.update({f"vector/{name}": digest(s) for name, s in zip(names, vector, strict=True)})
     return out
@@ -168,7 +195,13 @@ if __name__ == "__main__":
     # python tests/test_three_tanks_env.py: re-record, only for an intended change of the env.
     import subprocess
 
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                            check=True).stdout.strip()
-    GOLDEN_FILE.write_text(json.dumps({"recorded_at_commit": commit, "sha256": golden_digests()},
-                                      indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    commit = subprocess.run(
+        ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True
+    ).stdout.strip()
+    GOLDEN_FILE.write_text(
+        json.dumps(
+            {"recorded_at_commit": commit, "sha256": golden_digests()}, indent=1, sort_keys=True
+        )
+        + "\n",
+        encoding="utf-8",
+    )

@@ -47,8 +47,9 @@ def test_flows_are_torricelli_with_the_published_coefficients():
     rate = PLANT.level_rate([[0.25, 0.0, 0.25]], [[2e-5, 3e-5]], leaky)[0]
     q3 = 0.45 * 5e-5 * math.sqrt(2 * G * 0.25)
     leak = 1e-6 * math.sqrt(2 * G * 0.25)
-    np.testing.assert_allclose(rate, [2e-5 / 0.0154, (3e-5 + q3) / 0.0154,
-                                      (-q3 - leak) / 0.0154], rtol=1e-12)
+    np.testing.assert_allclose(
+        rate, [2e-5 / 0.0154, (3e-5 + q3) / 0.0154, (-q3 - leak) / 0.0154], rtol=1e-12
+    )
 
 
 def test_the_volume_balance_closes_at_random_states_with_leaks():
@@ -64,11 +65,14 @@ def test_the_volume_balance_closes_at_random_states_with_leaks():
     physical[:, [PARAMETERS.index(f"tank{i}_section_m2") for i in (1, 2, 3)]] = sections
     rate = PLANT.level_rate(level, inflow, physical)
     root = np.sqrt(2 * G * level)
-    leaks = sum(physical[:, PARAMETERS.index(f"leak_section_tank{i}_m2")] * root[:, i - 1]
-                for i in (1, 2, 3))
+    leaks = sum(
+        physical[:, PARAMETERS.index(f"leak_section_tank{i}_m2")] * root[:, i - 1]
+        for i in (1, 2, 3)
+    )
     outflow = 0.60 * 5e-5 * root[:, 1]
-    np.testing.assert_allclose((sections * rate).sum(axis=1), inflow.sum(axis=1) - outflow - leaks,
-                               rtol=1e-9, atol=1e-18)
+    np.testing.assert_allclose(
+        (sections * rate).sum(axis=1), inflow.sum(axis=1) - outflow - leaks, rtol=1e-9, atol=1e-18
+    )
 
 
 def test_steady_state_is_the_closed_form_equilibrium_of_random_rigs():
@@ -102,14 +106,21 @@ def test_rk4_converges_and_the_default_substeps_are_accurate():
     near = levels + rng.uniform(-0.05, 0.05, (2000, 3))
     near_inflow = commands + rng.uniform(-2e-5, 2e-5, (2000, 2))
     exact = PLANT.integrate(near, near_inflow, NOMINAL, n_substeps=256)
-    errors = [np.abs(PLANT.integrate(near, near_inflow, NOMINAL, n_substeps=n) - exact).max()
-              for n in (1, 2)]
+    errors = [
+        np.abs(PLANT.integrate(near, near_inflow, NOMINAL, n_substeps=n) - exact).max()
+        for n in (1, 2)
+    ]
     assert errors[0] / errors[1] > 12
 
 
 def test_tanks_overflow_at_the_rim_and_stay_empty_without_inflow():
-    full = PLANT.integrate([[0.61, 0.0, 0.0]], [[1e-4, 0.0]], parameters(outflow_coefficient_13=0),
-                           duration_s=300.0, n_substeps=600)
+    full = PLANT.integrate(
+        [[0.61, 0.0, 0.0]],
+        [[1e-4, 0.0]],
+        parameters(outflow_coefficient_13=0),
+        duration_s=300.0,
+        n_substeps=600,
+    )
     assert full[0, 0] == P.tank_height_m
     empty = PLANT.integrate([[0.0, 0.0, 0.0]], [[0.0, 0.0]], NOMINAL, duration_s=100.0)
     assert (empty == 0.0).all()
@@ -117,8 +128,9 @@ def test_tanks_overflow_at_the_rim_and_stay_empty_without_inflow():
 
 def test_the_closed_loop_settles_at_the_steady_state_without_noise():
     env = gym.make("ThreeTanks-Fault-v0", level_noise_std_m=0.0, pump_disturbance_std_m3_s=0.0)
-    observation, _ = env.reset(seed=3, options={"scenario": "nominal",
-                                               "initial_level_m": (0.45, 0.25, 0.30)})
+    observation, _ = env.reset(
+        seed=3, options={"scenario": "nominal", "initial_level_m": (0.45, 0.25, 0.30)}
+    )
     for _ in range(1500):
         observation, *_ = env.step(0)
     rig = env.unwrapped._sim.parameters[:, 0]
@@ -146,9 +158,16 @@ def test_episode_rigs_spread_within_their_ranges_with_eight_draws_always():
     rng = np.random.default_rng(4)
     rigs = np.array([PLANT.episode_parameters(rng) for _ in range(4000)])
     relative = rigs / np.where(NOMINAL == 0, 1, NOMINAL)
-    spreads = {"outflow_coefficient_13": 0.05, "outflow_coefficient_32": 0.05,
-               "outflow_coefficient_20": 0.05, "pump1_gain": 0.03, "pump2_gain": 0.03,
-               "tank1_section_m2": 0.01, "tank2_section_m2": 0.01, "tank3_section_m2": 0.01}
+    spreads = {
+        "outflow_coefficient_13": 0.05,
+        "outflow_coefficient_32": 0.05,
+        "outflow_coefficient_20": 0.05,
+        "pump1_gain": 0.03,
+        "pump2_gain": 0.03,
+        "tank1_section_m2": 0.01,
+        "tank2_section_m2": 0.01,
+        "tank3_section_m2": 0.01,
+    }
     for name, spread in spreads.items():
         column = relative[:, PARAMETERS.index(name)]
         assert column.min() >= 1 - spread and column.max() <= 1 + spread
@@ -156,8 +175,9 @@ def test_episode_rigs_spread_within_their_ranges_with_eight_draws_always():
     for leak in ("leak_section_tank1_m2", "leak_section_tank2_m2", "leak_section_tank3_m2"):
         assert (rigs[:, PARAMETERS.index(leak)] == 0).all()
     # A fixed rig (spreads 0) takes the same draws, so the rest of the episode is unchanged.
-    fixed = ThreeTanksPlant(ThreeTanksParameters(coefficient_spread=0.0, pump_gain_spread=0.0,
-                                                 section_spread=0.0))
+    fixed = ThreeTanksPlant(
+        ThreeTanksParameters(coefficient_spread=0.0, pump_gain_spread=0.0, section_spread=0.0)
+    )
     a, b = np.random.default_rng(5), np.random.default_rng(5)
     np.testing.assert_array_equal(fixed.episode_parameters(a), NOMINAL)
     PLANT.episode_parameters(b)
@@ -197,16 +217,19 @@ def test_exogenous_blocks_continue_across_calls_and_have_the_stated_statistics()
         assert lag1 == pytest.approx(pole, abs=0.01)
 
 
-@pytest.mark.parametrize(("field", "value", "message"), [
-    ("tank_section_m2", 0.0, "tank_section_m2 must be a finite number > 0"),
-    ("outflow_coefficient_13", -0.4, "outflow_coefficient_13 must be a finite number > 0"),
-    ("level_noise_std_m", -1.0, "level_noise_std_m must be a finite number >= 0"),
-    ("coefficient_spread", 1.5, r"coefficient_spread must be a relative spread in \[0, 1\)"),
-    ("setpoint_level1_m", 0.7, r"setpoint_level1_m must lie in \(0, tank_height_m=0.62\)"),
-    ("setpoint_level2_m", 0.55, "setpoint_level1_m must exceed setpoint_level2_m"),
-    ("sensor_range_m", (0.7, 0.0), "sensor_range_m must be"),
-    ("n_substeps", 0, "n_substeps must be an int >= 1"),
-])
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("tank_section_m2", 0.0, "tank_section_m2 must be a finite number > 0"),
+        ("outflow_coefficient_13", -0.4, "outflow_coefficient_13 must be a finite number > 0"),
+        ("level_noise_std_m", -1.0, "level_noise_std_m must be a finite number >= 0"),
+        ("coefficient_spread", 1.5, r"coefficient_spread must be a relative spread in \[0, 1\)"),
+        ("setpoint_level1_m", 0.7, r"setpoint_level1_m must lie in \(0, tank_height_m=0.62\)"),
+        ("setpoint_level2_m", 0.55, "setpoint_level1_m must exceed setpoint_level2_m"),
+        ("sensor_range_m", (0.7, 0.0), "sensor_range_m must be"),
+        ("n_substeps", 0, "n_substeps must be an int >= 1"),
+    ],
+)
 def test_bad_parameters_name_the_problem(field, value, message):
     with pytest.raises(ValueError, match=message):
         ThreeTanksParameters(**{field: value})
@@ -235,6 +258,9 @@ np.save(sys.argv[1], np.array(out))
     import sys
 
     for name, extra in (("jit", {}), ("python", {"NUMBA_DISABLE_JIT": "1"})):
-        subprocess.run([sys.executable, "-c", code, str(tmp_path / f"{name}.npy")], check=True,
-                       env={**os.environ, **extra})
+        subprocess.run(
+            [sys.executable, "-c", code, str(tmp_path / f"{name}.npy")],
+            check=True,
+            env={**os.environ, **extra},
+        )
     np.testing.assert_array_equal(np.load(tmp_path / "jit.npy"), np.load(tmp_path / "python.npy"))

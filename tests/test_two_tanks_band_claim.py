@@ -34,7 +34,8 @@ def test_the_docstring_quotes_the_measured_band_shares() -> None:
         f"({_percent(paper['h1_out_of_band_share_episode_min'])}-"
         f"{_percent(paper['h1_out_of_band_share_episode_max'])} %), while h2 is inside its band "
         f"{_percent(real['h2_in_band_share'])} % and {_percent(paper['h2_in_band_share'])} % "
-        "of the time")
+        "of the time"
+    )
     assert expected in doc
     assert "to keep 0.4 <= h1 <= 0.6 m" not in doc  # the old claim
     assert fdi_gym.SPECS["TwoTanks-Fault-v1"].docs.description.count("toward the bands") == 1

@@ -20,8 +20,9 @@ def test_spaces_and_observation_bounds():
     space = env.observation_space
     assert space.dtype == np.float32 and space.shape == (8,)
     assert np.all(np.isfinite(space.low)) and np.all(np.isfinite(space.high))
-    observations, _, _ = rollout(env, seed=3, n_steps=600,
-                                 options={"scenario": "level1_bias_3sigma_t1000"})
+    observations, _, _ = rollout(
+        env, seed=3, n_steps=600, options={"scenario": "level1_bias_3sigma_t1000"}
+    )
     assert all(space.contains(o) for o in observations)
     np.testing.assert_array_equal(np.unique(observations[:, 2:]), [0.0, 1.0])
 
@@ -33,8 +34,11 @@ def test_named_scenario_and_unknown_name():
     assert info["scenario"] == "level2_bias_0.8sigma_t2000"
     assert info["fault_name"] == "level2_bias" and info["onset_step"] == 2000
     assert info["magnitude"] == 0.8 and info["active_fault_class"] == 0
-    with pytest.raises(ValueError, match=r"unknown scenario 'no_such'.*valid scenarios are:.*"
-                                         r"level1_bias_0\.5sigma_t1000.*nominal"):
+    with pytest.raises(
+        ValueError,
+        match=r"unknown scenario 'no_such'.*valid scenarios are:.*"
+        r"level1_bias_0\.5sigma_t1000.*nominal",
+    ):
         env.reset(options={"scenario": "no_such"})
 
 
@@ -51,24 +55,27 @@ def test_every_paper_cell_is_a_named_scenario():
 def test_sensor_bias_shifts_the_reading_by_its_size_at_the_onset():
     env = gym.make(ENV_ID)
     clean, _, _ = rollout(env, seed=9, n_steps=1000, options={"scenario": "nominal"})
-    biased, _, _ = rollout(env, seed=9, n_steps=1000,
-                           options={"scenario": "level1_bias_3sigma_t1000"})
+    biased, _, _ = rollout(
+        env, seed=9, n_steps=1000, options={"scenario": "level1_bias_3sigma_t1000"}
+    )
     np.testing.assert_array_equal(clean[:1000], biased[:1000])
     assert biased[1000, 0] - clean[1000, 0] == pytest.approx(0.03, abs=1e-6)
     assert biased[1000, 1] == clean[1000, 1]
 
 
 def test_frozen_sensor_repeats_its_last_reading():
-    observations, _, _ = rollout(gym.make(ENV_ID), seed=2, n_steps=1200,
-                                 options={"scenario": "level2_frozen_t1000"})
+    observations, _, _ = rollout(
+        gym.make(ENV_ID), seed=2, n_steps=1200, options={"scenario": "level2_frozen_t1000"}
+    )
     assert len(set(observations[999:, 1].tolist())) == 1
     assert len(set(observations[900:999, 1].tolist())) > 50
 
 
 def test_stuck_actuator_changes_the_levels_not_the_commands_before_the_onset():
     clean, _, _ = rollout(gym.make(ENV_ID), seed=4, n_steps=800, options={"scenario": "nominal"})
-    stuck, _, _ = rollout(gym.make(ENV_ID), seed=4, n_steps=800,
-                          options={"scenario": "V3_stuck_at_0_t300"})
+    stuck, _, _ = rollout(
+        gym.make(ENV_ID), seed=4, n_steps=800, options={"scenario": "V3_stuck_at_0_t300"}
+    )
     np.testing.assert_array_equal(clean[:301], stuck[:301])
     assert np.abs(clean[301:, :2] - stuck[301:, :2]).max() > 0.05
 
@@ -87,8 +94,11 @@ def test_leak_drains_tank1_faster():
 
 
 def test_bad_kwargs_name_the_problem():
-    with pytest.raises(TypeError, match=r"unknown keyword argument\(s\) \['pipe_area'\].*"
-                                        r"pipe_section_m2"):
+    with pytest.raises(
+        TypeError,
+        match=r"unknown keyword argument\(s\) \['pipe_area'\].*"
+        r"pipe_section_m2",
+    ):
         gym.make(ENV_ID, pipe_area=1.0)
     with pytest.raises(ValueError, match="history must be an int >= 1"):
         gym.make(ENV_ID, history=0)

@@ -89,8 +89,9 @@ def test_leak_parameter_drains_tank1():
     physical = NOMINAL.copy()
     physical[0, LEAK1] = 0.5 * P.pipe_section_m2
     rate = PLANT.level_rate(np.array([[0.5, 0.5]]), actuators(), physical)
-    assert rate[0, 0] == pytest.approx(-physical[0, LEAK1] * np.sqrt(2 * P.gravity_m_s2 * 0.5)
-                                       / P.tank_section_m2)
+    assert rate[0, 0] == pytest.approx(
+        -physical[0, LEAK1] * np.sqrt(2 * P.gravity_m_s2 * 0.5) / P.tank_section_m2
+    )
     assert rate[0, 1] == 0.0
 
 
@@ -190,8 +191,10 @@ def _largest_rates(level1_m: float | None, level2_m: float | None) -> tuple[floa
     combos = np.array(list(itertools.product((0.0, 1.0), repeat=6)))
     others = np.linspace(0.0, P.tank_height_m, 21)
     falling = rising = 0.0
-    for pumps, sections in itertools.product((1 - P.pump_flow_spread, 1 + P.pump_flow_spread),
-                                             (1 - P.section_spread, 1 + P.section_spread)):
+    for pumps, sections in itertools.product(
+        (1 - P.pump_flow_spread, 1 + P.pump_flow_spread),
+        (1 - P.section_spread, 1 + P.section_spread),
+    ):
         physical = NOMINAL.copy()
         physical[0, :2] *= pumps * wander
         physical[0, 2:6] *= sections
@@ -211,8 +214,9 @@ def test_long_fault_free_run_stays_in_bands_and_visits_many_modes(variation):
     seeds, n_steps = (0, 1, 2, 3), 20_000
     sim = BatchSimulation(SPEC, len(seeds), plant, two_tanks_catalogue(plant))
     nominal = sim.catalogue.scenario("nominal")
-    sim.reset_rows(range(len(seeds)), [np.random.default_rng(s) for s in seeds],
-                   [nominal] * len(seeds))
+    sim.reset_rows(
+        range(len(seeds)), [np.random.default_rng(s) for s in seeds], [nominal] * len(seeds)
+    )
     levels = np.empty((n_steps, len(seeds), 2))
     signals = np.empty((n_steps, len(seeds), 6), dtype=np.int8)
     for k in range(n_steps):
@@ -234,8 +238,12 @@ def test_long_fault_free_run_stays_in_bands_and_visits_many_modes(variation):
     fall1, _ = _largest_rates(m1, None)
     _, rise1 = _largest_rates(big_m2, None)
     fall2, _ = _largest_rates(None, m2)
-    pump_rise = (P.pump_flow_m3_s * (1 + P.pump_flow_spread) * (1 + 4 * P.pump_flow_wander_std)
-                 / P.tank_section_m2)
+    pump_rise = (
+        P.pump_flow_m3_s
+        * (1 + P.pump_flow_spread)
+        * (1 + 4 * P.pump_flow_wander_std)
+        / P.tank_section_m2
+    )
     test_s = P.valve_test_duration_s if variation == "realistic" else 0
     h1, h2 = levels[..., 0], levels[..., 1]
     assert h1.min() >= m1 - (late + fall1 * P.sample_period_s), h1.min()

@@ -22,8 +22,9 @@ FAULT_CLASS = np.repeat(np.arange(4), [5, 7, 6, 5])  # class 0 = fault-free
 def test_resamples_keep_the_class_layout_and_are_seeded() -> None:
     resamples = stratified_resamples(FAULT_CLASS, 500, seed=3)
     assert resamples.shape == (500, FAULT_CLASS.size)
-    np.testing.assert_array_equal(FAULT_CLASS[resamples], np.broadcast_to(FAULT_CLASS,
-                                                                           resamples.shape))
+    np.testing.assert_array_equal(
+        FAULT_CLASS[resamples], np.broadcast_to(FAULT_CLASS, resamples.shape)
+    )
     np.testing.assert_array_equal(resamples, stratified_resamples(FAULT_CLASS, 500, seed=3))
     assert not np.array_equal(resamples, stratified_resamples(FAULT_CLASS, 500, seed=4))
     # With replacement: some resample repeats an episode.
@@ -48,8 +49,9 @@ def test_the_interval_covers_the_truth_about_95_percent_of_the_time() -> None:
     covered = 0
     for trial in range(120):
         values = true_means[fault_class] + rng.normal(0, 0.3, fault_class.size)
-        est = estimate(RANKING_METRIC, values, fault_class,
-                       stratified_resamples(fault_class, 400, seed=trial))
+        est = estimate(
+            RANKING_METRIC, values, fault_class, stratified_resamples(fault_class, 400, seed=trial)
+        )
         covered += est.low <= truth <= est.high
     assert 0.85 <= covered / 120 <= 1.0
 
@@ -76,8 +78,9 @@ def test_paired_difference_cancels_shared_episode_difficulty() -> None:
 
 def test_estimates_of_undefined_metrics_are_nan() -> None:
     values = np.full(FAULT_CLASS.size, np.nan)
-    est = estimate(metric("t_dt_median"), values, FAULT_CLASS,
-                   stratified_resamples(FAULT_CLASS, 50))
+    est = estimate(
+        metric("t_dt_median"), values, FAULT_CLASS, stratified_resamples(FAULT_CLASS, 50)
+    )
     assert np.isnan(est.value) and np.isnan(est.low) and np.isnan(est.standard_error)
 
 

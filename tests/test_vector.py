@@ -30,8 +30,9 @@ def rollout(env, seed, actions, options=None):
 
 def assert_same_rollout(expected, actual):
     for k, (want, got) in enumerate(zip(expected, actual, strict=True)):
-        for name, w, g in zip(("obs", "reward", "terminated", "truncated"), want[:4], got[:4],
-                              strict=True):
+        for name, w, g in zip(
+            ("obs", "reward", "terminated", "truncated"), want[:4], got[:4], strict=True
+        ):
             assert w.dtype == g.dtype, (k, name, w.dtype, g.dtype)
             np.testing.assert_array_equal(g, w, err_msg=f"step {k}: {name}")
         want_info, got_info = want[4], got[4]
@@ -56,10 +57,16 @@ def test_equals_sync_vector_env_across_autoresets(env_id, history):
     num_envs, max_steps, n_steps = 3, 40, 130  # three autoresets per sub-env
     n_actions = gym.spec(env_id).make().action_space.n
     actions = random_actions(n_steps, num_envs, seed=history, n_actions=n_actions)
-    sync = gym.make_vec(env_id, num_envs, vectorization_mode="sync",
-                        max_episode_steps=max_steps, history=history)
-    native = gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point",
-                          max_episode_steps=max_steps, history=history)
+    sync = gym.make_vec(
+        env_id, num_envs, vectorization_mode="sync", max_episode_steps=max_steps, history=history
+    )
+    native = gym.make_vec(
+        env_id,
+        num_envs,
+        vectorization_mode="vector_entry_point",
+        max_episode_steps=max_steps,
+        history=history,
+    )
     assert isinstance(native.unwrapped, FaultDetectionVectorEnv)
     expected = rollout(sync, 11, actions)
     actual = rollout(native, 11, actions)
@@ -210,7 +217,6 @@ def test_same_seed_same_run_and_one_sub_env_equals_the_single_env():
         assert first[k][4]["active_fault_class"][0] == info["active_fault_class"]
 
 
-
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_wide_batch_rows_equal_single_envs_with_early_faults(env_id):
     # 70 rows: the compiled loops over rows run their vectorised body (SIMD lanes) and their
@@ -219,8 +225,12 @@ def test_wide_batch_rows_equal_single_envs_with_early_faults(env_id):
     num_envs, seed, n_steps = 70, 7, 150
     n_classes = gym.spec(env_id).make().unwrapped.catalogue.n_classes
     scenarios = [
-        Scenario(f"class{i % (n_classes + 1)}_t{3 + i % 11}", i % (n_classes + 1),
-                 onset_step=3 + i % 11 if i % (n_classes + 1) else -1, magnitude=1.0)
+        Scenario(
+            f"class{i % (n_classes + 1)}_t{3 + i % 11}",
+            i % (n_classes + 1),
+            onset_step=3 + i % 11 if i % (n_classes + 1) else -1,
+            magnitude=1.0,
+        )
         for i in range(num_envs)
     ]
     vector = gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point")
@@ -290,7 +300,16 @@ def test_step_profile_prints_every_stage_and_leaves_the_env_running(capsys):
 
     assert main(["--env", "TwoTanks-Fault-v1", "--num-envs", "4", "--repeats", "3"]) == 0
     out = capsys.readouterr().out
-    for part in ("measure", "sensor faults", "control", "actuator faults",
-                 "parameter faults", "advance (integrate)", "compiled step (all stages, fused)",
-                 "exogenous refill, per step", "BatchSimulation.tick", "vector env step"):
+    for part in (
+        "measure",
+        "sensor faults",
+        "control",
+        "actuator faults",
+        "parameter faults",
+        "advance (integrate)",
+        "compiled step (all stages, fused)",
+        "exogenous refill, per step",
+        "BatchSimulation.tick",
+        "vector env step",
+    ):
         assert f"| {part} | " in out

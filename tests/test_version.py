@@ -25,8 +25,11 @@ RELEASE = re.compile(r"^## \[(\d+\.\d+\.\d+)\] - (\d{4}-\d{2}-\d{2})$", re.MULTI
 
 
 def _cff_field(name: str) -> str:
-    match = re.search(rf'^{name}:\s*"?([^"\n]+?)"?\s*$',
-                      (REPO / "CITATION.cff").read_text(encoding="utf-8"), re.MULTILINE)
+    match = re.search(
+        rf'^{name}:\s*"?([^"\n]+?)"?\s*$',
+        (REPO / "CITATION.cff").read_text(encoding="utf-8"),
+        re.MULTILINE,
+    )
     assert match, f"CITATION.cff has no top-level {name}"
     return match.group(1)
 
@@ -34,8 +37,7 @@ def _cff_field(name: str) -> str:
 def test_pyproject_reads_the_one_version():
     assert "version" not in PYPROJECT["project"]
     assert "version" in PYPROJECT["project"]["dynamic"]
-    assert PYPROJECT["tool"]["setuptools"]["dynamic"]["version"] == {
-        "attr": "fdi_gym.__version__"}
+    assert PYPROJECT["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "fdi_gym.__version__"}
     assert re.fullmatch(r"\d+\.\d+\.\d+", fdi_gym.__version__)
 
 
@@ -62,8 +64,11 @@ def test_license_and_urls():
     assert "Copyright (c) 2026 The fdi-gym authors" in text
     assert _cff_field("license") == "MIT"
     # No invented homepage: a URL is given only where a real public one exists.
-    tracked = subprocess.run(["git", "-C", str(REPO), "grep", "-l", "-I", "example" + ".invalid"],
-                             capture_output=True, text=True)
+    tracked = subprocess.run(
+        ["git", "-C", str(REPO), "grep", "-l", "-I", "example" + ".invalid"],
+        capture_output=True,
+        text=True,
+    )
     if tracked.returncode not in (0, 1):
         pytest.skip(f"git grep failed: {tracked.stderr.strip()}")
     assert tracked.stdout.split() == []

@@ -12,8 +12,10 @@ from test_viz import _episode
 from fdi_gym import rendering
 from fdi_gym.viz import episode_html
 
-LONG = ("scenario pump1_degradation:onset=3421:magnitude=0.3589, seed 8761234567890123456, "
-        "onset 3421, and a detector spec like /home/someone/detectors/my_detector.py:factory")
+LONG = (
+    "scenario pump1_degradation:onset=3421:magnitude=0.3589, seed 8761234567890123456, "
+    "onset 3421, and a detector spec like /home/someone/detectors/my_detector.py:factory"
+)
 
 
 def test_a_header_line_is_wrapped_at_its_fields_and_spaces_within_the_width() -> None:
@@ -35,9 +37,8 @@ def test_a_long_header_leaves_the_right_margin_of_the_panel_blank() -> None:
     episode = _episode()
     view = episode.view()
     frame = np.full((360, 700, 3), 250, dtype=np.uint8)
-    rendering.draw_episode(frame, (0, 0, 700, 360), view, header=["class 1 x", LONG],
-                           legend=False)
-    header_rows = frame[:3 * 18 + 4, 700 - 8:]
+    rendering.draw_episode(frame, (0, 0, 700, 360), view, header=["class 1 x", LONG], legend=False)
+    header_rows = frame[: 3 * 18 + 4, 700 - 8 :]
     assert (header_rows == 250).all()
 
 

@@ -24,21 +24,33 @@ def _episode(name="level1_bias_3sigma_t1000", seed=3, index=0) -> Episode:
     scenario = env.catalogue.scenario(name)
     decisions = np.zeros(env.episode_steps, dtype=np.int64)
     if scenario.fault_class:
-        decisions[scenario.onset_step + 150:] = scenario.fault_class
+        decisions[scenario.onset_step + 150 :] = scenario.fault_class
     decisions[400:420] = 2  # a false alarm
-    return Episode(ENV, scenario.name, scenario.fault_class, scenario.onset_step,
-                   scenario.magnitude, simulate(ENV, scenario, seed), decisions,
-                   env.benchmark_zone, env.detection_window_steps, seed=seed, index=index,
-                   detector="hand-made")
+    return Episode(
+        ENV,
+        scenario.name,
+        scenario.fault_class,
+        scenario.onset_step,
+        scenario.magnitude,
+        simulate(ENV, scenario, seed),
+        decisions,
+        env.benchmark_zone,
+        env.detection_window_steps,
+        seed=seed,
+        index=index,
+        detector="hand-made",
+    )
 
 
 def test_the_worst_episode_of_a_class_is_its_lowest_term_first_index_on_ties():
-    records = [{"index": 0, "fault_class": 1, "isolation_term": 0.5},
-               {"index": 1, "fault_class": 1, "isolation_term": -0.2},
-               {"index": 2, "fault_class": 1, "isolation_term": -0.2},
-               {"index": 3, "fault_class": 0, "isolation_term": None},
-               {"index": 4, "fault_class": 0, "isolation_term": -0.01},
-               {"index": 5, "fault_class": 2, "isolation_term": None}]
+    records = [
+        {"index": 0, "fault_class": 1, "isolation_term": 0.5},
+        {"index": 1, "fault_class": 1, "isolation_term": -0.2},
+        {"index": 2, "fault_class": 1, "isolation_term": -0.2},
+        {"index": 3, "fault_class": 0, "isolation_term": None},
+        {"index": 4, "fault_class": 0, "isolation_term": -0.01},
+        {"index": 5, "fault_class": 2, "isolation_term": None},
+    ]
     worst = worst_episodes(records)
     assert list(worst) == [0, 1] and worst[1]["index"] == 1 and worst[0]["index"] == 4
 
@@ -71,8 +83,11 @@ def test_the_episode_png_shows_the_episode_and_its_indices(tmp_path):
 def test_the_per_class_png_has_a_panel_per_episode(tmp_path):
     from PIL import Image
 
-    episodes = [_episode("nominal", 1, 0), _episode("level2_frozen_t1000", 2, 1),
-                _episode("V1_stuck_at_1_t500", 4, 2)]
+    episodes = [
+        _episode("nominal", 1, 0),
+        _episode("level2_frozen_t1000", 2, 1),
+        _episode("V1_stuck_at_1_t500", 4, 2),
+    ]
     path = per_class_png(episodes, ["title"], tmp_path / "per-class.png")
     height, width, _ = np.asarray(Image.open(path)).shape
     assert width == 1400 and height > 2 * 360
@@ -85,8 +100,10 @@ def test_the_interactive_page_is_self_contained_and_carries_the_arrays(tmp_path)
     data = json.loads(re.search(r"id='episode-data'>(.*?)</script>", page, re.S).group(1))
     assert data["decisions"] == episode.decisions.tolist()
     for i, signal in enumerate(data["signals"]):
-        assert np.array(signal["values"], np.float32).tobytes() == \
-            np.ascontiguousarray(episode.samples[:, i]).tobytes()
+        assert (
+            np.array(signal["values"], np.float32).tobytes()
+            == np.ascontiguousarray(episode.samples[:, i]).tobytes()
+        )
     assert data["onset"] == 1000 and data["truth"][999:1001] == [0, 1]
 
 

@@ -51,8 +51,10 @@ def _checkout_files() -> list[str]:
             pytest.fail(f"CI: {problem}")
         pytest.skip(problem)
     listed = subprocess.run(
-        ["git", "-C", str(REPO), "ls-files", "-z", "--cached", "--others",
-         "--exclude-standard"], check=True, capture_output=True).stdout.decode()
+        ["git", "-C", str(REPO), "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+        check=True,
+        capture_output=True,
+    ).stdout.decode()
     return [name for name in listed.split("\0") if name and (REPO / name).is_file()]
 
 
@@ -79,19 +81,28 @@ def installed(tmp_path_factory) -> tuple[Path, Path]:
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(REPO / name, target)
     pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "-q"]
-    subprocess.run([*pip, "wheel", "--no-deps", *_isolation_args(), "-w", str(tmp / "dist"),
-                    str(source)], check=True, cwd=tmp)
+    subprocess.run(
+        [*pip, "wheel", "--no-deps", *_isolation_args(), "-w", str(tmp / "dist"), str(source)],
+        check=True,
+        cwd=tmp,
+    )
     (wheel,) = (tmp / "dist").glob("fdi_gym-*.whl")
     site = tmp / "site"
-    subprocess.run([*pip, "install", "--no-deps", "--no-compile", "--target", str(site),
-                    str(wheel)], check=True, cwd=tmp)
+    subprocess.run(
+        [*pip, "install", "--no-deps", "--no-compile", "--target", str(site), str(wheel)],
+        check=True,
+        cwd=tmp,
+    )
     return wheel, site
 
 
 def test_the_wheel_has_every_committed_data_file_and_the_version(installed):
     wheel, _ = installed
-    committed = {name for name in _checkout_files()
-                 if name.split("/", 1)[0] in PACKAGES and not name.endswith(".py")}
+    committed = {
+        name
+        for name in _checkout_files()
+        if name.split("/", 1)[0] in PACKAGES and not name.endswith(".py")
+    }
     assert len([n for n in committed if n.endswith((".safetensors", ".zip"))]) >= 9
     with zipfile.ZipFile(wheel) as archive:
         names = set(archive.namelist())
@@ -137,24 +148,56 @@ def test_a_reference_runs_from_the_installed_wheel_outside_the_checkout(installe
     # compile of the wheel's fresh cache): this test is about the files, not the speed.
     env = {**os.environ, "PYTHONPATH": str(site), "NUMBA_DISABLE_JIT": "1"}
     env.pop("PYTHONSAFEPATH", None)
-    out = subprocess.run([sys.executable, "-c", RUN, str(site)], cwd=tmp_path, env=env,
-                         capture_output=True, text=True, timeout=300)
+    out = subprocess.run(
+        [sys.executable, "-c", RUN, str(site)],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert out.returncode == 0, out.stderr[-3000:]
     result = json.loads(out.stdout.splitlines()[-1])
-    assert {"sb3-dqn TwoTanks-Fault-v1", "sb3-ppo ThreeTanks-Fault-v0",
-            "nnarx-messai2005 TwoTanks-Fault-v1",
-            "dynamic-nn-patan2007 DCMotor-Fault-v1"} <= set(result["built"])
+    assert {
+        "sb3-dqn TwoTanks-Fault-v1",
+        "sb3-ppo ThreeTanks-Fault-v0",
+        "nnarx-messai2005 TwoTanks-Fault-v1",
+        "dynamic-nn-patan2007 DCMotor-Fault-v1",
+    } <= set(result["built"])
     assert "python -m baselines.sb3.train" in result["provenance"]
 
     # The documented way: the CLI evaluation of a committed SB3 model (the issue's
     # FileNotFoundError), with a store in a folder of its own.
     (tmp_path / "store").mkdir()
     out = subprocess.run(
-        [sys.executable, "-m", "leaderboard", "evaluate", "baselines.sb3.submission:dqn",
-         "--env", "TwoTanks-Fault-v1", "--episodes", "1", "--episode-steps", "700",
-         "--store", str(tmp_path / "store" / "runs.sqlite"), "--tier", "process",
-         "--jobs", "1", "--no-progress", "--json", str(tmp_path / "run.json")],
-        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+        [
+            sys.executable,
+            "-m",
+            "leaderboard",
+            "evaluate",
+            "baselines.sb3.submission:dqn",
+            "--env",
+            "TwoTanks-Fault-v1",
+            "--episodes",
+            "1",
+            "--episode-steps",
+            "700",
+            "--store",
+            str(tmp_path / "store" / "runs.sqlite"),
+            "--tier",
+            "process",
+            "--jobs",
+            "1",
+            "--no-progress",
+            "--json",
+            str(tmp_path / "run.json"),
+        ],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-3000:]
     assert "recorded as run 1" in out.stdout
     records = json.loads((tmp_path / "run.json").read_text())

@@ -90,13 +90,16 @@ class DecisionRule:
             raise ValueError(f"threshold must be finite, got {self.threshold!r}")
         for name in ("persistence", "earliest_step"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or \
-                    value < (1 if name == "persistence" else 0):
-                raise ValueError(f"{name} must be an int >= {1 if name == 'persistence' else 0}"
-                                 f", got {value!r}")
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, np.integer))
+                or value < (1 if name == "persistence" else 0)
+            ):
+                raise ValueError(
+                    f"{name} must be an int >= {1 if name == 'persistence' else 0}, got {value!r}"
+                )
         if self.class_rule not in CLASS_RULES:
-            raise ValueError(f"class_rule must be one of {CLASS_RULES}, got "
-                             f"{self.class_rule!r}")
+            raise ValueError(f"class_rule must be one of {CLASS_RULES}, got {self.class_rule!r}")
         if not 0.0 <= self.budget < 1.0:
             raise ValueError(f"budget must be in [0, 1), got {self.budget!r}")
 
@@ -121,8 +124,10 @@ class DecisionRule:
 def _log_scores(log_scores: ArrayLike) -> NDArray[np.float64]:
     scores = np.asarray(log_scores, dtype=np.float64)
     if scores.ndim < 2 or scores.shape[-1] < 2:
-        raise ValueError(f"log_scores must be (..., n_classes) with n_classes >= 2 (column 0 "
-                         f"the fault-free class), got shape {scores.shape}")
+        raise ValueError(
+            f"log_scores must be (..., n_classes) with n_classes >= 2 (column 0 "
+            f"the fault-free class), got shape {scores.shape}"
+        )
     if np.isnan(scores).any():
         raise ValueError("log_scores contain NaN")
     return scores
@@ -145,8 +150,9 @@ def _softmax_faults(scores: NDArray[np.float64]) -> NDArray[np.float64]:
     return e / e.sum(axis=-1, keepdims=True)
 
 
-def persistent_peaks(odds: ArrayLike, persistence: int, earliest_step: int = 0
-                     ) -> NDArray[np.float64]:
+def persistent_peaks(
+    odds: ArrayLike, persistence: int, earliest_step: int = 0
+) -> NDArray[np.float64]:
     """Per episode, the largest threshold a rule with ``persistence`` would cross:
     ``max over k >= earliest_step`` of ``min(odds[k - persistence + 1 .. k])`` (``-inf`` if
     no such step). ``odds`` is ``(n_episodes, n_steps)``; a threshold ``h`` raises an alarm in
@@ -154,8 +160,11 @@ def persistent_peaks(odds: ArrayLike, persistence: int, earliest_step: int = 0
     s = np.asarray(odds, dtype=np.float64)
     if s.ndim != 2:
         raise ValueError(f"odds must be (n_episodes, n_steps), got shape {s.shape}")
-    if isinstance(persistence, bool) or not isinstance(persistence, (int, np.integer)) \
-            or persistence < 1:
+    if (
+        isinstance(persistence, bool)
+        or not isinstance(persistence, (int, np.integer))
+        or persistence < 1
+    ):
         raise ValueError(f"persistence must be an int >= 1, got {persistence!r}")
     low = s.copy()
     for lag in range(1, persistence):
@@ -166,8 +175,9 @@ def persistent_peaks(odds: ArrayLike, persistence: int, earliest_step: int = 0
     return low.max(axis=1) if low.shape[1] else np.full(len(low), -np.inf)
 
 
-def calibrate_threshold(odds: ArrayLike, persistence: int, budget: float = 0.05,
-                        earliest_step: int = 0) -> float:
+def calibrate_threshold(
+    odds: ArrayLike, persistence: int, budget: float = 0.05, earliest_step: int = 0
+) -> float:
     """The lowest threshold at which at most ``floor(budget * n)`` of the ``n`` fault-free
     episodes ``odds`` ``(n, n_steps)`` would raise an alarm with ``persistence``.
 
@@ -190,13 +200,15 @@ def decide(log_scores: ArrayLike, rule: DecisionRule) -> NDArray[np.int64]:
     ``(n_episodes, n_steps, n_classes)`` (the same as :class:`DecisionLayer` step by step)."""
     scores = _log_scores(log_scores)
     if scores.ndim != 3:
-        raise ValueError(f"log_scores must be (n_episodes, n_steps, n_classes), got shape "
-                         f"{scores.shape}")
+        raise ValueError(
+            f"log_scores must be (n_episodes, n_steps, n_classes), got shape {scores.shape}"
+        )
     return _decide(fault_log_odds(scores), _softmax_faults(scores), rule)
 
 
-def _decide(odds: NDArray[np.float64], post: NDArray[np.float64], rule: DecisionRule
-            ) -> NDArray[np.int64]:
+def _decide(
+    odds: NDArray[np.float64], post: NDArray[np.float64], rule: DecisionRule
+) -> NDArray[np.int64]:
     """:func:`decide` on precomputed fault log-odds ``(n, steps)`` and fault posteriors
     ``(n, steps, n_classes - 1)``."""
     n, steps = odds.shape
@@ -226,8 +238,11 @@ class DecisionLayer:
     step's log-scores ``(batch, n_classes)``."""
 
     def __init__(self, rule: DecisionRule, n_classes: int) -> None:
-        if isinstance(n_classes, bool) or not isinstance(n_classes, (int, np.integer)) or \
-                n_classes < 2:
+        if (
+            isinstance(n_classes, bool)
+            or not isinstance(n_classes, (int, np.integer))
+            or n_classes < 2
+        ):
             raise ValueError(f"n_classes must be an int >= 2, got {n_classes!r}")
         self.rule = rule
         self.n_classes = int(n_classes)
@@ -253,13 +268,16 @@ class DecisionLayer:
         """The decisions ``(batch,)`` at this step."""
         scores = _log_scores(log_scores)
         if scores.shape != (self._batch, self.n_classes):
-            raise ValueError(f"log_scores must be ({self._batch}, {self.n_classes}) (call "
-                             f"reset first), got shape {scores.shape}")
+            raise ValueError(
+                f"log_scores must be ({self._batch}, {self.n_classes}) (call "
+                f"reset first), got shape {scores.shape}"
+            )
         rule = self.rule
         odds = fault_log_odds(scores)
         self.run = np.where(odds > rule.threshold, self.run + 1, 0)
-        raising = ~self.on & (self.run >= rule.persistence) & \
-            (self.step_index >= rule.earliest_step)
+        raising = (
+            ~self.on & (self.run >= rule.persistence) & (self.step_index >= rule.earliest_step)
+        )
         post = _softmax_faults(scores)
         if rule.class_rule == "current":
             self.stat = np.where(self.on[:, None] | raising[:, None], post, self.stat)
@@ -290,11 +308,20 @@ class TuningResult:
     tried: list[dict[str, Any]] = field(default_factory=list)
 
 
-def tune(log_scores: ArrayLike, fault_class: ArrayLike, onset_step: ArrayLike,
-         zone: BenchmarkZone, window_steps: WindowSteps, calibration_odds: ArrayLike, *,
-         budget: float = 0.05, earliest_step: int = 0,
-         persistences: Sequence[int] = (1, 3, 10), margins: Sequence[float] = (0.0, 1.0, 2.0),
-         class_rules: Sequence[str] = CLASS_RULES) -> TuningResult:
+def tune(
+    log_scores: ArrayLike,
+    fault_class: ArrayLike,
+    onset_step: ArrayLike,
+    zone: BenchmarkZone,
+    window_steps: WindowSteps,
+    calibration_odds: ArrayLike,
+    *,
+    budget: float = 0.05,
+    earliest_step: int = 0,
+    persistences: Sequence[int] = (1, 3, 10),
+    margins: Sequence[float] = (0.0, 1.0, 2.0),
+    class_rules: Sequence[str] = CLASS_RULES,
+) -> TuningResult:
     """Calibrate then tune a :class:`DecisionRule` (see the module docstring).
 
     Args:
@@ -312,8 +339,10 @@ def tune(log_scores: ArrayLike, fault_class: ArrayLike, onset_step: ArrayLike,
         The best candidate by isolation score (ties: the earlier in the grid's order).
     """
     if any(m < 0 for m in margins):
-        raise ValueError(f"margins must be >= 0 (a threshold below the calibrated one would "
-                         f"break the budget), got {list(margins)}")
+        raise ValueError(
+            f"margins must be >= 0 (a threshold below the calibrated one would "
+            f"break the budget), got {list(margins)}"
+        )
     scores = _log_scores(log_scores)
     fc = np.asarray(fault_class)
     onset = np.asarray(onset_step)
@@ -325,18 +354,27 @@ def tune(log_scores: ArrayLike, fault_class: ArrayLike, onset_step: ArrayLike,
         base = calibrate_threshold(cal, persistence, budget, earliest_step)
         peaks = persistent_peaks(cal, persistence, earliest_step)
         for margin, class_rule in itertools.product(margins, class_rules):
-            rule = DecisionRule(base + float(margin), int(persistence), int(earliest_step),
-                                class_rule, budget)
+            rule = DecisionRule(
+                base + float(margin), int(persistence), int(earliest_step), class_rule, budget
+            )
             actions = _decide(odds, post, rule)
             terms = episode_terms(actions, fc, onset, zone, window_steps)
             value = float(score_from_terms(terms["isolation_term"], fc))
             cal_share = float(np.mean(peaks > rule.threshold))
             ff = fc == 0
-            tried.append({"persistence": int(persistence), "margin": float(margin),
-                          "class_rule": class_rule, "threshold": rule.threshold,
-                          "score": value, "calibration_alarm_share": cal_share,
-                          "fault_free_alarm_share": float(np.mean(
-                              terms["any_false_alarm"][ff])) if ff.any() else float("nan")})
+            tried.append(
+                {
+                    "persistence": int(persistence),
+                    "margin": float(margin),
+                    "class_rule": class_rule,
+                    "threshold": rule.threshold,
+                    "score": value,
+                    "calibration_alarm_share": cal_share,
+                    "fault_free_alarm_share": float(np.mean(terms["any_false_alarm"][ff]))
+                    if ff.any()
+                    else float("nan"),
+                }
+            )
             if best is None or value > best[0]:
                 best = (value, rule, cal_share)
     if best is None:

@@ -16,9 +16,14 @@ __all__ = ["check_factory_arguments", "episode_start_mask", "newest_samples", "s
 
 
 def check_factory_arguments(
-    detector: str, env_id: str, supported_env_id: str, observation_space: Any, n_signals: int,
-    action_space: Any, highest_class: int,
-) -> None:  # fmt: skip
+    detector: str,
+    env_id: str,
+    supported_env_id: str,
+    observation_space: Any,
+    n_signals: int,
+    action_space: Any,
+    highest_class: int,
+) -> None:
     """A leaderboard factory's argument checks: ``env_id`` is the one the detector exists for,
     the observation space is a Box of shape ``(n_signals * history,)`` and the action space a
     Discrete with the classes up to ``highest_class``; a mismatch raises an error naming it."""

@@ -92,14 +92,15 @@ def _tokens(text: str) -> tuple[list[str], list[bool]]:
     prose_ends = {m.end() for m in PROSE_NUMBER.finditer(text)}
     out, is_prose, position = [], [], 0
     for match in ANY_NUMBER.finditer(text):
-        out += [text[position:match.start()], match.group()]
+        out += [text[position : match.start()], match.group()]
         is_prose.append(match.end() in prose_ends)
         position = match.end()
     return [*out, text[position:]], is_prose
 
 
-def unsourced_numbers(render: Callable[[dict[str, Any]], str], result: dict[str, Any],
-                      whitelist: Iterable[str] = ()) -> list[str]:
+def unsourced_numbers(
+    render: Callable[[dict[str, Any]], str], result: dict[str, Any], whitelist: Iterable[str] = ()
+) -> list[str]:
     """The prose numbers of ``render(result)`` that are not from ``result`` (see the module
     docstring), one ``line N: number in '...context...'`` entry each, in text order.
 

@@ -134,16 +134,18 @@ def obs_prune(
         current[q] = 0.0
         mask[q] = False
         if retrain_iter:
-            result = levenberg_marquardt(residual_fn, current, max_iter=retrain_iter, mask=mask,
-                                         jacobian_fn=jacobian_fn)
+            result = levenberg_marquardt(
+                residual_fn, current, max_iter=retrain_iter, mask=mask, jacobian_fn=jacobian_fn
+            )
             current, train_cost = result.params, result.cost
         else:
             r = residual_fn(current).detach()
             train_cost = 0.5 * float(r @ r)
         validation = validation_fn(current)
         ok = validation <= (1.0 + tolerance) * best_validation
-        steps.append(OBSStep(q, float(saliency[q_local]), int(mask.sum()), train_cost,
-                             validation, ok))
+        steps.append(
+            OBSStep(q, float(saliency[q_local]), int(mask.sum()), train_cost, validation, ok)
+        )
         bar.update(1)
         bar.set_postfix(weights=int(mask.sum()), val=f"{validation:.5f}")
         if not ok:

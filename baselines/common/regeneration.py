@@ -75,7 +75,7 @@ def _split(text: str) -> list[str]:
     pieces: list[str] = []
     position = 0
     for match in NUMBER_LITERAL.finditer(text):
-        pieces += [text[position:match.start()], match.group()]
+        pieces += [text[position : match.start()], match.group()]
         position = match.end()
     pieces.append(text[position:])
     return pieces
@@ -83,13 +83,15 @@ def _split(text: str) -> list[str]:
 
 def _line_of(pieces: list[str], index: int, offset: int = 0) -> int:
     """The line (1-based) of character ``offset`` of ``pieces[index]``."""
-    return 1 + sum(piece.count("\n") for piece in pieces[:index]) + \
-        pieces[index][:offset].count("\n")
+    return (
+        1 + sum(piece.count("\n") for piece in pieces[:index]) + pieces[index][:offset].count("\n")
+    )
 
 
 def _common_prefix(x: str, y: str) -> int:
-    return next((k for k, (u, v) in enumerate(zip(x, y, strict=False)) if u != v),
-                min(len(x), len(y)))
+    return next(
+        (k for k, (u, v) in enumerate(zip(x, y, strict=False)) if u != v), min(len(x), len(y))
+    )
 
 
 def compare_text(committed: str, fresh: str, max_problems: int = 3) -> TextComparison:
@@ -127,8 +129,10 @@ def compare_text(committed: str, fresh: str, max_problems: int = 3) -> TextCompa
             return out
     if len(a) != len(b):
         index = min(len(a), len(b)) - 1
-        out.problems.append(f"line {_line_of(a, index)}: the texts have different numbers of "
-                            f"numbers ({len(a) // 2} committed, {len(b) // 2} regenerated)")
+        out.problems.append(
+            f"line {_line_of(a, index)}: the texts have different numbers of "
+            f"numbers ({len(a) // 2} committed, {len(b) // 2} regenerated)"
+        )
     return out
 
 

@@ -24,8 +24,10 @@ _WALL_TIME_LINE = re.compile(rf"^{re.escape(WALL_TIME_PREFIX)}.*$", re.MULTILINE
 
 def wall_time_line(seconds: float, what: str) -> str:
     """The one line of a report that is not reproducible: how long ``what`` took."""
-    return (f"{WALL_TIME_PREFIX} {seconds:.0f} s for {what} (measured on the machine that "
-            "generated this file; the only line that differs between regenerations).")
+    return (
+        f"{WALL_TIME_PREFIX} {seconds:.0f} s for {what} (measured on the machine that "
+        "generated this file; the only line that differs between regenerations)."
+    )
 
 
 def mask_wall_time(text: str) -> str:
@@ -53,6 +55,7 @@ def json_safe(obj: Any) -> Any:
 def binary_divergence(beta: float, alpha: float) -> float:
     """``d(beta || alpha)``, the Kullback-Leibler divergence (nats) between Bernoulli(beta) and
     Bernoulli(alpha)."""
+
     def term(p: float, q: float) -> float:
         return 0.0 if p == 0.0 else p * math.log(p / q)
 

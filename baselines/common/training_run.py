@@ -20,8 +20,13 @@ from typing import Any
 TRAINING_RUN_FILE = "training_run.json"
 
 
-def write_training_run(out_dir: str | Path, command: str, args: dict[str, Any],
-                       train_wall_s: float, timings: dict[str, Any]) -> Path:
+def write_training_run(
+    out_dir: str | Path,
+    command: str,
+    args: dict[str, Any],
+    train_wall_s: float,
+    timings: dict[str, Any],
+) -> Path:
     """Write ``training_run.json`` into ``out_dir``: ``command``, ``args`` (must hold
     ``seed``), ``train_wall_s`` and ``timings`` (any measured durations, seconds), with the
     machine's CPU count and 1-minute load average at the end of the run (timings on a shared
@@ -32,10 +37,17 @@ def write_training_run(out_dir: str | Path, command: str, args: dict[str, Any],
         load = os.getloadavg()[0]
     except OSError:  # not every platform has a load average
         load = None
-    record = {"command": command, "args": args, "train_wall_s": round(float(train_wall_s), 1),
-              "timings": timings,
-              "machine": {"cpu_count": os.cpu_count(), "load_average_1min": load,
-                          "python": platform.python_version()}}
+    record = {
+        "command": command,
+        "args": args,
+        "train_wall_s": round(float(train_wall_s), 1),
+        "timings": timings,
+        "machine": {
+            "cpu_count": os.cpu_count(),
+            "load_average_1min": load,
+            "python": platform.python_version(),
+        },
+    }
     path = Path(out_dir) / TRAINING_RUN_FILE
     path.write_text(json.dumps(record, indent=1) + "\n")
     return path
@@ -45,6 +57,7 @@ def read_training_run(weights_dir: str | Path) -> dict[str, Any]:
     """The ``training_run.json`` of a weight directory (a clear error if it is missing)."""
     path = Path(weights_dir) / TRAINING_RUN_FILE
     if not path.is_file():
-        raise FileNotFoundError(f"{path} is missing: it is written by the training command "
-                                "next to the weights")
+        raise FileNotFoundError(
+            f"{path} is missing: it is written by the training command next to the weights"
+        )
     return json.loads(path.read_text())

@@ -57,8 +57,9 @@ def lagged_regressors(
     n_steps = y.shape[0]
     k0 = first_target_step(n_a, n_b, n_k)
     if n_steps <= k0:
-        raise ValueError(f"need more than {k0} samples for n_a={n_a}, n_b={n_b}, n_k={n_k}, "
-                         f"got {n_steps}")
+        raise ValueError(
+            f"need more than {k0} samples for n_a={n_a}, n_b={n_b}, n_k={n_k}, got {n_steps}"
+        )
     steps = np.arange(k0, n_steps)
     columns = [y[steps - lag] for lag in range(1, n_a + 1)]
     columns += [u[steps - lag] for lag in range(n_k, n_k + n_b)]

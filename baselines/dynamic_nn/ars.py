@@ -39,9 +39,15 @@ class ARSResult:
     n_evaluations: int = 0
 
 
-def _basic(cost_fn: CostFn, theta: NDArray[np.float64], cost: float, sigma: float,
-           n_iter: int, rng: np.random.Generator,
-           admissible: Callable[[NDArray[np.float64]], bool] | None):
+def _basic(
+    cost_fn: CostFn,
+    theta: NDArray[np.float64],
+    cost: float,
+    sigma: float,
+    n_iter: int,
+    rng: np.random.Generator,
+    admissible: Callable[[NDArray[np.float64]], bool] | None,
+):
     for _ in range(n_iter):
         trial = theta + sigma * rng.standard_normal(theta.shape[0])
         if admissible is not None and not admissible(trial):
@@ -81,8 +87,10 @@ def adaptive_random_search(
         progress: optional callback ``(cycle, cost)`` after each cycle (e.g. a tqdm update).
     """
     if n_cycles < 0 or sigma0 <= 0 or n_variances < 1:
-        raise ValueError(f"need n_cycles >= 0, sigma0 > 0, n_variances >= 1, got {n_cycles}, "
-                         f"{sigma0}, {n_variances}")
+        raise ValueError(
+            f"need n_cycles >= 0, sigma0 > 0, n_variances >= 1, got {n_cycles}, "
+            f"{sigma0}, {n_variances}"
+        )
     theta = np.array(params0, dtype=np.float64)
     if theta.ndim != 1:
         raise ValueError(f"params0 must be 1-D, got shape {theta.shape}")
@@ -101,12 +109,20 @@ def adaptive_random_search(
     for cycle in range(n_cycles):
         best_i, best_theta, best_cost = 0, theta, cost
         for i in range(1, n_variances + 1):
-            cand, cand_cost = _basic(counted, theta, cost, 10.0**-i * sigma0,
-                                     selection_budget // i, rng, admissible)
+            cand, cand_cost = _basic(
+                counted, theta, cost, 10.0**-i * sigma0, selection_budget // i, rng, admissible
+            )
             if cand_cost < best_cost or best_i == 0:
                 best_i, best_theta, best_cost = i, cand, cand_cost
-        theta, cost = _basic(counted, best_theta, best_cost, 10.0**-best_i * sigma0,
-                             exploitation_iter, rng, admissible)
+        theta, cost = _basic(
+            counted,
+            best_theta,
+            best_cost,
+            10.0**-best_i * sigma0,
+            exploitation_iter,
+            rng,
+            admissible,
+        )
         result.cost_history.append(cost)
         result.selected.append(best_i)
         if progress is not None:

@@ -47,16 +47,21 @@ def check_variation(variation: str) -> str:
     return variation
 
 
-def simulate(scenarios: Sequence[str | Scenario], seeds: Sequence[int],
-             mode: str = "closed_loop", n_steps: int = N_STEPS,
-             variation: str = "paper") -> NDArray[np.float64]:
+def simulate(
+    scenarios: Sequence[str | Scenario],
+    seeds: Sequence[int],
+    mode: str = "closed_loop",
+    n_steps: int = N_STEPS,
+    variation: str = "paper",
+) -> NDArray[np.float64]:
     """Observations ``(n, n_steps, 5)`` (float64 copies of the env's float32), episode ``i``
     running ``scenarios[i]`` (a name or a :class:`~fdi_gym.faults.Scenario`) from ``seeds[i]``
     in ``mode`` (``closed_loop``/``open_loop``) on the env of ``variation``."""
     check_variation(variation)
     if len(scenarios) != len(seeds) or not scenarios:
-        raise ValueError(f"need as many scenarios as seeds (>= 1), got {len(scenarios)} and "
-                         f"{len(seeds)}")
+        raise ValueError(
+            f"need as many scenarios as seeds (>= 1), got {len(scenarios)} and {len(seeds)}"
+        )
     rows = []
     for scenario, seed in zip(scenarios, seeds, strict=True):
         env = DCMotorFaultVectorEnv(num_envs=1, variation=variation)
@@ -69,13 +74,20 @@ def simulate(scenarios: Sequence[str | Scenario], seeds: Sequence[int],
         rows.append(np.asarray(episode, dtype=np.float64))
     return np.stack(rows)
 
+
 #: Names of the paper scenarios f11..f24, in class order, and their onset step.
 PAPER_SCENARIO_NAMES: tuple[str, ...] = tuple(PAPER_SCENARIOS)
 ONSET_STEP = 2000
 
 
-def simulate_seeds(scenario: str, first_seed: int, n_episodes: int, mode: str = "closed_loop",
-                   n_steps: int = N_STEPS, variation: str = "paper") -> NDArray[np.float64]:
+def simulate_seeds(
+    scenario: str,
+    first_seed: int,
+    n_episodes: int,
+    mode: str = "closed_loop",
+    n_steps: int = N_STEPS,
+    variation: str = "paper",
+) -> NDArray[np.float64]:
     """Observations ``(n_episodes, n_steps, 5)`` of ``scenario`` with env seeds
     ``first_seed .. first_seed + n_episodes - 1`` (the native vector env: sub-env ``i`` is
     the single env seeded ``first_seed + i``, bit for bit)."""
@@ -93,8 +105,13 @@ def fault_free_seeds(variation: str, role: str, n_episodes: int) -> list[int]:
     """Seeds of paper mode's fault-free closed-loop runs of a training ``role`` (``"train"``,
     ``"check"``, ``"density"``)."""
     if check_variation(variation) != "paper":
-        raise ValueError("fault_free_seeds is paper mode's; realistic mode trains on the "
-                         "dc_motor_ranked dataset (baselines.dynamic_nn.ranked)")
-    fixed = {"train": (CLOSED_LOOP_TRAIN_SEED,), "check": (CLOSED_LOOP_CHECK_SEED,),
-             "density": DENSITY_SEEDS}[role]
+        raise ValueError(
+            "fault_free_seeds is paper mode's; realistic mode trains on the "
+            "dc_motor_ranked dataset (baselines.dynamic_nn.ranked)"
+        )
+    fixed = {
+        "train": (CLOSED_LOOP_TRAIN_SEED,),
+        "check": (CLOSED_LOOP_CHECK_SEED,),
+        "density": DENSITY_SEEDS,
+    }[role]
     return list(fixed[:n_episodes])

@@ -56,8 +56,14 @@ class DensityShaper:
             return (x < low) | (x > high)
 
 
-def train_density(residuals: ArrayLike, rng: np.random.Generator, *, n_steps: int = 100_000,
-                  learning_rate: float = 0.01, alpha: float = 0.05) -> DensityShaper:
+def train_density(
+    residuals: ArrayLike,
+    rng: np.random.Generator,
+    *,
+    n_steps: int = 100_000,
+    learning_rate: float = 0.01,
+    alpha: float = 0.05,
+) -> DensityShaper:
     """Bell-Sejnowski on-line training, eqs. (20)-(21), for ``n_steps`` samples drawn (with
     replacement, by ``rng``) from the finite fault-free ``residuals`` (V)."""
     r = np.asarray(residuals, dtype=np.float64).ravel()

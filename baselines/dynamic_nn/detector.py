@@ -73,8 +73,13 @@ RANKED_WEIGHTS_DIR = WEIGHTS_DIR / "realistic"
 
 #: Per row: (phi1(k-1) (n, 3), z1(k-1) (n, 3), phi2(k-1) (n, 6), u(k) = C_m(k-1) / 10 (n,),
 #: exceedance flags of the last WINDOW_STEPS steps, oldest first (n, WINDOW_STEPS)).
-State = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
-              NDArray[np.float64], NDArray[np.bool_]]  # fmt: skip
+State = tuple[
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.bool_],
+]
 
 
 class DynamicNNDetector(BatchDetector):
@@ -86,8 +91,9 @@ class DynamicNNDetector(BatchDetector):
 
     n_signals = N_SIGNALS
 
-    def __init__(self, weights_path: str | Path = PAPER_WEIGHTS,
-                 min_exceed: int = DEFAULT_MIN_EXCEED) -> None:
+    def __init__(
+        self, weights_path: str | Path = PAPER_WEIGHTS, min_exceed: int = DEFAULT_MIN_EXCEED
+    ) -> None:
         if not 1 <= min_exceed <= WINDOW_STEPS:
             raise ValueError(f"min_exceed must be in 1..{WINDOW_STEPS}, got {min_exceed}")
         tensors = load_file(str(weights_path))
@@ -135,17 +141,27 @@ class DynamicNNDetector(BatchDetector):
             raise ValueError(f"state must be the 5-tuple predict returned, got {len(state)}")
         phi1, z1, phi2, u = (np.array(s, dtype=np.float64) for s in state[:4])
         window = np.array(state[4], dtype=bool)
-        if (phi1.shape != (n_rows, net.V1) or phi2.shape != (n_rows, net.V2)
-                or window.shape != (n_rows, WINDOW_STEPS)):
-            raise ValueError(f"state does not match {n_rows} observation row(s): got shapes "
-                             f"{phi1.shape}, {phi2.shape}, {window.shape}")
+        if (
+            phi1.shape != (n_rows, net.V1)
+            or phi2.shape != (n_rows, net.V2)
+            or window.shape != (n_rows, WINDOW_STEPS)
+        ):
+            raise ValueError(
+                f"state does not match {n_rows} observation row(s): got shapes "
+                f"{phi1.shape}, {phi2.shape}, {window.shape}"
+            )
         self.row_state = (phi1, z1, phi2, u, window)
         return True
 
     def start_batch(self, n_rows: int) -> None:
         phi1, z1, phi2 = net.StepNet.rest(n_rows)
-        self.row_state = (phi1, z1, phi2, np.zeros(n_rows),
-                      np.zeros((n_rows, WINDOW_STEPS), dtype=bool))
+        self.row_state = (
+            phi1,
+            z1,
+            phi2,
+            np.zeros(n_rows),
+            np.zeros((n_rows, WINDOW_STEPS), dtype=bool),
+        )
 
     def reset_rows(self, rows: NDArray[np.intp]) -> None:
         """An episode start puts the row's network at rest and empties its window."""
@@ -190,13 +206,17 @@ class RankedDynamicNNDetector(BatchDetector):
         path, rule_path = folder / ranked.WEIGHTS_FILE, folder / ranked.DECISION_FILE
         for f in (path, rule_path):
             if not f.is_file():
-                raise FileNotFoundError(f"{f} is missing: python -m baselines.dynamic_nn.train "
-                                        "--variation realistic writes it")
+                raise FileNotFoundError(
+                    f"{f} is missing: python -m baselines.dynamic_nn.train "
+                    "--variation realistic writes it"
+                )
         tensors = load_file(str(path))
         if not np.array_equal(tensors["model.input_scales"], rnet.INPUT_SCALES):
-            raise ValueError(f"{path} was trained with input scales "
-                             f"{tensors['model.input_scales']}, the code uses "
-                             f"{rnet.INPUT_SCALES}")
+            raise ValueError(
+                f"{path} was trained with input scales "
+                f"{tensors['model.input_scales']}, the code uses "
+                f"{rnet.INPUT_SCALES}"
+            )
         self._ranked, self._rnet = ranked, rnet
         self.net = rnet.WarmStepNet(tensors["model.params"])
         w, b, alpha = tensors["density.w_b_alpha"]
@@ -210,8 +230,9 @@ class RankedDynamicNNDetector(BatchDetector):
 
     def log_scores(self, residuals: NDArray[np.float64]) -> NDArray[np.float64]:
         """Class log-scores ``(..., 13)`` of residuals (V)."""
-        return self._ranked.log_scores(self.shaper, self.classifier_params,
-                                       self.classifier_scale, residuals)
+        return self._ranked.log_scores(
+            self.shaper, self.classifier_params, self.classifier_scale, residuals
+        )
 
     def episode_actions(self, samples: NDArray[np.floating]) -> NDArray[np.int64]:
         """Decisions ``(n, T)`` of whole episodes ``(n, T, 5)`` (the training's offline path;
@@ -249,8 +270,9 @@ class RankedDynamicNNDetector(BatchDetector):
         return self.decision.step(self.log_scores(r))
 
 
-def make_detector(env_id: str, observation_space: Any, action_space: Any
-                  ) -> RankedDynamicNNDetector | DynamicNNDetector:
+def make_detector(
+    env_id: str, observation_space: Any, action_space: Any
+) -> RankedDynamicNNDetector | DynamicNNDetector:
     """Leaderboard factory of the row ``dynamic-nn-patan2007``, by env:
 
     * ``DCMotor-Fault-v1`` (ranked): the detector trained on the ranked env's own data
@@ -262,12 +284,22 @@ def make_detector(env_id: str, observation_space: Any, action_space: Any
     """
     if env_id == PAPER_ENV_ID:
         check_factory_arguments(
-            "dynamic-network baseline (patan2007), paper mode", env_id, PAPER_ENV_ID,
-            observation_space, N_SIGNALS, action_space, max(PAPER_CLASSES),
-        )  # fmt: skip
+            "dynamic-network baseline (patan2007), paper mode",
+            env_id,
+            PAPER_ENV_ID,
+            observation_space,
+            N_SIGNALS,
+            action_space,
+            max(PAPER_CLASSES),
+        )
         return DynamicNNDetector()
     check_factory_arguments(
-        "dynamic-network baseline (patan2007)", env_id, ENV_ID, observation_space, N_SIGNALS,
-        action_space, 12,
-    )  # fmt: skip
+        "dynamic-network baseline (patan2007)",
+        env_id,
+        ENV_ID,
+        observation_space,
+        N_SIGNALS,
+        action_space,
+        12,
+    )
     return RankedDynamicNNDetector()

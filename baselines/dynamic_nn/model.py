@@ -44,8 +44,17 @@ OUTPUT_SCALE_V = 10.0
 #: Admissible IIR feedback coefficients: |a1| < POLE_LIMIT (a stable first-order filter).
 POLE_LIMIT = 0.999
 
-_SIZES = {"w1": (V1,), "c1": (V1,), "b1": (V1, 2), "a1": (V1,), "w2": (V2, V1),
-          "wu": (V2,), "b2": (V2, 2), "w3": (V2,), "c3": (1,)}  # fmt: skip
+_SIZES = {
+    "w1": (V1,),
+    "c1": (V1,),
+    "b1": (V1, 2),
+    "a1": (V1,),
+    "w2": (V2, V1),
+    "wu": (V2,),
+    "b2": (V2, 2),
+    "w3": (V2,),
+    "c3": (1,),
+}
 _OFFSETS: dict[str, tuple[int, int]] = {}
 _start = 0
 for _name, _shape in _SIZES.items():
@@ -172,8 +181,7 @@ class StepNet:
         """All filter states zero for ``n`` rows."""
         return np.zeros((n, V1)), np.zeros((n, V1)), np.zeros((n, V2))
 
-    def step(self, state: NetState, u: NDArray[np.float64]) -> tuple[NDArray[np.float64],
-                                                                      NetState]:
+    def step(self, state: NetState, u: NDArray[np.float64]) -> tuple[NDArray[np.float64], NetState]:
         """Outputs ``(n,)`` (scaled) for inputs ``u`` ``(n,)`` (scaled) and the next state."""
         p = self.p
         phi1_prev, z1_prev, phi2_prev = state

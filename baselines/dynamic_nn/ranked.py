@@ -115,8 +115,9 @@ def fault_log_odds_of(shaper: DensityShaper, r: NDArray[np.float64]) -> NDArray[
     return np.log(0.5 * a * (1.0 - 0.5 * a)) + _softplus(u) + _softplus(-u)
 
 
-def class_log_posteriors(params: NDArray[np.float64], scale: float, r: NDArray[np.float64]
-                         ) -> NDArray[np.float64]:
+def class_log_posteriors(
+    params: NDArray[np.float64], scale: float, r: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """``log P(c | fault)`` ``(..., 12)`` for c = 1..12: the MLP's 4 outputs read as
     independent bit probabilities of the class codes, renormalised over the fault classes."""
     out = np.clip(classifier.forward_numpy(params, r / scale), EPS, 1.0 - EPS)
@@ -126,8 +127,12 @@ def class_log_posteriors(params: NDArray[np.float64], scale: float, r: NDArray[n
     return ll - top - np.log(np.exp(ll - top).sum(axis=-1, keepdims=True))
 
 
-def log_scores(shaper: DensityShaper, classifier_params: NDArray[np.float64],
-               classifier_scale: float, r: NDArray[np.float64]) -> NDArray[np.float64]:
+def log_scores(
+    shaper: DensityShaper,
+    classifier_params: NDArray[np.float64],
+    classifier_scale: float,
+    r: NDArray[np.float64],
+) -> NDArray[np.float64]:
     """Per-step class log-scores ``(..., 13)`` of residuals ``r`` for the decision layer:
     column 0 is 0, column c the fault log-odds plus ``log P(c | fault)``, so that
     :func:`baselines.common.decision.fault_log_odds` gives back the density's log-odds."""
@@ -150,25 +155,42 @@ def dataset(args: Args) -> dict[str, Any]:
     """The ranked dataset's arrays (observations as float32, as a detector receives them)."""
     from fdi_gym.datasets import generate
 
-    data = generate("dc_motor_ranked", args.seed, episodes_per_scenario=args.episodes_per_class,
-                    n_steps=args.n_steps, progress=False)
-    return {"observations": data.arrays["observations"].astype(np.float32),
-            "fault_class": data.arrays["fault_class"], "onset_step": data.arrays["onset_step"],
-            "active": data.arrays["active_fault_class"],
-            "info": {"dataset": data.metadata["name"], "version": data.metadata["version"],
-                     "command": data.metadata["generator"]["command"]}}
+    data = generate(
+        "dc_motor_ranked",
+        args.seed,
+        episodes_per_scenario=args.episodes_per_class,
+        n_steps=args.n_steps,
+        progress=False,
+    )
+    return {
+        "observations": data.arrays["observations"].astype(np.float32),
+        "fault_class": data.arrays["fault_class"],
+        "onset_step": data.arrays["onset_step"],
+        "active": data.arrays["active_fault_class"],
+        "info": {
+            "dataset": data.metadata["name"],
+            "version": data.metadata["version"],
+            "command": data.metadata["generator"]["command"],
+        },
+    }
 
 
-def chunked_residuals(net: rnet.WarmStepNet, obs: NDArray[Any], chunk: int = 256
-                      ) -> NDArray[np.float64]:
-    return np.concatenate([net.residuals(obs[a:a + chunk]) for a in range(0, len(obs), chunk)])
+def chunked_residuals(
+    net: rnet.WarmStepNet, obs: NDArray[Any], chunk: int = 256
+) -> NDArray[np.float64]:
+    return np.concatenate([net.residuals(obs[a : a + chunk]) for a in range(0, len(obs), chunk)])
 
 
-def classifier_samples(res: NDArray[np.float64], fault_class: NDArray[np.int64],
-                       onset: NDArray[np.int64], windows: tuple[int, ...],
-                       shaper: DensityShaper, level: float, rng: np.random.Generator,
-                       per_class: int) -> tuple[list[NDArray[np.float64]],
-                                                list[NDArray[np.int64]]]:
+def classifier_samples(
+    res: NDArray[np.float64],
+    fault_class: NDArray[np.int64],
+    onset: NDArray[np.int64],
+    windows: tuple[int, ...],
+    shaper: DensityShaper,
+    level: float,
+    rng: np.random.Generator,
+    per_class: int,
+) -> tuple[list[NDArray[np.float64]], list[NDArray[np.int64]]]:
     """The isolation MLP's training residuals, per class 0..12: fault-free episodes any step
     from ``t_on`` on; a fault episode the steps within two of its class's detection windows
     after the onset whose fault log-odds exceed ``level`` (the residuals an alarm is raised
@@ -182,8 +204,11 @@ def classifier_samples(res: NDArray[np.float64], fault_class: NDArray[np.int64],
             if c == 0:
                 keep = steps >= STEADY_FROM
             else:
-                keep = (steps >= onset[e]) & (steps < onset[e] + 2 * windows[c]) & \
-                    (fault_log_odds_of(shaper, res[e]) > level)
+                keep = (
+                    (steps >= onset[e])
+                    & (steps < onset[e] + 2 * windows[c])
+                    & (fault_log_odds_of(shaper, res[e]) > level)
+                )
             pool.append(res[e, keep])
         values = np.concatenate(pool) if pool else np.zeros(0)
         if len(values) > per_class:
@@ -193,8 +218,9 @@ def classifier_samples(res: NDArray[np.float64], fault_class: NDArray[np.int64],
     return xs, labels
 
 
-def train(args: Args) -> tuple[dict[str, NDArray[np.float64]], dict[str, Any], dict[str, Any],
-                               dict[str, float]]:
+def train(
+    args: Args,
+) -> tuple[dict[str, NDArray[np.float64]], dict[str, Any], dict[str, Any], dict[str, float]]:
     """All steps; returns (tensors, decision summary, training record, timings)."""
     import torch
 
@@ -229,12 +255,14 @@ def train(args: Args) -> tuple[dict[str, NDArray[np.float64]], dict[str, Any], d
     obs, fc, onset = data["observations"], data["fault_class"], data["onset_step"]
     free = np.flatnonzero(fc == 0)
     if len(free) < 2 or args.model_episodes >= len(free):
-        raise ValueError(f"need more fault-free episodes ({len(free)}) than --model-episodes "
-                         f"({args.model_episodes})")
+        raise ValueError(
+            f"need more fault-free episodes ({len(free)}) than --model-episodes "
+            f"({args.model_episodes})"
+        )
     lap("data_s")
 
     # 2. the model, by ARS on the fault-free episodes' tachometer signal.
-    model_obs = obs[free[:args.model_episodes]]
+    model_obs = obs[free[: args.model_episodes]]
     u = rnet.scaled_inputs(model_obs)
     y = model_obs[..., rnet.TACHOMETER].astype(np.float64) / rnet.OUTPUT_SCALE_V
 
@@ -243,32 +271,38 @@ def train(args: Args) -> tuple[dict[str, NDArray[np.float64]], dict[str, Any], d
         return float(np.mean(e * e))
 
     params0 = rnet.initial_params(rng)
-    ars = adaptive_random_search(cost, params0, rng, n_cycles=args.ars_steps,
-                                 sigma0=args.sigma0, admissible=rnet.admissible)
+    ars = adaptive_random_search(
+        cost, params0, rng, n_cycles=args.ars_steps, sigma0=args.sigma0, admissible=rnet.admissible
+    )
     net = rnet.WarmStepNet(ars.params)
     lap("ars_s")
 
     # 3. residuals and density shaping.
     res = chunked_residuals(net, obs)
-    held_out = res[free[args.model_episodes:], STEADY_FROM:]
-    shaper = train_density(res[free, STEADY_FROM:], rng, n_steps=args.density_steps,
-                           learning_rate=args.density_learning_rate, alpha=args.alpha)
+    held_out = res[free[args.model_episodes :], STEADY_FROM:]
+    shaper = train_density(
+        res[free, STEADY_FROM:],
+        rng,
+        n_steps=args.density_steps,
+        learning_rate=args.density_learning_rate,
+        alpha=args.alpha,
+    )
     lap("density_s")
 
     # 4. the isolation MLP.
-    level = calibrate_threshold(fault_log_odds_of(shaper, res[free]), 1, args.budget,
-                                first_onset)
-    xs, labels = classifier_samples(res, fc, onset, windows, shaper, level, rng,
-                                    args.samples_per_class)
+    level = calibrate_threshold(fault_log_odds_of(shaper, res[free]), 1, args.budget, first_onset)
+    xs, labels = classifier_samples(
+        res, fc, onset, windows, shaper, level, rng, args.samples_per_class
+    )
     x_all, y_all = np.concatenate(xs), np.concatenate(labels)
     input_scale = float(np.std(x_all))
     x = torch.tensor(x_all / input_scale)
     targets = torch.tensor(classifier.class_codes(y_all))
     theta0 = torch.rand(classifier.N_PARAMS, generator=generator, dtype=torch.float64) - 0.5
     lm_residual, lm_jacobian = per_sample_residuals(
-        lambda theta, xi: classifier.forward_torch(theta, xi[None])[0], x, targets)
-    lm = levenberg_marquardt(lm_residual, theta0, max_iter=args.lm_steps,
-                             jacobian_fn=lm_jacobian)
+        lambda theta, xi: classifier.forward_torch(theta, xi[None])[0], x, targets
+    )
+    lm = levenberg_marquardt(lm_residual, theta0, max_iter=args.lm_steps, jacobian_fn=lm_jacobian)
     cls_params = lm.params.numpy().copy()
     lap("classifier_lm_s")
 
@@ -276,16 +310,24 @@ def train(args: Args) -> tuple[dict[str, NDArray[np.float64]], dict[str, Any], d
     def scores(r: NDArray[np.float64]) -> NDArray[np.float64]:
         return log_scores(shaper, cls_params, input_scale, r)
 
-    cal_obs, _ = calibration_observations(ENV_ID, args.calibration_episodes,
-                                          steps=args.n_steps)
+    cal_obs, _ = calibration_observations(ENV_ID, args.calibration_episodes, steps=args.n_steps)
     cal_odds = fault_log_odds(scores(chunked_residuals(net, cal_obs)))
     if args.dev:
         from baselines.learned.train import dev_episodes
 
         dev_obs, dev_fc, dev_onset = dev_episodes(ENV_ID)
-        result = tune(scores(chunked_residuals(net, dev_obs)), dev_fc, dev_onset, zone,
-                      windows, cal_odds, budget=args.budget, earliest_step=first_onset,
-                      persistences=PERSISTENCES, margins=MARGINS)
+        result = tune(
+            scores(chunked_residuals(net, dev_obs)),
+            dev_fc,
+            dev_onset,
+            zone,
+            windows,
+            cal_odds,
+            budget=args.budget,
+            earliest_step=first_onset,
+            persistences=PERSISTENCES,
+            margins=MARGINS,
+        )
         rule, cal_share = result.rule, result.calibration_alarm_share
         tuned = {"dev_isolation_score": round(result.score, 6), "tried": result.tried}
     else:
@@ -295,43 +337,69 @@ def train(args: Args) -> tuple[dict[str, NDArray[np.float64]], dict[str, Any], d
         tuned = {"dev_isolation_score": None, "tried": []}
     lap("decision_s")
 
-    tensors = {"model.params": ars.params, "model.input_scales": rnet.INPUT_SCALES,
-               "density.w_b_alpha": np.array([shaper.w, shaper.b, shaper.alpha]),
-               "classifier.params": cls_params, "classifier.input_scale": np.array([input_scale])}
-    summary = {"env_id": ENV_ID, "rule": rule.to_dict(),
-               "calibration_episodes": args.calibration_episodes,
-               "calibration_alarm_share": cal_share, **tuned}
-    decoded = classifier.nearest_code(classifier.forward_numpy(cls_params, x_all / input_scale),
-                                      np.arange(N_CLASSES))
+    tensors = {
+        "model.params": ars.params,
+        "model.input_scales": rnet.INPUT_SCALES,
+        "density.w_b_alpha": np.array([shaper.w, shaper.b, shaper.alpha]),
+        "classifier.params": cls_params,
+        "classifier.input_scale": np.array([input_scale]),
+    }
+    summary = {
+        "env_id": ENV_ID,
+        "rule": rule.to_dict(),
+        "calibration_episodes": args.calibration_episodes,
+        "calibration_alarm_share": cal_share,
+        **tuned,
+    }
+    decoded = classifier.nearest_code(
+        classifier.forward_numpy(cls_params, x_all / input_scale), np.arange(N_CLASSES)
+    )
     settings = {k: v for k, v in asdict(args).items() if k != "out_dir"}
     record = {
-        "args": settings, "env_id": ENV_ID, "data": data["info"],
+        "args": settings,
+        "env_id": ENV_ID,
+        "data": data["info"],
         "inputs": [name for name, *_ in rnet.INPUTS],
-        "model": {"ars_cost_history": [float(c) for c in ars.cost_history],
-                  "n_cost_evaluations": ars.n_evaluations,
-                  "train_rmse_v": float(np.sqrt(ars.cost)) * rnet.OUTPUT_SCALE_V,
-                  "held_out_rmse_v": float(np.sqrt(np.mean(held_out ** 2))),
-                  "held_out_mean_residual_v": float(np.mean(held_out))},
-        "density": {"w_per_v": shaper.w, "b": shaper.b, "alpha": shaper.alpha,
-                    "cutoffs_v": list(shaper.cutoffs),
-                    "per_step_exceedance": float(np.mean(shaper.exceeds(res[free,
-                                                                            STEADY_FROM:])))},
-        "classifier": {"samples_per_class": [len(v) for v in xs],
-                       "lm_iterations": lm.n_iter, "stop_reason": lm.stop_reason,
-                       "final_cost": lm.cost,
-                       "training_accuracy": float(np.mean(decoded == y_all))},
-    }  # fmt: skip
+        "model": {
+            "ars_cost_history": [float(c) for c in ars.cost_history],
+            "n_cost_evaluations": ars.n_evaluations,
+            "train_rmse_v": float(np.sqrt(ars.cost)) * rnet.OUTPUT_SCALE_V,
+            "held_out_rmse_v": float(np.sqrt(np.mean(held_out**2))),
+            "held_out_mean_residual_v": float(np.mean(held_out)),
+        },
+        "density": {
+            "w_per_v": shaper.w,
+            "b": shaper.b,
+            "alpha": shaper.alpha,
+            "cutoffs_v": list(shaper.cutoffs),
+            "per_step_exceedance": float(np.mean(shaper.exceeds(res[free, STEADY_FROM:]))),
+        },
+        "classifier": {
+            "samples_per_class": [len(v) for v in xs],
+            "lm_iterations": lm.n_iter,
+            "stop_reason": lm.stop_reason,
+            "final_cost": lm.cost,
+            "training_accuracy": float(np.mean(decoded == y_all)),
+        },
+    }
     return tensors, summary, record, timings
 
 
-def save(tensors: dict[str, NDArray[np.float64]], summary: dict[str, Any],
-         record: dict[str, Any], out: Path) -> None:
+def save(
+    tensors: dict[str, NDArray[np.float64]],
+    summary: dict[str, Any],
+    record: dict[str, Any],
+    out: Path,
+) -> None:
     from safetensors.numpy import save_file
 
     out.mkdir(parents=True, exist_ok=True)
     path = out / WEIGHTS_FILE
-    save_file({k: np.ascontiguousarray(v, dtype=np.float64) for k, v in sorted(tensors.items())},
-              str(path), metadata={"env_id": ENV_ID})
+    save_file(
+        {k: np.ascontiguousarray(v, dtype=np.float64) for k, v in sorted(tensors.items())},
+        str(path),
+        metadata={"env_id": ENV_ID},
+    )
     os.chmod(path, 0o644)  # the sandboxed evaluator reads it as another user
     (out / DECISION_FILE).write_text(json.dumps(summary, indent=1) + "\n")
     (out / TRAINING_FILE).write_text(json.dumps(record, indent=1) + "\n")
@@ -340,11 +408,19 @@ def save(tensors: dict[str, NDArray[np.float64]], summary: dict[str, Any],
 def command(args: Args) -> str:
     """The command line that reproduces ``args`` (recorded in ``training_run.json``)."""
     defaults = Args()
-    parts = [f"--{f.name.replace('_', '-')} {getattr(args, f.name)}" for f in fields(Args)
-             if f.name not in ("out_dir", "dev", "n_steps")
-             and getattr(args, f.name) != getattr(defaults, f.name)]
-    return " ".join(["python -m baselines.dynamic_nn.train --variation realistic",
-                     f"--seed {args.seed}", *[p for p in parts if not p.startswith("--seed")]])
+    parts = [
+        f"--{f.name.replace('_', '-')} {getattr(args, f.name)}"
+        for f in fields(Args)
+        if f.name not in ("out_dir", "dev", "n_steps")
+        and getattr(args, f.name) != getattr(defaults, f.name)
+    ]
+    return " ".join(
+        [
+            "python -m baselines.dynamic_nn.train --variation realistic",
+            f"--seed {args.seed}",
+            *[p for p in parts if not p.startswith("--seed")],
+        ]
+    )
 
 
 def train_and_save(args: Args) -> dict[str, Any]:
@@ -354,19 +430,22 @@ def train_and_save(args: Args) -> dict[str, Any]:
     began = time.perf_counter()
     tensors, summary, record, timings = train(args)
     save(tensors, summary, record, args.output_dir())
-    write_training_run(args.output_dir(), command(args), record["args"],
-                       time.perf_counter() - began, timings)
+    write_training_run(
+        args.output_dir(), command(args), record["args"], time.perf_counter() - began, timings
+    )
     return summary
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m baselines.dynamic_nn.ranked",
-                                     description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m baselines.dynamic_nn.ranked", description=__doc__.splitlines()[0]
+    )
     for f in fields(Args):
         if f.name in ("dev", "n_steps"):
             continue
-        parser.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default),
-                            default=f.default)
+        parser.add_argument(
+            f"--{f.name.replace('_', '-')}", type=type(f.default), default=f.default
+        )
     import torch
 
     torch.set_num_threads(1)

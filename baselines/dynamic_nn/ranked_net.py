@@ -27,8 +27,11 @@ from numpy.typing import NDArray
 
 V1, V2 = 3, 6
 #: Observation columns of the inputs and the divisor that scales each to order one.
-INPUTS = (("control_signal_v", 4, 2.0), ("generator_current_a", 1, 0.3),
-          ("speed_reference_rpm", 3, 2000.0))
+INPUTS = (
+    ("control_signal_v", 4, 2.0),
+    ("generator_current_a", 1, 0.3),
+    ("speed_reference_rpm", 3, 2000.0),
+)
 INPUT_COLUMNS = tuple(c for _, c, _ in INPUTS)
 INPUT_SCALES = np.array([s for *_, s in INPUTS])
 N_INPUTS = len(INPUTS)
@@ -39,8 +42,17 @@ POLE_LIMIT = 0.999
 
 
 def sizes(m: int = N_INPUTS) -> dict[str, tuple[int, ...]]:
-    return {"w1": (V1, m), "c1": (V1,), "b1": (V1, 2), "a1": (V1,), "w2": (V2, V1),
-            "wu": (V2, m), "b2": (V2, 2), "w3": (V2,), "c3": (1,)}  # fmt: skip
+    return {
+        "w1": (V1, m),
+        "c1": (V1,),
+        "b1": (V1, 2),
+        "a1": (V1,),
+        "w2": (V2, V1),
+        "wu": (V2, m),
+        "b2": (V2, 2),
+        "w3": (V2,),
+        "c3": (1,),
+    }
 
 
 def n_params(m: int = N_INPUTS) -> int:
@@ -50,12 +62,11 @@ def n_params(m: int = N_INPUTS) -> int:
 def split(flat: NDArray[np.float64], m: int = N_INPUTS) -> dict[str, NDArray[np.float64]]:
     """Named views of a flat weight vector of a network with ``m`` inputs."""
     if flat.shape != (n_params(m),):
-        raise ValueError(f"expected {n_params(m)} weights for {m} inputs, got shape "
-                         f"{flat.shape}")
+        raise ValueError(f"expected {n_params(m)} weights for {m} inputs, got shape {flat.shape}")
     out, start = {}, 0
     for name, shape in sizes(m).items():
         size = int(np.prod(shape))
-        out[name] = flat[start:start + size].reshape(shape)
+        out[name] = flat[start : start + size].reshape(shape)
         start += size
     return out
 
@@ -90,21 +101,21 @@ def scaled_inputs(observations: NDArray[np.floating]) -> NDArray[np.float64]:
 def _simulate(params, u):  # pragma: no cover - compiled
     n_seq, n_steps, m = u.shape
     o = 0
-    w1 = params[o:o + 3 * m].reshape(3, m)
+    w1 = params[o : o + 3 * m].reshape(3, m)
     o += 3 * m
-    c1 = params[o:o + 3]
+    c1 = params[o : o + 3]
     o += 3
-    b1 = params[o:o + 6].reshape(3, 2)
+    b1 = params[o : o + 6].reshape(3, 2)
     o += 6
-    a1 = params[o:o + 3]
+    a1 = params[o : o + 3]
     o += 3
-    w2 = params[o:o + 18].reshape(6, 3)
+    w2 = params[o : o + 18].reshape(6, 3)
     o += 18
-    wu = params[o:o + 6 * m].reshape(6, m)
+    wu = params[o : o + 6 * m].reshape(6, m)
     o += 6 * m
-    b2 = params[o:o + 12].reshape(6, 2)
+    b2 = params[o : o + 12].reshape(6, 2)
     o += 12
-    w3 = params[o:o + 6]
+    w3 = params[o : o + 6]
     o += 6
     c3 = params[o]
     out = np.empty((n_seq, n_steps))
@@ -153,8 +164,9 @@ def simulate(params: NDArray[np.float64], u: NDArray[np.float64]) -> NDArray[np.
     p = np.ascontiguousarray(params, dtype=np.float64)
     x = np.ascontiguousarray(u, dtype=np.float64)
     if x.ndim != 3 or p.shape != (n_params(x.shape[2]),):
-        raise ValueError(f"need u (n_seq, T, m) and {n_params()} weights, got {x.shape} and "
-                         f"{p.shape}")
+        raise ValueError(
+            f"need u (n_seq, T, m) and {n_params()} weights, got {x.shape} and {p.shape}"
+        )
     return _simulate(p, x)
 
 
@@ -182,8 +194,7 @@ class WarmStepNet:
         phi2 = _matvec(p["w2"], np.tanh(z1)) + _matvec(p["wu"], u0)
         return phi1, z1, phi2
 
-    def step(self, state: NetState, u: NDArray[np.float64]) -> tuple[NDArray[np.float64],
-                                                                      NetState]:
+    def step(self, state: NetState, u: NDArray[np.float64]) -> tuple[NDArray[np.float64], NetState]:
         """Scaled outputs ``(n,)`` for scaled inputs ``u`` ``(n, m)`` and the next state."""
         p = self.p
         phi1_prev, z1_prev, phi2_prev = state

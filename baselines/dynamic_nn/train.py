@@ -105,14 +105,17 @@ def model_output_v(params: np.ndarray, control_signal_v: np.ndarray) -> np.ndarr
 
 def residuals_v(params: np.ndarray, observations: np.ndarray) -> np.ndarray:
     """Residuals ``T - T_model`` (V) ``(..., T)`` of episodes ``(..., T, 5)``."""
-    return observations[..., data.TACHOMETER] - model_output_v(params,
-                                                               observations[..., data.CONTROL])
+    return observations[..., data.TACHOMETER] - model_output_v(
+        params, observations[..., data.CONTROL]
+    )
 
 
 def training_sets(open_loop: np.ndarray, closed_loop: np.ndarray) -> dict[str, tuple]:
     """Scaled ``(U, Y)`` ``(n_seq, 1000)`` of both data variants."""
-    seqs = {"open_loop": [open_loop[:N_TRAIN]],
-            "open_closed": [open_loop[:N_TRAIN], closed_loop[:N_TRAIN]]}
+    seqs = {
+        "open_loop": [open_loop[:N_TRAIN]],
+        "open_closed": [open_loop[:N_TRAIN], closed_loop[:N_TRAIN]],
+    }
     out = {}
     for name, parts in seqs.items():
         u = np.stack([net.scaled_input(p[:, data.CONTROL]) for p in parts])
@@ -121,8 +124,9 @@ def training_sets(open_loop: np.ndarray, closed_loop: np.ndarray) -> dict[str, t
     return out
 
 
-def train_bptt(params0: np.ndarray, u: np.ndarray, y: np.ndarray, epochs: int, lr: float,
-               desc: str) -> tuple[np.ndarray, list[float]]:
+def train_bptt(
+    params0: np.ndarray, u: np.ndarray, y: np.ndarray, epochs: int, lr: float, desc: str
+) -> tuple[np.ndarray, list[float]]:
     """Adam on the MSE by backpropagation through time; the IIR poles are projected back into
     the admissible set after every step."""
     p = torch.tensor(params0, dtype=torch.float64, requires_grad=True)
@@ -148,8 +152,10 @@ def train(args: Args) -> tuple[dict[str, np.ndarray], dict, dict[str, float]]:
     seconds)."""
     variation = data.check_variation(args.variation)
     if variation != "paper":
-        raise ValueError("train() is paper mode; realistic mode is baselines.dynamic_nn.ranked "
-                         "(python -m baselines.dynamic_nn.train --variation realistic)")
+        raise ValueError(
+            "train() is paper mode; realistic mode is baselines.dynamic_nn.ranked "
+            "(python -m baselines.dynamic_nn.train --variation realistic)"
+        )
     generator = deterministic_torch(args.seed)
     rng = np.random.default_rng(args.seed)
     timings: dict[str, float] = {}
@@ -161,18 +167,28 @@ def train(args: Args) -> tuple[dict[str, np.ndarray], dict, dict[str, float]]:
         timings[name] = timings.get(name, 0.0) + now - clock
         clock = now
 
-    open_loop = data.simulate(["nominal"], [data.OPEN_LOOP_SEED], "open_loop", 2 * N_TRAIN,
-                              variation)[0]
-    closed_train = data.simulate(["nominal"], data.fault_free_seeds(variation, "train", 1),
-                                 "closed_loop", 2 * N_TRAIN, variation)[0]
+    open_loop = data.simulate(
+        ["nominal"], [data.OPEN_LOOP_SEED], "open_loop", 2 * N_TRAIN, variation
+    )[0]
+    closed_train = data.simulate(
+        ["nominal"],
+        data.fault_free_seeds(variation, "train", 1),
+        "closed_loop",
+        2 * N_TRAIN,
+        variation,
+    )[0]
     check_seeds = data.fault_free_seeds(variation, "check", 1)
     closed_check = data.simulate(["nominal"], check_seeds, variation=variation)[0]
     lap("simulate_s")
     params0 = net.initial_params(rng)
     tensors: dict[str, np.ndarray] = {"model.initial": params0}
     settings = {k: v for k, v in asdict(args).items() if k != "out_dir"}  # same file anywhere
-    record: dict = {"args": settings, "env_id": data.ENV_IDS[variation],
-                    "check_seed": check_seeds[0], "models": {}}
+    record: dict = {
+        "args": settings,
+        "env_id": data.ENV_IDS[variation],
+        "check_seed": check_seeds[0],
+        "models": {},
+    }
     for variant, (u, y) in training_sets(open_loop, closed_train).items():
 
         def cost(p: np.ndarray, u: np.ndarray = u, y: np.ndarray = y) -> float:
@@ -180,58 +196,82 @@ def train(args: Args) -> tuple[dict[str, np.ndarray], dict, dict[str, float]]:
             return float(np.mean(e * e))
 
         bar = tqdm(total=args.ars_steps, desc=f"ARS {variant}", leave=False)
-        ars = adaptive_random_search(cost, params0, rng, n_cycles=args.ars_steps,
-                                     sigma0=args.sigma0, admissible=net.admissible,
-                                     progress=lambda _c, _j: bar.update())  # noqa: B023
+        ars = adaptive_random_search(
+            cost,
+            params0,
+            rng,
+            n_cycles=args.ars_steps,
+            sigma0=args.sigma0,
+            admissible=net.admissible,
+            progress=lambda _c, _j: bar.update(),  # noqa: B023
+        )
         bar.close()
         lap("ars_s")
-        bptt, bptt_history = train_bptt(params0, u, y, args.bptt_epochs,
-                                        args.bptt_learning_rate, f"BPTT {variant}")
+        bptt, bptt_history = train_bptt(
+            params0, u, y, args.bptt_epochs, args.bptt_learning_rate, f"BPTT {variant}"
+        )
         lap("bptt_s")
-        for optimiser, params, history in (("ars", ars.params, ars.cost_history),
-                                           ("bptt", bptt, bptt_history)):
+        for optimiser, params, history in (
+            ("ars", ars.params, ars.cost_history),
+            ("bptt", bptt, bptt_history),
+        ):
             name = f"{optimiser}_{variant}"
             tensors[f"model.{name}"] = params
             ol_pred = model_output_v(params, open_loop[:, data.CONTROL])
             cl_res = residuals_v(params, closed_check)[STEADY_FROM:]
             record["models"][name] = {
-                "optimiser": optimiser, "data": variant,
+                "optimiser": optimiser,
+                "data": variant,
                 "train_rmse_v": float(np.sqrt(history[-1])) * net.OUTPUT_SCALE_V,
-                "open_loop_test_rmse_v": rmse(ol_pred[N_TRAIN:],
-                                              open_loop[N_TRAIN:, data.TACHOMETER]),
+                "open_loop_test_rmse_v": rmse(
+                    ol_pred[N_TRAIN:], open_loop[N_TRAIN:, data.TACHOMETER]
+                ),
                 "closed_loop_rmse_v": float(np.sqrt(np.mean(cl_res**2))),
                 "closed_loop_mean_residual_v": float(np.mean(cl_res)),
                 "cost_history": [float(c) for c in history],
                 "n_cost_evaluations": ars.n_evaluations if optimiser == "ars" else None,
                 "ars_selected_variance": ars.selected if optimiser == "ars" else None,
-            }  # fmt: skip
+            }
     selected = min(record["models"], key=lambda n: record["models"][n]["closed_loop_rmse_v"])
     record["selected_model"] = selected
     params = tensors[f"model.{selected}"]
     tensors["detector.model"] = params
 
     density_seeds = data.fault_free_seeds(variation, "density", args.n_density_runs)
-    density_runs = data.simulate(["nominal"] * len(density_seeds), density_seeds,
-                                 variation=variation)
+    density_runs = data.simulate(
+        ["nominal"] * len(density_seeds), density_seeds, variation=variation
+    )
     lap("simulate_s")
     fault_free = residuals_v(params, density_runs)[:, STEADY_FROM:]
-    shaper = train_density(fault_free, rng, n_steps=args.density_steps,
-                           learning_rate=args.density_learning_rate, alpha=args.alpha)
+    shaper = train_density(
+        fault_free,
+        rng,
+        n_steps=args.density_steps,
+        learning_rate=args.density_learning_rate,
+        alpha=args.alpha,
+    )
     scale = float(np.std(fault_free))
     tensors["density.w_b_alpha"] = np.array([shaper.w, shaper.b, shaper.alpha])
     tensors["residual.scale"] = np.array([scale])
     lap("density_s")
-    record["density"] = {"n_runs": len(density_seeds), "seeds": [int(density_seeds[0]),
-                                                                 int(density_seeds[-1])],
-                         "w_per_v": shaper.w, "b": shaper.b, "alpha": shaper.alpha,
-                         "threshold": shaper.threshold, "cutoffs_v": list(shaper.cutoffs),
-                         "residual_std_v": scale, "residual_mean_v": float(np.mean(fault_free)),
-                         "per_step_exceedance": float(np.mean(shaper.exceeds(fault_free)))}
+    record["density"] = {
+        "n_runs": len(density_seeds),
+        "seeds": [int(density_seeds[0]), int(density_seeds[-1])],
+        "w_per_v": shaper.w,
+        "b": shaper.b,
+        "alpha": shaper.alpha,
+        "threshold": shaper.threshold,
+        "cutoffs_v": list(shaper.cutoffs),
+        "residual_std_v": scale,
+        "residual_mean_v": float(np.mean(fault_free)),
+        "per_step_exceedance": float(np.mean(shaper.exceeds(fault_free))),
+    }
 
     scenarios: list = ["nominal", *data.PAPER_SCENARIO_NAMES]
     record["classifier_scenarios"] = list(scenarios)
-    runs = data.simulate(scenarios, [data.CLASSIFIER_SEED + i for i in range(len(scenarios))],
-                         variation=variation)
+    runs = data.simulate(
+        scenarios, [data.CLASSIFIER_SEED + i for i in range(len(scenarios))], variation=variation
+    )
     lap("simulate_s")
     res = residuals_v(params, runs)
     xs, labels = [], []
@@ -244,25 +284,30 @@ def train(args: Args) -> tuple[dict[str, np.ndarray], dict, dict[str, float]]:
     tensors["classifier.input_scale"] = np.array([input_scale])
     x = torch.tensor(np.concatenate(xs) / input_scale)
     targets = torch.tensor(classifier.class_codes(np.concatenate(labels)))
-    theta0 = (torch.rand(classifier.N_PARAMS, generator=generator, dtype=torch.float64) - 0.5)
+    theta0 = torch.rand(classifier.N_PARAMS, generator=generator, dtype=torch.float64) - 0.5
 
     # Per-sample Jacobians: the same numbers as jacrev through the whole batch, ~90x faster.
     lm_residual, lm_jacobian = per_sample_residuals(
-        lambda theta, xi: classifier.forward_torch(theta, xi[None])[0], x, targets)
+        lambda theta, xi: classifier.forward_torch(theta, xi[None])[0], x, targets
+    )
     with tqdm(total=1, desc=f"LM classifier ({args.lm_steps} steps)", leave=False) as bar:
-        lm = levenberg_marquardt(lm_residual, theta0, max_iter=args.lm_steps,
-                                 jacobian_fn=lm_jacobian)
+        lm = levenberg_marquardt(
+            lm_residual, theta0, max_iter=args.lm_steps, jacobian_fn=lm_jacobian
+        )
         bar.update()
     lap("classifier_lm_s")
     tensors["classifier.params"] = lm.params.numpy().copy()
-    decoded = classifier.nearest_code(classifier.forward_numpy(lm.params.numpy(), x.numpy()),
-                                      np.arange(len(scenarios)))
+    decoded = classifier.nearest_code(
+        classifier.forward_numpy(lm.params.numpy(), x.numpy()), np.arange(len(scenarios))
+    )
     record["classifier"] = {
-        "n_samples": int(x.shape[0]), "lm_iterations": lm.n_iter, "stop_reason": lm.stop_reason,
+        "n_samples": int(x.shape[0]),
+        "lm_iterations": lm.n_iter,
+        "stop_reason": lm.stop_reason,
         "final_cost": lm.cost,
         "training_accuracy": float(np.mean(decoded == np.concatenate(labels))),
         "cost_history": [float(c) for c in lm.cost_history],
-    }  # fmt: skip
+    }
     timings["classifier_lm_seconds_per_iteration"] = timings["classifier_lm_s"] / max(lm.n_iter, 1)
     return tensors, record, timings
 
@@ -271,16 +316,22 @@ def save(tensors: dict[str, np.ndarray], record: dict, out_dir: str | Path) -> N
     """Write ``dynamic_nn.safetensors`` and ``training.json`` into ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    save_file({k: np.ascontiguousarray(v, dtype=np.float64) for k, v in tensors.items()},
-              str(out / WEIGHTS_FILE), metadata={"selected_model": record["selected_model"]})
+    save_file(
+        {k: np.ascontiguousarray(v, dtype=np.float64) for k, v in tensors.items()},
+        str(out / WEIGHTS_FILE),
+        metadata={"selected_model": record["selected_model"]},
+    )
     (out / TRAINING_FILE).write_text(json.dumps(record, indent=1) + "\n")
 
 
 def command(args: Args) -> str:
     """The command line that reproduces ``args`` (what ``training_run.json`` records)."""
     defaults = Args()
-    parts = [f"--{f.name.replace('_', '-')} {getattr(args, f.name)}" for f in fields(Args)
-             if f.name != "out_dir" and getattr(args, f.name) != getattr(defaults, f.name)]
+    parts = [
+        f"--{f.name.replace('_', '-')} {getattr(args, f.name)}"
+        for f in fields(Args)
+        if f.name != "out_dir" and getattr(args, f.name) != getattr(defaults, f.name)
+    ]
     return " ".join(["python -m baselines.dynamic_nn.train", *parts])
 
 
@@ -290,8 +341,9 @@ def train_and_save(args: Args) -> tuple[dict[str, np.ndarray], dict]:
     began = time.perf_counter()
     tensors, record, timings = train(args)
     save(tensors, record, args.output_dir())
-    write_training_run(args.output_dir(), command(args), record["args"],
-                       time.perf_counter() - began, timings)
+    write_training_run(
+        args.output_dir(), command(args), record["args"], time.perf_counter() - began, timings
+    )
     return tensors, record
 
 
@@ -310,10 +362,14 @@ def main(argv: list[str] | None = None) -> None:
     args = Args(**vars(parser.parse_args(argv)))
     _, record = train_and_save(args)
     for name, m in record["models"].items():
-        print(f"{name:18s} train {m['train_rmse_v']:.4f} V  open-loop test "
-              f"{m['open_loop_test_rmse_v']:.4f} V  closed loop {m['closed_loop_rmse_v']:.4f} V")
-    print(f"selected {record['selected_model']}; density {record['density']}; classifier "
-          f"accuracy {record['classifier']['training_accuracy']:.3f}")
+        print(
+            f"{name:18s} train {m['train_rmse_v']:.4f} V  open-loop test "
+            f"{m['open_loop_test_rmse_v']:.4f} V  closed loop {m['closed_loop_rmse_v']:.4f} V"
+        )
+    print(
+        f"selected {record['selected_model']}; density {record['density']}; classifier "
+        f"accuracy {record['classifier']['training_accuracy']:.3f}"
+    )
 
 
 if __name__ == "__main__":

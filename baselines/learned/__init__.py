@@ -18,5 +18,4 @@ def make_detector(*, env_id: str, observation_space: Any, action_space: Any) -> 
     make_detector`)."""
     from baselines.learned.detector import make_detector as factory
 
-    return factory(env_id=env_id, observation_space=observation_space,
-                   action_space=action_space)
+    return factory(env_id=env_id, observation_space=observation_space, action_space=action_space)

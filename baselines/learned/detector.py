@@ -53,14 +53,22 @@ class LearnedDetector(BatchDetector):
         first_onset: the env's first possible onset (:func:`commission_end`).
     """
 
-    def __init__(self, env_id: str, tensors: dict[str, NDArray[np.float32]], rule: DecisionRule,
-                 n_classes: int, first_onset: int) -> None:
+    def __init__(
+        self,
+        env_id: str,
+        tensors: dict[str, NDArray[np.float32]],
+        rule: DecisionRule,
+        n_classes: int,
+        first_onset: int,
+    ) -> None:
         self.features = FeatureExtractor(env_id, first_onset)
         self.tensors = tensors
         self.mean, self.std = tensors["mean"], tensors["std"]
         if self.mean.shape != (self.features.n_features,):
-            raise ValueError(f"the weights standardise {self.mean.shape} features, the "
-                             f"extractor makes {self.features.n_features}")
+            raise ValueError(
+                f"the weights standardise {self.mean.shape} features, the "
+                f"extractor makes {self.features.n_features}"
+            )
         self.decision = DecisionLayer(rule, n_classes)
         self.n_signals = {"two_tanks": 8, "dc_motor": 5, "three_tanks": 5}[self.features.plant]
 
@@ -86,16 +94,20 @@ def load_detector(env_id: str, folder: str | Path | None = None) -> LearnedDetec
     folder = weights_dir(env_id) if folder is None else Path(folder)
     tensors, metadata = load_weights(folder / WEIGHTS_FILE)
     if metadata.get("env_id") not in (None, env_id):
-        raise ValueError(f"{folder / WEIGHTS_FILE} was trained for {metadata['env_id']!r}, "
-                         f"not {env_id!r}")
+        raise ValueError(
+            f"{folder / WEIGHTS_FILE} was trained for {metadata['env_id']!r}, not {env_id!r}"
+        )
     rule_path = folder / DECISION_FILE
     if not rule_path.is_file():
-        raise FileNotFoundError(f"{rule_path} is missing: it is written by "
-                                "python -m baselines.learned.train next to the weights")
+        raise FileNotFoundError(
+            f"{rule_path} is missing: it is written by "
+            "python -m baselines.learned.train next to the weights"
+        )
     rule = DecisionRule.from_dict(json.loads(rule_path.read_text())["rule"])
     env = gym.make(env_id).unwrapped
-    return LearnedDetector(env_id, tensors, rule, len(env.catalogue.class_names),
-                           int(env.catalogue.onset_range[0]))
+    return LearnedDetector(
+        env_id, tensors, rule, len(env.catalogue.class_names), int(env.catalogue.onset_range[0])
+    )
 
 
 def make_detector(*, env_id: str, observation_space: Any, action_space: Any) -> LearnedDetector:
@@ -103,14 +115,18 @@ def make_detector(*, env_id: str, observation_space: Any, action_space: Any) -> 
     detector = load_detector(env_id)
     shape = getattr(observation_space, "shape", None)
     if shape is None or len(shape) != 1 or shape[0] % detector.n_signals:
-        raise ValueError(f"the learned reference needs observations of shape "
-                         f"({detector.n_signals} * history,), got {shape}")
+        raise ValueError(
+            f"the learned reference needs observations of shape "
+            f"({detector.n_signals} * history,), got {shape}"
+        )
     n = getattr(action_space, "n", None)
     if n != detector.decision.n_classes:
-        raise ValueError(f"expected Discrete({detector.decision.n_classes}) actions, got "
-                         f"{action_space}")
+        raise ValueError(
+            f"expected Discrete({detector.decision.n_classes}) actions, got {action_space}"
+        )
     # Warm up inside the load time limit: the plant's integrator may be compiled on first use.
-    detector.predict(np.zeros((1, shape[0]), dtype=np.float32),
-                     episode_start=np.ones(1, dtype=bool))
+    detector.predict(
+        np.zeros((1, shape[0]), dtype=np.float32), episode_start=np.ones(1, dtype=bool)
+    )
     detector.n_rows = None  # the evaluator's first batch starts afresh
     return detector

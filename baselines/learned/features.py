@@ -42,15 +42,22 @@ from numpy.typing import NDArray
 #: Time constants (steps) of the exponential running means.
 TIME_CONSTANTS = (4, 16, 64, 256)
 #: The ranked envs this module has features for, with their plant's short name.
-ENV_PLANTS = {"TwoTanks-Fault-v1": "two_tanks", "DCMotor-Fault-v1": "dc_motor",
-              "ThreeTanks-Fault-v0": "three_tanks"}
+ENV_PLANTS = {
+    "TwoTanks-Fault-v1": "two_tanks",
+    "DCMotor-Fault-v1": "dc_motor",
+    "ThreeTanks-Fault-v0": "three_tanks",
+}
 
 
-def baseline_relative_means(ema: NDArray[np.float64], base_sum: NDArray[np.float64],
-                            base_count: NDArray[np.float64], raw: NDArray[np.float64],
-                            step_index: NDArray[np.int64], commission_end: int,
-                            alphas: NDArray[np.float64]
-                            ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def baseline_relative_means(
+    ema: NDArray[np.float64],
+    base_sum: NDArray[np.float64],
+    base_count: NDArray[np.float64],
+    raw: NDArray[np.float64],
+    step_index: NDArray[np.int64],
+    commission_end: int,
+    alphas: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """One step of the running means of the raw signals and of each row's baseline (see the
     module docstring): ``(new ema (batch, T, R), means minus baseline (batch, T * R))``;
     ``base_sum`` and ``base_count`` are updated in place for the rows still before
@@ -66,8 +73,9 @@ def baseline_relative_means(ema: NDArray[np.float64], base_sum: NDArray[np.float
     return ema, (ema - base[:, None, :]).reshape(len(raw), -1)
 
 
-def _one_step_levels(plant: Any, n_levels: int) -> Callable[[NDArray[np.float64]],
-                                                             NDArray[np.float64]]:
+def _one_step_levels(
+    plant: Any, n_levels: int
+) -> Callable[[NDArray[np.float64]], NDArray[np.float64]]:
     """The levels the public nominal model predicts one step after ``prev`` (its first
     ``n_levels`` entries are the level readings, clipped to the tank, the rest the commands):
     the tanks' residuals are the readings minus this."""
@@ -79,15 +87,17 @@ def _one_step_levels(plant: Any, n_levels: int) -> Callable[[NDArray[np.float64]
         physical = rows.get(len(prev))
         if physical is None:
             physical = rows[len(prev)] = np.ascontiguousarray(
-                np.repeat(nominal[None], len(prev), 0))
+                np.repeat(nominal[None], len(prev), 0)
+            )
         level = np.ascontiguousarray(np.clip(prev[:, :n_levels], 0.0, height))
         return plant.integrate(level, np.ascontiguousarray(prev[:, n_levels:]), physical)
 
     return predict
 
 
-def _two_tanks_raw() -> tuple[Callable[[NDArray[np.float64], NDArray[np.float64]],
-                                       NDArray[np.float64]], list[str]]:
+def _two_tanks_raw() -> tuple[
+    Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]], list[str]
+]:
     from fdi_gym.plants.two_tanks import ACTUATORS, TwoTanksPlant
 
     predict = _one_step_levels(TwoTanksPlant(), 2)
@@ -99,13 +109,19 @@ def _two_tanks_raw() -> tuple[Callable[[NDArray[np.float64], NDArray[np.float64]
         same = (obs[:, :2] == prev[:, :2]).astype(np.float64)
         return np.concatenate([residual, products, obs[:, :2] * 10.0, commands, same], axis=1)
 
-    names = (["r1", "r2"] + [f"r{i}*{a}" for i in (1, 2) for a in ACTUATORS]
-             + ["h1", "h2"] + [f"u_{a}" for a in ACTUATORS] + ["same1", "same2"])
+    names = (
+        ["r1", "r2"]
+        + [f"r{i}*{a}" for i in (1, 2) for a in ACTUATORS]
+        + ["h1", "h2"]
+        + [f"u_{a}" for a in ACTUATORS]
+        + ["same1", "same2"]
+    )
     return raw, names
 
 
-def _dc_motor_raw() -> tuple[Callable[[NDArray[np.float64], NDArray[np.float64]],
-                                      NDArray[np.float64]], list[str]]:
+def _dc_motor_raw() -> tuple[
+    Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]], list[str]
+]:
     from fdi_gym.plants.dc_motor import RPM_PER_RAD_S, DCMotorPlant
 
     p = DCMotorPlant().parameters
@@ -128,17 +144,42 @@ def _dc_motor_raw() -> tuple[Callable[[NDArray[np.float64], NDArray[np.float64]]
         relative = (w - ref) / np.maximum(np.abs(ref), 1.0)
         current = obs[:, 0] - amp * prev[:, 4]
         zero = (obs[:, 2] == 0.0).astype(np.float64)
-        return np.stack([torque, jump * 10.0, relative * 10.0, current, obs[:, 0], obs[:, 1],
-                         obs[:, 2] / 10.0, obs[:, 3] / 1000.0, obs[:, 4], zero,
-                         unexplained * 10.0], axis=1)
+        return np.stack(
+            [
+                torque,
+                jump * 10.0,
+                relative * 10.0,
+                current,
+                obs[:, 0],
+                obs[:, 1],
+                obs[:, 2] / 10.0,
+                obs[:, 3] / 1000.0,
+                obs[:, 4],
+                zero,
+                unexplained * 10.0,
+            ],
+            axis=1,
+        )
 
-    names = ["torque_residual", "tach_jump", "tracking_error", "current_error", "I_m", "I_g",
-             "tach", "ref", "C_m", "tach_zero", "speed_jump"]
+    names = [
+        "torque_residual",
+        "tach_jump",
+        "tracking_error",
+        "current_error",
+        "I_m",
+        "I_g",
+        "tach",
+        "ref",
+        "C_m",
+        "tach_zero",
+        "speed_jump",
+    ]
     return raw, names
 
 
-def _three_tanks_raw() -> tuple[Callable[[NDArray[np.float64], NDArray[np.float64]],
-                                         NDArray[np.float64]], list[str]]:
+def _three_tanks_raw() -> tuple[
+    Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]], list[str]
+]:
     from fdi_gym.plants.three_tanks import ThreeTanksPlant
 
     predict = _one_step_levels(ThreeTanksPlant(), 3)
@@ -166,8 +207,9 @@ def plant_of(env_id: str) -> str:
     try:
         return ENV_PLANTS[env_id]
     except KeyError:
-        raise ValueError(f"the learned reference has features for {sorted(ENV_PLANTS)} only, "
-                         f"not {env_id!r}") from None
+        raise ValueError(
+            f"the learned reference has features for {sorted(ENV_PLANTS)} only, not {env_id!r}"
+        ) from None
 
 
 class FeatureExtractor:
@@ -223,8 +265,10 @@ class FeatureExtractor:
         previous observation is taken to be the current one."""
         obs = np.asarray(observation, dtype=np.float64)
         if obs.ndim != 2 or obs.shape[0] != self._batch:
-            raise ValueError(f"observation must be ({self._batch}, n_signals) (call reset "
-                             f"first), got shape {obs.shape}")
+            raise ValueError(
+                f"observation must be ({self._batch}, n_signals) (call reset "
+                f"first), got shape {obs.shape}"
+            )
         first = self.step_index == 0
         if self.previous.shape != obs.shape:
             self.previous = obs.copy()
@@ -232,8 +276,14 @@ class FeatureExtractor:
         raw = self._raw(obs, prev)
         raw[first] = np.where(np.isfinite(raw[first]), raw[first], 0.0)
         self.ema, relative = baseline_relative_means(
-            self.ema, self.base_sum, self.base_count, raw, self.step_index,
-            self.commission_end, self.alphas)
+            self.ema,
+            self.base_sum,
+            self.base_count,
+            raw,
+            self.step_index,
+            self.commission_end,
+            self.alphas,
+        )
         if self.held:
             decayed = self.peak * (1.0 - 1.0 / HOLD_TIME_CONSTANT)
             value = raw[:, self.held]

@@ -24,8 +24,9 @@ HIDDEN = (128, 128)
 FEATURE_CLIP = 20.0
 
 
-def build_mlp(n_features: int, n_classes: int, hidden: tuple[int, ...] = HIDDEN,
-              generator: Any = None) -> Any:
+def build_mlp(
+    n_features: int, n_classes: int, hidden: tuple[int, ...] = HIDDEN, generator: Any = None
+) -> Any:
     """A torch ``Sequential`` of Linear + ReLU layers ending in ``n_classes`` logits, its
     initial weights drawn from ``generator`` (a ``torch.Generator``; reproducible)."""
     import torch
@@ -60,15 +61,17 @@ def net_tensors(net: Any) -> dict[str, NDArray[np.float32]]:
     return out
 
 
-def standardise(features: NDArray[Any], mean: NDArray[np.float32], std: NDArray[np.float32]
-                ) -> NDArray[np.float32]:
+def standardise(
+    features: NDArray[Any], mean: NDArray[np.float32], std: NDArray[np.float32]
+) -> NDArray[np.float32]:
     """``clip((features - mean) / std, +-FEATURE_CLIP)`` in float32."""
     z = (np.asarray(features, dtype=np.float32) - mean) / std
     return np.clip(z, -FEATURE_CLIP, FEATURE_CLIP).astype(np.float32)
 
 
-def forward_numpy(tensors: dict[str, NDArray[np.float32]], z: NDArray[np.float32]
-                  ) -> NDArray[np.float32]:
+def forward_numpy(
+    tensors: dict[str, NDArray[np.float32]], z: NDArray[np.float32]
+) -> NDArray[np.float32]:
     """The logits ``(..., n_classes)`` of standardised features ``z`` (``(..., n_features)``):
     the :func:`build_mlp` net in numpy."""
     n_layers = sum(1 for key in tensors if key.endswith(".weight") and key.startswith("layer"))
@@ -84,15 +87,19 @@ def forward_numpy(tensors: dict[str, NDArray[np.float32]], z: NDArray[np.float32
 METADATA_KEY = "fdi_gym"
 
 
-def save_weights(path: str | Path, tensors: dict[str, NDArray[np.float32]],
-                 metadata: dict[str, Any]) -> None:
+def save_weights(
+    path: str | Path, tensors: dict[str, NDArray[np.float32]], metadata: dict[str, Any]
+) -> None:
     """Write ``tensors`` (net layers plus ``mean`` / ``std``) as safetensors, ``metadata`` as
     one JSON string under :data:`METADATA_KEY`: safetensors writes its metadata map in no
     fixed order, so several keys would make the bytes differ from run to run."""
     from safetensors.numpy import save_file
 
-    save_file({k: np.ascontiguousarray(v) for k, v in sorted(tensors.items())}, str(path),
-              metadata={METADATA_KEY: json.dumps(metadata, sort_keys=True)})
+    save_file(
+        {k: np.ascontiguousarray(v) for k, v in sorted(tensors.items())},
+        str(path),
+        metadata={METADATA_KEY: json.dumps(metadata, sort_keys=True)},
+    )
     # safetensors creates the file 0600; the sandboxed evaluator reads it as another user.
     os.chmod(path, 0o644)
 
@@ -105,8 +112,9 @@ def load_weights(path: str | Path) -> tuple[dict[str, NDArray[np.float32]], dict
 
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"{path} is missing: train it with "
-                                "python -m baselines.learned.train --env ENV")
+        raise FileNotFoundError(
+            f"{path} is missing: train it with python -m baselines.learned.train --env ENV"
+        )
     tensors = load_file(str(path))
     with safe_open(str(path), framework="numpy") as handle:
         metadata = json.loads((handle.metadata() or {}).get(METADATA_KEY, "{}"))

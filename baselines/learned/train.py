@@ -79,13 +79,23 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         plant_of(self.env_id)
-        for name in ("seed", "episodes_per_class", "epochs", "stride", "batch_size",
-                     "calibration_episodes"):
+        for name in (
+            "seed",
+            "episodes_per_class",
+            "epochs",
+            "stride",
+            "batch_size",
+            "calibration_episodes",
+        ):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or \
-                    value < (0 if name == "seed" else 1):
-                raise ValueError(f"{name} must be an int >= {0 if name == 'seed' else 1}, "
-                                 f"got {value!r}")
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int)
+                or value < (0 if name == "seed" else 1)
+            ):
+                raise ValueError(
+                    f"{name} must be an int >= {0 if name == 'seed' else 1}, got {value!r}"
+                )
         if not 0.0 <= self.budget < 1.0:
             raise ValueError(f"budget must be in [0, 1), got {self.budget!r}")
         if not self.minutes > 0:
@@ -100,8 +110,9 @@ def _env(env_id: str) -> Any:
     return gym.make(env_id).unwrapped
 
 
-def training_samples(config: TrainConfig) -> tuple[NDArray[np.float32], NDArray[np.int64],
-                                                   dict[str, Any]]:
+def training_samples(
+    config: TrainConfig,
+) -> tuple[NDArray[np.float32], NDArray[np.int64], dict[str, Any]]:
     """``(features (n, F), labels (n,), info)`` of the ranked dataset (see the module
     docstring, steps 1-2)."""
     from fdi_gym.datasets import generate
@@ -109,9 +120,13 @@ def training_samples(config: TrainConfig) -> tuple[NDArray[np.float32], NDArray[
     env = _env(config.env_id)
     first_onset = int(env.catalogue.onset_range[0])
     windows = np.asarray(env.class_window_steps)
-    data = generate(f"{plant_of(config.env_id)}_ranked", config.seed,
-                    episodes_per_scenario=config.episodes_per_class, n_steps=config.n_steps,
-                    progress=False)
+    data = generate(
+        f"{plant_of(config.env_id)}_ranked",
+        config.seed,
+        episodes_per_scenario=config.episodes_per_class,
+        n_steps=config.n_steps,
+        progress=False,
+    )
     obs = data.arrays["observations"].astype(np.float32)  # as a detector receives them
     active = data.arrays["active_fault_class"]
     fault_class, onset = data.arrays["fault_class"], data.arrays["onset_step"]
@@ -122,20 +137,28 @@ def training_samples(config: TrainConfig) -> tuple[NDArray[np.float32], NDArray[
         rows = slice(start, start + CHUNK)
         feats = extractor.episodes(obs[rows])
         for i, e in enumerate(range(start, min(start + CHUNK, len(obs)))):
-            end = obs.shape[1] if fault_class[e] == 0 else \
-                min(obs.shape[1], int(onset[e]) + 2 * int(windows[fault_class[e]]))
+            end = (
+                obs.shape[1]
+                if fault_class[e] == 0
+                else min(obs.shape[1], int(onset[e]) + 2 * int(windows[fault_class[e]]))
+            )
             keep = steps[(steps >= min(first_onset, obs.shape[1] - 1)) & (steps < end)]
             keep = keep[(keep - keep[0]) % config.stride == 0] if len(keep) else keep
             xs.append(feats[i, keep])
             ys.append(active[e, keep])
-    info = {"dataset": data.metadata["name"], "dataset_version": data.metadata["version"],
-            "dataset_command": data.metadata["generator"]["command"],
-            "episodes": len(obs), "steps": int(obs.shape[1])}
+    info = {
+        "dataset": data.metadata["name"],
+        "dataset_version": data.metadata["version"],
+        "dataset_command": data.metadata["generator"]["command"],
+        "episodes": len(obs),
+        "steps": int(obs.shape[1]),
+    }
     return np.concatenate(xs), np.concatenate(ys).astype(np.int64), info
 
 
-def fit(config: TrainConfig, x: NDArray[np.float32], y: NDArray[np.int64], n_classes: int
-        ) -> tuple[dict[str, NDArray[np.float32]], list[dict[str, float]], bool]:
+def fit(
+    config: TrainConfig, x: NDArray[np.float32], y: NDArray[np.int64], n_classes: int
+) -> tuple[dict[str, NDArray[np.float32]], list[dict[str, float]], bool]:
     """``(tensors, per-epoch log, hit the time cap)``: the MLP trained on standardised ``x``."""
     import torch
 
@@ -147,8 +170,9 @@ def fit(config: TrainConfig, x: NDArray[np.float32], y: NDArray[np.int64], n_cla
     z = torch.from_numpy(standardise(x, mean, std))
     labels = torch.from_numpy(y)
     net = build_mlp(z.shape[1], n_classes, HIDDEN, generator)
-    optimiser = torch.optim.AdamW(net.parameters(), lr=config.learning_rate,
-                                  weight_decay=config.weight_decay)
+    optimiser = torch.optim.AdamW(
+        net.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
+    )
     batches = -(-len(z) // config.batch_size)
     schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, config.epochs * batches)
     loss_fn = torch.nn.CrossEntropyLoss(label_smoothing=config.label_smoothing)
@@ -159,7 +183,7 @@ def fit(config: TrainConfig, x: NDArray[np.float32], y: NDArray[np.int64], n_cla
         order = torch.randperm(len(z), generator=generator)
         total, correct = 0.0, 0
         for b in range(batches):
-            index = order[b * config.batch_size:(b + 1) * config.batch_size]
+            index = order[b * config.batch_size : (b + 1) * config.batch_size]
             logits = net(z[index])
             loss = loss_fn(logits, labels[index])
             optimiser.zero_grad()
@@ -168,10 +192,19 @@ def fit(config: TrainConfig, x: NDArray[np.float32], y: NDArray[np.int64], n_cla
             schedule.step()
             total += loss.item() * len(index)
             correct += int((logits.argmax(1) == labels[index]).sum())
-        log.append({"epoch": epoch + 1, "loss": round(total / len(z), 6),
-                    "accuracy": round(correct / len(z), 6)})
-        print(f"epoch {epoch + 1}/{config.epochs}: loss {total / len(z):.4f}, "
-              f"accuracy {correct / len(z):.4f}", file=sys.stderr, flush=True)
+        log.append(
+            {
+                "epoch": epoch + 1,
+                "loss": round(total / len(z), 6),
+                "accuracy": round(correct / len(z), 6),
+            }
+        )
+        print(
+            f"epoch {epoch + 1}/{config.epochs}: loss {total / len(z):.4f}, "
+            f"accuracy {correct / len(z):.4f}",
+            file=sys.stderr,
+            flush=True,
+        )
         if time.monotonic() - started > 60.0 * config.minutes:
             capped = epoch + 1 < config.epochs
             break
@@ -180,14 +213,15 @@ def fit(config: TrainConfig, x: NDArray[np.float32], y: NDArray[np.int64], n_cla
     return tensors, log, capped
 
 
-def episode_logits(env_id: str, tensors: dict[str, NDArray[np.float32]],
-                   observations: NDArray[Any]) -> NDArray[np.float32]:
+def episode_logits(
+    env_id: str, tensors: dict[str, NDArray[np.float32]], observations: NDArray[Any]
+) -> NDArray[np.float32]:
     """Logits ``(n, steps, n_classes)`` of whole episodes, as the detector computes them."""
     env = _env(env_id)
     extractor = FeatureExtractor(env_id, int(env.catalogue.onset_range[0]))
     out = []
     for start in range(0, len(observations), CHUNK):
-        feats = extractor.episodes(np.asarray(observations[start:start + CHUNK], np.float32))
+        feats = extractor.episodes(np.asarray(observations[start : start + CHUNK], np.float32))
         out.append(forward_numpy(tensors, standardise(feats, tensors["mean"], tensors["std"])))
     return np.concatenate(out)
 
@@ -201,17 +235,27 @@ def dev_episodes(env_id: str) -> tuple[NDArray[np.float32], NDArray[np.int64], N
     env = _env(env_id)
     plan = plan_split(env_id, env.catalogue, "dev")
     scenarios = [e.scenario for e in plan.episodes]
-    obs = np.concatenate([
-        simulate_shard(plant_of(env_id), "realistic", scenarios[a:a + CHUNK],
-                       plan.seeds[a:a + CHUNK], env.episode_steps, {}).astype(np.float32)
-        for a in range(0, len(scenarios), CHUNK)])
+    obs = np.concatenate(
+        [
+            simulate_shard(
+                plant_of(env_id),
+                "realistic",
+                scenarios[a : a + CHUNK],
+                plan.seeds[a : a + CHUNK],
+                env.episode_steps,
+                {},
+            ).astype(np.float32)
+            for a in range(0, len(scenarios), CHUNK)
+        ]
+    )
     fault_class = np.array([s.fault_class for s in scenarios], dtype=np.int64)
     onset = np.array([s.truth_onset_step for s in scenarios], dtype=np.int64)
     return obs, fault_class, onset
 
 
-def train(config: TrainConfig, out_dir: str | Path | None = None,
-          command: str | None = None) -> dict[str, Any]:
+def train(
+    config: TrainConfig, out_dir: str | Path | None = None, command: str | None = None
+) -> dict[str, Any]:
     """Run the whole training (module docstring) and write its files into ``out_dir``;
     returns the summary written to ``decision.json``."""
     from fdi_gym.benchmark.calibration import calibration_observations
@@ -229,17 +273,28 @@ def train(config: TrainConfig, out_dir: str | Path | None = None,
     tensors, log, capped = fit(config, x, y, n_classes)
     timings["fit_s"] = round(time.monotonic() - mark, 1)
     mark = time.monotonic()
-    cal_obs, _ = calibration_observations(config.env_id, config.calibration_episodes,
-                                          steps=config.n_steps)
+    cal_obs, _ = calibration_observations(
+        config.env_id, config.calibration_episodes, steps=config.n_steps
+    )
     cal_odds = fault_log_odds(episode_logits(config.env_id, tensors, cal_obs))
     if config.dev:
         dev_obs, dev_fc, dev_onset = dev_episodes(config.env_id)
-        result = tune(episode_logits(config.env_id, tensors, dev_obs), dev_fc, dev_onset,
-                      env.plant_spec.benchmark_zone, tuple(env.class_window_steps), cal_odds,
-                      budget=config.budget, earliest_step=first_onset,
-                      persistences=PERSISTENCES, margins=MARGINS)
-        rule, tuned = result.rule, {"dev_isolation_score": round(result.score, 6),
-                                    "tried": result.tried}
+        result = tune(
+            episode_logits(config.env_id, tensors, dev_obs),
+            dev_fc,
+            dev_onset,
+            env.plant_spec.benchmark_zone,
+            tuple(env.class_window_steps),
+            cal_odds,
+            budget=config.budget,
+            earliest_step=first_onset,
+            persistences=PERSISTENCES,
+            margins=MARGINS,
+        )
+        rule, tuned = (
+            result.rule,
+            {"dev_isolation_score": round(result.score, 6), "tried": result.tried},
+        )
         cal_share = result.calibration_alarm_share
     else:
         from baselines.common.decision import DecisionRule, calibrate_threshold, persistent_peaks
@@ -250,18 +305,35 @@ def train(config: TrainConfig, out_dir: str | Path | None = None,
         tuned = {"dev_isolation_score": None, "tried": []}
     timings["decision_s"] = round(time.monotonic() - mark, 1)
     wall = time.monotonic() - started
-    metadata = {"env_id": config.env_id, "classes": list(env.catalogue.class_names),
-                "seed": config.seed}
+    metadata = {
+        "env_id": config.env_id,
+        "classes": list(env.catalogue.class_names),
+        "seed": config.seed,
+    }
     save_weights(out / WEIGHTS_FILE, tensors, metadata)
-    summary = {"env_id": config.env_id, "rule": rule.to_dict(),
-               "calibration_episodes": config.calibration_episodes,
-               "calibration_alarm_share": cal_share, **tuned}
+    summary = {
+        "env_id": config.env_id,
+        "rule": rule.to_dict(),
+        "calibration_episodes": config.calibration_episodes,
+        "calibration_alarm_share": cal_share,
+        **tuned,
+    }
     (out / DECISION_FILE).write_text(json.dumps(summary, indent=1) + "\n")
     args = {k: v for k, v in vars(config).items()}
-    (out / "training_log.json").write_text(json.dumps(
-        {"config": args, "data": data_info, "samples": len(y),
-         "class_counts": np.bincount(y, minlength=n_classes).tolist(), "epochs": log,
-         "time_capped": capped}, indent=1) + "\n")
+    (out / "training_log.json").write_text(
+        json.dumps(
+            {
+                "config": args,
+                "data": data_info,
+                "samples": len(y),
+                "class_counts": np.bincount(y, minlength=n_classes).tolist(),
+                "epochs": log,
+                "time_capped": capped,
+            },
+            indent=1,
+        )
+        + "\n"
+    )
     command = command or canonical_command(sys.argv[1:])
     timings["total_s"] = round(wall, 1)
     write_training_run(out, command, args, wall, timings)
@@ -287,22 +359,40 @@ def canonical_command(argv: list[str]) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m baselines.learned.train",
-                                     description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m baselines.learned.train", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("--env", required=True, help="a ranked env id")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--minutes", type=float, default=25.0,
-                        help="cap on the optimisation's wall time (default 25)")
+    parser.add_argument(
+        "--minutes",
+        type=float,
+        default=25.0,
+        help="cap on the optimisation's wall time (default 25)",
+    )
     parser.add_argument("--episodes-per-class", type=int, default=TrainConfig.episodes_per_class)
     parser.add_argument("--epochs", type=int, default=TrainConfig.epochs)
-    parser.add_argument("--stride", type=int, default=TrainConfig.stride,
-                        help="train on every stride-th step of an episode")
-    parser.add_argument("--calibration-episodes", type=int,
-                        default=TrainConfig.calibration_episodes)
-    parser.add_argument("--budget", type=float, default=TrainConfig.budget,
-                        help="share of fault-free calibration episodes allowed an alarm")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="output folder (default: the committed weights of the env)")
+    parser.add_argument(
+        "--stride",
+        type=int,
+        default=TrainConfig.stride,
+        help="train on every stride-th step of an episode",
+    )
+    parser.add_argument(
+        "--calibration-episodes", type=int, default=TrainConfig.calibration_episodes
+    )
+    parser.add_argument(
+        "--budget",
+        type=float,
+        default=TrainConfig.budget,
+        help="share of fault-free calibration episodes allowed an alarm",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (default: the committed weights of the env)",
+    )
     return parser
 
 
@@ -312,9 +402,16 @@ def main(argv: list[str] | None = None) -> int:
 
     torch.set_num_threads(1)
     try:
-        config = TrainConfig(args.env, args.seed, args.episodes_per_class, args.epochs,
-                             args.stride, calibration_episodes=args.calibration_episodes,
-                             budget=args.budget, minutes=args.minutes)
+        config = TrainConfig(
+            args.env,
+            args.seed,
+            args.episodes_per_class,
+            args.epochs,
+            args.stride,
+            calibration_episodes=args.calibration_episodes,
+            budget=args.budget,
+            minutes=args.minutes,
+        )
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -97,30 +97,40 @@ def training_runs(variation: str, n_samples: int = N_SAMPLES) -> TrainingRuns:
     if variation == "paper":
         specs = (IDENTIFICATION, VALIDATION, THRESHOLD)
         runs = [[simulate(spec, n_samples)] for spec in specs]
-        description = {"env_id": ENV_IDS["paper"],
-                       **{s.name: {"seed": s.seed, "initial_level_m": s.initial_level_m}
-                          for s in specs}}  # fmt: skip
+        description = {
+            "env_id": ENV_IDS["paper"],
+            **{s.name: {"seed": s.seed, "initial_level_m": s.initial_level_m} for s in specs},
+        }
         return TrainingRuns(variation, *runs, description)
     if variation != "realistic":
         raise ValueError(f"variation must be 'paper' or 'realistic', got {variation!r}")
     from fdi_gym.datasets import generate
 
-    data = generate(REALISTIC_DATASET, REALISTIC_DATASET_SEED,
-                    episodes_per_scenario=sum(REALISTIC_EPISODES.values()), n_steps=n_samples,
-                    progress=False)
+    data = generate(
+        REALISTIC_DATASET,
+        REALISTIC_DATASET_SEED,
+        episodes_per_scenario=sum(REALISTIC_EPISODES.values()),
+        n_steps=n_samples,
+        progress=False,
+    )
     fault_free = np.flatnonzero(data.arrays["fault_class"] == 0)
     # float32 first: the observations as a detector receives them from the env.
     obs = data.arrays["observations"][fault_free].astype(np.float32).astype(np.float64)
     seeds = data.arrays["episode_seed"][fault_free]
     runs, first = [], 0
-    description = {"env_id": ENV_IDS["realistic"], "dataset": REALISTIC_DATASET,
-                   "dataset_version": data.metadata["version"],
-                   "dataset_seed": REALISTIC_DATASET_SEED,
-                   "dataset_command": data.metadata["generator"]["command"]}
+    description = {
+        "env_id": ENV_IDS["realistic"],
+        "dataset": REALISTIC_DATASET,
+        "dataset_version": data.metadata["version"],
+        "dataset_seed": REALISTIC_DATASET_SEED,
+        "dataset_command": data.metadata["generator"]["command"],
+    }
     for role, count in REALISTIC_EPISODES.items():
-        runs.append(list(obs[first:first + count]))
-        description[role] = {"fault_free_episodes": [first, first + count - 1],
-                             "seeds": [int(s) for s in seeds[first:first + count]]}
+        runs.append(list(obs[first : first + count]))
+        description[role] = {
+            "fault_free_episodes": [first, first + count - 1],
+            "seeds": [int(s) for s in seeds[first : first + count]],
+        }
         first += count
     return TrainingRuns(variation, *runs, description)
 
@@ -162,7 +172,11 @@ def level_columns(tank: int, level_inputs: str) -> tuple[int, ...]:
 
 
 def tank_regressors(
-    observations: NDArray[np.floating], tank: int, n_a: int, n_b: int, n_k: int = 1,
+    observations: NDArray[np.floating],
+    tank: int,
+    n_a: int,
+    n_b: int,
+    n_k: int = 1,
     level_inputs: str = "own",
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
     """``(X, y, steps)`` for the model of tank ``tank`` (1 or 2): regressors of the level lags

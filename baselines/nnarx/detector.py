@@ -82,8 +82,12 @@ class TankModel:
     """One NNARX net with its scalers (numpy inference); ``level_columns`` are the observation
     columns of the levels in its regressor."""
 
-    def __init__(self, tensors: dict[str, NDArray[np.float64]], prefix: str,
-                 level_columns: tuple[int, ...] = (0,)) -> None:
+    def __init__(
+        self,
+        tensors: dict[str, NDArray[np.float64]],
+        prefix: str,
+        level_columns: tuple[int, ...] = (0,),
+    ) -> None:
         self.level_columns = tuple(level_columns)
         self.x_scaler = Scaler(tensors[prefix + "input_mean"], tensors[prefix + "input_std"])
         self.y_scaler = Scaler(tensors[prefix + "output_mean"], tensors[prefix + "output_std"])
@@ -92,8 +96,10 @@ class TankModel:
         n_hidden = (self.params.shape[0] - 1) // (n_in + 2)
         self.shape = NetShape(n_in, n_hidden)
         if self.shape.n_params != self.params.shape[0]:
-            raise ValueError(f"{prefix}params has {self.params.shape[0]} weights, which fits "
-                             f"no one-hidden-layer net with {n_in} inputs")
+            raise ValueError(
+                f"{prefix}params has {self.params.shape[0]} weights, which fits "
+                f"no one-hidden-layer net with {n_in} inputs"
+            )
 
     def predict(self, regressors: NDArray[np.float64]) -> NDArray[np.float64]:
         """Levels (m) ``(...,)`` from raw regressors ``(..., n_in)``."""
@@ -101,8 +107,9 @@ class TankModel:
         return self.y_scaler.inverse(z[..., None])[..., 0]
 
 
-def regressors_from_lags(lags: NDArray[np.float64],
-                         columns: tuple[int, ...]) -> NDArray[np.float64]:
+def regressors_from_lags(
+    lags: NDArray[np.float64], columns: tuple[int, ...]
+) -> NDArray[np.float64]:
     """NNARX regressor from the samples ``k-3, k-2, k-1`` (``(..., 3, 8)``, oldest first):
     ``[y(k-1), y(k-2), y(k-3), u(k-1), u(k-2), u(k-3)]`` as in training, ``y`` the levels of
     the observation ``columns`` (lag-major when there are two)."""
@@ -128,17 +135,20 @@ class NNARXDetector(BatchDetector):
         #: Which levels the nets see (``baselines.nnarx.data.LEVEL_INPUTS``).
         self.level_inputs = config.get("level_inputs", "own")
         if self.level_inputs not in LEVEL_INPUTS:
-            raise ValueError(f"{weights_path}: level_inputs {self.level_inputs!r} is not one of "
-                             f"{LEVEL_INPUTS}")
+            raise ValueError(
+                f"{weights_path}: level_inputs {self.level_inputs!r} is not one of {LEVEL_INPUTS}"
+            )
         #: The training mode of the weights ("paper" or "realistic").
         self.variation = config.get("variation", "paper")
-        self.models = tuple(TankModel(tensors, f"nn{tank}.",
-                                      level_columns(tank, self.level_inputs))
-                            for tank in (1, 2))
+        self.models = tuple(
+            TankModel(tensors, f"nn{tank}.", level_columns(tank, self.level_inputs))
+            for tank in (1, 2)
+        )
         #: Controller modes (0..15, see ``controller_mode``) present in the identification run.
         self.known_modes = tensors["modes.seen"].astype(bool)
-        self.thresholds = ResidualThresholds(tensors["thresholds.low"],
-                                             tensors["thresholds.high"], 0.01)
+        self.thresholds = ResidualThresholds(
+            tensors["thresholds.low"], tensors["thresholds.high"], 0.01
+        )
         classes = two_tanks_catalogue(TwoTanksPlant()).class_names
         index = {name: i for i, name in enumerate(classes)}
         self.class_nn1_only = index["level1_bias"]
@@ -161,13 +171,16 @@ class NNARXDetector(BatchDetector):
             lags = np.moveaxis(windows, -1, 1)  # (T-3, 3, 8): samples k-3..k-1 for k = 3..T-1
             for tank, model in enumerate(self.models, start=1):
                 out[N_LAGS:, tank - 1] = x[N_LAGS:, tank - 1] - model.predict(
-                    regressors_from_lags(lags, model.level_columns))
+                    regressors_from_lags(lags, model.level_columns)
+                )
             out[N_LAGS:][~self.lags_known(lags)] = np.nan
         return out
 
-    def simulated_residuals(self, samples: NDArray[np.floating],
-                            initial_level_m: tuple[float, float] | None = None,
-                            ) -> NDArray[np.float64]:
+    def simulated_residuals(
+        self,
+        samples: NDArray[np.floating],
+        initial_level_m: tuple[float, float] | None = None,
+    ) -> NDArray[np.float64]:
         """Free-running simulator residuals ``(..., T, 2)`` of episodes ``(..., T, 8)``: the nets
         driven by the measured actuator commands and by their *own* level predictions (each
         net's levels in its regressor from the simulated levels, never the measured ones),
@@ -182,11 +195,13 @@ class NNARXDetector(BatchDetector):
         if initial_level_m is not None:
             sim[..., :N_LAGS, :] = np.asarray(initial_level_m, dtype=np.float64)
         for k in range(N_LAGS, x.shape[-2]):
-            lags = np.concatenate([sim[..., k - N_LAGS : k, :],
-                                   x[..., k - N_LAGS : k, 2:]], axis=-1)
+            lags = np.concatenate(
+                [sim[..., k - N_LAGS : k, :], x[..., k - N_LAGS : k, 2:]], axis=-1
+            )
             for tank, model in enumerate(self.models, start=1):
-                sim[..., k, tank - 1] = model.predict(regressors_from_lags(lags,
-                                                                           model.level_columns))
+                sim[..., k, tank - 1] = model.predict(
+                    regressors_from_lags(lags, model.level_columns)
+                )
         out = x[..., :2] - sim
         out[..., :N_LAGS, :] = np.nan
         return out
@@ -195,15 +210,18 @@ class NNARXDetector(BatchDetector):
         """Are all samples of ``lags`` ``(..., 3, 8)`` in a known controller mode?"""
         return self.known_modes[controller_mode(lags)].all(axis=-1)
 
-    def decide(self, residuals: NDArray[np.float64],
-               v3_previous: NDArray[np.float64]) -> NDArray[np.int64]:
+    def decide(
+        self, residuals: NDArray[np.float64], v3_previous: NDArray[np.float64]
+    ) -> NDArray[np.int64]:
         """Actions from residuals ``(..., 2)`` and the V3 command of step ``k-1`` ``(...)``."""
         fires = self.thresholds.fires(residuals)
         nn1, nn2 = fires[..., 0], fires[..., 1]
         both = np.where(v3_previous >= 0.5, self.class_both_v3_open, self.class_both_v3_closed)
-        action = np.where(nn1 & nn2, both,
-                          np.where(nn1, self.class_nn1_only,
-                                   np.where(nn2, self.class_nn2_only, 0)))  # fmt: skip
+        action = np.where(
+            nn1 & nn2,
+            both,
+            np.where(nn1, self.class_nn1_only, np.where(nn2, self.class_nn2_only, 0)),
+        )
         return action.astype(np.int64)
 
     def episode_actions(self, samples: NDArray[np.floating]) -> NDArray[np.int64]:
@@ -248,8 +266,7 @@ class NNARXDetector(BatchDetector):
         ready[ready] = self.lags_known(lags[ready])
         if ready.any():
             for tank, model in enumerate(self.models, start=1):
-                prediction = model.predict(regressors_from_lags(lags[ready],
-                                                                model.level_columns))
+                prediction = model.predict(regressors_from_lags(lags[ready], model.level_columns))
                 residuals[ready, tank - 1] = samples[ready, tank - 1] - prediction
         self.lags = np.concatenate([lags[:, 1:], samples[:, None]], axis=1)
         self.seen = seen + 1
@@ -266,8 +283,7 @@ class NNARXDetector(BatchDetector):
         return self.lags, self.seen
 
 
-def make_paper_detector(env_id: str, observation_space: Any, action_space: Any
-                        ) -> NNARXDetector:
+def make_paper_detector(env_id: str, observation_space: Any, action_space: Any) -> NNARXDetector:
     """The paper-mode NNARX detector for ``TwoTanks-Fault-Paper-v1`` (the paper's setting)
     or ``TwoTanks-Fault-v1`` (any ``history``): the paper-mode weights (trained on
     ``TwoTanks-Fault-Paper-v1``) and the paper's per-step rule (the spec
@@ -276,8 +292,12 @@ def make_paper_detector(env_id: str, observation_space: Any, action_space: Any
     setting."""
     detector = NNARXDetector(PAPER_WEIGHTS)
     check_factory_arguments(
-        "NNARX baseline (messai2005)", env_id, PAPER_ENV_ID if env_id == PAPER_ENV_ID else ENV_ID,
-        observation_space, N_SIGNALS, action_space,
+        "NNARX baseline (messai2005)",
+        env_id,
+        PAPER_ENV_ID if env_id == PAPER_ENV_ID else ENV_ID,
+        observation_space,
+        N_SIGNALS,
+        action_space,
         max(detector.class_both_v3_closed, detector.class_nn2_only),
-    )  # fmt: skip
+    )
     return detector

@@ -59,12 +59,14 @@ def init_params(shape: NetShape, generator: torch.Generator) -> torch.Tensor:
 
     h, n = shape.n_hidden, shape.n_in
     u = torch.rand(shape.n_params, generator=generator, dtype=torch.float64) * 2.0 - 1.0
-    scale = torch.cat([
-        torch.full((h * n,), 1.0 / np.sqrt(n)),
-        torch.full((h,), 1.0 / np.sqrt(n)),
-        torch.full((h,), 1.0 / np.sqrt(h)),
-        torch.full((1,), 1.0 / np.sqrt(h)),
-    ]).to(torch.float64)  # fmt: skip
+    scale = torch.cat(
+        [
+            torch.full((h * n,), 1.0 / np.sqrt(n)),
+            torch.full((h,), 1.0 / np.sqrt(n)),
+            torch.full((h,), 1.0 / np.sqrt(h)),
+            torch.full((1,), 1.0 / np.sqrt(h)),
+        ]
+    ).to(torch.float64)
     return u * scale
 
 

@@ -83,8 +83,9 @@ NOISE_STD_M = 0.01
 TIME_CONSTANTS = (4, 16, 64, 256)
 ACTUATORS = ("P1", "P2", "V1", "V2", "V3", "V4")
 #: The per-step raw signals, all from the two residuals and the commands the nets saw.
-RAW_NAMES = (["r1", "r2"] + [f"r{i}*{a}" for i in (1, 2) for a in ACTUATORS]
-             + ["r1^2", "r2^2", "defined"])
+RAW_NAMES = (
+    ["r1", "r2"] + [f"r{i}*{a}" for i in (1, 2) for a in ACTUATORS] + ["r1^2", "r2^2", "defined"]
+)
 
 
 class ResidualFeatures:
@@ -107,8 +108,9 @@ class ResidualFeatures:
 
     @property
     def feature_names(self) -> list[str]:
-        return list(RAW_NAMES) + [f"ema{tau}({n})-base" for tau in TIME_CONSTANTS
-                                  for n in RAW_NAMES]
+        return list(RAW_NAMES) + [
+            f"ema{tau}({n})-base" for tau in TIME_CONSTANTS for n in RAW_NAMES
+        ]
 
     def reset(self, rows: Any, batch: int) -> None:
         """Start new episodes in ``rows`` (a new batch size resets every row)."""
@@ -127,26 +129,33 @@ class ResidualFeatures:
         self.base_count[rows] = 0.0
 
     @staticmethod
-    def raw(residuals_m: NDArray[np.float64], commands: NDArray[np.float64]
-            ) -> NDArray[np.float64]:
+    def raw(residuals_m: NDArray[np.float64], commands: NDArray[np.float64]) -> NDArray[np.float64]:
         """:data:`RAW_NAMES` ``(batch, 17)`` from residuals ``(batch, 2)`` (m, NaN where
         undefined) and the commands of step ``k-1`` ``(batch, 6)``."""
         defined = np.isfinite(residuals_m).all(axis=1)
         r = np.where(defined[:, None], residuals_m, 0.0) / NOISE_STD_M
         products = (r[:, :, None] * commands[:, None, :]).reshape(len(r), -1)
-        return np.concatenate([r, products, r * r, defined[:, None].astype(np.float64)],
-                              axis=1)
+        return np.concatenate([r, products, r * r, defined[:, None].astype(np.float64)], axis=1)
 
-    def step(self, residuals_m: NDArray[np.float64], commands: NDArray[np.float64]
-             ) -> NDArray[np.float32]:
+    def step(
+        self, residuals_m: NDArray[np.float64], commands: NDArray[np.float64]
+    ) -> NDArray[np.float32]:
         """The features ``(batch, n_features)`` float32 of this step."""
         if residuals_m.shape != (self._batch, 2):
-            raise ValueError(f"residuals must be ({self._batch}, 2) (call reset first), got "
-                             f"shape {residuals_m.shape}")
+            raise ValueError(
+                f"residuals must be ({self._batch}, 2) (call reset first), got "
+                f"shape {residuals_m.shape}"
+            )
         raw = self.raw(residuals_m, commands)
         self.ema, relative = baseline_relative_means(
-            self.ema, self.base_sum, self.base_count, raw, self.step_index,
-            self.commission_end, self.alphas)
+            self.ema,
+            self.base_sum,
+            self.base_count,
+            raw,
+            self.step_index,
+            self.commission_end,
+            self.alphas,
+        )
         self.step_index += 1
         return np.concatenate([raw, relative], axis=1).astype(np.float32)
 
@@ -168,14 +177,22 @@ class RankedNNARXDetector(BatchDetector):
 
     n_signals = N_SIGNALS
 
-    def __init__(self, nnarx: NNARXDetector, classifier: dict[str, NDArray[np.float32]],
-                 rule: DecisionRule, n_classes: int, first_onset: int) -> None:
+    def __init__(
+        self,
+        nnarx: NNARXDetector,
+        classifier: dict[str, NDArray[np.float32]],
+        rule: DecisionRule,
+        n_classes: int,
+        first_onset: int,
+    ) -> None:
         self.nnarx = nnarx
         self.features = ResidualFeatures(first_onset)
         self.classifier = classifier
         if classifier["mean"].shape != (self.features.n_features,):
-            raise ValueError(f"the classifier standardises {classifier['mean'].shape} "
-                             f"features, the residual features are {self.features.n_features}")
+            raise ValueError(
+                f"the classifier standardises {classifier['mean'].shape} "
+                f"features, the residual features are {self.features.n_features}"
+            )
         self.decision = DecisionLayer(rule, n_classes)
 
     def start_batch(self, n_rows: int) -> None:
@@ -193,26 +210,27 @@ class RankedNNARXDetector(BatchDetector):
         commands = self.nnarx.lags[:, -1, 2:]  # step k-1's commands, before the lags move on
         residuals = self.nnarx.step_residuals(samples)
         feats = self.features.step(residuals, commands)
-        return forward_numpy(self.classifier, standardise(feats, self.classifier["mean"],
-                                                          self.classifier["std"]))
+        return forward_numpy(
+            self.classifier, standardise(feats, self.classifier["mean"], self.classifier["std"])
+        )
 
     def update(self, samples: NDArray[np.float64]) -> NDArray[np.int64]:
         return self.decision.step(self.step_logits(samples))
 
-    def episode_logits(self, observations: NDArray[Any], chunk: int = 64
-                       ) -> NDArray[np.float32]:
+    def episode_logits(self, observations: NDArray[Any], chunk: int = 64) -> NDArray[np.float32]:
         """Logits ``(n, steps, n_classes)`` of whole episodes ``(n, steps, 8)``, the same
         arithmetic as :meth:`predict` step by step (for calibration and tuning); the
         detector's batch state is left reset."""
         obs = np.asarray(observations, dtype=np.float64)
         out = []
         for start in range(0, len(obs), chunk):
-            part = obs[start:start + chunk]
+            part = obs[start : start + chunk]
             self.n_rows = len(part)
             self.start_batch(len(part))
             self.reset_rows(np.arange(len(part)))
-            out.append(np.stack([self.step_logits(part[:, k]) for k in range(part.shape[1])],
-                                axis=1))
+            out.append(
+                np.stack([self.step_logits(part[:, k]) for k in range(part.shape[1])], axis=1)
+            )
         self.n_rows = None
         return np.concatenate(out)
 
@@ -227,18 +245,22 @@ def load_ranked_detector(folder: str | Path | None = None) -> RankedNNARXDetecto
     folder = RANKED_DIR if folder is None else Path(folder)
     for name in (NNARX_FILE, CLASSIFIER_FILE, DECISION_FILE):
         if not (folder / name).is_file():
-            raise FileNotFoundError(f"{folder / name} is missing: it is written by "
-                                    "python -m baselines.nnarx.train_ranked")
+            raise FileNotFoundError(
+                f"{folder / name} is missing: it is written by "
+                "python -m baselines.nnarx.train_ranked"
+            )
     nnarx = NNARXDetector(folder / NNARX_FILE)
     classifier, _ = load_weights(folder / CLASSIFIER_FILE)
     rule = DecisionRule.from_dict(json.loads((folder / DECISION_FILE).read_text())["rule"])
     env = gym.make(ENV_ID).unwrapped
-    return RankedNNARXDetector(nnarx, classifier, rule, len(env.catalogue.class_names),
-                               int(env.catalogue.onset_range[0]))
+    return RankedNNARXDetector(
+        nnarx, classifier, rule, len(env.catalogue.class_names), int(env.catalogue.onset_range[0])
+    )
 
 
-def make_detector(env_id: str, observation_space: Any, action_space: Any
-                  ) -> RankedNNARXDetector | NNARXDetector:
+def make_detector(
+    env_id: str, observation_space: Any, action_space: Any
+) -> RankedNNARXDetector | NNARXDetector:
     """Leaderboard factory (``baselines.nnarx:make_detector``) of the row
     ``nnarx-messai2005``, by env: on ``TwoTanks-Fault-v1`` (ranked) the ranked row's detector
     (any ``history``), from the committed ``weights/ranked/``; on ``TwoTanks-Fault-Paper-v1``
@@ -246,11 +268,14 @@ def make_detector(env_id: str, observation_space: Any, action_space: Any
     :func:`baselines.nnarx.detector.make_paper_detector`."""
     if env_id == PAPER_ENV_ID:
         return make_paper_detector(env_id, observation_space, action_space)
-    check_factory_arguments("NNARX baseline (messai2005)", env_id, ENV_ID, observation_space,
-                            N_SIGNALS, action_space, 1)
+    check_factory_arguments(
+        "NNARX baseline (messai2005)", env_id, ENV_ID, observation_space, N_SIGNALS, action_space, 1
+    )
     detector = load_ranked_detector()
     n = getattr(action_space, "n", None)
     if n != detector.decision.n_classes:
-        raise ValueError(f"action_space must be the env's Discrete({detector.decision.n_classes})"
-                         f", got {action_space}")
+        raise ValueError(
+            f"action_space must be the env's Discrete({detector.decision.n_classes})"
+            f", got {action_space}"
+        )
     return detector

@@ -89,16 +89,29 @@ VALIDATION_SKIP_S = 300
 #: column (class ids are the env's, carried as integers the check cannot perturb).
 PROVENANCE_WHITELIST = (
     # formula fragments (the paper's, and the bound's)
-    r"'n_e = n_a \+ 2 n_b'", r"w_q\^2 / \(2 \[H\^-1\]_qq\)", r"\^2 / 2",
-    r"sqrt\(1 \+ sum", r"1 - \(1 - P\)\^n", r"the n - 1 after", r"1 / P", r"k\.\.k\+1",
+    r"'n_e = n_a \+ 2 n_b'",
+    r"w_q\^2 / \(2 \[H\^-1\]_qq\)",
+    r"\^2 / 2",
+    r"sqrt\(1 \+ sum",
+    r"1 - \(1 - P\)\^n",
+    r"the n - 1 after",
+    r"1 / P",
+    r"k\.\.k\+1",
     # the controller-mode code (its definition), the fault-free action
-    r"codes 8 P1 \+ 4 V1 \+ 2 V3 \+ V4", r"action 0",
+    r"codes 8 P1 \+ 4 V1 \+ 2 V3 \+ V4",
+    r"action 0",
     # a metric's name: the paper's count from 1 (constants.offset_s) and the first seed
-    r"[Ff]irst crossings? \+ 1 s", r"\+1 s", r"count from 1", r"seed 0",
+    r"[Ff]irst crossings? \+ 1 s",
+    r"\+1 s",
+    r"count from 1",
+    r"seed 0",
     # the paper's table coordinates, which name a scenario: bias size, blocking value, tank,
     # onset (the JSON's scenario names), and the class id column (the env's ids)
-    r"\d+(?:\.\d+)? sigma", r"\bat [01]\b", r"(?:level )?sensor [12]\b",
-    r"^\| [123]000 \|", r"^\| [PV]\d \| NN[12] \| [01] \| [35]00 \|",
+    r"\d+(?:\.\d+)? sigma",
+    r"\bat [01]\b",
+    r"(?:level )?sensor [12]\b",
+    r"^\| [123]000 \|",
+    r"^\| [PV]\d \| NN[12] \| [01] \| [35]00 \|",
     r"\| \d+ \((?:level[12]_bias|[PV]\d_stuck_at_[01])\) \|",
 )
 #: The plant's sampling period (messai2005: 1 s).
@@ -177,8 +190,11 @@ def simulate_scenarios(names: list[str], seeds: list[int], progress: bool = True
     plant = TwoTanksPlant(PLANT_PARAMETERS)
     catalogue = two_tanks_catalogue(plant)
     sim = BatchSimulation(TwoTanksFaultEnv.plant_spec, len(names), plant, catalogue)
-    sim.reset_rows(np.arange(len(names)), [np_random(s)[0] for s in seeds],
-                   [catalogue.scenario(n) for n in names])
+    sim.reset_rows(
+        np.arange(len(names)),
+        [np_random(s)[0] for s in seeds],
+        [catalogue.scenario(n) for n in names],
+    )
     out = np.empty((len(names), EPISODE_STEPS, 8))
     for k in tqdm(range(EPISODE_STEPS), desc="simulate", disable=not progress, mininterval=2):
         out[:, k] = sim.tick().astype(np.float32)
@@ -217,22 +233,38 @@ def startup_mode(samples: NDArray[np.floating]) -> NDArray[np.bool_]:
 class ReadingResiduals:
     """Residuals ``(B, T, 2)`` of one reading on all rows, its thresholds and residual std."""
 
-    def __init__(self, reading: Reading, detector: NNARXDetector, obs: NDArray[np.float64],
-                 threshold_run: NDArray[np.float64], progress: bool) -> None:
+    def __init__(
+        self,
+        reading: Reading,
+        detector: NNARXDetector,
+        obs: NDArray[np.float64],
+        threshold_run: NDArray[np.float64],
+        progress: bool,
+    ) -> None:
         self.reading = reading
         self.detector = detector
         initial = PLANT_PARAMETERS.initial_level_m
         if reading.free_run:
             # The fault runs and the threshold run all start at the paper's h1 = h2 = 0.5 m.
-            self.residuals = np.concatenate([
-                detector.simulated_residuals(obs[i : i + 64], initial)
-                for i in tqdm(range(0, len(obs), 64), desc=f"residuals {reading.key}",
-                              disable=not progress)])  # fmt: skip
+            self.residuals = np.concatenate(
+                [
+                    detector.simulated_residuals(obs[i : i + 64], initial)
+                    for i in tqdm(
+                        range(0, len(obs), 64),
+                        desc=f"residuals {reading.key}",
+                        disable=not progress,
+                    )
+                ]
+            )
             thr = detector.simulated_residuals(threshold_run, initial)[ZONE.t_on :]
             self.thresholds = fit_thresholds(thr, FALSE_ALARM)
         else:
-            self.residuals = np.stack([detector.residuals(x) for x in tqdm(
-                obs, desc=f"residuals {reading.key}", disable=not progress)])
+            self.residuals = np.stack(
+                [
+                    detector.residuals(x)
+                    for x in tqdm(obs, desc=f"residuals {reading.key}", disable=not progress)
+                ]
+            )
             thr = detector.residuals(threshold_run)[ZONE.t_on :]
             self.thresholds = detector.thresholds
         self.std = np.nanstd(thr, axis=0)
@@ -250,28 +282,35 @@ def reading_row_summary(rr: ReadingResiduals, i: int, onset: int) -> dict[str, A
             "first_crossing_s": first_crossing(fires[:, j], onset),
             "pre_onset_fired": bool(pre.any()),
             "post_onset_rate": float(fires[onset : ZONE.t_hor + 1, j].mean()),
-            "steady_shift_in_std": float(np.nanmean(r[onset + TRANSIENT_STEPS : ZONE.t_hor + 1,
-                                                      j]) / rr.std[j]),
-        }  # fmt: skip
+            "steady_shift_in_std": float(
+                np.nanmean(r[onset + TRANSIENT_STEPS : ZONE.t_hor + 1, j]) / rr.std[j]
+            ),
+        }
     return out
 
 
-def paired_shift(rr: ReadingResiduals, fault_rows: list[int], nominal_rows: list[int],
-                 onset: int, nn: int) -> NDArray[np.float64]:
+def paired_shift(
+    rr: ReadingResiduals, fault_rows: list[int], nominal_rows: list[int], onset: int, nn: int
+) -> NDArray[np.float64]:
     """Residual of NN ``nn`` after ``onset`` minus the fault-free twin's (same seed, so the same
     sensor noise), in residual stds, steps ``onset .. onset + SHIFT_HORIZON - 1``:
     ``(n_seeds, SHIFT_HORIZON)``. Abstained steps (NaN) carry no information: 0."""
     window = slice(onset, onset + SHIFT_HORIZON)
-    diff = (rr.residuals[fault_rows, window, nn - 1] - rr.residuals[nominal_rows, window, nn - 1])
+    diff = rr.residuals[fault_rows, window, nn - 1] - rr.residuals[nominal_rows, window, nn - 1]
     return np.nan_to_num(diff / rr.std[nn - 1], nan=0.0)
 
 
 # -- the analysis --------------------------------------------------------------------------
 def scenario_names() -> tuple[list[str], list[str]]:
-    sensor = [f"level{s}_bias_{m:g}sigma_t{t}" for s in (1, 2) for t in PAPER_BIAS_ONSETS
-              for m in PAPER_BIAS_SIGMAS]
-    actuator = [f"{a}_stuck_at_{v}_t{t}" for a in PAPER_STUCK_ACTUATORS
-                for v, t in ACTUATOR_COLUMNS]
+    sensor = [
+        f"level{s}_bias_{m:g}sigma_t{t}"
+        for s in (1, 2)
+        for t in PAPER_BIAS_ONSETS
+        for m in PAPER_BIAS_SIGMAS
+    ]
+    actuator = [
+        f"{a}_stuck_at_{v}_t{t}" for a in PAPER_STUCK_ACTUATORS for v, t in ACTUATOR_COLUMNS
+    ]
     return sensor, actuator
 
 
@@ -296,12 +335,13 @@ def analyse(args: Args) -> dict[str, Any]:
     names = ["nominal", *sensor_names, *actuator_names]
     rows = [(n, s) for n in names for s in seeds]
     row_index = {row: i for i, row in enumerate(rows)}
-    obs, catalogue = simulate_scenarios([n for n, _ in rows], [s for _, s in rows],
-                                        args.progress)
+    obs, catalogue = simulate_scenarios([n for n, _ in rows], [s for _, s in rows], args.progress)
     threshold_run = simulate(THRESHOLD)
     validation_run = simulate(VALIDATION)
-    readings = {r.key: ReadingResiduals(r, detectors[r.level_inputs], obs, threshold_run,
-                                        args.progress) for r in READINGS}
+    readings = {
+        r.key: ReadingResiduals(r, detectors[r.level_inputs], obs, threshold_run, args.progress)
+        for r in READINGS
+    }
     nominal_rows = [row_index[("nominal", s)] for s in seeds]
 
     # The readings' fault-free behaviour: firing rates, and the free-run fit to the validation
@@ -319,10 +359,13 @@ def analyse(args: Args) -> dict[str, Any]:
             "threshold_run_lag1_autocorrelation": rr.lag1,
             "validation_after_300_rms_m": np.sqrt(np.nanmean(val**2, axis=0)),
             "nominal_firing_rate": rr.fires[nominal_rows, ZONE.t_on : ZONE.t_hor + 1].mean(
-                axis=(0, 1)),
+                axis=(0, 1)
+            ),
             "nominal_mean_residual_in_std": np.nanmean(
-                rr.residuals[nominal_rows, ZONE.t_on :], axis=(0, 1)) / rr.std,
-        }  # fmt: skip
+                rr.residuals[nominal_rows, ZONE.t_on :], axis=(0, 1)
+            )
+            / rr.std,
+        }
 
     # Per scenario: the detector's indices (main reading) and every reading's NN summaries.
     main = readings[MAIN.key]
@@ -333,32 +376,46 @@ def analyse(args: Args) -> dict[str, Any]:
         for s in seeds:
             i = row_index[(name, s)]
             actions = main.detector.episode_actions(obs[i])
-            idx_rows.append({k: v.item() for k, v in episode_indices(
-                actions, scenario.fault_class, scenario.truth_onset_step, ZONE).items()})
-        summary: dict[str, Any] = {"fault_class": scenario.fault_class,
-                                   "r_fd_mean": float(np.nanmean([i["r_fd"] for i in idx_rows]))}
+            idx_rows.append(
+                {
+                    k: v.item()
+                    for k, v in episode_indices(
+                        actions, scenario.fault_class, scenario.truth_onset_step, ZONE
+                    ).items()
+                }
+            )
+        summary: dict[str, Any] = {
+            "fault_class": scenario.fault_class,
+            "r_fd_mean": float(np.nanmean([i["r_fd"] for i in idx_rows])),
+        }
         if name == "nominal":
-            summary["abstained_mean"] = float(np.mean(np.isnan(
-                main.residuals[nominal_rows, ZONE.t_on : ZONE.t_hor + 1, 0])))
+            summary["abstained_mean"] = float(
+                np.mean(np.isnan(main.residuals[nominal_rows, ZONE.t_on : ZONE.t_hor + 1, 0]))
+            )
             scenarios[name] = summary
             continue
         onset = scenario.truth_onset_step
         fault_rows = [row_index[(name, s)] for s in seeds]
-        summary.update({
-            "paper": paper_time(name),
-            "first_alarm_median_s": median_or_nan([i["first_alarm"] for i in idx_rows]),
-            "t_dt_median_s": median_or_nan([i["t_dt"] for i in idx_rows]),
-            "detected_share": float(np.mean([i["detected"] for i in idx_rows])),
-            "pre_onset_alarm_share": float(np.mean([i["r_fd"] > 0 for i in idx_rows])),
-            "r_td_mean": float(np.mean([i["r_td"] for i in idx_rows])),
-            "r_ti_mean": float(np.nanmean([i["r_ti"] for i in idx_rows]))
-            if any(not math.isnan(i["r_ti"]) for i in idx_rows) else math.nan,
-            "abstained_post_onset_mean": float(np.mean(np.isnan(
-                main.residuals[fault_rows, onset : ZONE.t_hor + 1, 0]))),
-            "startup_mode_at_onset_share": float(np.mean(
-                startup_mode(obs[nominal_rows, onset]))),
-            "readings": {},
-        })  # fmt: skip
+        summary.update(
+            {
+                "paper": paper_time(name),
+                "first_alarm_median_s": median_or_nan([i["first_alarm"] for i in idx_rows]),
+                "t_dt_median_s": median_or_nan([i["t_dt"] for i in idx_rows]),
+                "detected_share": float(np.mean([i["detected"] for i in idx_rows])),
+                "pre_onset_alarm_share": float(np.mean([i["r_fd"] > 0 for i in idx_rows])),
+                "r_td_mean": float(np.mean([i["r_td"] for i in idx_rows])),
+                "r_ti_mean": float(np.nanmean([i["r_ti"] for i in idx_rows]))
+                if any(not math.isnan(i["r_ti"]) for i in idx_rows)
+                else math.nan,
+                "abstained_post_onset_mean": float(
+                    np.mean(np.isnan(main.residuals[fault_rows, onset : ZONE.t_hor + 1, 0]))
+                ),
+                "startup_mode_at_onset_share": float(
+                    np.mean(startup_mode(obs[nominal_rows, onset]))
+                ),
+                "readings": {},
+            }
+        )
         for key, rr in readings.items():
             per_seed = [reading_row_summary(rr, i, onset) for i in fault_rows]
             out: dict[str, Any] = {}
@@ -368,18 +425,23 @@ def analyse(args: Args) -> dict[str, Any]:
                     "first_crossing_seed0_s": crossings[0],
                     "first_crossing_median_s": median_or_nan(crossings),
                     "first_crossings_s": crossings,
-                    "pre_onset_fired_share": float(np.mean([p[nn]["pre_onset_fired"]
-                                                            for p in per_seed])),
-                    "post_onset_rate_mean": float(np.mean([p[nn]["post_onset_rate"]
-                                                           for p in per_seed])),
-                    "steady_shift_mean": float(np.mean([p[nn]["steady_shift_in_std"]
-                                                        for p in per_seed])),
-                }  # fmt: skip
-                paper = summary["paper"] if name.startswith("level") else summary["paper"][
-                    int(nn[2])]
+                    "pre_onset_fired_share": float(
+                        np.mean([p[nn]["pre_onset_fired"] for p in per_seed])
+                    ),
+                    "post_onset_rate_mean": float(
+                        np.mean([p[nn]["post_onset_rate"] for p in per_seed])
+                    ),
+                    "steady_shift_mean": float(
+                        np.mean([p[nn]["steady_shift_in_std"] for p in per_seed])
+                    ),
+                }
+                paper = (
+                    summary["paper"] if name.startswith("level") else summary["paper"][int(nn[2])]
+                )
                 if isinstance(paper, int):
-                    out[nn]["within_paper_time_share"] = float(np.mean(
-                        [c + OFFSET_S <= paper for c in crossings]))
+                    out[nn]["within_paper_time_share"] = float(
+                        np.mean([c + OFFSET_S <= paper for c in crossings])
+                    )
             if name.startswith("level"):
                 nn = int(name[5])
                 shift = paired_shift(rr, fault_rows, nominal_rows, onset, nn)
@@ -388,47 +450,70 @@ def analyse(args: Args) -> dict[str, Any]:
             summary["readings"][key] = out
         scenarios[name] = summary
 
-    twin_crossings = {(nn, onset): [first_crossing(main.fires[i, :, nn - 1], onset)
-                                    for i in nominal_rows]
-                      for nn in (1, 2) for onset in PAPER_STUCK_ONSETS}
+    twin_crossings = {
+        (nn, onset): [first_crossing(main.fires[i, :, nn - 1], onset) for i in nominal_rows]
+        for nn in (1, 2)
+        for onset in PAPER_STUCK_ONSETS
+    }
     sequential = sequential_test(scenarios)
-    return {"args": {"n_seeds": args.n_seeds}, "env_id": ENV_ID, "seeds": seeds,
-            "zone": {"t_on": ZONE.t_on, "t_hor": ZONE.t_hor}, "constants": constants(),
-            "plant": {"pipe_section_m2": PLANT_PARAMETERS.pipe_section_m2,
-                      "level_noise_std_m": NOISE_STD_M, "sample_period_s": SAMPLE_PERIOD_S,
-                      "paper_sensor_fault_initial_level_m": PAPER_SENSOR_RUN_LEVEL_M,
-                      "initial_level_m": list(PLANT_PARAMETERS.initial_level_m)},
-            "training": log, "training_convergence": training_convergence(log),
-            "training_run": read_training_run(weights), "fault_free": fault_free,
-            "scenarios": scenarios, "class_names": list(catalogue.class_names),
-            "sequential_test": sequential,
-            "headline": headline(scenarios, fault_free[MAIN.key], sequential["data"]),
-            "oddities": oddities(scenarios, twin_crossings),
-            "readings": {r.key: r.label for r in READINGS}}
+    return {
+        "args": {"n_seeds": args.n_seeds},
+        "env_id": ENV_ID,
+        "seeds": seeds,
+        "zone": {"t_on": ZONE.t_on, "t_hor": ZONE.t_hor},
+        "constants": constants(),
+        "plant": {
+            "pipe_section_m2": PLANT_PARAMETERS.pipe_section_m2,
+            "level_noise_std_m": NOISE_STD_M,
+            "sample_period_s": SAMPLE_PERIOD_S,
+            "paper_sensor_fault_initial_level_m": PAPER_SENSOR_RUN_LEVEL_M,
+            "initial_level_m": list(PLANT_PARAMETERS.initial_level_m),
+        },
+        "training": log,
+        "training_convergence": training_convergence(log),
+        "training_run": read_training_run(weights),
+        "fault_free": fault_free,
+        "scenarios": scenarios,
+        "class_names": list(catalogue.class_names),
+        "sequential_test": sequential,
+        "headline": headline(scenarios, fault_free[MAIN.key], sequential["data"]),
+        "oddities": oddities(scenarios, twin_crossings),
+        "readings": {r.key: r.label for r in READINGS},
+    }
 
 
 def constants() -> dict[str, Any]:
     """The method's constants the report's text states, carried by the JSON so that every
     number of the text comes from it (``tests/test_report_provenance.py``)."""
-    return {"false_alarm": FALSE_ALARM, "offset_s": OFFSET_S,
-            "transient_steps": TRANSIENT_STEPS, "shift_horizon": SHIFT_HORIZON,
-            "reliable_probability": RELIABLE_PROBABILITY,
-            "aggregate_probability": AGGREGATE_PROBABILITY,
-            "paper_lm_iterations": PAPER_LM_ITERATIONS, "episode_steps": EPISODE_STEPS,
-            "obs": {"n_a": OBS_N_A, "n_b": OBS_N_B, "n_hidden": OBS_N_HIDDEN},
-            "lorden_arl0_steps": 1.0 / FALSE_ALARM,
-            "lorden_log_arl0_nats": math.log(1.0 / FALSE_ALARM),
-            "threshold_quantiles": [FALSE_ALARM / 2, 1.0 - FALSE_ALARM / 2],
-            "headline": {"paper_resolution_s": PAPER_RESOLUTION_S,
-                         "response_factor": RESPONSE_FACTOR,
-                         "spread_quantiles": list(SPREAD_QUANTILES), "fd_share": FD_SHARE},
-            "validation_skip_s": VALIDATION_SKIP_S,
-            "structure": {"bias_sigmas": list(PAPER_BIAS_SIGMAS),
-                          "bias_onsets": list(PAPER_BIAS_ONSETS),
-                          "stuck_onsets": list(PAPER_STUCK_ONSETS),
-                          "blocked_values": sorted({v for v, _ in ACTUATOR_COLUMNS}),
-                          "tanks": [1, 2]},
-            "n_paper_scenarios": sum(len(names) for names in scenario_names())}
+    return {
+        "false_alarm": FALSE_ALARM,
+        "offset_s": OFFSET_S,
+        "transient_steps": TRANSIENT_STEPS,
+        "shift_horizon": SHIFT_HORIZON,
+        "reliable_probability": RELIABLE_PROBABILITY,
+        "aggregate_probability": AGGREGATE_PROBABILITY,
+        "paper_lm_iterations": PAPER_LM_ITERATIONS,
+        "episode_steps": EPISODE_STEPS,
+        "obs": {"n_a": OBS_N_A, "n_b": OBS_N_B, "n_hidden": OBS_N_HIDDEN},
+        "lorden_arl0_steps": 1.0 / FALSE_ALARM,
+        "lorden_log_arl0_nats": math.log(1.0 / FALSE_ALARM),
+        "threshold_quantiles": [FALSE_ALARM / 2, 1.0 - FALSE_ALARM / 2],
+        "headline": {
+            "paper_resolution_s": PAPER_RESOLUTION_S,
+            "response_factor": RESPONSE_FACTOR,
+            "spread_quantiles": list(SPREAD_QUANTILES),
+            "fd_share": FD_SHARE,
+        },
+        "validation_skip_s": VALIDATION_SKIP_S,
+        "structure": {
+            "bias_sigmas": list(PAPER_BIAS_SIGMAS),
+            "bias_onsets": list(PAPER_BIAS_ONSETS),
+            "stuck_onsets": list(PAPER_STUCK_ONSETS),
+            "blocked_values": sorted({v for v, _ in ACTUATOR_COLUMNS}),
+            "tanks": [1, 2],
+        },
+        "n_paper_scenarios": sum(len(names) for names in scenario_names()),
+    }
 
 
 def training_convergence(log: dict[str, Any]) -> dict[str, Any]:
@@ -458,7 +543,7 @@ def training_convergence(log: dict[str, Any]) -> dict[str, Any]:
                 "last_half_relative_decrease": 1.0 - hist[-1] / half,
                 "last_tenth_from_iteration": n - n // 10,
                 "last_tenth_relative_decrease": 1.0 - hist[-1] / tenth,
-            }  # fmt: skip
+            }
     return {"nets": out, "n_nets": len(out)}
 
 
@@ -494,17 +579,29 @@ def data_level(scenarios: dict[str, Any]) -> dict[str, Any]:
                 if not isinstance(paper, int):
                     continue
                 info = data_information_nats(m, paper)
-                cells.append({"tank": tank, "onset": onset, "paper": paper,
-                              "information_nats": info,
-                              "detection_bound": detection_probability_bound(
-                                  info, window_false_alarm(paper))})
+                cells.append(
+                    {
+                        "tank": tank,
+                        "onset": onset,
+                        "paper": paper,
+                        "information_nats": info,
+                        "detection_bound": detection_probability_bound(
+                            info, window_false_alarm(paper)
+                        ),
+                    }
+                )
         best = max(c["detection_bound"] for c in cells)
         best_cell = max(cells, key=lambda c: c["detection_bound"])
         joint = float(np.prod([c["detection_bound"] for c in cells]))
-        out[f"{m:g}sigma"] = {"cells": cells, "information_per_step_nats": m**2 / 2.0,
-                              "best_detection_bound": best, "best_cell_paper_s": best_cell["paper"],
-                              "joint_detection_bound": joint, "n_timed_cells": len(cells),
-                              "verdict": verdict(best, joint)}
+        out[f"{m:g}sigma"] = {
+            "cells": cells,
+            "information_per_step_nats": m**2 / 2.0,
+            "best_detection_bound": best,
+            "best_cell_paper_s": best_cell["paper"],
+            "joint_detection_bound": joint,
+            "n_timed_cells": len(cells),
+            "verdict": verdict(best, joint),
+        }
     return out
 
 
@@ -525,33 +622,46 @@ def sequential_test(scenarios: dict[str, Any]) -> dict[str, Any]:
                     r = s["readings"][reading.key]
                     info = np.asarray(r["information_per_step_nats"])
                     paper = s["paper"]
-                    cell = {"tank": tank, "onset": onset, "paper": paper,
-                            "shift_onset_step": float(r["paired_shift_mean"][0]),
-                            "information_transient_nats": float(info[:TRANSIENT_STEPS].sum())}
+                    cell = {
+                        "tank": tank,
+                        "onset": onset,
+                        "paper": paper,
+                        "shift_onset_step": float(r["paired_shift_mean"][0]),
+                        "information_transient_nats": float(info[:TRANSIENT_STEPS].sum()),
+                    }
                     if isinstance(paper, int):
                         n = paper  # steps onset .. onset + paper - 1, with the +1 s offset
                         cell["information_within_paper_time_nats"] = float(info[:n].sum())
                         cell["window_false_alarm"] = window_false_alarm(n)
                         cell["detection_bound"] = detection_probability_bound(
-                            cell["information_within_paper_time_nats"], window_false_alarm(n))
+                            cell["information_within_paper_time_nats"], window_false_alarm(n)
+                        )
                         cell["measured_share"] = r[f"nn{tank}"]["within_paper_time_share"]
                     cells.append(cell)
             timed = [c for c in cells if "detection_bound" in c]
             best = max(c["detection_bound"] for c in timed)
             joint = float(np.prod([c["detection_bound"] for c in timed]))
-            steady = [scenarios[f"level{t}_bias_{m:g}sigma_t{o}"]["readings"][reading.key][
-                f"nn{t}"]["steady_shift_mean"] for t in (1, 2) for o in PAPER_BIAS_ONSETS]
+            steady = [
+                scenarios[f"level{t}_bias_{m:g}sigma_t{o}"]["readings"][reading.key][f"nn{t}"][
+                    "steady_shift_mean"
+                ]
+                for t in (1, 2)
+                for o in PAPER_BIAS_ONSETS
+            ]
             per_size[f"{m:g}sigma"] = {
                 "cells": cells,
                 "shift_onset_step_mean": float(np.mean([c["shift_onset_step"] for c in cells])),
-                "information_transient_nats_mean": float(np.mean(
-                    [c["information_transient_nats"] for c in cells])),
-                "best_detection_bound": best, "joint_detection_bound": joint,
-                "n_timed_cells": len(timed), "verdict": verdict(best, joint),
+                "information_transient_nats_mean": float(
+                    np.mean([c["information_transient_nats"] for c in cells])
+                ),
+                "best_detection_bound": best,
+                "joint_detection_bound": joint,
+                "n_timed_cells": len(timed),
+                "verdict": verdict(best, joint),
                 "measured_share_mean": float(np.mean([c["measured_share"] for c in timed])),
                 "steady_shift_in_std_mean": float(np.mean(steady)),
                 "lorden_bound_steady_steps": lorden_bound_steps(float(np.mean(steady))),
-            }  # fmt: skip
+            }
         out[reading.key] = per_size
     return out
 
@@ -560,8 +670,9 @@ def sequential_test(scenarios: dict[str, Any]) -> dict[str, Any]:
 ACTUATOR_TABLES = {"P1": 4, "V1": 5, "V3": 6, "V4": 7}
 
 
-def headline_cell(paper: Any, nn_summary: dict[str, Any], fault_free_rate: float,
-                  data_bound: float | None) -> dict[str, Any]:
+def headline_cell(
+    paper: Any, nn_summary: dict[str, Any], fault_free_rate: float, data_bound: float | None
+) -> dict[str, Any]:
     """One paper cell against the detector's reading (NN summary of :func:`analyse`), with
     the verdict by the rules of :data:`PAPER_RESOLUTION_S` .. :data:`FD_SHARE`:
 
@@ -579,12 +690,19 @@ def headline_cell(paper: Any, nn_summary: dict[str, Any], fault_free_rate: float
     """
     rate = nn_summary["post_onset_rate_mean"]
     responds = rate > RESPONSE_FACTOR * fault_free_rate
-    cell: dict[str, Any] = {"paper": paper, "post_onset_rate": rate,
-                            "fault_free_rate": fault_free_rate, "responds": bool(responds)}
+    cell: dict[str, Any] = {
+        "paper": paper,
+        "post_onset_rate": rate,
+        "fault_free_rate": fault_free_rate,
+        "responds": bool(responds),
+    }
     if paper == "FD":
         share = nn_summary["pre_onset_fired_share"]
-        cell.update(kind="FD", pre_onset_fired_share=share,
-                    verdict="reproduced" if share >= FD_SHARE else "not reproduced")
+        cell.update(
+            kind="FD",
+            pre_onset_fired_share=share,
+            verdict="reproduced" if share >= FD_SHARE else "not reproduced",
+        )
         return cell
     if paper == "ND":
         cell.update(kind="ND", verdict="not reproduced" if responds else "reproduced")
@@ -602,16 +720,20 @@ def headline_cell(paper: Any, nn_summary: dict[str, Any], fault_free_rate: float
             cell["verdict"] = "not reproduced"
         return cell
     finite = [c + OFFSET_S for c in nn_summary["first_crossings_s"] if not math.isnan(c)]
-    low, high = (float(np.quantile(finite, q)) for q in SPREAD_QUANTILES) if finite else (
-        math.nan, math.nan)
+    low, high = (
+        (float(np.quantile(finite, q)) for q in SPREAD_QUANTILES)
+        if finite
+        else (math.nan, math.nan)
+    )
     cell.update(spread_s=[low, high])
     inside = bool(finite) and low <= paper <= high
     cell["verdict"] = "reproduced" if responds and inside else "not reproduced"
     return cell
 
 
-def headline(scenarios: dict[str, Any], fault_free: dict[str, Any],
-             data: dict[str, Any]) -> dict[str, Any]:
+def headline(
+    scenarios: dict[str, Any], fault_free: dict[str, Any], data: dict[str, Any]
+) -> dict[str, Any]:
     """The paper's Tables 2-7 row by row (a row of the paper's table: one onset of a bias, or
     one NN of an actuator), each cell with :func:`headline_cell`'s verdict, and the count of
     each verdict."""
@@ -622,31 +744,71 @@ def headline(scenarios: dict[str, Any], fault_free: dict[str, Any],
             cells = []
             for m in PAPER_BIAS_SIGMAS:
                 s = scenarios[f"level{tank}_bias_{m:g}sigma_t{onset}"]
-                bound = next((c["detection_bound"] for c in data[f"{m:g}sigma"]["cells"]
-                              if c["tank"] == tank and c["onset"] == onset), None)
-                cells.append({"column": f"{m:g} sigma", **headline_cell(
-                    s["paper"], s["readings"][MAIN.key][f"nn{tank}"], float(rates[tank - 1]),
-                    bound)})
-            rows.append({"table": table, "fault": f"sensor {tank} bias", "nn": tank,
-                         "onset": onset, "cells": cells})
+                bound = next(
+                    (
+                        c["detection_bound"]
+                        for c in data[f"{m:g}sigma"]["cells"]
+                        if c["tank"] == tank and c["onset"] == onset
+                    ),
+                    None,
+                )
+                cells.append(
+                    {
+                        "column": f"{m:g} sigma",
+                        **headline_cell(
+                            s["paper"],
+                            s["readings"][MAIN.key][f"nn{tank}"],
+                            float(rates[tank - 1]),
+                            bound,
+                        ),
+                    }
+                )
+            rows.append(
+                {
+                    "table": table,
+                    "fault": f"sensor {tank} bias",
+                    "nn": tank,
+                    "onset": onset,
+                    "cells": cells,
+                }
+            )
     for act in PAPER_STUCK_ACTUATORS:
         for nn in (1, 2):
             cells = []
             for value, onset in ACTUATOR_COLUMNS:
                 s = scenarios[f"{act}_stuck_at_{value}_t{onset}"]
-                cells.append({"column": f"at {value}, t{onset}", **headline_cell(
-                    s["paper"][nn], s["readings"][MAIN.key][f"nn{nn}"], float(rates[nn - 1]),
-                    None)})
-            rows.append({"table": ACTUATOR_TABLES[act], "fault": f"{act} blocked", "nn": nn,
-                         "onset": None, "cells": cells})
+                cells.append(
+                    {
+                        "column": f"at {value}, t{onset}",
+                        **headline_cell(
+                            s["paper"][nn],
+                            s["readings"][MAIN.key][f"nn{nn}"],
+                            float(rates[nn - 1]),
+                            None,
+                        ),
+                    }
+                )
+            rows.append(
+                {
+                    "table": ACTUATOR_TABLES[act],
+                    "fault": f"{act} blocked",
+                    "nn": nn,
+                    "onset": None,
+                    "cells": cells,
+                }
+            )
     verdicts = [c["verdict"] for r in rows for c in r["cells"]]
-    return {"rows": rows, "n_cells": len(verdicts),
-            "counts": {v: verdicts.count(v)
-                       for v in ("reproduced", "explained", "not reproduced")}}
+    return {
+        "rows": rows,
+        "n_cells": len(verdicts),
+        "counts": {v: verdicts.count(v) for v in ("reproduced", "explained", "not reproduced")},
+    }
 
 
-def oddities(scenarios: dict[str, Any], twin_crossings: dict[tuple[int, int], list[float]],
-             ) -> dict[str, Any]:
+def oddities(
+    scenarios: dict[str, Any],
+    twin_crossings: dict[tuple[int, int], list[float]],
+) -> dict[str, Any]:
     """messai2005 gives identical times for blocked-at-0 and blocked-at-1 in several cells.
     Per actuator, NN and onset (main reading): the paper's entries, the share of seeds whose
     first crossings are identical for both blocking values, and the share of seeds whose
@@ -662,13 +824,15 @@ def oddities(scenarios: dict[str, Any], twin_crossings: dict[tuple[int, int], li
                 same = [a == b for a, b in zip(c0, c1, strict=True)]
                 chance = [a == b == t for a, b, t in zip(c0, c1, twin, strict=True)]
                 out[f"{act}/NN{nn}/t{onset}"] = {
-                    "actuator": act, "nn": nn, "onset": onset,
+                    "actuator": act,
+                    "nn": nn,
+                    "onset": onset,
                     "paper": [at[0]["paper"][nn], at[1]["paper"][nn]],
                     "paper_identical": at[0]["paper"][nn] == at[1]["paper"][nn],
                     "identical_share": float(np.mean(same)),
                     "identical_fault_free_share": float(np.mean(chance)),
                     "startup_mode_at_onset_share": at[0]["startup_mode_at_onset_share"],
-                }  # fmt: skip
+                }
     return out
 
 
@@ -685,8 +849,7 @@ def figure_prediction(detector: NNARXDetector, runs: dict[str, np.ndarray], out:
             ax.plot(t, x[:, tank - 1] - r, lw=0.7, color="C0", label="one-step prediction")
             ax.set_ylabel(f"h{tank} (m)")
             spec = {"identification": IDENTIFICATION, "validation": VALIDATION}[name]
-            ax.set_title(f"NN{tank}, {name} set (h0 = {spec.initial_level_m[0]:g} m)",
-                         fontsize=9)
+            ax.set_title(f"NN{tank}, {name} set (h0 = {spec.initial_level_m[0]:g} m)", fontsize=9)
             ax.legend(fontsize=7, loc="upper right")
             axes[2 * row + 1].plot(t, r, lw=0.4, color="C3")
             axes[2 * row + 1].set_ylabel("residual (m)")
@@ -708,15 +871,18 @@ def figure_histograms(detector: NNARXDetector, runs: dict[str, np.ndarray], out:
                 ax.axvline(v, color="C3", lw=0.8)
             ax.set_title(f"NN{tank}, {name} run: std {r.std():.4f} m", fontsize=9)
             ax.set_xlabel("residual (m)")
-    fig.suptitle("Fault-free residuals; red: thresholds (0.5 % / 99.5 % quantiles of the "
-                 "threshold run)", fontsize=9)
+    fig.suptitle(
+        "Fault-free residuals; red: thresholds (0.5 % / 99.5 % quantiles of the threshold run)",
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(out / "nnarx_residual_histograms.png", dpi=110)
     plt.close(fig)
 
 
-def figure_fig4(detector: NNARXDetector, name: str, seed: int, out: Path,
-                zoom: tuple[int, int] | None = None) -> None:
+def figure_fig4(
+    detector: NNARXDetector, name: str, seed: int, out: Path, zoom: tuple[int, int] | None = None
+) -> None:
     obs, catalogue = simulate_scenarios([name], [seed], progress=False)
     x = obs[0]
     scenario = catalogue.scenario(name)
@@ -750,7 +916,9 @@ def figure_fig4(detector: NNARXDetector, name: str, seed: int, out: Path,
     axes[0].set_title(
         f"{name}, seed {seed}: true class {scenario.fault_class} "
         f"({catalogue.class_names[scenario.fault_class]}); first alarm {fmt(first)} s after "
-        f"t_from, t_dt {fmt(tdt)} s", fontsize=9)
+        f"t_from, t_dt {fmt(tdt)} s",
+        fontsize=9,
+    )
     fig.tight_layout()
     suffix = "_zoom" if zoom else ""
     fig.savefig(out / f"nnarx_fig4_{name}{suffix}.png", dpi=110)
@@ -758,8 +926,11 @@ def figure_fig4(detector: NNARXDetector, name: str, seed: int, out: Path,
 
 
 #: The Fig. 4-style plots the report draws: (scenario, seed, zoom).
-FIG4 = (("V3_stuck_at_0_t300", 0, None), ("P1_stuck_at_1_t300", 0, None),
-        ("level1_bias_3sigma_t1000", 0, (950, 1100)))
+FIG4 = (
+    ("V3_stuck_at_0_t300", 0, None),
+    ("P1_stuck_at_1_t300", 0, None),
+    ("level1_bias_3sigma_t1000", 0, (950, 1100)),
+)
 
 
 # -- Markdown --------------------------------------------------------------------------------
@@ -781,18 +952,22 @@ def plus_offset(value: float | None, digits: int = 0, offset: float = OFFSET_S) 
 #: What the verdicts of :func:`verdict` mean, in the text.
 VERDICT_TEXT = {
     "no cell reliable": "no test {on} detects any of the paper's cells within its time with "
-                        "probability {reliable} or more",
+    "probability {reliable} or more",
     "cells possible, not all together": "a single cell is possible, but all {n} cells within their "
-                                        "times together have probability below {aggregate} "
-                                        "(independent runs)",
+    "times together have probability below {aggregate} "
+    "(independent runs)",
     "possible": "the paper's times are possible {on}",
 }
 
 
 def verdict_text(key: str, n: int | str, c: dict[str, Any], on: str) -> str:
     """The sentence for verdict ``key`` over ``n`` cells, ``on`` the data or a residual."""
-    return VERDICT_TEXT[key].format(n=n, on=on, reliable=pct(c["reliable_probability"], 0),
-                                    aggregate=pct(c["aggregate_probability"], 0))
+    return VERDICT_TEXT[key].format(
+        n=n,
+        on=on,
+        reliable=pct(c["reliable_probability"], 0),
+        aggregate=pct(c["aggregate_probability"], 0),
+    )
 
 
 def bound_markdown(result: dict[str, Any]) -> list[str]:
@@ -801,76 +976,96 @@ def bound_markdown(result: dict[str, Any]) -> list[str]:
     verdict per size where it holds."""
     c, seq, labels = result["constants"], result["sequential_test"], result["readings"]
     transient = c["transient_steps"]
-    lines = ["## Sensor biases: what the data, and our residual, allow within the paper's "
-             "times\n",
-             "**Data level.** With the true level known, a bias of m sigma shifts each reading "
-             "by m noise stds; the readings are the level plus i.i.d. Gaussian noise, so the "
-             "bias carries m^2 / 2 nats per step, and n m^2 / 2 within a paper time of n s (the "
-             "onset step and the n - 1 after it, given the +1 s offset). Any test whose "
-             "false-alarm probability over those n steps is alpha_n = 1 - (1 - P)^n detects "
-             "with probability at most beta, the largest beta with d(beta || alpha_n) <= that "
-             "information (data-processing inequality, "
-             "`baselines.common.reporting.detection_probability_bound`). A test that must "
-             "estimate the level knows less, and the controller's commands are functions of "
-             "the readings, so this bounds every detector, whatever its residual. Verdicts "
-             "(here and per residual below): "
-             + "; ".join(f"'{k}': {verdict_text(k, 'the', c, 'on the data (or residual)')}"
-                         for k in VERDICT_TEXT) + ".\n",
-             "| bias | information per step (nats) | timed paper cells | best bound over the "
-             "cells | its paper time (s) | product of the cells' bounds | verdict |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "## Sensor biases: what the data, and our residual, allow within the paper's times\n",
+        "**Data level.** With the true level known, a bias of m sigma shifts each reading "
+        "by m noise stds; the readings are the level plus i.i.d. Gaussian noise, so the "
+        "bias carries m^2 / 2 nats per step, and n m^2 / 2 within a paper time of n s (the "
+        "onset step and the n - 1 after it, given the +1 s offset). Any test whose "
+        "false-alarm probability over those n steps is alpha_n = 1 - (1 - P)^n detects "
+        "with probability at most beta, the largest beta with d(beta || alpha_n) <= that "
+        "information (data-processing inequality, "
+        "`baselines.common.reporting.detection_probability_bound`). A test that must "
+        "estimate the level knows less, and the controller's commands are functions of "
+        "the readings, so this bounds every detector, whatever its residual. Verdicts "
+        "(here and per residual below): "
+        + "; ".join(
+            f"'{k}': {verdict_text(k, 'the', c, 'on the data (or residual)')}" for k in VERDICT_TEXT
+        )
+        + ".\n",
+        "| bias | information per step (nats) | timed paper cells | best bound over the "
+        "cells | its paper time (s) | product of the cells' bounds | verdict |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for size, q in seq["data"].items():
-        lines.append(f"| {size.replace('sigma', ' sigma')} | {q['information_per_step_nats']:.3f}"
-                     f" | {q['n_timed_cells']} | {q['best_detection_bound']:.3f} | "
-                     f"{q['best_cell_paper_s']} | {q['joint_detection_bound']:.2e} | "
-                     f"{q['verdict']} |")
-    lines += ["", "**Residual level.** The information the fault puts into each reading's "
-              "residual: the paired shift (fault run minus its fault-free twin, same seed and so "
-              f"the same noise, in residual stds) over the first {c['shift_horizon']} steps after "
-              "the onset, shift^2 / 2 nats per step, summed over the paper's time and put "
-              "through the same bound. The one-step predictor sees the bias as a transient: from "
-              f"t_from + {transient} on the biased level is in the regressor and the prediction "
-              "follows it. Summing per-step divergences assumes independent residual steps, "
-              "which a one-step residual is not (lag-1 autocorrelation in the thresholds "
-              "section), so this bound is approximate. Lorden's ln(ARL0) / KL (ARL0 = 1 / P = "
-              f"{c['lorden_arl0_steps']:.0f} steps, ln ARL0 = {c['lorden_log_arl0_nats']:.1f} "
-              "nats) is the worst-case mean delay of the best sequential test for a persistent "
-              "shift of independent residuals asymptotically, as ARL0 grows; at this ARL0 and "
-              "with correlated residuals it is an order of magnitude, not a bound.\n"]
+        lines.append(
+            f"| {size.replace('sigma', ' sigma')} | {q['information_per_step_nats']:.3f}"
+            f" | {q['n_timed_cells']} | {q['best_detection_bound']:.3f} | "
+            f"{q['best_cell_paper_s']} | {q['joint_detection_bound']:.2e} | "
+            f"{q['verdict']} |"
+        )
+    lines += [
+        "",
+        "**Residual level.** The information the fault puts into each reading's "
+        "residual: the paired shift (fault run minus its fault-free twin, same seed and so "
+        f"the same noise, in residual stds) over the first {c['shift_horizon']} steps after "
+        "the onset, shift^2 / 2 nats per step, summed over the paper's time and put "
+        "through the same bound. The one-step predictor sees the bias as a transient: from "
+        f"t_from + {transient} on the biased level is in the regressor and the prediction "
+        "follows it. Summing per-step divergences assumes independent residual steps, "
+        "which a one-step residual is not (lag-1 autocorrelation in the thresholds "
+        "section), so this bound is approximate. Lorden's ln(ARL0) / KL (ARL0 = 1 / P = "
+        f"{c['lorden_arl0_steps']:.0f} steps, ln ARL0 = {c['lorden_log_arl0_nats']:.1f} "
+        "nats) is the worst-case mean delay of the best sequential test for a persistent "
+        "shift of independent residuals asymptotically, as ARL0 grows; at this ARL0 and "
+        "with correlated residuals it is an order of magnitude, not a bound.\n",
+    ]
     for key, label in labels.items():
-        lines += [f"Reading `{key}` ({label}):\n",
-                  "| bias | shift on the onset step (residual stds) | information in the "
-                  f"transient (first {transient} steps, nats) | steady shift (residual stds) | "
-                  "Lorden's asymptotic delay for the steady shift (steps) | best bound over the "
-                  "cells | product of the cells' bounds | measured share within the paper's "
-                  "time (mean) | verdict |", "|---|---|---|---|---|---|---|---|---|"]
+        lines += [
+            f"Reading `{key}` ({label}):\n",
+            "| bias | shift on the onset step (residual stds) | information in the "
+            f"transient (first {transient} steps, nats) | steady shift (residual stds) | "
+            "Lorden's asymptotic delay for the steady shift (steps) | best bound over the "
+            "cells | product of the cells' bounds | measured share within the paper's "
+            "time (mean) | verdict |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
         for size, q in seq[key].items():
-            lines.append(f"| {size.replace('sigma', ' sigma')} | "
-                         f"{q['shift_onset_step_mean']:.2f} | "
-                         f"{q['information_transient_nats_mean']:.2f} | "
-                         f"{q['steady_shift_in_std_mean']:+.3f} | "
-                         f"{fmt(q['lorden_bound_steady_steps'])} | "
-                         f"{q['best_detection_bound']:.3f} | {q['joint_detection_bound']:.2e} | "
-                         f"{pct(q['measured_share_mean'])} | {q['verdict']} |")
+            lines.append(
+                f"| {size.replace('sigma', ' sigma')} | "
+                f"{q['shift_onset_step_mean']:.2f} | "
+                f"{q['information_transient_nats_mean']:.2f} | "
+                f"{q['steady_shift_in_std_mean']:+.3f} | "
+                f"{fmt(q['lorden_bound_steady_steps'])} | "
+                f"{q['best_detection_bound']:.3f} | {q['joint_detection_bound']:.2e} | "
+                f"{pct(q['measured_share_mean'])} | {q['verdict']} |"
+            )
         lines.append("")
     main = seq[next(iter(labels))]
     lines.append("Per size, for the detector's reading:\n")
     for size, q in seq["data"].items():
         r = main[size]
-        lines.append(f"* {size.replace('sigma', ' sigma')}: on the data, "
-                     f"{verdict_text(q['verdict'], q['n_timed_cells'], c, 'on the data')} (best "
-                     f"cell {q['best_detection_bound']:.2f} within {q['best_cell_paper_s']} s); "
-                     "on our residual, "
-                     f"{verdict_text(r['verdict'], r['n_timed_cells'], c, 'on this residual')} "
-                     f"(best cell {r['best_detection_bound']:.2f}); measured share within the "
-                     "paper's "
-                     f"time {pct(r['measured_share_mean'])}.")
-    lost = [s.replace("sigma", " sigma") for s, q in seq["data"].items()
-            if main[s]["best_detection_bound"] < q["best_detection_bound"]]
+        lines.append(
+            f"* {size.replace('sigma', ' sigma')}: on the data, "
+            f"{verdict_text(q['verdict'], q['n_timed_cells'], c, 'on the data')} (best "
+            f"cell {q['best_detection_bound']:.2f} within {q['best_cell_paper_s']} s); "
+            "on our residual, "
+            f"{verdict_text(r['verdict'], r['n_timed_cells'], c, 'on this residual')} "
+            f"(best cell {r['best_detection_bound']:.2f}); measured share within the "
+            "paper's "
+            f"time {pct(r['measured_share_mean'])}."
+        )
+    lost = [
+        s.replace("sigma", " sigma")
+        for s, q in seq["data"].items()
+        if main[s]["best_detection_bound"] < q["best_detection_bound"]
+    ]
     if lost:
-        lines.append(f"\nFor {', '.join(lost)} our residual's bound is below the data's: the "
-                     "one-step predictor keeps only the transient of the bias (steady shift "
-                     "column), so a detector on this residual cannot reach what the data allow.")
+        lines.append(
+            f"\nFor {', '.join(lost)} our residual's bound is below the data's: the "
+            "one-step predictor keeps only the transient of the bias (steady shift "
+            "column), so a detector on this residual cannot reach what the data allow."
+        )
     lines.append("")
     return lines
 
@@ -895,8 +1090,7 @@ def ours_words(cell: dict[str, Any]) -> str:
     if cell["kind"] == "FD":
         return f"fired before onset {pct(cell['pre_onset_fired_share'])}"
     if cell["kind"] == "ND":
-        return (f"rate {pct(cell['post_onset_rate'])} (fault-free "
-                f"{pct(cell['fault_free_rate'])})")
+        return f"rate {pct(cell['post_onset_rate'])} (fault-free {pct(cell['fault_free_rate'])})"
     out = fmt(cell["ours_median_s"], 1)
     if "spread_s" in cell:
         out += f" [{fmt(cell['spread_s'][0], 1)}, {fmt(cell['spread_s'][1], 1)}]"
@@ -911,33 +1105,47 @@ def headline_markdown(result: dict[str, Any]) -> list[str]:
     h, c = result["headline"], result["constants"]
     hc = c["headline"]
     q = hc["spread_quantiles"]
-    lines = ["## Headline: the paper's cells against ours\n",
-             "Detector reading `one_step_own`, first crossing + 1 s of that table's NN (the "
-             "paper's scale), statistics over the seeds as defined below. Rules: a bias time is "
-             f"**reproduced** when our median is within {hc['paper_resolution_s']} s of the "
-             "paper's (its resolution: whole seconds), **explained** when it is not but no test "
-             "on the data can detect within the paper's time with probability "
-             f"{pct(c['reliable_probability'], 0)} or more (the data-level bound printed, section "
-             "'Sensor biases'; the paper's single run is then no reproducible target), "
-             "otherwise **not reproduced**. An actuator time is reproduced when the residual "
-             f"responds to the fault (post-onset firing rate above {hc['response_factor']:g} "
-             "times its fault-free rate) and the paper's time lies inside our seeds' "
-             f"{100 * q[0]:.0f}-{100 * q[1]:.0f} % quantiles (shown in brackets). 'ND' is "
-             "reproduced when the residual does not respond (the rate beside it), 'FD' when "
-             f"the NN fired before the onset in at least {pct(hc['fd_share'], 0)} of the seeds.\n",
-             "| paper table, row | columns | paper | ours | verdict |", "|---|---|---|---|---|"]
+    lines = [
+        "## Headline: the paper's cells against ours\n",
+        "Detector reading `one_step_own`, first crossing + 1 s of that table's NN (the "
+        "paper's scale), statistics over the seeds as defined below. Rules: a bias time is "
+        f"**reproduced** when our median is within {hc['paper_resolution_s']} s of the "
+        "paper's (its resolution: whole seconds), **explained** when it is not but no test "
+        "on the data can detect within the paper's time with probability "
+        f"{pct(c['reliable_probability'], 0)} or more (the data-level bound printed, section "
+        "'Sensor biases'; the paper's single run is then no reproducible target), "
+        "otherwise **not reproduced**. An actuator time is reproduced when the residual "
+        f"responds to the fault (post-onset firing rate above {hc['response_factor']:g} "
+        "times its fault-free rate) and the paper's time lies inside our seeds' "
+        f"{100 * q[0]:.0f}-{100 * q[1]:.0f} % quantiles (shown in brackets). 'ND' is "
+        "reproduced when the residual does not respond (the rate beside it), 'FD' when "
+        f"the NN fired before the onset in at least {pct(hc['fd_share'], 0)} of the seeds.\n",
+        "| paper table, row | columns | paper | ours | verdict |",
+        "|---|---|---|---|---|",
+    ]
     for row in h["rows"]:
-        where = (f"Table {row['table']}: {row['fault']}, NN{row['nn']}, onset {row['onset']} s"
-                 if row["onset"] is not None else
-                 f"Table {row['table']}: {row['fault']}, NN{row['nn']}")
+        where = (
+            f"Table {row['table']}: {row['fault']}, NN{row['nn']}, onset {row['onset']} s"
+            if row["onset"] is not None
+            else f"Table {row['table']}: {row['fault']}, NN{row['nn']}"
+        )
         cells = row["cells"]
-        lines.append(f"| {where} | " + " / ".join(x["column"] for x in cells) + " | "
-                     + " / ".join(str(x["paper"]) for x in cells) + " | "
-                     + " / ".join(ours_words(x) for x in cells) + " | "
-                     + " / ".join(verdict_words(x) for x in cells) + " |")
+        lines.append(
+            f"| {where} | "
+            + " / ".join(x["column"] for x in cells)
+            + " | "
+            + " / ".join(str(x["paper"]) for x in cells)
+            + " | "
+            + " / ".join(ours_words(x) for x in cells)
+            + " | "
+            + " / ".join(verdict_words(x) for x in cells)
+            + " |"
+        )
     n = h["counts"]
-    lines.append(f"\nOf the {h['n_cells']} cells: {n['reproduced']} reproduced, "
-                 f"{n['explained']} explained, {n['not reproduced']} not reproduced.\n")
+    lines.append(
+        f"\nOf the {h['n_cells']} cells: {n['reproduced']} reproduced, "
+        f"{n['explained']} explained, {n['not reproduced']} not reproduced.\n"
+    )
     return lines
 
 
@@ -957,25 +1165,34 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
     lines: list[str] = []
     add = lines.append
     add(f"# messai2005 reproduction: NNARX residual detector on {result['env_id']}\n")
-    add("Generated by `python -m baselines.nnarx.report` (or `python -m baselines.report`) from "
+    add(
+        "Generated by `python -m baselines.nnarx.report` (or `python -m baselines.report`) from "
         "the committed paper-mode weights (`baselines/nnarx/weights/paper/`; "
         f"`{run['command']}` retrains them bit for bit in {run['train_wall_s']:.0f} s wall time "
         f"on a shared {run['machine']['cpu_count']}-core machine, `training_run.json`). Do not "
-        "edit by hand.\n")
+        "edit by hand.\n"
+    )
     add(wall_time_line(wall_s, "this report") + "\n")
     lines += headline_markdown(result)
     add("## Setup\n")
-    add(f"* Plant: `{result['env_id']}` (messai2005's fixed plant: A = "
+    add(
+        f"* Plant: `{result['env_id']}` (messai2005's fixed plant: A = "
         f"{plant['pipe_section_m2']:g} m^2, level noise sigma = {plant['level_noise_std_m']:g} m,"
         f" {plant['sample_period_s']:g} s sampling, Table 1 controller with the documented "
-        "swap of two cells; observations equal `TwoTanks-Fault-v0`'s bit for bit).")
-    h0 = {role: "h1 = h2 = {:g} m".format(*d[role]["initial_level_m"])
-          for role in ("identification", "validation", "threshold")}
-    add(f"* Training data (fault-free, action 0): identification run seed "
+        "swap of two cells; observations equal `TwoTanks-Fault-v0`'s bit for bit)."
+    )
+    h0 = {
+        role: "h1 = h2 = {:g} m".format(*d[role]["initial_level_m"])
+        for role in ("identification", "validation", "threshold")
+    }
+    add(
+        f"* Training data (fault-free, action 0): identification run seed "
         f"{d['identification']['seed']} from {h0['identification']}, validation run seed "
         f"{d['validation']['seed']} from {h0['validation']}, threshold run seed "
-        f"{d['threshold']['seed']} from {h0['threshold']}; {a['n_samples']} samples each.")
-    add(f"* Models, two readings of the paper's 'twenty-one input neurons that receive the last "
+        f"{d['threshold']['seed']} from {h0['threshold']}; {a['n_samples']} samples each."
+    )
+    add(
+        f"* Models, two readings of the paper's 'twenty-one input neurons that receive the last "
         "three outputs of the sensors as well as last three state of the valves': per tank a "
         f"{own['n_in']}-{own['n_hidden']}-1 net on that tank's own level (three lags) and the "
         "six actuator commands (three lags each), the paper's count, and a "
@@ -984,62 +1201,86 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         "observed at step k act on k..k+1), tanh hidden units, linear output; "
         f"Levenberg-Marquardt from {a['n_inits']} random starts, at most {a['max_iter']} "
         f"iterations each (the paper: {c['paper_lm_iterations']}; see below), best start by "
-        f"validation RMS. Training seed {a['seed']}.")
-    add("* Two readings of how the nets are used ('used in order to simulate the system "
+        f"validation RMS. Training seed {a['seed']}."
+    )
+    add(
+        "* Two readings of how the nets are used ('used in order to simulate the system "
         "behaviour', §IV.C): one-step predictors fed the measured levels (the detector), and "
         "free-running simulators fed their own level predictions from the fault runs' start "
         f"h = {h0_fault} m (thresholds refitted the same way on the threshold run). Four "
-        "readings in all: " + "; ".join(f"`{k}` = {v}" for k, v in labels.items()) + ".")
+        "readings in all: " + "; ".join(f"`{k}` = {v}" for k, v in labels.items()) + "."
+    )
     qlo, qhi = c["threshold_quantiles"]
-    add(f"* Detector (reading `one_step_own`): r_i(k) = h_i(k) - NN_i(k); r_i fires outside its "
+    add(
+        f"* Detector (reading `one_step_own`): r_i(k) = h_i(k) - NN_i(k); r_i fires outside its "
         f"[{pct(qlo)}, {pct(qhi)}] fault-free quantiles (threshold run), i.e. P = "
         f"{pct(false_alarm, 0)} per step per residual. Class: NN1 only -> `level1_bias`, NN2 "
         "only -> `level2_bias`, both -> `V3_stuck_at_0` if V3 was commanded open at the "
-        "previous step, else `V3_stuck_at_1`.")
-    add(f"* Fault runs: the {c['n_paper_scenarios']} scenarios of Tables 2-7 "
+        "previous step, else `V3_stuck_at_1`."
+    )
+    add(
+        f"* Fault runs: the {c['n_paper_scenarios']} scenarios of Tables 2-7 "
         "(`fdi_gym.faults.two_tanks.PAPER_SCENARIOS`) and `nominal`, each with env seeds "
         f"{result['seeds'][0]}..{result['seeds'][-1]} ({n_seeds} episodes per scenario; the "
         f"same seeds for every scenario), {c['episode_steps']} steps, benchmark zone t_on = "
-        f"{result['zone']['t_on']} .. t_hor = {result['zone']['t_hor']}.\n")
+        f"{result['zone']['t_on']} .. t_hor = {result['zone']['t_hor']}.\n"
+    )
     add("## Metric definitions\n")
-    add("* **first crossing + 1 s** (our reading of the paper's \"detection time\", on the "
+    add(
+        '* **first crossing + 1 s** (our reading of the paper\'s "detection time", on the '
         "paper's scale): the steps from the onset t_from to the first step k >= t_from at "
         "which that NN's residual is outside its thresholds, plus the paper's count from 1: "
         f"its smallest entry is one second where ours would be zero (the onset step itself), "
-        f"so we add {offset} s. ND: no crossing before t_hor.")
-    add("* **share within the paper's time**: share of seeds whose first crossing + 1 s is at "
-        "most the paper's entry.")
-    add("* **first alarm** (`fdi_gym.metrics`, counted from zero): the detector's decision "
+        f"so we add {offset} s. ND: no crossing before t_hor."
+    )
+    add(
+        "* **share within the paper's time**: share of seeds whose first crossing + 1 s is at "
+        "most the paper's entry."
+    )
+    add(
+        "* **first alarm** (`fdi_gym.metrics`, counted from zero): the detector's decision "
         "(either residual), any class. **t_dt**: from t_from to the start of the *permanent* "
-        "alarm (the final alarm-on run lasting to t_hor); ND if the alarm is off at t_hor.")
-    add("* **r_fd**: share of alarm-on steps in [t_on, t_from) (whole zone for nominal runs); "
+        "alarm (the final alarm-on run lasting to t_hor); ND if the alarm is off at t_hor."
+    )
+    add(
+        "* **r_fd**: share of alarm-on steps in [t_on, t_from) (whole zone for nominal runs); "
         "**r_td**: share of alarm-on steps in [t_from, t_hor]; **r_ti**: share of the "
-        "alarm-on steps after the onset with the right class.")
-    add("* **pre-onset fired**: share of episodes in which that NN fired at least once in "
-        "[t_on, t_from) -- what the paper may have called FD (false detection).\n")
+        "alarm-on steps after the onset with the right class."
+    )
+    add(
+        "* **pre-onset fired**: share of episodes in which that NN fired at least once in "
+        "[t_on, t_from) -- what the paper may have called FD (false detection).\n"
+    )
 
     add("## Identification and validation error against the noise level\n")
-    add(f"sigma = {plant['level_noise_std_m']:g} m is the sensor noise. A one-step predictor "
+    add(
+        f"sigma = {plant['level_noise_std_m']:g} m is the sensor noise. A one-step predictor "
         "from noisy past levels cannot beat sigma * sqrt(1 + sum (d yhat / d y_j(k-i))^2) over "
         "its level inputs (its own target's noise plus the noise it propagates; sensitivities "
         f"averaged over the validation set). 'after {c['validation_skip_s']} s' leaves out the "
-        "validation run's start, a region the identification run never visits.\n")
-    add("| inputs | model | train RMS (m) | validation RMS (m) | validation after "
+        "validation run's start, a region the identification run never visits.\n"
+    )
+    add(
+        "| inputs | model | train RMS (m) | validation RMS (m) | validation after "
         f"{c['validation_skip_s']} s (m) | threshold-run residual std (m) | noise-limited "
-        "bound (m) |")
+        "bound (m) |"
+    )
     add("|---|---|---|---|---|---|---|")
     for li, reading in log["readings"].items():
         for t in ("1", "2"):
             e = reading["tanks"][t]
-            add(f"| {li} ({reading['n_in']}) | NN{t} | {e['train_rms_m']:.5f} | "
+            add(
+                f"| {li} ({reading['n_in']}) | NN{t} | {e['train_rms_m']:.5f} | "
                 f"{e['validation_rms_m']:.5f} | {e['validation_rms_after_300_m']:.5f} | "
-                f"{e['threshold_run_residual_std_m']:.5f} | {e['ideal_residual_std_m']:.5f} |")
+                f"{e['threshold_run_residual_std_m']:.5f} | {e['ideal_residual_std_m']:.5f} |"
+            )
     add("")
     conv = result["training_convergence"]["nets"]
     for t in ("1", "2"):
         e = conv[f"own/{t}"]
         vals = e["validation_rms_sorted_m"]
-        add(f"NN{t} (own level): validation RMS over the {e['n_starts']} starts: best "
+        add(
+            f"NN{t} (own level): validation RMS over the {e['n_starts']} starts: best "
             f"{vals[0]:.5f}, median {vals[len(vals) // 2]:.5f}, worst {vals[-1]:.5f} m. Training "
             "RMS of the kept start after "
             + ", ".join(f"{i} iterations: {v:.6f}" for i, v in e["checkpoints"])
@@ -1047,11 +1288,13 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
             f"by {pct(e['last_half_relative_decrease'], 2)} from iteration "
             f"{e['last_half_from_iteration']} to {e['iterations']} and by "
             f"{pct(e['last_tenth_relative_decrease'], 2)} from iteration "
-            f"{e['last_tenth_from_iteration']}.")
+            f"{e['last_tenth_from_iteration']}."
+        )
     lm = run["timings"]
     stops = sorted({r for e in conv.values() for r in e["stop_reasons"]})
     n_nets = result["training_convergence"]["n_nets"]
-    add(f"\nIteration budget: the paper allows {c['paper_lm_iterations']} LM iterations per "
+    add(
+        f"\nIteration budget: the paper allows {c['paper_lm_iterations']} LM iterations per "
         f"start; here one iteration of the {own['n_in']}-{own['n_hidden']}-1 net on "
         f"{lm['n_train_samples']} samples took {lm['lm_seconds_per_iteration']:.3f} s "
         f"(measured in the training run: {lm['lm_own']['iterations']} iterations in "
@@ -1060,59 +1303,78 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         f" h per net. The cap is {a['max_iter']}: a time budget, not a convergence criterion. "
         f"Every start of the {n_nets} nets stopped by "
         + " or ".join(f"`{r}`" for r in stops)
-        + (" (none by the LM tolerance), so the training is not shown to have converged; the "
-           "decreases above are what the last iterations still gained."
-           if stops == ["max_iter"] else ".")
+        + (
+            " (none by the LM tolerance), so the training is not shown to have converged; the "
+            "decreases above are what the last iterations still gained."
+            if stops == ["max_iter"]
+            else "."
+        )
         + " Figures: `nnarx_tank1_prediction.png`, `nnarx_tank2_prediction.png` (like the "
-        "paper's Figs. 1-2 a/b), `nnarx_residual_histograms.png` (Figs. 1-2 c).\n")
+        "paper's Figs. 1-2 a/b), `nnarx_residual_histograms.png` (Figs. 1-2 c).\n"
+    )
 
     if log["obs"]:
         add("## Optimal Brain Surgeon structure check\n")
         o = c["obs"]
-        add(f"Oversized start: {o['n_a']} lags of the tank's level and {o['n_b']} lags of all "
+        add(
+            f"Oversized start: {o['n_a']} lags of the tank's level and {o['n_b']} lags of all "
             f"six actuators ({o['n_a'] + 6 * o['n_b']} inputs; the paper's 'n_e = n_a + 2 n_b' "
             f"cannot be read literally with six actuators), {o['n_hidden']} tanh units; LM from "
             f"{a['obs_inits']} starts (at most {a['obs_max_iter']} iterations); then OBS "
             "(saliency w_q^2 / (2 [H^-1]_qq), Gauss-Newton Hessian, exact inverse), one "
             f"connection at a time, {a['obs_retrain_iter']} LM iterations after each removal, "
             "biases never removed, stop when the validation RMS exceeds the best seen by more "
-            f"than {pct(a['obs_tolerance'], 0)}.\n")
-        add("| model | weights start -> kept | validation RMS start -> kept (m) | live hidden "
-            "units | inputs still connected |")
+            f"than {pct(a['obs_tolerance'], 0)}.\n"
+        )
+        add(
+            "| model | weights start -> kept | validation RMS start -> kept (m) | live hidden "
+            "units | inputs still connected |"
+        )
         add("|---|---|---|---|---|")
         for t, o in log["obs"].items():
-            add(f"| NN{t} | {o['n_weights_start']} -> {o['n_weights_kept']} | "
+            add(
+                f"| NN{t} | {o['n_weights_start']} -> {o['n_weights_kept']} | "
                 f"{o['validation_rms_start_m']:.5f} -> {o['validation_rms_kept_m']:.5f} | "
-                f"{o['live_hidden_units']} | {', '.join(o['inputs_used'])} |")
-        add("\nThe detector uses the paper's chosen nets (fully connected), not the pruned "
-            "oversized nets; the OBS run is the structure check the paper describes.\n")
+                f"{o['live_hidden_units']} | {', '.join(o['inputs_used'])} |"
+            )
+        add(
+            "\nThe detector uses the paper's chosen nets (fully connected), not the pruned "
+            "oversized nets; the OBS run is the structure check the paper describes.\n"
+        )
 
     add("## Thresholds and fault-free false alarms\n")
     nominal = sc["nominal"]
-    add(f"Known controller modes (codes 8 P1 + 4 V1 + 2 V3 + V4 present in the identification "
+    add(
+        f"Known controller modes (codes 8 P1 + 4 V1 + 2 V3 + V4 present in the identification "
         f"run): {log['modes_seen']}. The one-step detector abstains (no residual, no alarm) "
         f"while its regressor holds any other mode: on {pct(1 - log['threshold_run_known_share'])}"
         f" of the threshold run and on {pct(nominal['abstained_mean'])} of the zone of the "
         "nominal fault runs (mostly the start-up mode, all of P1, V1, V3, V4 closed, which the "
-        "identification run never visits). The free-running readings never abstain.\n")
-    add("| reading | thresholds NN1 (m) | thresholds NN2 (m) | residual std NN1, NN2 (m) | "
+        "identification run never visits). The free-running readings never abstain.\n"
+    )
+    add(
+        "| reading | thresholds NN1 (m) | thresholds NN2 (m) | residual std NN1, NN2 (m) | "
         "lag-1 autocorrelation NN1, NN2 | validation after "
         f"{c['validation_skip_s']} s RMS NN1, NN2 (m) | nominal firing rate NN1, NN2 | mean "
-        "nominal residual (residual stds) |")
+        "nominal residual (residual stds) |"
+    )
     add("|---|---|---|---|---|---|---|---|")
     for key, f in ff.items():
         th = f["thresholds_m"]
         ac = f["threshold_run_lag1_autocorrelation"]
-        add(f"| {key} | [{th['low'][0]:.4f}, {th['high'][0]:.4f}] | "
+        add(
+            f"| {key} | [{th['low'][0]:.4f}, {th['high'][0]:.4f}] | "
             f"[{th['low'][1]:.4f}, {th['high'][1]:.4f}] | "
             f"{f['threshold_run_residual_std_m'][0]:.4f}, "
             f"{f['threshold_run_residual_std_m'][1]:.4f} | {ac[0]:+.3f}, {ac[1]:+.3f} | "
             f"{f['validation_after_300_rms_m'][0]:.4f}, {f['validation_after_300_rms_m'][1]:.4f}"
             f" | {pct(f['nominal_firing_rate'][0])}, {pct(f['nominal_firing_rate'][1])} | "
             f"{f['nominal_mean_residual_in_std'][0]:+.3f}, "
-            f"{f['nominal_mean_residual_in_std'][1]:+.3f} |")
+            f"{f['nominal_mean_residual_in_std'][1]:+.3f} |"
+        )
     main_ff = ff["one_step_own"]
-    add(f"\nThe detector (either residual) alarms on r_fd = {pct(nominal['r_fd_mean'])} of the "
+    add(
+        f"\nThe detector (either residual) alarms on r_fd = {pct(nominal['r_fd_mean'])} of the "
         f"nominal runs' zone steps. A per-step rule with P = {pct(false_alarm, 0)} alarms every "
         f"~{1 / false_alarm:.0f} s on average in a fault-free run, so before an onset "
         "pre-onset alarms are the rule, and the alarm flaps after an onset too. The one-step "
@@ -1122,46 +1384,62 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         f"({plant['level_noise_std_m']:g} m) and consecutive residuals are correlated (lag-1 "
         f"autocorrelation {main_ff['threshold_run_lag1_autocorrelation'][0]:+.3f}, "
         f"{main_ff['threshold_run_lag1_autocorrelation'][1]:+.3f} on the threshold run): the "
-        "prediction carries the noise of its lagged level inputs.\n")
+        "prediction carries the noise of its lagged level inputs.\n"
+    )
 
     keys = list(labels)
     main_key = keys[0]
     for tank, table in ((1, 2), (2, 3)):
         add(f"## Table {table}: bias on level sensor {tank}, detected by NN{tank}\n")
-        add("First crossing + 1 s (the paper's scale): seed 0 and the median over the seeds for "
+        add(
+            "First crossing + 1 s (the paper's scale): seed 0 and the median over the seeds for "
             "the detector's reading, the median for the three other readings; 'within' = share "
-            "of seeds within the paper's time.\n")
-        add(f"| onset (s) | bias | paper (s) | {main_key} seed 0 | {main_key} median | "
-            "within | " + " | ".join(f"{k} median | within" for k in keys[1:])
-            + " | NN pre-onset fired | detector first alarm median |")
+            "of seeds within the paper's time.\n"
+        )
+        add(
+            f"| onset (s) | bias | paper (s) | {main_key} seed 0 | {main_key} median | "
+            "within | "
+            + " | ".join(f"{k} median | within" for k in keys[1:])
+            + " | NN pre-onset fired | detector first alarm median |"
+        )
         add("|---|---|---|---|---|---|" + "---|---|" * (len(keys) - 1) + "---|---|")
         for onset in PAPER_BIAS_ONSETS:
             for m in PAPER_BIAS_SIGMAS:
                 s = sc[f"level{tank}_bias_{m:g}sigma_t{onset}"]
                 nn = f"nn{tank}"
                 r0 = s["readings"][main_key][nn]
-                cells = [plus_offset(s["readings"][k][nn]["first_crossing_median_s"], 1, offset)
-                         + f" | {pct(s['readings'][k][nn].get('within_paper_time_share'))}"
-                         for k in keys[1:]]
-                add(f"| {onset} | {m:g} sigma | {s['paper']} | "
+                cells = [
+                    plus_offset(s["readings"][k][nn]["first_crossing_median_s"], 1, offset)
+                    + f" | {pct(s['readings'][k][nn].get('within_paper_time_share'))}"
+                    for k in keys[1:]
+                ]
+                add(
+                    f"| {onset} | {m:g} sigma | {s['paper']} | "
                     f"{plus_offset(r0['first_crossing_seed0_s'], 0, offset)} | "
                     f"{plus_offset(r0['first_crossing_median_s'], 1, offset)} | "
-                    f"{pct(r0.get('within_paper_time_share'))} | " + " | ".join(cells)
+                    f"{pct(r0.get('within_paper_time_share'))} | "
+                    + " | ".join(cells)
                     + f" | {pct(r0['pre_onset_fired_share'])} | "
-                    f"{fmt(s['first_alarm_median_s'], 1)} |")
+                    f"{fmt(s['first_alarm_median_s'], 1)} |"
+                )
         add("")
 
     lines += bound_markdown(result)
 
     add("## Tables 4-7: blocked actuators, per NN\n")
     t1, t2 = c["structure"]["stuck_onsets"]
-    add(f"Columns of the paper's tables: blocked at 0 / at 1, from t1 = {t1} s / t2 = {t2} s. "
+    add(
+        f"Columns of the paper's tables: blocked at 0 / at 1, from t1 = {t1} s / t2 = {t2} s. "
         "First crossings + 1 s (medians over the seeds). 'post-onset rate' is the share of "
         "steps in [t_from, t_hor] at which that NN fires (detector reading; about the "
         "fault-free rate above when the fault leaves the residual unchanged); 'steady shift' "
-        "the mean residual after the onset in residual stds.\n")
-    add("| fault | NN | blocked at | onset (s) | paper (s) | " + " | ".join(keys)
-        + " | pre-onset fired | post-onset rate | steady shift |")
+        "the mean residual after the onset in residual stds.\n"
+    )
+    add(
+        "| fault | NN | blocked at | onset (s) | paper (s) | "
+        + " | ".join(keys)
+        + " | pre-onset fired | post-onset rate | steady shift |"
+    )
     add("|---|---|---|---|---|" + "---|" * len(keys) + "---|---|---|")
     for act in PAPER_STUCK_ACTUATORS:
         for nn in (1, 2):
@@ -1169,83 +1447,117 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
                 s = sc[f"{act}_stuck_at_{value}_t{onset}"]
                 key = f"nn{nn}"
                 r0 = s["readings"][main_key][key]
-                add(f"| {act} | NN{nn} | {value} | {onset} | {s['paper'][str(nn)]} | "
-                    + " | ".join(plus_offset(s["readings"][k][key]["first_crossing_median_s"], 1,
-                                             offset) for k in keys)
+                add(
+                    f"| {act} | NN{nn} | {value} | {onset} | {s['paper'][str(nn)]} | "
+                    + " | ".join(
+                        plus_offset(s["readings"][k][key]["first_crossing_median_s"], 1, offset)
+                        for k in keys
+                    )
                     + f" | {pct(r0['pre_onset_fired_share'])} | "
-                    f"{pct(r0['post_onset_rate_mean'])} | {r0['steady_shift_mean']:+.3f} |")
+                    f"{pct(r0['post_onset_rate_mean'])} | {r0['steady_shift_mean']:+.3f} |"
+                )
     add("")
 
     add("## The paper's oddities: identical times for blocked at 0 and blocked at 1\n")
-    add("messai2005 gives the same time for both blocking values in several cells (below: "
+    add(
+        "messai2005 gives the same time for both blocking values in several cells (below: "
         "'paper identical'). Two different faults giving the same first crossing to the second "
         "is unlikely unless the crossing is not caused by either fault. Measured (detector "
         "reading): the share of seeds whose first crossings are identical for both values, and "
         "the share identical *and* equal to the fault-free twin's first crossing after the same "
-        "instant (a crossing neither fault caused).\n")
-    add("| actuator | NN | onset (s) | paper at 0, at 1 | paper identical | ours identical | "
-        "ours identical and fault-free | start-up mode at the onset |")
+        "instant (a crossing neither fault caused).\n"
+    )
+    add(
+        "| actuator | NN | onset (s) | paper at 0, at 1 | paper identical | ours identical | "
+        "ours identical and fault-free | start-up mode at the onset |"
+    )
     add("|---|---|---|---|---|---|---|---|")
     for o in result["oddities"].values():
-        add(f"| {o['actuator']} | NN{o['nn']} | {o['onset']} | {o['paper'][0]}, {o['paper'][1]} "
+        add(
+            f"| {o['actuator']} | NN{o['nn']} | {o['onset']} | {o['paper'][0]}, {o['paper'][1]} "
             f"| {'yes' if o['paper_identical'] else 'no'} | {pct(o['identical_share'])} | "
-            f"{pct(o['identical_fault_free_share'])} | {pct(o['startup_mode_at_onset_share'])} |")
+            f"{pct(o['identical_fault_free_share'])} | {pct(o['startup_mode_at_onset_share'])} |"
+        )
     add("")
 
     add(f"## The detector on the {c['n_paper_scenarios']} paper scenarios (`fdi_gym.metrics`)\n")
-    add("| scenario | class | first alarm median (s) | t_dt median (s) | detected share | "
-        "r_fd | r_td | r_ti | abstained after onset |")
+    add(
+        "| scenario | class | first alarm median (s) | t_dt median (s) | detected share | "
+        "r_fd | r_td | r_ti | abstained after onset |"
+    )
     add("|---|---|---|---|---|---|---|---|---|")
     names = result["class_names"]
     for name, s in sc.items():
         if name == "nominal":
             continue
         cls = s["fault_class"]
-        add(f"| {name} | {cls} ({names[cls]}) | {fmt(s['first_alarm_median_s'], 1)} | "
+        add(
+            f"| {name} | {cls} ({names[cls]}) | {fmt(s['first_alarm_median_s'], 1)} | "
             f"{fmt(s['t_dt_median_s'], 1)} | {pct(s['detected_share'])} | {pct(s['r_fd_mean'])}"
             f" | {pct(s['r_td_mean'])} | {pct(s['r_ti_mean'])} | "
-            f"{pct(s['abstained_post_onset_mean'])} |")
+            f"{pct(s['abstained_post_onset_mean'])} |"
+        )
     add("")
 
     add("## Differences from the paper, and why\n")
     faulty = [n for n in sc if n != "nominal"]
     pre_fired = float(np.mean([sc[n]["pre_onset_alarm_share"] for n in faulty]))
-    add("* **Plant.** The pipe section A is not in the paper (ours above); two cells of the "
+    add(
+        "* **Plant.** The pipe section A is not in the paper (ours above); two cells of the "
         "garbled controller table are swapped (documented in the env). The paper starts its "
         f"sensor-fault runs at h1 = h2 = {plant['paper_sensor_fault_initial_level_m']:g} m "
         "(§IV.C.1) and gives no start for its actuator-"
         f"fault runs; ours all start at h = {h0_fault} m with the controlled actuators closed "
         "(the controller's start-up mode, which the paper does not state), a mode absent from "
         "the identification run (the one-step detector abstains there; the free-running "
-        "readings run through it).")
-    add(f"* **Training budget.** At most {a['max_iter']} LM iterations per start instead of "
+        "readings run through it)."
+    )
+    add(
+        f"* **Training budget.** At most {a['max_iter']} LM iterations per start instead of "
         f"{c['paper_lm_iterations']}, ended by the budget, not by the LM tolerance (training "
-        f"log above); {a['n_inits']} starts as in the paper.")
-    add("* **Thresholds.** The paper gives P but not how the thresholds were set; ours are the "
-        f"empirical {pct(qlo)} / {pct(qhi)} quantiles of a held-out fault-free run.")
-    add("* **Detection time.** The paper does not define it. Our closest reading is the first "
+        f"log above); {a['n_inits']} starts as in the paper."
+    )
+    add(
+        "* **Thresholds.** The paper gives P but not how the thresholds were set; ours are the "
+        f"empirical {pct(qlo)} / {pct(qhi)} quantiles of a held-out fault-free run."
+    )
+    add(
+        "* **Detection time.** The paper does not define it. Our closest reading is the first "
         "threshold crossing at or after the onset, shifted by the paper's apparent +1 s; we "
         "report it for seed 0 (one run, like the paper) and as the median over the seeds. With "
         "a memoryless per-step test the alarm flaps, t_dt is rarely defined, and the detector "
         f"alarms before the onset in {pct(pre_fired)} of the fault runs -- by that criterion "
-        "most cells would read FD.")
+        "most cells would read FD."
+    )
     v3 = [sc[n]["r_ti_mean"] for n in faulty if n.startswith("V3_")]
-    v3_rates = [sc[n]["readings"][main_key][nn]["post_onset_rate_mean"] for n in faulty
-                if n.startswith("V3_") for nn in ("nn1", "nn2")]
+    v3_rates = [
+        sc[n]["readings"][main_key][nn]["post_onset_rate_mean"]
+        for n in faulty
+        if n.startswith("V3_")
+        for nn in ("nn1", "nn2")
+    ]
     ff_rates = ff[main_key]["nominal_firing_rate"]
-    others = sorted({sc[n]["r_ti_mean"] for n in faulty if n[0] in "PV" and
-                     not n.startswith("V3_")})
-    add("* **Isolation.** The paper's NN1-only / NN2-only / both logic outputs the sensor-bias "
+    others = sorted(
+        {sc[n]["r_ti_mean"] for n in faulty if n[0] in "PV" and not n.startswith("V3_")}
+    )
+    add(
+        "* **Isolation.** The paper's NN1-only / NN2-only / both logic outputs the sensor-bias "
         "classes and the two V3 classes only, so the other actuator faults are never isolated "
         "(r_ti " + ", ".join(pct(v) for v in others) + "), and V3, the one actuator the logic "
         f"can name, is isolated on {pct(min(v3))} to {pct(max(v3))} of its alarm-on steps: "
         "both residuals rarely fire together (after a V3 onset they fire on "
         f"{pct(min(v3_rates))} to {pct(max(v3_rates))} of the steps, against fault-free "
-        f"{pct(ff_rates[0])} and {pct(ff_rates[1])}).")
-    add(f"* **Statistics.** The paper shows one run per cell; we run {n_seeds} seeds per cell, "
-        "the same seeds for every cell, and report seed 0 beside the median.\n")
-    add("Fig. 4-style plots (residuals, thresholds, decision with t_on, t_from, t_hor): "
-        + ", ".join(f"`nnarx_fig4_{n}{'_zoom' if z else ''}.png`" for n, _, z in FIG4) + ".\n")
+        f"{pct(ff_rates[0])} and {pct(ff_rates[1])})."
+    )
+    add(
+        f"* **Statistics.** The paper shows one run per cell; we run {n_seeds} seeds per cell, "
+        "the same seeds for every cell, and report seed 0 beside the median.\n"
+    )
+    add(
+        "Fig. 4-style plots (residuals, thresholds, decision with t_on, t_from, t_hor): "
+        + ", ".join(f"`nnarx_fig4_{n}{'_zoom' if z else ''}.png`" for n, _, z in FIG4)
+        + ".\n"
+    )
     return "\n".join(lines) + "\n"
 
 
@@ -1284,11 +1596,15 @@ def parse_args(argv: list[str] | None = None) -> Args:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     for f in fields(Args):
         if isinstance(f.default, bool):
-            parser.add_argument(f"--{f.name.replace('_', '-')}", default=f.default,
-                                type=lambda s: s.lower() in ("1", "true", "yes"))
+            parser.add_argument(
+                f"--{f.name.replace('_', '-')}",
+                default=f.default,
+                type=lambda s: s.lower() in ("1", "true", "yes"),
+            )
         else:
-            parser.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default),
-                                default=f.default)
+            parser.add_argument(
+                f"--{f.name.replace('_', '-')}", type=type(f.default), default=f.default
+            )
     return Args(**vars(parser.parse_args(argv)))
 
 

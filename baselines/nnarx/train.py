@@ -133,15 +133,22 @@ class TankData:
     y_val: torch.Tensor
 
 
-def stacked_regressors(runs: list[np.ndarray], tank: int, n_a: int, n_b: int,
-                       level_inputs: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def stacked_regressors(
+    runs: list[np.ndarray], tank: int, n_a: int, n_b: int, level_inputs: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(X, y, steps)`` of several runs, each run's regressors inside that run only."""
     parts = [tank_regressors(run, tank, n_a, n_b, N_K, level_inputs) for run in runs]
     return tuple(np.concatenate([p[i] for p in parts]) for i in range(3))  # type: ignore[return-value]
 
 
-def prepare(ident: list[np.ndarray], val: list[np.ndarray], tank: int, n_a: int, n_b: int,
-            level_inputs: str = "own") -> TankData:
+def prepare(
+    ident: list[np.ndarray],
+    val: list[np.ndarray],
+    tank: int,
+    n_a: int,
+    n_b: int,
+    level_inputs: str = "own",
+) -> TankData:
     x, y, _ = stacked_regressors(ident, tank, n_a, n_b, level_inputs)
     xv, yv, _ = stacked_regressors(val, tank, n_a, n_b, level_inputs)
     sx, sy = Scaler.fit(x), Scaler.fit(y[:, None])
@@ -149,37 +156,58 @@ def prepare(ident: list[np.ndarray], val: list[np.ndarray], tank: int, n_a: int,
     def t(a: np.ndarray) -> torch.Tensor:
         return torch.tensor(a, dtype=torch.float64)
 
-    return TankData(sx, sy, t(sx.transform(x)), t(sy.transform(y[:, None])[:, 0]),
-                    t(sx.transform(xv)), t(sy.transform(yv[:, None])[:, 0]))
+    return TankData(
+        sx,
+        sy,
+        t(sx.transform(x)),
+        t(sy.transform(y[:, None])[:, 0]),
+        t(sx.transform(xv)),
+        t(sy.transform(yv[:, None])[:, 0]),
+    )
 
 
-def rms_m(shape: NetShape, params: torch.Tensor, x: torch.Tensor, y: torch.Tensor,
-          y_std: float) -> float:
+def rms_m(
+    shape: NetShape, params: torch.Tensor, x: torch.Tensor, y: torch.Tensor, y_std: float
+) -> float:
     """RMS one-step prediction error in metres."""
     r = forward_torch(shape, params, x) - y
     return float(r.pow(2).mean().sqrt()) * y_std
 
 
-def fit_multistart(shape: NetShape, data: TankData, n_inits: int, max_iter: int,
-                   generator: torch.Generator, desc: str, progress: bool):
+def fit_multistart(
+    shape: NetShape,
+    data: TankData,
+    n_inits: int,
+    max_iter: int,
+    generator: torch.Generator,
+    desc: str,
+    progress: bool,
+):
     """LM from ``n_inits`` random starts; returns (best params, per-start records, LM
     iterations done)."""
     residual_fn, jacobian_fn = per_sample_residuals(
-        lambda p, x: forward_torch(shape, p, x[None])[0], data.x_train, data.y_train)
+        lambda p, x: forward_torch(shape, p, x[None])[0], data.x_train, data.y_train
+    )
     y_std = float(data.y_scaler.std[0])
     best, best_val, records = None, math.inf, []
     n_iterations = 0
     for start in tqdm(range(n_inits), desc=desc, disable=not progress):
-        result = levenberg_marquardt(residual_fn, init_params(shape, generator),
-                                     max_iter=max_iter, jacobian_fn=jacobian_fn)
+        result = levenberg_marquardt(
+            residual_fn, init_params(shape, generator), max_iter=max_iter, jacobian_fn=jacobian_fn
+        )
         n_iterations += result.n_iter
         val = rms_m(shape, result.params, data.x_val, data.y_val, y_std)
         n = data.y_train.numel()
-        records.append({
-            "start": start, "n_iter": result.n_iter, "stop_reason": result.stop_reason,
-            "train_rms_m": math.sqrt(2 * result.cost / n) * y_std, "validation_rms_m": val,
-            "train_rms_history_m": [math.sqrt(2 * c / n) * y_std for c in result.cost_history],
-        })  # fmt: skip
+        records.append(
+            {
+                "start": start,
+                "n_iter": result.n_iter,
+                "stop_reason": result.stop_reason,
+                "train_rms_m": math.sqrt(2 * result.cost / n) * y_std,
+                "validation_rms_m": val,
+                "train_rms_history_m": [math.sqrt(2 * c / n) * y_std for c in result.cost_history],
+            }
+        )
         if val < best_val:
             best, best_val = result.params, val
     return best, records, n_iterations
@@ -201,10 +229,18 @@ def level_sensitivity(shape: NetShape, params: torch.Tensor, data: TankData, n_l
 
 def run_obs(data: TankData, args: Args, generator: torch.Generator, tank: int):
     shape = NetShape(data.x_train.shape[1], OBS_N_HIDDEN)
-    params, starts, _ = fit_multistart(shape, data, args.obs_inits, args.obs_max_iter,
-                                       generator, f"LM oversized NN{tank}", args.progress)
+    params, starts, _ = fit_multistart(
+        shape,
+        data,
+        args.obs_inits,
+        args.obs_max_iter,
+        generator,
+        f"LM oversized NN{tank}",
+        args.progress,
+    )
     residual_fn, jacobian_fn = per_sample_residuals(
-        lambda p, x: forward_torch(shape, p, x[None])[0], data.x_train, data.y_train)
+        lambda p, x: forward_torch(shape, p, x[None])[0], data.x_train, data.y_train
+    )
     y_std = float(data.y_scaler.std[0])
 
     def validation_fn(p: torch.Tensor) -> float:
@@ -213,32 +249,45 @@ def run_obs(data: TankData, args: Args, generator: torch.Generator, tank: int):
     # Biases are not pruned (the net needs its offsets; OBS papers prune connections).
     prunable = torch.zeros(shape.n_params, dtype=torch.bool)
     prunable[: shape.n_hidden * shape.n_in] = True
-    prunable[shape.n_hidden * (shape.n_in + 1): shape.n_hidden * (shape.n_in + 2)] = True
-    pruned, mask, steps = prune_connections(residual_fn, jacobian_fn, params, validation_fn,
-                                            prunable, args, tank)
+    prunable[shape.n_hidden * (shape.n_in + 1) : shape.n_hidden * (shape.n_in + 2)] = True
+    pruned, mask, steps = prune_connections(
+        residual_fn, jacobian_fn, params, validation_fn, prunable, args, tank
+    )
     names = regressor_names([LEVEL_NAMES[tank - 1]], ACTUATOR_NAMES, OBS_N_A, OBS_N_B, N_K)
     w1_mask = mask[: shape.n_hidden * shape.n_in].reshape(shape.n_hidden, shape.n_in)
-    w2_mask = mask[shape.n_hidden * (shape.n_in + 1): shape.n_hidden * (shape.n_in + 2)]
+    w2_mask = mask[shape.n_hidden * (shape.n_in + 1) : shape.n_hidden * (shape.n_in + 2)]
     live_units = w2_mask & w1_mask.any(dim=1)
     used_inputs = [names[i] for i in range(shape.n_in) if bool(w1_mask[live_units, i].any())]
     log = {
-        "n_in": shape.n_in, "n_hidden": shape.n_hidden, "n_weights_start": shape.n_params,
-        "n_weights_kept": int(mask.sum()), "starts": strip_history(starts),
+        "n_in": shape.n_in,
+        "n_hidden": shape.n_hidden,
+        "n_weights_start": shape.n_params,
+        "n_weights_kept": int(mask.sum()),
+        "starts": strip_history(starts),
         "validation_rms_start_m": validation_fn(params),
         "validation_rms_kept_m": validation_fn(pruned),
-        "live_hidden_units": int(live_units.sum()), "inputs_used": used_inputs,
+        "live_hidden_units": int(live_units.sum()),
+        "inputs_used": used_inputs,
         "steps": [asdict(s) for s in steps],
-    }  # fmt: skip
+    }
     return pruned, mask, log
 
 
 def prune_connections(residual_fn, jacobian_fn, params, validation_fn, prunable, args, tank):
     """OBS over the connection weights; the biases are retrained but never removed."""
-    return obs_prune(residual_fn, params, validation_fn, mask=torch.ones_like(prunable),
-                     candidates=prunable, jacobian_fn=jacobian_fn,
-                     retrain_iter=args.obs_retrain_iter, tolerance=args.obs_tolerance,
-                     max_removals=args.obs_max_removals, progress=args.progress,
-                     description=f"OBS NN{tank}")
+    return obs_prune(
+        residual_fn,
+        params,
+        validation_fn,
+        mask=torch.ones_like(prunable),
+        candidates=prunable,
+        jacobian_fn=jacobian_fn,
+        retrain_iter=args.obs_retrain_iter,
+        tolerance=args.obs_tolerance,
+        max_removals=args.obs_max_removals,
+        progress=args.progress,
+        description=f"OBS NN{tank}",
+    )
 
 
 def known_mode_steps(samples: np.ndarray, modes: np.ndarray) -> np.ndarray:
@@ -251,16 +300,20 @@ def known_mode_steps(samples: np.ndarray, modes: np.ndarray) -> np.ndarray:
 def save_tensors(tensors: dict[str, torch.Tensor], path: Path, config: dict[str, str]) -> None:
     """safetensors file with ONE metadata entry, ``config`` (sorted JSON): safetensors writes
     a metadata map in hash order, which would make two identical trainings differ in bytes."""
-    save_file({k: v.contiguous() for k, v in tensors.items()}, str(path),
-              {"config": json.dumps(config, sort_keys=True)})
+    save_file(
+        {k: v.contiguous() for k, v in tensors.items()},
+        str(path),
+        {"config": json.dumps(config, sort_keys=True)},
+    )
 
 
 def strip_history(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return [{k: v for k, v in r.items() if k != "train_rms_history_m"} for r in records]
 
 
-def fit_reading(level_inputs: str, runs, known: list[np.ndarray], args: Args,
-                generator: torch.Generator) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
+def fit_reading(
+    level_inputs: str, runs, known: list[np.ndarray], args: Args, generator: torch.Generator
+) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
     """The two nets of one reading of the inputs, their thresholds; (tensors, log)."""
     n_levels = N_A * len(level_columns(1, level_inputs))
     shape = NetShape(n_levels + 6 * N_B, N_HIDDEN)
@@ -271,9 +324,14 @@ def fit_reading(level_inputs: str, runs, known: list[np.ndarray], args: Args,
         data = prepare(runs.identification, runs.validation, tank, N_A, N_B, level_inputs)
         began = time.perf_counter()
         params, starts, n_iter = fit_multistart(
-            shape, data, args.n_inits, args.max_iter, generator,
+            shape,
+            data,
+            args.n_inits,
+            args.max_iter,
+            generator,
             f"LM NN{tank} ({shape.n_in}-{N_HIDDEN}-1, {level_inputs} level inputs)",
-            args.progress)
+            args.progress,
+        )
         lm_seconds += time.perf_counter() - began
         lm_iterations += n_iter
         y_std = float(data.y_scaler.std[0])
@@ -289,13 +347,14 @@ def fit_reading(level_inputs: str, runs, known: list[np.ndarray], args: Args,
         log["tanks"][str(tank)] = {
             "train_rms_m": rms_m(shape, params, data.x_train, data.y_train, y_std),
             "validation_rms_m": rms_m(shape, params, data.x_val, data.y_val, y_std),
-            "validation_rms_after_300_m": rms_m(shape, params, data.x_val[after],
-                                                data.y_val[after], y_std),
+            "validation_rms_after_300_m": rms_m(
+                shape, params, data.x_val[after], data.y_val[after], y_std
+            ),
             "threshold_run_residual_std_m": float(np.std((y_thr - pred)[known_all])),
             "mean_sum_sq_level_sensitivity": sens,
             "ideal_residual_std_m": 0.01 * math.sqrt(1.0 + sens),
             "starts": starts,
-        }  # fmt: skip
+        }
         prefix = f"nn{tank}."
         tensors[prefix + "params"] = params
         tensors[prefix + "input_mean"] = torch.tensor(data.x_scaler.mean)
@@ -305,22 +364,31 @@ def fit_reading(level_inputs: str, runs, known: list[np.ndarray], args: Args,
     thresholds = fit_thresholds(np.stack(residual_columns, axis=1), args.false_alarm)
     tensors["thresholds.low"] = torch.tensor(thresholds.low)
     tensors["thresholds.high"] = torch.tensor(thresholds.high)
-    log["thresholds_m"] = {"low": thresholds.low.tolist(), "high": thresholds.high.tolist(),
-                           "false_alarm_per_residual": args.false_alarm}
+    log["thresholds_m"] = {
+        "low": thresholds.low.tolist(),
+        "high": thresholds.high.tolist(),
+        "false_alarm_per_residual": args.false_alarm,
+    }
     log["lm"] = {"iterations": lm_iterations, "seconds": lm_seconds}
     return tensors, log
 
 
 def reading_metadata(args: Args, level_inputs: str, n_in: int) -> dict[str, str]:
     """The ``config`` metadata of one reading's weight file."""
-    return {"n_a": str(N_A), "n_b": str(N_B), "n_k": str(N_K),
-            "n_hidden": str(N_HIDDEN), "seed": str(args.seed),
-            "false_alarm": repr(args.false_alarm), "variation": args.variation,
-            "level_inputs": level_inputs,
-            "layout": f"W1(n_hidden x {n_in}) | b1 | w2 | b2; inputs [levels(k-1), "
-                      "levels(k-2), levels(k-3), u(k-1) x6, u(k-2) x6, u(k-3) x6], "
-                      "levels = the tank's own level ('own') or level1, level2 "
-                      "('both'), u = P1 P2 V1 V2 V3 V4"}  # fmt: skip
+    return {
+        "n_a": str(N_A),
+        "n_b": str(N_B),
+        "n_k": str(N_K),
+        "n_hidden": str(N_HIDDEN),
+        "seed": str(args.seed),
+        "false_alarm": repr(args.false_alarm),
+        "variation": args.variation,
+        "level_inputs": level_inputs,
+        "layout": f"W1(n_hidden x {n_in}) | b1 | w2 | b2; inputs [levels(k-1), "
+        "levels(k-2), levels(k-3), u(k-1) x6, u(k-2) x6, u(k-3) x6], "
+        "levels = the tank's own level ('own') or level1, level2 "
+        "('both'), u = P1 P2 V1 V2 V3 V4",
+    }
 
 
 def train(args: Args) -> dict[str, Any]:
@@ -331,10 +399,13 @@ def train(args: Args) -> dict[str, Any]:
     out = args.output_dir()
     out.mkdir(parents=True, exist_ok=True)
     runs = training_runs(args.variation, args.n_samples)
-    log: dict[str, Any] = {"args": {k: v for k, v in asdict(args).items()
-                                    if k not in ("out_dir", "progress")},
-                           "data": runs.description, "noise_std_m": 0.01, "obs": {},
-                           "readings": {}}  # fmt: skip
+    log: dict[str, Any] = {
+        "args": {k: v for k, v in asdict(args).items() if k not in ("out_dir", "progress")},
+        "data": runs.description,
+        "noise_std_m": 0.01,
+        "obs": {},
+        "readings": {},
+    }
     # The detector abstains while its regressor holds a controller mode the identification
     # runs never visited (see baselines.nnarx.detector); thresholds use the same steps.
     modes = seen_modes(np.concatenate(runs.identification))
@@ -350,22 +421,33 @@ def train(args: Args) -> dict[str, Any]:
             obs_tensors[f"nn{tank}.mask"] = mask.to(torch.uint8)
         timings["obs_wall_s"] = time.perf_counter() - obs_began
     for level_inputs in LEVEL_INPUTS:
-        tensors, log["readings"][level_inputs] = fit_reading(level_inputs, runs, known, args,
-                                                             generator)
+        tensors, log["readings"][level_inputs] = fit_reading(
+            level_inputs, runs, known, args, generator
+        )
         lm = log["readings"][level_inputs].pop("lm")
         timings[f"lm_{level_inputs}"] = {
-            "iterations": lm["iterations"], "wall_s": lm["seconds"],
-            "seconds_per_iteration": lm["seconds"] / max(lm["iterations"], 1)}
+            "iterations": lm["iterations"],
+            "wall_s": lm["seconds"],
+            "seconds_per_iteration": lm["seconds"] / max(lm["iterations"], 1),
+        }
         tensors["modes.seen"] = torch.tensor(modes.astype(np.uint8))
         n_in = log["readings"][level_inputs]["n_in"]
-        save_tensors(tensors, out / MODEL_FILES[level_inputs],
-                     reading_metadata(args, level_inputs, n_in))
+        save_tensors(
+            tensors, out / MODEL_FILES[level_inputs], reading_metadata(args, level_inputs, n_in)
+        )
     log["modes_seen"] = np.flatnonzero(modes).tolist()
     log["threshold_run_known_share"] = float(np.concatenate(known).mean())
     if args.obs:
-        save_tensors(obs_tensors, out / OBS_FILE, {"n_a": str(OBS_N_A), "n_b": str(OBS_N_B),
-                                                   "n_hidden": str(OBS_N_HIDDEN),
-                                                   "seed": str(args.seed)})
+        save_tensors(
+            obs_tensors,
+            out / OBS_FILE,
+            {
+                "n_a": str(OBS_N_A),
+                "n_b": str(OBS_N_B),
+                "n_hidden": str(OBS_N_HIDDEN),
+                "seed": str(args.seed),
+            },
+        )
     (out / LOG_FILE).write_text(json.dumps(log, indent=1) + "\n")
     # One LM iteration of the paper's 21-8-1 net, as the report quotes it.
     timings["lm_seconds_per_iteration"] = timings["lm_own"]["seconds_per_iteration"]
@@ -377,9 +459,12 @@ def train(args: Args) -> dict[str, Any]:
 def _command(args: Args) -> str:
     """The command line that reproduces ``args`` (what ``training_run.json`` records)."""
     defaults = Args()
-    parts = [f"--{f.name.replace('_', '-')} {getattr(args, f.name)}" for f in fields(Args)
-             if f.name not in ("out_dir", "progress")
-             and getattr(args, f.name) != getattr(defaults, f.name)]
+    parts = [
+        f"--{f.name.replace('_', '-')} {getattr(args, f.name)}"
+        for f in fields(Args)
+        if f.name not in ("out_dir", "progress")
+        and getattr(args, f.name) != getattr(defaults, f.name)
+    ]
     return " ".join(["python -m baselines.nnarx.train", *parts])
 
 
@@ -388,11 +473,15 @@ def parse_args(argv: list[str] | None = None) -> Args:
     for f in fields(Args):
         default = f.default
         if isinstance(default, bool):
-            parser.add_argument(f"--{f.name.replace('_', '-')}", type=lambda s: s.lower() in
-                                ("1", "true", "yes"), default=default)
+            parser.add_argument(
+                f"--{f.name.replace('_', '-')}",
+                type=lambda s: s.lower() in ("1", "true", "yes"),
+                default=default,
+            )
         else:
-            parser.add_argument(f"--{f.name.replace('_', '-')}", type=type(default),
-                                default=default)
+            parser.add_argument(
+                f"--{f.name.replace('_', '-')}", type=type(default), default=default
+            )
     return Args(**vars(parser.parse_args(argv)))
 
 
@@ -400,10 +489,12 @@ def main(argv: list[str] | None = None) -> None:
     log = train(parse_args(argv))
     for level_inputs, reading in log["readings"].items():
         for tank, entry in reading["tanks"].items():
-            print(f"NN{tank} ({level_inputs} level inputs): train RMS "
-                  f"{entry['train_rms_m']:.5f} m, validation RMS {entry['validation_rms_m']:.5f} "
-                  f"m (after 300 s: {entry['validation_rms_after_300_m']:.5f} m), ideal "
-                  f"{entry['ideal_residual_std_m']:.5f} m")
+            print(
+                f"NN{tank} ({level_inputs} level inputs): train RMS "
+                f"{entry['train_rms_m']:.5f} m, validation RMS {entry['validation_rms_m']:.5f} "
+                f"m (after 300 s: {entry['validation_rms_after_300_m']:.5f} m), ideal "
+                f"{entry['ideal_residual_std_m']:.5f} m"
+            )
     for tank, entry in log["obs"].items():
         print(f"OBS NN{tank}: kept {entry['n_weights_kept']}/{entry['n_weights_start']} weights")
 

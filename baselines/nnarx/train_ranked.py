@@ -94,14 +94,26 @@ class RankedConfig:
     minutes: float = 20.0
 
     def __post_init__(self) -> None:
-        for name in ("seed", "nnarx_inits", "nnarx_max_iter", "nnarx_samples",
-                     "episodes_per_class", "epochs", "stride", "batch_size",
-                     "calibration_episodes"):
+        for name in (
+            "seed",
+            "nnarx_inits",
+            "nnarx_max_iter",
+            "nnarx_samples",
+            "episodes_per_class",
+            "epochs",
+            "stride",
+            "batch_size",
+            "calibration_episodes",
+        ):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or \
-                    value < (0 if name == "seed" else 1):
-                raise ValueError(f"{name} must be an int >= {0 if name == 'seed' else 1}, "
-                                 f"got {value!r}")
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int)
+                or value < (0 if name == "seed" else 1)
+            ):
+                raise ValueError(
+                    f"{name} must be an int >= {0 if name == 'seed' else 1}, got {value!r}"
+                )
         if not 0.0 <= self.budget < 1.0:
             raise ValueError(f"budget must be in [0, 1), got {self.budget!r}")
         if not self.minutes > 0:
@@ -133,8 +145,15 @@ def train_nnarx(config: RankedConfig, out: Path) -> dict[str, Any]:
         strip_history,
     )
 
-    args = Args(seed=config.seed, variation="realistic", obs=False, n_inits=config.nnarx_inits,
-                max_iter=config.nnarx_max_iter, n_samples=config.nnarx_samples, progress=False)
+    args = Args(
+        seed=config.seed,
+        variation="realistic",
+        obs=False,
+        n_inits=config.nnarx_inits,
+        max_iter=config.nnarx_max_iter,
+        n_samples=config.nnarx_samples,
+        progress=False,
+    )
     generator = deterministic_torch(config.seed)
     runs = training_runs("realistic", config.nnarx_samples)
     modes = seen_modes(np.concatenate(runs.identification))
@@ -153,41 +172,54 @@ def train_nnarx(config: RankedConfig, out: Path) -> dict[str, Any]:
     return {"log": log, "lm_wall_s": lm["seconds"], "lm_iterations": lm["iterations"]}
 
 
-def training_samples(config: RankedConfig, nnarx: Any
-                     ) -> tuple[NDArray[np.float32], NDArray[np.int64], dict[str, Any]]:
+def training_samples(
+    config: RankedConfig, nnarx: Any
+) -> tuple[NDArray[np.float32], NDArray[np.int64], dict[str, Any]]:
     """Step 2's ``(features (n, F), labels (n,), info)``."""
     from fdi_gym.datasets import generate
 
     env = _env()
     first_onset = int(env.catalogue.onset_range[0])
     windows = np.asarray(env.class_window_steps)
-    data = generate("two_tanks_ranked", CLASSIFIER_DATASET_SEED,
-                    episodes_per_scenario=config.episodes_per_class, n_steps=config.n_steps,
-                    progress=False)
+    data = generate(
+        "two_tanks_ranked",
+        CLASSIFIER_DATASET_SEED,
+        episodes_per_scenario=config.episodes_per_class,
+        n_steps=config.n_steps,
+        progress=False,
+    )
     obs = data.arrays["observations"].astype(np.float32).astype(np.float64)  # as detected
     active = data.arrays["active_fault_class"]
     fault_class, onset = data.arrays["fault_class"], data.arrays["onset_step"]
     steps = np.arange(obs.shape[1])
     xs, ys = [], []
     for start in range(0, len(obs), CHUNK):
-        part = obs[start:start + CHUNK]
+        part = obs[start : start + CHUNK]
         feats = episode_features(nnarx, part, first_onset)
         for i, e in enumerate(range(start, start + len(part))):
-            end = obs.shape[1] if fault_class[e] == 0 else \
-                min(obs.shape[1], int(onset[e]) + 2 * int(windows[fault_class[e]]))
+            end = (
+                obs.shape[1]
+                if fault_class[e] == 0
+                else min(obs.shape[1], int(onset[e]) + 2 * int(windows[fault_class[e]]))
+            )
             keep = steps[(steps >= min(first_onset, obs.shape[1] - 1)) & (steps < end)]
             keep = keep[(keep - keep[0]) % config.stride == 0] if len(keep) else keep
             xs.append(feats[i, keep])
             ys.append(active[e, keep])
-    info = {"dataset": data.metadata["name"], "dataset_version": data.metadata["version"],
-            "dataset_seed": CLASSIFIER_DATASET_SEED,
-            "dataset_command": data.metadata["generator"]["command"],
-            "episodes": len(obs), "steps": int(obs.shape[1])}
+    info = {
+        "dataset": data.metadata["name"],
+        "dataset_version": data.metadata["version"],
+        "dataset_seed": CLASSIFIER_DATASET_SEED,
+        "dataset_command": data.metadata["generator"]["command"],
+        "episodes": len(obs),
+        "steps": int(obs.shape[1]),
+    }
     return np.concatenate(xs), np.concatenate(ys).astype(np.int64), info
 
 
-def episode_features(nnarx: Any, observations: NDArray[np.float64], first_onset: int
-                     ) -> NDArray[np.float32]:
+def episode_features(
+    nnarx: Any, observations: NDArray[np.float64], first_onset: int
+) -> NDArray[np.float32]:
     """The residual features ``(n, steps, F)`` of whole episodes, stepped exactly as the
     detector steps them."""
     n, steps, _ = observations.shape
@@ -201,8 +233,9 @@ def episode_features(nnarx: Any, observations: NDArray[np.float64], first_onset:
     return out
 
 
-def train(config: RankedConfig, out_dir: str | Path | None = None,
-          command: str | None = None) -> dict[str, Any]:
+def train(
+    config: RankedConfig, out_dir: str | Path | None = None, command: str | None = None
+) -> dict[str, Any]:
     """Run steps 1-3 and write the files into ``out_dir`` (default: the committed
     ``weights/ranked/``); returns the summary written to ``decision.json``."""
     from baselines.common.decision import (
@@ -226,8 +259,10 @@ def train(config: RankedConfig, out_dir: str | Path | None = None,
     started = time.monotonic()
     nnarx_result = train_nnarx(config, out)
     timings["nnarx_s"] = round(time.monotonic() - started, 1)
-    timings["nnarx_lm"] = {"iterations": nnarx_result["lm_iterations"],
-                           "wall_s": round(nnarx_result["lm_wall_s"], 1)}
+    timings["nnarx_lm"] = {
+        "iterations": nnarx_result["lm_iterations"],
+        "wall_s": round(nnarx_result["lm_wall_s"], 1),
+    }
     nnarx = NNARXDetector(out / NNARX_FILE)
     mark = time.monotonic()
     x, y, data_info = training_samples(config, nnarx)
@@ -237,15 +272,22 @@ def train(config: RankedConfig, out_dir: str | Path | None = None,
     timings["classifier_fit_s"] = round(time.monotonic() - mark, 1)
     mark = time.monotonic()
     detector = RankedNNARXDetector(nnarx, tensors, DecisionRule(0.0), n_classes, first_onset)
-    cal_obs, _ = calibration_observations(ENV_ID, config.calibration_episodes,
-                                          steps=config.n_steps)
+    cal_obs, _ = calibration_observations(ENV_ID, config.calibration_episodes, steps=config.n_steps)
     cal_odds = fault_log_odds(detector.episode_logits(cal_obs))
     if config.dev:
         dev_obs, dev_fc, dev_onset = dev_episodes(ENV_ID)
-        result = tune(detector.episode_logits(dev_obs), dev_fc, dev_onset,
-                      env.plant_spec.benchmark_zone, tuple(env.class_window_steps), cal_odds,
-                      budget=config.budget, earliest_step=first_onset,
-                      persistences=PERSISTENCES, margins=MARGINS)
+        result = tune(
+            detector.episode_logits(dev_obs),
+            dev_fc,
+            dev_onset,
+            env.plant_spec.benchmark_zone,
+            tuple(env.class_window_steps),
+            cal_odds,
+            budget=config.budget,
+            earliest_step=first_onset,
+            persistences=PERSISTENCES,
+            margins=MARGINS,
+        )
         rule, cal_share = result.rule, result.calibration_alarm_share
         tuned = {"dev_isolation_score": round(result.score, 6), "tried": result.tried}
     else:
@@ -254,18 +296,40 @@ def train(config: RankedConfig, out_dir: str | Path | None = None,
         cal_share = float(np.mean(persistent_peaks(cal_odds, 3, first_onset) > threshold))
         tuned = {"dev_isolation_score": None, "tried": []}
     timings["decision_s"] = round(time.monotonic() - mark, 1)
-    save_weights(out / CLASSIFIER_FILE, tensors,
-                 {"env_id": ENV_ID, "classes": list(env.catalogue.class_names),
-                  "seed": config.seed, "features": ResidualFeatures(first_onset).feature_names})
-    summary = {"env_id": ENV_ID, "rule": rule.to_dict(),
-               "calibration_episodes": config.calibration_episodes,
-               "calibration_alarm_share": cal_share, **tuned}
+    save_weights(
+        out / CLASSIFIER_FILE,
+        tensors,
+        {
+            "env_id": ENV_ID,
+            "classes": list(env.catalogue.class_names),
+            "seed": config.seed,
+            "features": ResidualFeatures(first_onset).feature_names,
+        },
+    )
+    summary = {
+        "env_id": ENV_ID,
+        "rule": rule.to_dict(),
+        "calibration_episodes": config.calibration_episodes,
+        "calibration_alarm_share": cal_share,
+        **tuned,
+    }
     (out / DECISION_FILE).write_text(json.dumps(summary, indent=1) + "\n")
     args = asdict(config)
-    (out / "training_log.json").write_text(json.dumps(
-        {"config": args, "nnarx": nnarx_result["log"], "classifier_data": data_info,
-         "samples": len(y), "class_counts": np.bincount(y, minlength=n_classes).tolist(),
-         "epochs": epochs, "time_capped": capped}, indent=1) + "\n")
+    (out / "training_log.json").write_text(
+        json.dumps(
+            {
+                "config": args,
+                "nnarx": nnarx_result["log"],
+                "classifier_data": data_info,
+                "samples": len(y),
+                "class_counts": np.bincount(y, minlength=n_classes).tolist(),
+                "epochs": epochs,
+                "time_capped": capped,
+            },
+            indent=1,
+        )
+        + "\n"
+    )
     wall = time.monotonic() - started
     timings["total_s"] = round(wall, 1)
     write_training_run(out, command or canonical_command(sys.argv[1:]), args, wall, timings)
@@ -290,19 +354,40 @@ def canonical_command(argv: list[str]) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m baselines.nnarx.train_ranked",
-                                     description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m baselines.nnarx.train_ranked", description=__doc__.split("\n\n")[0]
+    )
     defaults = RankedConfig()
-    for name in ("seed", "nnarx_inits", "nnarx_max_iter", "episodes_per_class", "epochs",
-                 "stride", "calibration_episodes"):
-        parser.add_argument(f"--{name.replace('_', '-')}", type=int,
-                            default=getattr(defaults, name))
-    parser.add_argument("--budget", type=float, default=defaults.budget,
-                        help="share of fault-free calibration episodes allowed an alarm")
-    parser.add_argument("--minutes", type=float, default=defaults.minutes,
-                        help="cap on the classifier's optimisation wall time")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="output folder (default: the committed weights/ranked/)")
+    for name in (
+        "seed",
+        "nnarx_inits",
+        "nnarx_max_iter",
+        "episodes_per_class",
+        "epochs",
+        "stride",
+        "calibration_episodes",
+    ):
+        parser.add_argument(
+            f"--{name.replace('_', '-')}", type=int, default=getattr(defaults, name)
+        )
+    parser.add_argument(
+        "--budget",
+        type=float,
+        default=defaults.budget,
+        help="share of fault-free calibration episodes allowed an alarm",
+    )
+    parser.add_argument(
+        "--minutes",
+        type=float,
+        default=defaults.minutes,
+        help="cap on the classifier's optimisation wall time",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (default: the committed weights/ranked/)",
+    )
     return parser
 
 

@@ -20,9 +20,15 @@ if TYPE_CHECKING:
 D = TypeVar("D", bound=Detector)
 
 
-def fault_free_peaks(detector: D, plant_spec: PlantSpec, plant: Plant, seeds: Sequence[int],
-                     statistic: Callable[[D], np.ndarray], batch: int = 500,
-                     catalogue: FaultCatalogue | None = None) -> np.ndarray:
+def fault_free_peaks(
+    detector: D,
+    plant_spec: PlantSpec,
+    plant: Plant,
+    seeds: Sequence[int],
+    statistic: Callable[[D], np.ndarray],
+    batch: int = 500,
+    catalogue: FaultCatalogue | None = None,
+) -> np.ndarray:
     """Per nominal episode of ``seeds`` (noise from ``np_random(seed)``, as ``env.reset(seed=
     ...)``), the peak over its steps of ``statistic(detector)`` ``(n_rows, width)``, read
     after every ``predict``; ``(len(seeds), width)``, at least 0. Episodes run ``batch`` at a
@@ -30,14 +36,18 @@ def fault_free_peaks(detector: D, plant_spec: PlantSpec, plant: Plant, seeds: Se
     seeds = list(seeds)
     peaks = []
     for first in range(0, len(seeds), batch):
-        chunk = seeds[first:first + batch]
+        chunk = seeds[first : first + batch]
         sim = BatchSimulation(plant_spec, len(chunk), plant, catalogue)
-        sim.reset_rows(np.arange(len(chunk)), [np_random(seed)[0] for seed in chunk],
-                       [sim.catalogue.scenario("nominal")] * len(chunk))
+        sim.reset_rows(
+            np.arange(len(chunk)),
+            [np_random(seed)[0] for seed in chunk],
+            [sim.catalogue.scenario("nominal")] * len(chunk),
+        )
         peak: Any = 0.0
         for step in range(plant_spec.episode_steps):
-            detector.predict(sim.tick().astype(np.float32),
-                             episode_start=np.full(len(chunk), step == 0))
+            detector.predict(
+                sim.tick().astype(np.float32), episode_start=np.full(len(chunk), step == 0)
+            )
             peak = np.maximum(peak, statistic(detector))
         peaks.append(peak)
     return np.concatenate(peaks)

@@ -146,8 +146,9 @@ class TwoTanksCusumDetector(BatchDetector):
 
     n_signals = 8  # level1, level2, P1, P2, V1, V2, V3, V4
 
-    def __init__(self, class_ids: dict[str, int], drift_m: float = DRIFT_M,
-                 threshold_m: float = THRESHOLD_M) -> None:
+    def __init__(
+        self, class_ids: dict[str, int], drift_m: float = DRIFT_M, threshold_m: float = THRESHOLD_M
+    ) -> None:
         self.plant = TwoTanksPlant()
         self.class_ids = class_ids
         self.drift_m = float(drift_m)
@@ -213,7 +214,8 @@ class TwoTanksCusumDetector(BatchDetector):
             frozen = self.same_reading[undecided] >= FROZEN_STEPS - 1
             any_frozen = frozen.any(axis=1)
             self.decision[undecided[any_frozen]] = self._frozen_ids[
-                np.argmax(frozen[any_frozen], axis=1)]
+                np.argmax(frozen[any_frozen], axis=1)
+            ]
             peak = np.maximum(self.g_up[undecided].max(axis=1), self.g_down[undecided].max(axis=1))
             for row in undecided[~any_frozen & (peak > self.threshold_m)]:
                 self.decision[row] = self._isolate(int(row))
@@ -265,7 +267,6 @@ DC_CALIBRATION_SEEDS = range(1_000_000, 1_001_000)
 DC_PRIOR_RELATIVE_STD = (0.5, 0.05, 0.5, 0.05)
 
 
-
 class DCMotorCusumDetector(BatchDetector):
     """Batched CUSUMs on the DC motor's torque balance, fitted to each episode's own
     commissioning data (see the module docstring)."""
@@ -293,12 +294,18 @@ class DCMotorCusumDetector(BatchDetector):
         km = p.torque_constant_nm_per_amp
         # Nominal physics of y = A C_m(k-1) = a0 + a1 I_g(k-1) + a2 w(k-1) + a3 (w(k) - w(k-1)):
         # Coulomb friction, the brake (M2 identical to M1), viscous friction, inertia.
-        self.prior = np.array([p.coulomb_friction_nm / km, 1.0,
-                               p.viscous_friction_nm_s_per_rad / km,
-                               p.inertia_kg_m2 / (km * p.sample_period_s)])
+        self.prior = np.array(
+            [
+                p.coulomb_friction_nm / km,
+                1.0,
+                p.viscous_friction_nm_s_per_rad / km,
+                p.inertia_kg_m2 / (km * p.sample_period_s),
+            ]
+        )
         self.tachometer_v_per_rad_s = float(self.tachometer_v_per_rad_s)
-        self.jump_noise_rad_s = (math.sqrt(2.0) * p.tachometer_noise_std_v
-                                 / self.tachometer_v_per_rad_s)
+        self.jump_noise_rad_s = (
+            math.sqrt(2.0) * p.tachometer_noise_std_v / self.tachometer_v_per_rad_s
+        )
         self.prior_std = self.prior * np.array(DC_PRIOR_RELATIVE_STD)
 
     def start_batch(self, n_rows: int) -> None:
@@ -321,29 +328,49 @@ class DCMotorCusumDetector(BatchDetector):
         self.decision = np.zeros(n_rows, dtype=np.int64)
 
     def reset_rows(self, rows: np.ndarray) -> None:
-        for array in (self.step, self.block, self.block_start_speed, self.gram, self.moment,
-                      self.target_energy, self.g, self.jump, self.learnt, self.sums, self.decision):
+        for array in (
+            self.step,
+            self.block,
+            self.block_start_speed,
+            self.gram,
+            self.moment,
+            self.target_energy,
+            self.g,
+            self.jump,
+            self.learnt,
+            self.sums,
+            self.decision,
+        ):
             array[rows] = 0
         self.covariance[rows] = 0.0
         self.theta[rows] = self.prior
         self.sigma_e[rows] = 1.0
 
-    def _block_features(self, rows: np.ndarray, speed_end: np.ndarray
-                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _block_features(
+        self, rows: np.ndarray, speed_end: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(phi (n, 4), y (n,), clean (n,)) of the blocks of ``rows`` that end now: y = the
         mean current commanded over the block, phi = [1, mean I_g, mean w_T, mean change of
         w_T per sample]; ``clean`` = no tachometer dropout in the block."""
         n = DC_BLOCK_STEPS
         sums = self.block[rows]
-        phi = np.stack([np.ones(len(rows)), sums[:, 1] / n, sums[:, 2] / n,
-                        (speed_end - self.block_start_speed[rows]) / n], axis=1)
+        phi = np.stack(
+            [
+                np.ones(len(rows)),
+                sums[:, 1] / n,
+                sums[:, 2] / n,
+                (speed_end - self.block_start_speed[rows]) / n,
+            ],
+            axis=1,
+        )
         return phi, sums[:, 0] / n, sums[:, 3] == 0
 
     def _fit(self, rows: np.ndarray) -> None:
         """The episode's model from its commissioning data: ridge toward the nominal physics
         (a Gaussian prior of DC_PRIOR_RELATIVE_STD), with the noise variance of the data."""
-        n = ((DC_CALIBRATION_END - DC_WARMUP_STEPS) // DC_BLOCK_STEPS
-             + self.learnt[rows]).astype(float)
+        n = ((DC_CALIBRATION_END - DC_WARMUP_STEPS) // DC_BLOCK_STEPS + self.learnt[rows]).astype(
+            float
+        )
         # First pass with a nominal noise variance (0.02 A)^2, then once with the estimated one.
         noise_var = np.full(len(rows), 4e-4)
         for _ in range(2):
@@ -351,8 +378,11 @@ class DCMotorCusumDetector(BatchDetector):
             a = self.gram[rows] + precision[:, :, None] * np.eye(4)
             b = self.moment[rows] + precision * self.prior
             theta = np.linalg.solve(a, b[..., None])[..., 0]
-            sse = (self.target_energy[rows] - 2 * np.einsum("ij,ij->i", theta, self.moment[rows])
-                   + np.einsum("ij,ijk,ik->i", theta, self.gram[rows], theta))
+            sse = (
+                self.target_energy[rows]
+                - 2 * np.einsum("ij,ij->i", theta, self.moment[rows])
+                + np.einsum("ij,ijk,ik->i", theta, self.gram[rows], theta)
+            )
             noise_var = np.maximum(sse / n, 1e-8)
         self.theta[rows] = theta
         # The fit's own uncertainty: a block unlike the commissioning ones (another load, a
@@ -364,8 +394,14 @@ class DCMotorCusumDetector(BatchDetector):
     def _nearest(self, bands: dict[int, tuple[float, float]], change: float) -> int:
         """The class whose band (low, high) holds ``change``, else the nearest band of its sign."""
         same_sign = {c: b for c, b in bands.items() if (b[0] > 0) == (change > 0)}
-        return min(same_sign, key=lambda c: 0.0 if same_sign[c][0] <= change <= same_sign[c][1]
-                   else min(abs(change - same_sign[c][0]), abs(change - same_sign[c][1])))
+        return min(
+            same_sign,
+            key=lambda c: (
+                0.0
+                if same_sign[c][0] <= change <= same_sign[c][1]
+                else min(abs(change - same_sign[c][0]), abs(change - same_sign[c][1]))
+            ),
+        )
 
     def _isolate(self, row: int) -> int:
         """A tachometer jump since the change: the tachometer class of its size. Else a torque
@@ -391,14 +427,18 @@ class DCMotorCusumDetector(BatchDetector):
         undecided = np.flatnonzero(monitoring & (self.decision == 0) & (samples[:, 2] == 0.0))
         self.decision[undecided] = self.class_ids["tachometer_dropout"]
         # Tachometer jumps, every sample once the model is fitted.
-        watching = np.flatnonzero(monitoring & (samples[:, 2] != 0.0)
-                                  & (self.previous[:, 2] != 0.0))
+        watching = np.flatnonzero(
+            monitoring & (samples[:, 2] != 0.0) & (self.previous[:, 2] != 0.0)
+        )
         if len(watching):
             theta = self.theta[watching]
             before = self.previous[watching, 2] / self.tachometer_v_per_rad_s
-            explained = (self.amplifier_a_per_v * self.previous[watching, 4] - theta[:, 0]
-                         - theta[:, 1] * self.previous[watching, 1] - theta[:, 2] * before
-                         ) / theta[:, 3]
+            explained = (
+                self.amplifier_a_per_v * self.previous[watching, 4]
+                - theta[:, 0]
+                - theta[:, 1] * self.previous[watching, 1]
+                - theta[:, 2] * before
+            ) / theta[:, 3]
             jump = speed[watching] - before - explained
             big = np.abs(jump) > DC_JUMP_SIGMAS * self.jump_noise_rad_s
             relative = jump / np.maximum(np.abs(before), 1e-9)
@@ -407,10 +447,15 @@ class DCMotorCusumDetector(BatchDetector):
         # Blocks: the sample [k-1, k) carries the current commanded at k-1 (C_m(k-1)), the
         # brake and speed read at k-1; a block starts at DC_WARMUP_STEPS.
         counting = step > DC_WARMUP_STEPS
-        self.block[counting] += np.stack([
-            self.amplifier_a_per_v * self.previous[counting, 4], self.previous[counting, 1],
-            self.previous[counting, 2] / self.tachometer_v_per_rad_s,
-            (samples[counting, 2] == 0.0) | (self.previous[counting, 2] == 0.0)], axis=1)
+        self.block[counting] += np.stack(
+            [
+                self.amplifier_a_per_v * self.previous[counting, 4],
+                self.previous[counting, 1],
+                self.previous[counting, 2] / self.tachometer_v_per_rad_s,
+                (samples[counting, 2] == 0.0) | (self.previous[counting, 2] == 0.0),
+            ],
+            axis=1,
+        )
         ending = np.flatnonzero(counting & ((step - DC_WARMUP_STEPS) % DC_BLOCK_STEPS == 0))
         starting = np.flatnonzero(step == DC_WARMUP_STEPS)
         self.block_start_speed[starting] = speed[starting]
@@ -450,7 +495,8 @@ class DCMotorCusumDetector(BatchDetector):
         # prediction at this block (an adaptive dead zone: large away from the commissioning
         # data), then scaled by the noise.
         allowance = DC_MODEL_SIGMAS * np.sqrt(
-            np.einsum("ij,ijk,ik->i", phi, self.covariance[ok], phi))
+            np.einsum("ij,ijk,ik->i", phi, self.covariance[ok], phi)
+        )
         z = np.sign(e) * np.maximum(np.abs(e) - allowance, 0.0) / self.sigma_e[ok]
         z = np.stack([z, -z], axis=1)
         quiet = ~(self.g[ok] > 0).any(axis=1) & (self.decision[ok] == 0)
@@ -497,8 +543,9 @@ def dc_motor_detector(torque_threshold: float = DC_TORQUE_THRESHOLD) -> DCMotorC
     return DCMotorCusumDetector(ids, tachometer, torque, torque_threshold)
 
 
-def dc_motor_peaks(seeds: range | list[int], batch: int = 500,
-                   env_id: str = "DCMotor-Fault-v1") -> np.ndarray:
+def dc_motor_peaks(
+    seeds: range | list[int], batch: int = 500, env_id: str = "DCMotor-Fault-v1"
+) -> np.ndarray:
     """Per fault-free episode of ``seeds``, the peak after calibration of each one-sided CUSUM
     (``(n, 2)``: more current than the model needs, less), on the float32 observations a
     detector receives. A threshold above a peak raises no alarm there."""
@@ -507,12 +554,20 @@ def dc_motor_peaks(seeds: range | list[int], batch: int = 500,
     from baselines.reference.calibration import fault_free_peaks
 
     env = gym.make(env_id).unwrapped
-    return fault_free_peaks(dc_motor_detector(np.inf), env.plant_spec, env.plant, seeds,
-                            lambda detector: detector.g, batch, env.catalogue)
+    return fault_free_peaks(
+        dc_motor_detector(np.inf),
+        env.plant_spec,
+        env.plant,
+        seeds,
+        lambda detector: detector.g,
+        batch,
+        env.catalogue,
+    )
 
 
-def calibrate_dc_motor(seeds: range | list[int] = DC_CALIBRATION_SEEDS,
-                       false_alarm_rate: float = DC_FALSE_ALARM_RATE) -> float:
+def calibrate_dc_motor(
+    seeds: range | list[int] = DC_CALIBRATION_SEEDS, false_alarm_rate: float = DC_FALSE_ALARM_RATE
+) -> float:
     """The torque threshold, in predictive standard deviations: each one-sided CUSUM's peak
     exceeded in ``false_alarm_rate / 2`` of the fault-free episodes of ``seeds``; the two sides
     share the larger."""
@@ -520,26 +575,36 @@ def calibrate_dc_motor(seeds: range | list[int] = DC_CALIBRATION_SEEDS,
     return float(np.quantile(peaks, 1.0 - false_alarm_rate / 2, axis=0).max())
 
 
-def check_spaces(observation_space: spaces.Box, action_space: spaces.Discrete, n_signals: int,
-                 n_classes: int) -> None:
+def check_spaces(
+    observation_space: spaces.Box, action_space: spaces.Discrete, n_signals: int, n_classes: int
+) -> None:
     """The CUSUM factories' checks: observations of one sample of the env's ``n_signals``
     (``history=1``), the catalogue's ``n_classes`` actions; a mismatch raises ValueError."""
     if tuple(observation_space.shape or ()) != (n_signals,):
-        raise ValueError(f"the CUSUM reference needs the {n_signals} signals of one sample "
-                         f"(history=1), got observation shape {observation_space.shape}")
+        raise ValueError(
+            f"the CUSUM reference needs the {n_signals} signals of one sample "
+            f"(history=1), got observation shape {observation_space.shape}"
+        )
     if int(action_space.n) != n_classes:
         raise ValueError(f"expected Discrete({n_classes}) actions, got {action_space}")
 
 
-def cusum(*, env_id: str, observation_space: spaces.Box,
-                  action_space: spaces.Discrete, drift_m: float = DRIFT_M,
-                  threshold_m: float = THRESHOLD_M) -> Any:
+def cusum(
+    *,
+    env_id: str,
+    observation_space: spaces.Box,
+    action_space: spaces.Discrete,
+    drift_m: float = DRIFT_M,
+    threshold_m: float = THRESHOLD_M,
+) -> Any:
     """The CUSUM reference for ``env_id`` (``SUPPORTED_ENVS``; other envs raise ValueError).
     ``drift_m`` and ``threshold_m`` tune the two-tank detector; the DC motor's and the three
     tanks' are calibrated constants (``DC_*``; :mod:`baselines.reference.cusum_three_tanks`)."""
     if env_id not in SUPPORTED_ENVS:
-        raise ValueError(f"the CUSUM reference supports {list(SUPPORTED_ENVS)} only, not "
-                         f"{env_id!r} (its residuals use each plant's equations)")
+        raise ValueError(
+            f"the CUSUM reference supports {list(SUPPORTED_ENVS)} only, not "
+            f"{env_id!r} (its residuals use each plant's equations)"
+        )
     if env_id == "ThreeTanks-Fault-v0":
         from baselines.reference.cusum_three_tanks import three_tanks_factory
 
@@ -552,8 +617,9 @@ def cusum(*, env_id: str, observation_space: spaces.Box,
 
     names = two_tanks_catalogue(TwoTanksPlant()).class_names
     check_spaces(observation_space, action_space, 8, len(names))
-    detector = TwoTanksCusumDetector({name: i for i, name in enumerate(names)}, drift_m,
-                                     threshold_m)
+    detector = TwoTanksCusumDetector(
+        {name: i for i, name in enumerate(names)}, drift_m, threshold_m
+    )
     # Warm up here, inside the load time limit: the plant's integrator may be compiled (numba)
     # on its first call, which would otherwise land on the first step's time limit.
     plant = detector.plant

@@ -137,8 +137,12 @@ class ThreeTanksCusumDetector(BatchDetector):
 
     n_signals = 5  # level1, level2, level3, pump 1, pump 2
 
-    def __init__(self, class_ids: dict[str, int], thresholds_m: tuple[float, float, float]
-                 = THRESHOLDS_M, drift_m: float = DRIFT_M) -> None:
+    def __init__(
+        self,
+        class_ids: dict[str, int],
+        thresholds_m: tuple[float, float, float] = THRESHOLDS_M,
+        drift_m: float = DRIFT_M,
+    ) -> None:
         import fdi_gym
         from fdi_gym.faults.three_tanks import three_tanks_catalogue
         from fdi_gym.plants.three_tanks import ThreeTanksPlant
@@ -171,8 +175,10 @@ class ThreeTanksCusumDetector(BatchDetector):
         for i in range(3):
             moved = levels.copy()
             moved[i] += step
-            bias.append(-(self._predict(moved[None, :], commands[None, :])[0] - base
-                          - np.eye(3)[i] * step) / step)
+            bias.append(
+                -(self._predict(moved[None, :], commands[None, :])[0] - base - np.eye(3)[i] * step)
+                / step
+            )
         unit = np.eye(3)
         # The smallest clog of T1 -> T3 takes its share of the nominal flow from both balances.
         p = self.plant.parameters
@@ -192,8 +198,10 @@ class ThreeTanksCusumDetector(BatchDetector):
         named = {n for s in signatures for n in (s.step, s.jump, s.bend) if n is not None}
         missing = sorted(named - set(self.class_ids))
         if missing:
-            raise ValueError(f"the three-tank CUSUM needs the classes {missing}, which the "
-                             f"catalogue {sorted(self.class_ids)} does not have")
+            raise ValueError(
+                f"the three-tank CUSUM needs the classes {missing}, which the "
+                f"catalogue {sorted(self.class_ids)} does not have"
+            )
         return signatures
 
     def _predict(self, levels: np.ndarray, commands: np.ndarray) -> np.ndarray:
@@ -222,8 +230,18 @@ class ThreeTanksCusumDetector(BatchDetector):
         self.decision = np.zeros(n_rows, dtype=np.int64)
 
     def reset_rows(self, rows: np.ndarray) -> None:
-        for array in (self.steps, self.residual_sum, self.residual_count, self.offset, self.z,
-                      self.monitored, self.g_up, self.g_down, self.same_reading, self.decision):
+        for array in (
+            self.steps,
+            self.residual_sum,
+            self.residual_count,
+            self.offset,
+            self.z,
+            self.monitored,
+            self.g_up,
+            self.g_down,
+            self.same_reading,
+            self.decision,
+        ):
             array[rows] = 0
         self.alarm_step[rows] = -1
         self.frozen[rows] = False
@@ -274,8 +292,11 @@ class ThreeTanksCusumDetector(BatchDetector):
         new_alarm = crossed.any(axis=1) & (self.alarm_step[mrows] < 0)
         self.alarm_step[mrows[new_alarm]] = self.monitored[mrows[new_alarm]]
         since = self.monitored[mrows] - self.alarm_step[mrows]
-        due = (self.alarm_step[mrows] >= 0) & ~self.frozen[mrows] & _REISOLATE[
-            np.clip(since, -1, len(_REISOLATE) - 1)]
+        due = (
+            (self.alarm_step[mrows] >= 0)
+            & ~self.frozen[mrows]
+            & _REISOLATE[np.clip(since, -1, len(_REISOLATE) - 1)]
+        )
         for row in mrows[due]:
             self.decision[row] = self.class_ids[self.isolate(int(row))]
 
@@ -297,7 +318,7 @@ class ThreeTanksCusumDetector(BatchDetector):
         count, st, stt = line[:, :1], line[:, 1:2], line[:, 2:3]
         spread = stt - st * st / count
         after = moments[full] - moments[taus]
-        matrix = np.stack([after[:, j:j + 3] for j in range(3)], axis=1)
+        matrix = np.stack([after[:, j : j + 3] for j in range(3)], axis=1)
         design = (powers, taus, zero, full, count, st, spread, matrix)
         for array in design:
             array.flags.writeable = False
@@ -311,20 +332,24 @@ class ThreeTanksCusumDetector(BatchDetector):
         residual as it settles, a drift bends it for good), and per tank the mean slope change
         over the post-change segment and the jump of ``z`` at ``tau``."""
         n = len(z)
-        powers, taus, zero, full, count, st, spread, matrix = (
-            ThreeTanksCusumDetector._design(n))
-        weighted = np.concatenate([np.zeros((1, 3, 3)),
-                                   np.cumsum(powers[:, :3, None] * z[:, None, :], axis=0)])
+        powers, taus, zero, full, count, st, spread, matrix = ThreeTanksCusumDetector._design(n)
+        weighted = np.concatenate(
+            [np.zeros((1, 3, 3)), np.cumsum(powers[:, :3, None] * z[:, None, :], axis=0)]
+        )
         squares = np.concatenate([np.zeros((1, 3)), np.cumsum(z * z, axis=0)])
         # The least squared error per candidate and tank of a line on [0, tau) ...
         v = weighted[taus] - weighted[zero]
         sz, stz = v[:, 0], v[:, 1]
-        line_sse = (squares[taus] - squares[zero]) - sz * sz / count - (
-            stz - st * sz / count) ** 2 / spread
+        line_sse = (
+            (squares[taus] - squares[zero])
+            - sz * sz / count
+            - (stz - st * sz / count) ** 2 / spread
+        )
         # ... and of a parabola on [tau, n): sum z^2 - v^T M^-1 v with the moments M and v.
         v = weighted[full] - weighted[taus]
         parabola_sse = (squares[full] - squares[taus]) - (v * np.linalg.solve(matrix, v)).sum(
-            axis=1)
+            axis=1
+        )
         total = (line_sse + parabola_sse).sum(axis=1)
         tau = int(taus[np.argmin(total)])
         steps = np.arange(n, dtype=np.float64) - tau
@@ -337,11 +362,13 @@ class ThreeTanksCusumDetector(BatchDetector):
         near_before = np.polyfit(steps[pre], z[pre], 1)
         degree = 2 if len(steps[post]) >= 3 * SEGMENT_MIN_STEPS else 1
         near_after = np.polyfit(steps[post], z[post], degree)
-        return {"tau": tau,
-                "slope_change": after[1] + after[0] * (length - 1) - before[0],
-                "jump": near_after[-1] - near_before[-1],
-                "bend": 2.0 * after[0] * (length - 1),
-                "final_slope_change": after[1] + 2.0 * after[0] * (length - 1) - before[0]}
+        return {
+            "tau": tau,
+            "slope_change": after[1] + after[0] * (length - 1) - before[0],
+            "jump": near_after[-1] - near_before[-1],
+            "bend": 2.0 * after[0] * (length - 1),
+            "final_slope_change": after[1] + 2.0 * after[0] * (length - 1) - before[0],
+        }
 
     def isolate(self, row: int) -> str:
         """The class name for an alarmed ``row`` (see the module docstring's table)."""
@@ -354,18 +381,22 @@ class ThreeTanksCusumDetector(BatchDetector):
             return self.signatures[0].step
         fit = self.change_fit(z)
         change = fit["slope_change"]
-        scores = [float(change @ s.direction) / (np.linalg.norm(s.direction) + 1e-300)
-                  for s in self.signatures]
+        scores = [
+            float(change @ s.direction) / (np.linalg.norm(s.direction) + 1e-300)
+            for s in self.signatures
+        ]
         index = int(np.argmax(scores))
         best = self.signatures[index]
         # A biased sensor's reading (and so its tank's cumulative residual) jumps upwards; a
         # change time a few steps off turns a steep ramp into an apparent jump too.
         sensor = best.sensor
         if best.jump is not None and fit["jump"][sensor] > JUMP_M + CHANGE_TIME_STEPS * abs(
-                change[sensor]):
+            change[sensor]
+        ):
             return best.jump
         if best.bend is not None and (
-                scores[index] < best.step_min or self._bends(fit, best.direction)):
+            scores[index] < best.step_min or self._bends(fit, best.direction)
+        ):
             return best.bend
         return best.step
 
@@ -379,15 +410,15 @@ class ThreeTanksCusumDetector(BatchDetector):
         return final > 0 and bend > BEND_SHARE * final
 
 
-def three_tanks_detector(thresholds_m: tuple[float, float, float] = THRESHOLDS_M,
-                         drift_m: float = DRIFT_M) -> ThreeTanksCusumDetector:
+def three_tanks_detector(
+    thresholds_m: tuple[float, float, float] = THRESHOLDS_M, drift_m: float = DRIFT_M
+) -> ThreeTanksCusumDetector:
     """A :class:`ThreeTanksCusumDetector` for the env's fault catalogue."""
     from fdi_gym.faults.three_tanks import three_tanks_catalogue
     from fdi_gym.plants.three_tanks import ThreeTanksPlant
 
     names = three_tanks_catalogue(ThreeTanksPlant()).class_names
-    return ThreeTanksCusumDetector({name: i for i, name in enumerate(names)}, thresholds_m,
-                                   drift_m)
+    return ThreeTanksCusumDetector({name: i for i, name in enumerate(names)}, thresholds_m, drift_m)
 
 
 def three_tanks_factory(observation_space: Any, action_space: Any) -> ThreeTanksCusumDetector:
@@ -404,8 +435,7 @@ def three_tanks_factory(observation_space: Any, action_space: Any) -> ThreeTanks
     return detector
 
 
-def cusum_peaks(seeds: range | list[int], batch: int = 500,
-                drift_m: float = DRIFT_M) -> np.ndarray:
+def cusum_peaks(seeds: range | list[int], batch: int = 500, drift_m: float = DRIFT_M) -> np.ndarray:
     """Per fault-free episode of ``seeds``, the peak over the monitored steps of each
     one-sided CUSUM (``(n, 6)``: up then down, tanks 1-3), on the float32 observations a
     detector receives. Thresholds above a peak raise no alarm in that episode."""
@@ -413,12 +443,19 @@ def cusum_peaks(seeds: range | list[int], batch: int = 500,
     from baselines.reference.calibration import fault_free_peaks
 
     detector = three_tanks_detector((np.inf,) * 3, drift_m)
-    return fault_free_peaks(detector, fdi_gym.SPECS[ENV_ID], detector.plant, seeds,
-                            lambda d: np.hstack([d.g_up, d.g_down]), batch)
+    return fault_free_peaks(
+        detector,
+        fdi_gym.SPECS[ENV_ID],
+        detector.plant,
+        seeds,
+        lambda d: np.hstack([d.g_up, d.g_down]),
+        batch,
+    )
 
 
-def calibrate(seeds: range | list[int] = CALIBRATION_SEEDS,
-              false_alarm_rate: float = FALSE_ALARM_RATE) -> tuple[float, float, float]:
+def calibrate(
+    seeds: range | list[int] = CALIBRATION_SEEDS, false_alarm_rate: float = FALSE_ALARM_RATE
+) -> tuple[float, float, float]:
     """Thresholds (m) per tank: each one-sided CUSUM's peak exceeded in ``false_alarm_rate /
     6`` of the fault-free episodes of ``seeds``, a tank's two sides sharing the larger."""
     quantile = np.quantile(cusum_peaks(seeds), 1.0 - false_alarm_rate / 6, axis=0)

@@ -68,23 +68,46 @@ from baselines.reference.oracle import make_model
 from baselines.reference.oracle.core import GLRBankDetector, PlantModel
 from fdi_gym.benchmark.privileged import episode_parameters
 
-__all__ = ["ESTIMATED", "SETTINGS", "THETA_WALK", "THRESHOLDS_FILE", "AdaptiveGLRDetector",
-           "calibrated_threshold", "ekf_glr", "nominal_rows"]
+__all__ = [
+    "ESTIMATED",
+    "SETTINGS",
+    "THETA_WALK",
+    "THRESHOLDS_FILE",
+    "AdaptiveGLRDetector",
+    "calibrated_threshold",
+    "ekf_glr",
+    "nominal_rows",
+]
 
 #: Per env: the ``plant.parameter_names`` estimated in the adaptation period.
 ESTIMATED: dict[str, tuple[str, ...]] = {
-    "TwoTanks-Fault-v1": ("pump1_flow_m3_s", "pump2_flow_m3_s", "outlet1_section_m2",
-                          "outlet2_section_m2", "lower_pipe_section_m2",
-                          "upper_pipe_section_m2"),
-    "DCMotor-Fault-v1": ("torque_constant_nm_per_amp", "inertia_kg_m2",
-                         "viscous_friction_nm_s_per_rad", "coulomb_friction_nm"),
-    "ThreeTanks-Fault-v0": ("outflow_coefficient_13", "outflow_coefficient_32",
-                            "outflow_coefficient_20", "pump1_gain", "pump2_gain"),
+    "TwoTanks-Fault-v1": (
+        "pump1_flow_m3_s",
+        "pump2_flow_m3_s",
+        "outlet1_section_m2",
+        "outlet2_section_m2",
+        "lower_pipe_section_m2",
+        "upper_pipe_section_m2",
+    ),
+    "DCMotor-Fault-v1": (
+        "torque_constant_nm_per_amp",
+        "inertia_kg_m2",
+        "viscous_friction_nm_s_per_rad",
+        "coulomb_friction_nm",
+    ),
+    "ThreeTanks-Fault-v0": (
+        "outflow_coefficient_13",
+        "outflow_coefficient_32",
+        "outflow_coefficient_20",
+        "pump1_gain",
+        "pump2_gain",
+    ),
 }
 #: Per env: (onset spacing, slots, settling steps after the alarm or None): the oracle's
 #: (``baselines.reference.oracle.SETTINGS``). The GLR threshold is :func:`calibrated_threshold`.
 SETTINGS: dict[str, tuple[int, int, int | None]] = {
-    env_id: settings[3:] for env_id, settings in ORACLE_SETTINGS.items()}
+    env_id: settings[3:] for env_id, settings in ORACLE_SETTINGS.items()
+}
 #: The thresholds, written by ``python -m baselines.reference.ekf_glr_calibrate`` (fault-free
 #: calibration episodes for the false-alarm rate, <= 5 %; the dev split to choose it), with the
 #: calibration peaks and the table they were chosen from.
@@ -108,8 +131,10 @@ def calibrated_threshold(env_id: str) -> float:
     data = json.loads(THRESHOLDS_FILE.read_text()) if THRESHOLDS_FILE.exists() else {}
     entry = data.get("envs", {}).get(env_id)
     if entry is None:
-        raise ValueError(f"no calibrated ekf-glr threshold for {env_id} in {THRESHOLDS_FILE}: "
-                         f"run python -m baselines.reference.ekf_glr_calibrate --env {env_id}")
+        raise ValueError(
+            f"no calibrated ekf-glr threshold for {env_id} in {THRESHOLDS_FILE}: "
+            f"run python -m baselines.reference.ekf_glr_calibrate --env {env_id}"
+        )
     return float(entry["threshold"])
 
 
@@ -126,9 +151,17 @@ class AdaptiveGLRDetector(GLRBankDetector):
         adapt_steps: length of the adaptation period (default: the catalogue's first onset).
     """
 
-    def __init__(self, env_id: str, threshold: float, onset_spacing: int, n_slots: int,
-                 settle_steps: int | None, estimated: tuple[str, ...],
-                 adapt_steps: int | None = None, record: bool = False) -> None:
+    def __init__(
+        self,
+        env_id: str,
+        threshold: float,
+        onset_spacing: int,
+        n_slots: int,
+        settle_steps: int | None,
+        estimated: tuple[str, ...],
+        adapt_steps: int | None = None,
+        record: bool = False,
+    ) -> None:
         env = gym.make(env_id).unwrapped
         self.env_id = env_id
         self.plant = env.plant
@@ -155,11 +188,20 @@ class AdaptiveGLRDetector(GLRBankDetector):
         first_onset = int(env.catalogue.onset_range[0])
         self.adapt_steps = first_onset if adapt_steps is None else int(adapt_steps)
         if not 1 <= self.adapt_steps <= first_onset:
-            raise ValueError(f"adapt_steps must be in 1..{first_onset} (the first possible "
-                             f"onset), got {self.adapt_steps}")
+            raise ValueError(
+                f"adapt_steps must be in 1..{first_onset} (the first possible "
+                f"onset), got {self.adapt_steps}"
+            )
         model = make_model(env_id, nominal_rows(self.plant, self.nominal[:, None]))
-        super().__init__(model, threshold, self.adapt_steps, onset_spacing, n_slots,
-                         record=record, settle_steps=settle_steps)
+        super().__init__(
+            model,
+            threshold,
+            self.adapt_steps,
+            onset_spacing,
+            n_slots,
+            record=record,
+            settle_steps=settle_steps,
+        )
 
     # -- batch state ------------------------------------------------------------------------
     def start_batch(self, n_rows: int) -> None:
@@ -251,37 +293,47 @@ class AdaptiveGLRDetector(GLRBankDetector):
         goes on from the adapted state."""
         n = self.model.n_state
         x, P = self.z[:, :n].copy(), self.Pz[:, :n, :n].copy()
-        self.model = make_model(self.env_id,
-                                nominal_rows(self.plant, self.estimated_parameters().T))
+        self.model = make_model(
+            self.env_id, nominal_rows(self.plant, self.estimated_parameters().T)
+        )
         self.model.start(samples)  # the model's own per-row memory (e.g. the DC brake CUSUM)
         self.x, self.P = x, P
         self.tick = 0  # the bank's first candidate onset is this step
         self.adapted = True
 
 
-def ekf_glr(*, env_id: str, observation_space: spaces.Box, action_space: spaces.Discrete,
-            threshold: float | None = None, adapt: bool = True,
-            record: bool = False) -> AdaptiveGLRDetector:
+def ekf_glr(
+    *,
+    env_id: str,
+    observation_space: spaces.Box,
+    action_space: spaces.Discrete,
+    threshold: float | None = None,
+    adapt: bool = True,
+    record: bool = False,
+) -> AdaptiveGLRDetector:
     """The ``ekf-glr`` reference for ``env_id`` (one of :data:`SETTINGS`; another raises
     ``ValueError``): an ordinary factory (no plant parameters). ``threshold`` overrides the
     calibrated one and ``adapt=False`` keeps the nominal parameters (threshold studies);
     ``record`` keeps the statistic of every step."""
     if env_id not in SETTINGS:
-        raise ValueError(f"the ekf-glr reference supports {list(SETTINGS)} only, not "
-                         f"{env_id!r} (it runs the oracle's plant models)")
+        raise ValueError(
+            f"the ekf-glr reference supports {list(SETTINGS)} only, not "
+            f"{env_id!r} (it runs the oracle's plant models)"
+        )
     spacing, slots, settle = SETTINGS[env_id]
     if threshold is None:
         threshold = calibrated_threshold(env_id)
-    detector = AdaptiveGLRDetector(env_id, threshold,
-                                   spacing, slots, settle, ESTIMATED[env_id] if adapt else (),
-                                   record=record)
+    detector = AdaptiveGLRDetector(
+        env_id, threshold, spacing, slots, settle, ESTIMATED[env_id] if adapt else (), record=record
+    )
     if tuple(observation_space.shape or ()) != (detector.n_signals,):
-        raise ValueError(f"the ekf-glr reference needs the {detector.n_signals} signals of one "
-                         f"sample (history=1), got observation shape {observation_space.shape}")
+        raise ValueError(
+            f"the ekf-glr reference needs the {detector.n_signals} signals of one "
+            f"sample (history=1), got observation shape {observation_space.shape}"
+        )
     n_classes = max(cls for mode in detector.model.modes for cls, _, _ in mode.bands)
     if int(action_space.n) <= n_classes:
-        raise ValueError(f"expected at least Discrete({n_classes + 1}) actions, got "
-                         f"{action_space}")
+        raise ValueError(f"expected at least Discrete({n_classes + 1}) actions, got {action_space}")
     _warm_up(detector, env_id)
     return detector
 

@@ -57,19 +57,26 @@ def budget_threshold(peaks: np.ndarray, alpha: float) -> float:
     return float(np.nextafter(value, np.inf))
 
 
-def recorded_run(env_id: str, seeds: list[int], scenarios: list[Scenario], adapt: bool = True
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def recorded_run(
+    env_id: str, seeds: list[int], scenarios: list[Scenario], adapt: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
     """``(G (n, steps), class (n, steps))`` of ``ekf_glr`` without a threshold on the episodes
     ``seeds`` / ``scenarios``, fed the float32 observations only (as the evaluator does)."""
     env = gym.make(env_id).unwrapped
     sim = BatchSimulation(env.plant_spec, len(seeds), env.plant, env.catalogue)
     sim.reset_rows(np.arange(len(seeds)), [np_random(seed)[0] for seed in seeds], scenarios)
-    detector = ekf_glr(env_id=env_id, observation_space=env.observation_space,
-                       action_space=env.action_space, threshold=np.inf, adapt=adapt,
-                       record=True)
+    detector = ekf_glr(
+        env_id=env_id,
+        observation_space=env.observation_space,
+        action_space=env.action_space,
+        threshold=np.inf,
+        adapt=adapt,
+        record=True,
+    )
     for step in range(env.episode_steps):
-        detector.predict(sim.tick().astype(np.float32),
-                         episode_start=np.full(len(seeds), step == 0))
+        detector.predict(
+            sim.tick().astype(np.float32), episode_start=np.full(len(seeds), step == 0)
+        )
     return (np.array(detector.history["statistic"]).T, np.array(detector.history["class"]).T)
 
 
@@ -78,13 +85,15 @@ def calibration_peaks(env_id: str, n_calibration: int, adapt: bool = True) -> np
     env = gym.make(env_id).unwrapped
     zone = env.plant_spec.benchmark_zone
     seeds = calibration_seeds(env_id, n_calibration)
-    statistic, _ = recorded_run(env_id, seeds, [env.catalogue.scenario("nominal")] * len(seeds),
-                                adapt)
-    return statistic[:, zone.t_on:zone.t_hor + 1].max(axis=1)
+    statistic, _ = recorded_run(
+        env_id, seeds, [env.catalogue.scenario("nominal")] * len(seeds), adapt
+    )
+    return statistic[:, zone.t_on : zone.t_hor + 1].max(axis=1)
 
 
-def study(env_id: str, n_calibration: int, adapt: bool = True, split: str = "dev"
-          ) -> dict[str, object]:
+def study(
+    env_id: str, n_calibration: int, adapt: bool = True, split: str = "dev"
+) -> dict[str, object]:
     """Print the table of one env; return it with the calibration peaks and the best
     ``alpha`` and threshold (what :data:`THRESHOLDS_FILE` holds per env)."""
     if split == "test":
@@ -94,17 +103,21 @@ def study(env_id: str, n_calibration: int, adapt: bool = True, split: str = "dev
     started = time.perf_counter()
     peaks = calibration_peaks(env_id, n_calibration, adapt)
     plan = plan_split(env_id, env.catalogue, split)
-    statistic, classes = recorded_run(env_id, [e.seed for e in plan.episodes],
-                                      [e.scenario for e in plan.episodes], adapt)
+    statistic, classes = recorded_run(
+        env_id, [e.seed for e in plan.episodes], [e.scenario for e in plan.episodes], adapt
+    )
     fault_class = np.array([e.scenario.fault_class for e in plan.episodes])
     onset = np.array([e.scenario.truth_onset_step for e in plan.episodes])
     first_alarm = int(env.catalogue.onset_range[0])
     variant = "adapted" if adapt else "nominal"
-    print(f"== {env_id} ({variant}): {n_calibration} calibration episodes, {split} split "
-          f"({time.perf_counter() - started:.0f} s); calibration peaks of G: median "
-          f"{np.median(peaks):.1f}, max {peaks.max():.1f}")
-    print(f"| false-alarm rate | threshold G | {split} isolation score | {split} fault-free "
-          f"alarmed |")
+    print(
+        f"== {env_id} ({variant}): {n_calibration} calibration episodes, {split} split "
+        f"({time.perf_counter() - started:.0f} s); calibration peaks of G: median "
+        f"{np.median(peaks):.1f}, max {peaks.max():.1f}"
+    )
+    print(
+        f"| false-alarm rate | threshold G | {split} isolation score | {split} fault-free alarmed |"
+    )
     print("|---|---|---|---|")
     best = (-np.inf, 0.0, 0.0)
     table = []
@@ -115,30 +128,59 @@ def study(env_id: str, n_calibration: int, adapt: bool = True, split: str = "dev
         score = float(score_from_terms(terms["isolation_term"], fault_class))
         alarmed = np.nanmean(terms["any_false_alarm"])
         print(f"| {alpha:.3f} | {threshold:.1f} | {score:.3f} | {alarmed:.3f} |")
-        table.append({"false_alarm_rate": alpha, "threshold": threshold,
-                      f"{split}_score": score, f"{split}_fault_free_alarmed": float(alarmed)})
+        table.append(
+            {
+                "false_alarm_rate": alpha,
+                "threshold": threshold,
+                f"{split}_score": score,
+                f"{split}_fault_free_alarmed": float(alarmed),
+            }
+        )
         if score > best[0]:
             best = (score, alpha, threshold)
-    print(f"best: false-alarm rate {best[1]}, threshold {best[2]:.1f} ({split} score "
-          f"{best[0]:.3f})", flush=True)
-    return {"variant": variant, "calibration_episodes": n_calibration, "split": split,
-            "wall_s": round(time.perf_counter() - started, 1),
-            "calibration_peaks": [float(v) for v in peaks], "table": table,
-            "false_alarm_rate": best[1], "threshold": best[2]}
+    print(
+        f"best: false-alarm rate {best[1]}, threshold {best[2]:.1f} ({split} score {best[0]:.3f})",
+        flush=True,
+    )
+    return {
+        "variant": variant,
+        "calibration_episodes": n_calibration,
+        "split": split,
+        "wall_s": round(time.perf_counter() - started, 1),
+        "calibration_peaks": [float(v) for v in peaks],
+        "table": table,
+        "false_alarm_rate": best[1],
+        "threshold": best[2],
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--env", action="append", default=None, choices=list(SETTINGS))
-    parser.add_argument("--episodes", type=int, default=128,
-                        help="fault-free calibration episodes per env (default 128)")
-    parser.add_argument("--nominal", action="store_true",
-                        help="the variant without the adaptation (nominal parameters)")
-    parser.add_argument("--split", default="dev", choices=("dev",),
-                        help="the split the rate is chosen on (dev only)")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="JSON file the results are merged into (default: the committed "
-                             "thresholds file for the adapted variant, none for --nominal)")
+    parser.add_argument(
+        "--episodes",
+        type=int,
+        default=128,
+        help="fault-free calibration episodes per env (default 128)",
+    )
+    parser.add_argument(
+        "--nominal",
+        action="store_true",
+        help="the variant without the adaptation (nominal parameters)",
+    )
+    parser.add_argument(
+        "--split",
+        default="dev",
+        choices=("dev",),
+        help="the split the rate is chosen on (dev only)",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="JSON file the results are merged into (default: the committed "
+        "thresholds file for the adapted variant, none for --nominal)",
+    )
     args = parser.parse_args(argv)
     out = args.out if args.out is not None or args.nominal else THRESHOLDS_FILE
     for env_id in args.env or list(SETTINGS):

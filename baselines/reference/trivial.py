@@ -29,13 +29,15 @@ class ConstantDetector(BatchDetector):
         return np.full(len(samples), self.action, dtype=np.int64)
 
 
-def always_alarm(*, env_id: str, observation_space: spaces.Space,
-                 action_space: spaces.Discrete) -> ConstantDetector:
+def always_alarm(
+    *, env_id: str, observation_space: spaces.Space, action_space: spaces.Discrete
+) -> ConstantDetector:
     """Alarm with fault class 1 from step 0 on."""
     return ConstantDetector(1, action_space)
 
 
-def never_alarm(*, env_id: str, observation_space: spaces.Space,
-                action_space: spaces.Discrete) -> ConstantDetector:
+def never_alarm(
+    *, env_id: str, observation_space: spaces.Space, action_space: spaces.Discrete
+) -> ConstantDetector:
     """Never alarm."""
     return ConstantDetector(0, action_space)

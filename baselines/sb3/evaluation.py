@@ -24,8 +24,13 @@ from fdi_gym.metrics import Decisions, summarise
 BatchPolicy = Callable[[np.ndarray], np.ndarray]
 
 
-def run_split(policy: BatchPolicy, env_id: str, history: int, split: str = "dev",
-              n_episodes: int | None = None) -> Decisions:
+def run_split(
+    policy: BatchPolicy,
+    env_id: str,
+    history: int,
+    split: str = "dev",
+    n_episodes: int | None = None,
+) -> Decisions:
     """The decisions of ``policy`` on ``split`` (its official episodes, or a plan of
     ``n_episodes``), with their ground truth, ready for any ``fdi_gym.metrics`` metric."""
     if env_id not in fdi_gym.SPECS:
@@ -34,10 +39,12 @@ def run_split(policy: BatchPolicy, env_id: str, history: int, split: str = "dev"
     plan = plan_split(env_id, single.catalogue, split, n_episodes=n_episodes)
     episodes = plan.episodes
     steps = fdi_gym.SPECS[env_id].episode_steps
-    env = gym.make_vec(env_id, len(episodes), vectorization_mode="vector_entry_point",
-                       history=history)
-    observation, _ = env.reset(seed=[e.seed for e in episodes],
-                               options={"scenario": [e.scenario for e in episodes]})
+    env = gym.make_vec(
+        env_id, len(episodes), vectorization_mode="vector_entry_point", history=history
+    )
+    observation, _ = env.reset(
+        seed=[e.seed for e in episodes], options={"scenario": [e.scenario for e in episodes]}
+    )
     actions = np.zeros((len(episodes), steps), dtype=np.int16)
     for k in range(steps):
         decision = np.asarray(policy(observation), dtype=np.int64)
@@ -45,13 +52,22 @@ def run_split(policy: BatchPolicy, env_id: str, history: int, split: str = "dev"
         if k < steps - 1:
             observation = env.step(decision)[0]
     env.close()
-    return Decisions(actions, np.array([e.scenario.fault_class for e in episodes]),
-                     np.array([e.scenario.truth_onset_step for e in episodes]),
-                     single.benchmark_zone, single.class_window_steps)
+    return Decisions(
+        actions,
+        np.array([e.scenario.fault_class for e in episodes]),
+        np.array([e.scenario.truth_onset_step for e in episodes]),
+        single.benchmark_zone,
+        single.class_window_steps,
+    )
 
 
-def evaluate_split(policy: BatchPolicy, env_id: str, history: int, split: str = "dev",
-                   n_episodes: int | None = None) -> dict[str, Any]:
+def evaluate_split(
+    policy: BatchPolicy,
+    env_id: str,
+    history: int,
+    split: str = "dev",
+    n_episodes: int | None = None,
+) -> dict[str, Any]:
     """``fdi_gym.metrics.summarise`` of :func:`run_split`, with ``"actions"`` (``(n, steps)``
     int16) added."""
     decisions = run_split(policy, env_id, history, split, n_episodes)
@@ -70,8 +86,9 @@ def detector_policy(detector: Any) -> BatchPolicy:
     def decide(observation: np.ndarray) -> np.ndarray:
         start = np.full(len(observation), calls["first"])
         calls["first"] = False
-        decision, calls["state"] = detector.predict(observation, state=calls["state"],
-                                                    episode_start=start, deterministic=True)
+        decision, calls["state"] = detector.predict(
+            observation, state=calls["state"], episode_start=start, deterministic=True
+        )
         return np.asarray(decision)
 
     return decide

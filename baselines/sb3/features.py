@@ -53,8 +53,9 @@ class WindowScaling:
         """``(A, c)`` with ``features = A @ window + c``; ``A`` is ``(n_features, history *
         n_signals)``."""
         n, h = self.n_signals, self.history
-        mean, std, dstd = (np.asarray(v, dtype=np.float64) for v in (self.mean, self.std,
-                                                                      self.diff_std))
+        mean, std, dstd = (
+            np.asarray(v, dtype=np.float64) for v in (self.mean, self.std, self.diff_std)
+        )
         matrix = np.zeros((self.n_features, h * n))
         offset = np.zeros(self.n_features)
         for t in range(h):
@@ -77,18 +78,21 @@ class WindowScaling:
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> WindowScaling:
-        return cls(int(data["history"]), tuple(data["mean"]), tuple(data["std"]),
-                   tuple(data["diff_std"]))
+        return cls(
+            int(data["history"]), tuple(data["mean"]), tuple(data["std"]), tuple(data["diff_std"])
+        )
 
 
-def fit_scaling(env_id: str, history: int, seed: int, n_envs: int = 16,
-                n_steps: int = 5000) -> WindowScaling:
+def fit_scaling(
+    env_id: str, history: int, seed: int, n_envs: int = 16, n_steps: int = 5000
+) -> WindowScaling:
     """Statistics of the signals over ``n_envs`` seeded episodes of random scenarios (all
     classes, as training draws them), with no alarm raised (actions do not affect the plant)."""
     if history < 1:
         raise ValueError(f"history must be >= 1, got {history}")
-    env = gym.make_vec(env_id, n_envs, vectorization_mode="vector_entry_point",
-                       max_episode_steps=n_steps)
+    env = gym.make_vec(
+        env_id, n_envs, vectorization_mode="vector_entry_point", max_episode_steps=n_steps
+    )
     observation, _ = env.reset(seed=seed)
     samples = np.empty((n_steps, n_envs, observation.shape[1]), dtype=np.float64)
     samples[0] = observation
@@ -113,9 +117,11 @@ class ScaledWindowVecEnv(VecEnvWrapper):
     def __init__(self, venv: VecEnv, scaling: WindowScaling) -> None:
         expected = scaling.history * scaling.n_signals
         if venv.observation_space.shape != (expected,):
-            raise ValueError(f"the scaling is for windows of {scaling.history} x "
-                             f"{scaling.n_signals} = {expected} values; the env gives "
-                             f"{venv.observation_space.shape}")
+            raise ValueError(
+                f"the scaling is for windows of {scaling.history} x "
+                f"{scaling.n_signals} = {expected} values; the env gives "
+                f"{venv.observation_space.shape}"
+            )
         self.scaling = scaling
         self._mean = np.asarray(scaling.mean, dtype=np.float32)
         self._inv_std = 1.0 / np.asarray(scaling.std, dtype=np.float32)
@@ -129,8 +135,9 @@ class ScaledWindowVecEnv(VecEnvWrapper):
         window = batch.reshape(len(batch), self.scaling.history, -1)
         samples = (window - self._mean) * self._inv_std
         diffs = np.diff(window, axis=1) * self._inv_diff_std
-        features = np.concatenate([samples.reshape(len(batch), -1),
-                                   diffs.reshape(len(batch), -1)], axis=1)
+        features = np.concatenate(
+            [samples.reshape(len(batch), -1), diffs.reshape(len(batch), -1)], axis=1
+        )
         return features.reshape(*observation.shape[:-1], -1)
 
     def reset(self) -> np.ndarray:
@@ -151,8 +158,9 @@ FIRST_LAYERS = {
 }
 
 
-def fold_scaling(state_dict: dict[str, torch.Tensor], algo: str,
-                 scaling: WindowScaling) -> dict[str, torch.Tensor]:
+def fold_scaling(
+    state_dict: dict[str, torch.Tensor], algo: str, scaling: WindowScaling
+) -> dict[str, torch.Tensor]:
     """The ``state_dict`` of the same policy on raw windows: every first layer ``(W, b)``
     becomes ``(W A, W c + b)``, computed in float64."""
     if algo not in FIRST_LAYERS:
@@ -163,8 +171,10 @@ def fold_scaling(state_dict: dict[str, torch.Tensor], algo: str,
         weight = state_dict[f"{layer}.weight"].double()
         bias = state_dict[f"{layer}.bias"].double()
         if weight.shape[1] != matrix.shape[0]:
-            raise ValueError(f"{layer} reads {weight.shape[1]} inputs, the scaling makes "
-                             f"{matrix.shape[0]} features")
+            raise ValueError(
+                f"{layer} reads {weight.shape[1]} inputs, the scaling makes "
+                f"{matrix.shape[0]} features"
+            )
         folded[f"{layer}.weight"] = (weight @ matrix).to(state_dict[f"{layer}.weight"].dtype)
         folded[f"{layer}.bias"] = (weight @ offset + bias).to(state_dict[f"{layer}.bias"].dtype)
     return folded

@@ -47,8 +47,14 @@ HERE = Path(__file__).resolve().parent
 ALGOS = ("dqn", "ppo")
 REFERENCE = "cusum"
 #: The metrics of the main table, in order.
-TABLE_METRICS = ("isolation_score", "detection_score", "isolation_credit", "r_fd",
-                 "fault_free_alarm_share", "t_dt_median")
+TABLE_METRICS = (
+    "isolation_score",
+    "detection_score",
+    "isolation_credit",
+    "r_fd",
+    "fault_free_alarm_share",
+    "t_dt_median",
+)
 #: Bootstrap seed (the board's intervals use seed 0 too).
 BOOTSTRAP_SEED = 0
 
@@ -128,8 +134,13 @@ budget-limited runs (the training table), and the shortfalls below are what the 
 
 def git_head() -> str:
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE, text=True,
-                              capture_output=True, check=True).stdout.strip()
+        return subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=HERE,
+            text=True,
+            capture_output=True,
+            check=True,
+        ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
 
@@ -147,10 +158,12 @@ def run_detectors(env_id: str, n_episodes: int | None) -> dict[str, tuple[Decisi
     """``{name: (dev decisions, wall seconds)}`` of the committed models and of CUSUM."""
     single = gym.make(env_id).unwrapped
     spaces = (single.observation_space, single.action_space)
-    detectors = {algo: getattr(submission, algo)(env_id, *spaces) for algo in ALGOS
-                 if (algo, env_id) in submission.MODELS}
-    detectors[REFERENCE] = cusum(env_id=env_id, observation_space=spaces[0],
-                                 action_space=spaces[1])
+    detectors = {
+        algo: getattr(submission, algo)(env_id, *spaces)
+        for algo in ALGOS
+        if (algo, env_id) in submission.MODELS
+    }
+    detectors[REFERENCE] = cusum(env_id=env_id, observation_space=spaces[0], action_space=spaces[1])
     out = {}
     for name, detector in detectors.items():
         start = time.perf_counter()
@@ -177,8 +190,13 @@ def summarise_env(env_id: str, runs: dict[str, tuple[Decisions, float]]) -> dict
             e = estimate(m, values[name][m.record_key], fc, resamples)
             entry[key] = {"value": e.value, "low": e.low, "high": e.high}
         if name != REFERENCE:
-            d = paired_difference(ranking, values[name][ranking.record_key],
-                                  values[REFERENCE][ranking.record_key], fc, resamples)
+            d = paired_difference(
+                ranking,
+                values[name][ranking.record_key],
+                values[REFERENCE][ranking.record_key],
+                fc,
+                resamples,
+            )
             entry["minus_reference"] = {"value": d.value, "low": d.low, "high": d.high}
         terms = ranking.class_values(np.asarray(values[name][ranking.record_key]), fc)
         entry["class_terms"] = {str(c): float(v) for c, v in terms.items()}
@@ -207,7 +225,7 @@ def markdown(report: dict[str, Any]) -> str:
         "their leaderboard factories (`baselines.sb3.submission`), CUSUM "
         "(`baselines.reference.cusum:cusum`) on the same episodes. Intervals: 95 % stratified "
         "bootstrap over episodes (`fdi_gym.metrics.uncertainty`, 10000 resamples, seed "
-        f"{BOOTSTRAP_SEED}); \"- CUSUM\" is the paired difference of the ranking score on the "
+        f'{BOOTSTRAP_SEED}); "- CUSUM" is the paired difference of the ranking score on the '
         "same resamples. No test-split numbers here: the lead publishes the board.",
         "",
         f"Ranking = **isolation score** (`fdi_gym.metrics.score`, scoring version "
@@ -233,17 +251,26 @@ def markdown(report: dict[str, Any]) -> str:
                 f"{num(d['detection_score']['value'])} | "
                 f"{num(d['isolation_credit']['value'])} | {num(d['r_fd']['value'])} | "
                 f"{num(d['fault_free_alarm_share']['value'], 2)} | "
-                f"{num(d['t_dt_median']['value'], 0)} |")
-    lines += ["", "## Per class (dev): the class's term of the ranking score", "",
-              "Fault classes: mean over the class's episodes of (isolation credit - pre-fault "
-              "false-alarm charge); class 0: -(fault-free false-alarm charge). The ranking "
-              "score is the mean of the fault classes' terms plus the class-0 term.", ""]
+                f"{num(d['t_dt_median']['value'], 0)} |"
+            )
+    lines += [
+        "",
+        "## Per class (dev): the class's term of the ranking score",
+        "",
+        "Fault classes: mean over the class's episodes of (isolation credit - pre-fault "
+        "false-alarm charge); class 0: -(fault-free false-alarm charge). The ranking "
+        "score is the mean of the fault classes' terms plus the class-0 term.",
+        "",
+    ]
     for env_id, env in report["envs"].items():
         names = [n for n in (*ALGOS, REFERENCE) if n in env["detectors"]]
         class_names = gym.make(env_id).unwrapped.catalogue.class_names
-        lines += [f"{env_id} ({env['n_episodes']} episodes):", "",
-                  "| class | " + " | ".join(f"sb3-{n}" if n in ALGOS else n for n in names)
-                  + " |", "|---|" + "---|" * len(names)]
+        lines += [
+            f"{env_id} ({env['n_episodes']} episodes):",
+            "",
+            "| class | " + " | ".join(f"sb3-{n}" if n in ALGOS else n for n in names) + " |",
+            "|---|" + "---|" * len(names),
+        ]
         for c, class_name in enumerate(class_names):
             cells = [num(env["detectors"][n]["class_terms"].get(str(c)), 2) for n in names]
             lines.append(f"| {c} {class_name} | " + " | ".join(cells) + " |")
@@ -254,8 +281,8 @@ def markdown(report: dict[str, Any]) -> str:
         "All seed 0, `gamma = 0`, 64 sub-envs of the native vector env "
         "(`baselines/sb3/vec_env.py`), ReLU MLP, `torch.set_num_threads(1)`, `nice -n 10`, on "
         "the 2-core machine shared with other helpers' jobs (two of these runs at a time), so "
-        "wall times are those of a loaded machine. \"dev at selection\" is the training-time "
-        "evaluation of the selected weights (before folding); \"committed dev\" is the saved "
+        'wall times are those of a loaded machine. "dev at selection" is the training-time '
+        'evaluation of the selected weights (before folding); "committed dev" is the saved '
         "zip through the leaderboard's loader, what the tables above show when the version "
         "it was scored under is the current one (folding the "
         "scaling into the first layer changes float32 rounding and can flip near-tie "
@@ -271,7 +298,8 @@ def markdown(report: dict[str, Any]) -> str:
             f"| `{row['model']}` | `{row['command']}` | {row['timesteps']:,} | "
             f"{row['train_wall_s']:.0f} | {row['evaluations']} | {row['selected']:,} | "
             f"{num(row['selected_dev'])} | {num(row['committed_dev'])} | scoring version "
-            f"{row.get('scoring_version', 2)} |")
+            f"{row.get('scoring_version', 2)} |"
+        )
     total = sum(row["train_wall_s"] for row in report["training"])
     lines += [
         "",
@@ -282,9 +310,12 @@ def markdown(report: dict[str, Any]) -> str:
         "evaluation): `results/<name>_learning_curve.png`.",
         "",
         "Evaluation wall time of this report (in process, 128 episodes x 5000 steps): "
-        + ", ".join(f"{env_id} {name} {d['eval_wall_s']:.0f} s"
-                    for env_id, env in report["envs"].items()
-                    for name, d in env["detectors"].items()) + ".",
+        + ", ".join(
+            f"{env_id} {name} {d['eval_wall_s']:.0f} s"
+            for env_id, env in report["envs"].items()
+            for name, d in env["detectors"].items()
+        )
+        + ".",
         "",
         FINDINGS,
     ]
@@ -292,10 +323,18 @@ def markdown(report: dict[str, Any]) -> str:
 
 
 def build(n_episodes: int | None = None, jobs: int = 1) -> dict[str, Any]:
-    envs = [env_id for env_id in fdi_gym.SPECS
-            if any((algo, env_id) in submission.MODELS for algo in ALGOS)]
-    report: dict[str, Any] = {"git": git_head(), "date": time.strftime("%Y-%m-%d"),
-                              "scoring_version": SCORING_VERSION, "envs": {}, "training": []}
+    envs = [
+        env_id
+        for env_id in fdi_gym.SPECS
+        if any((algo, env_id) in submission.MODELS for algo in ALGOS)
+    ]
+    report: dict[str, Any] = {
+        "git": git_head(),
+        "date": time.strftime("%Y-%m-%d"),
+        "scoring_version": SCORING_VERSION,
+        "envs": {},
+        "training": [],
+    }
     # The envs' runs are independent (each is deterministic): one process per env, up to jobs.
     with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
         env_runs = list(pool.map(run_detectors, envs, [n_episodes] * len(envs)))
@@ -311,30 +350,41 @@ def build(n_episodes: int | None = None, jobs: int = 1) -> dict[str, Any]:
             # changes; the committed-results tolerance (baselines/common/regeneration.py) for
             # the float means: one decision that differs moves them far beyond it.
             version = log.get("scoring_version", 2)
-            keys = (("isolation_score",) if version == SCORING_VERSION
-                    else ("r_fd", "t_dt_median"))
+            keys = ("isolation_score",) if version == SCORING_VERSION else ("r_fd", "t_dt_median")
             for key in keys if n_episodes is None else ():
                 measured = report["envs"][env_id]["detectors"][algo][key]["value"]
                 logged = log["committed_dev"][key]
                 undefined = [v is None or math.isnan(v) for v in (measured, logged)]
                 # An undefined median (no episode detected) must be undefined in both.
-                if undefined[0] != undefined[1] or (not any(undefined) and not (
-                        floats_close(measured, logged) if key == "isolation_score"
-                        else abs(measured - logged) <= index_tolerance(key))):
+                if undefined[0] != undefined[1] or (
+                    not any(undefined)
+                    and not (
+                        floats_close(measured, logged)
+                        if key == "isolation_score"
+                        else abs(measured - logged) <= index_tolerance(key)
+                    )
+                ):
                     raise RuntimeError(
                         f"{log['name']}: the committed zip's dev {key} is {measured}, its "
                         f"training log recorded {log['committed_dev'][key]}: the zip or the "
-                        "env changed since training")
-            selected = next(h for h in log["dev_history"]
-                            if h["timesteps"] == log["selected"]["timesteps"])
-            report["training"].append({
-                "model": submission.MODELS[(algo, env_id)][0],
-                "command": log["command"].removeprefix("python -m baselines.sb3.train "),
-                "timesteps": log["timesteps"], "train_wall_s": log["train_wall_s"],
-                "evaluations": len(log["dev_history"]),
-                "selected": log["selected"]["timesteps"],
-                "selected_dev": selected["isolation_score"], "committed_dev": recorded,
-                "scoring_version": version})
+                        "env changed since training"
+                    )
+            selected = next(
+                h for h in log["dev_history"] if h["timesteps"] == log["selected"]["timesteps"]
+            )
+            report["training"].append(
+                {
+                    "model": submission.MODELS[(algo, env_id)][0],
+                    "command": log["command"].removeprefix("python -m baselines.sb3.train "),
+                    "timesteps": log["timesteps"],
+                    "train_wall_s": log["train_wall_s"],
+                    "evaluations": len(log["dev_history"]),
+                    "selected": log["selected"]["timesteps"],
+                    "selected_dev": selected["isolation_score"],
+                    "committed_dev": recorded,
+                    "scoring_version": version,
+                }
+            )
     return report
 
 
@@ -356,18 +406,36 @@ def index_tolerance(key: str) -> float:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", type=Path, default=HERE / "RESULTS.md",
-                        help="the Markdown report (default: baselines/sb3/RESULTS.md)")
-    parser.add_argument("--json", type=Path, default=HERE / "results" / "dev_report.json",
-                        help="its numbers as JSON (default: baselines/sb3/results/"
-                             "dev_report.json)")
-    parser.add_argument("--n-episodes", type=int, default=None,
-                        help="a smaller dev plan (a quick check; skips the log comparison)")
-    parser.add_argument("--jobs", type=int, default=1,
-                        help="processes (one env each); the results do not depend on it")
-    parser.add_argument("--render-only", action="store_true",
-                        help="rewrite RESULTS.md from the --json of an earlier run (new prose, "
-                             "same numbers and commit) without running anything")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=HERE / "RESULTS.md",
+        help="the Markdown report (default: baselines/sb3/RESULTS.md)",
+    )
+    parser.add_argument(
+        "--json",
+        type=Path,
+        default=HERE / "results" / "dev_report.json",
+        help="its numbers as JSON (default: baselines/sb3/results/dev_report.json)",
+    )
+    parser.add_argument(
+        "--n-episodes",
+        type=int,
+        default=None,
+        help="a smaller dev plan (a quick check; skips the log comparison)",
+    )
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="processes (one env each); the results do not depend on it",
+    )
+    parser.add_argument(
+        "--render-only",
+        action="store_true",
+        help="rewrite RESULTS.md from the --json of an earlier run (new prose, "
+        "same numbers and commit) without running anything",
+    )
     args = parser.parse_args(argv)
     if args.render_only:
         if not args.json.exists():

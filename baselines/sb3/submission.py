@@ -44,19 +44,31 @@ MODEL_DIR = Path(__file__).resolve().parent / "models"
 MODELS: dict[tuple[str, str], tuple[str, str]] = {
     # history 128: a blocked valve shows only while its command differs (RESULTS.md).
     ("dqn", "TwoTanks-Fault-v1"): (
-        "dqn_two_tanks.zip", "b96488551d48abc34462b566dbafe9c3f08b149df65b5243c148ad6c927b220b"),
+        "dqn_two_tanks.zip",
+        "b96488551d48abc34462b566dbafe9c3f08b149df65b5243c148ad6c927b220b",
+    ),
     ("ppo", "TwoTanks-Fault-v1"): (
-        "ppo_two_tanks.zip", "6e2eb545590505176b213718a0fa8cac950ecf093a9e5349eeaa26ba4b0718d2"),
+        "ppo_two_tanks.zip",
+        "6e2eb545590505176b213718a0fa8cac950ecf093a9e5349eeaa26ba4b0718d2",
+    ),
     # history 200: a tachometer dropout repeats every 200 steps (RESULTS.md).
     ("dqn", "DCMotor-Fault-v1"): (
-        "dqn_dc_motor.zip", "7e89d7fe4d81702320eaab3647f286ca30e8c05e9b6da5f705165cb7870b7057"),
+        "dqn_dc_motor.zip",
+        "7e89d7fe4d81702320eaab3647f286ca30e8c05e9b6da5f705165cb7870b7057",
+    ),
     ("ppo", "DCMotor-Fault-v1"): (
-        "ppo_dc_motor.zip", "4cf5199d7dab33bc20eb03b4e47dbfbf9d947809a3f32531fe195ffe2dc89976"),
+        "ppo_dc_motor.zip",
+        "4cf5199d7dab33bc20eb03b4e47dbfbf9d947809a3f32531fe195ffe2dc89976",
+    ),
     # history 128, the two tanks' window (not tuned for the three tanks).
     ("dqn", "ThreeTanks-Fault-v0"): (
-        "dqn_three_tanks.zip", "35587a145b074ada2579be375d19bb80e12ce1d07e2348f30744c739b922ac4f"),
+        "dqn_three_tanks.zip",
+        "35587a145b074ada2579be375d19bb80e12ce1d07e2348f30744c739b922ac4f",
+    ),
     ("ppo", "ThreeTanks-Fault-v0"): (
-        "ppo_three_tanks.zip", "b7f1f3cb8f793daa0b418da39fba35ed7d4ea91e206728e1ecc5d10c50888ace"),
+        "ppo_three_tanks.zip",
+        "b7f1f3cb8f793daa0b418da39fba35ed7d4ea91e206728e1ecc5d10c50888ace",
+    ),
 }
 
 
@@ -66,26 +78,29 @@ def saved_history(blob: bytes, n_signals: int) -> int:
         data = json.loads(archive.read("data"))
     shape = data["observation_space"]["_shape"]
     if len(shape) != 1 or shape[0] % n_signals:
-        raise ValueError(f"the model's observation shape {shape} is not a window of "
-                         f"{n_signals}-signal samples")
+        raise ValueError(
+            f"the model's observation shape {shape} is not a window of {n_signals}-signal samples"
+        )
     return shape[0] // n_signals
 
 
-def load_windowed(blob: bytes, observation_space: spaces.Box,
-                  action_space: spaces.Discrete) -> WindowedDetector:
+def load_windowed(
+    blob: bytes, observation_space: spaces.Box, action_space: spaces.Discrete
+) -> WindowedDetector:
     """A :class:`WindowedDetector` of the SB3 zip ``blob`` for the env's (one-sample) spaces."""
     n_signals = int(observation_space.shape[0])
     history = saved_history(blob, n_signals)
-    window_space = spaces.Box(np.tile(observation_space.low, history),
-                              np.tile(observation_space.high, history), dtype=np.float32)
-    return WindowedDetector(load_sb3_policy(blob, window_space, action_space), history,
-                            n_signals)
+    window_space = spaces.Box(
+        np.tile(observation_space.low, history),
+        np.tile(observation_space.high, history),
+        dtype=np.float32,
+    )
+    return WindowedDetector(load_sb3_policy(blob, window_space, action_space), history, n_signals)
 
 
 def _factory(algo: str, env_id: str, observation_space: Any, action_space: Any) -> Any:
     if (algo, env_id) not in MODELS:
-        raise ValueError(f"no committed {algo} model for {env_id}; committed: "
-                         f"{sorted(MODELS)}")
+        raise ValueError(f"no committed {algo} model for {env_id}; committed: {sorted(MODELS)}")
     file_name, sha256 = MODELS[(algo, env_id)]
     blob = (MODEL_DIR / file_name).read_bytes()
     digest = hashlib.sha256(blob).hexdigest()

@@ -73,8 +73,12 @@ from fdi_gym.metrics.score import SCORING_VERSION
 
 ALGOS = ("ppo", "dqn")
 #: Types of the ``Args`` fields whose default is None.
-OPTIONAL_TYPES = {"eval_episodes": int, "tensorboard_log": str, "run_name": str,
-                  "learning_rate_final": float}
+OPTIONAL_TYPES = {
+    "eval_episodes": int,
+    "tensorboard_log": str,
+    "run_name": str,
+    "learning_rate_final": float,
+}
 #: Relative to the working directory, never inside the package (an installed package's
 #: directory may be read-only, and a checkout's would fill with untracked runs).
 DEFAULT_OUT = Path("runs") / "sb3"
@@ -150,9 +154,13 @@ def field_help() -> dict[str, str]:
     body = ast.parse(inspect.getsource(Args)).body[0].body  # type: ignore[attr-defined]
     helps = {}
     for node, following in itertools.pairwise(body):
-        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
-                and isinstance(following, ast.Expr) and isinstance(following.value, ast.Constant)
-                and isinstance(following.value.value, str)):
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(node.target, ast.Name)
+            and isinstance(following, ast.Expr)
+            and isinstance(following.value, ast.Constant)
+            and isinstance(following.value.value, str)
+        ):
             helps[node.target.id] = " ".join(following.value.value.split())
     return helps
 
@@ -160,16 +168,18 @@ def field_help() -> dict[str, str]:
 def build_parser() -> argparse.ArgumentParser:
     """The command line: one ``--field-name`` option per ``Args`` field, its docstring the
     help (with the default)."""
-    parser = argparse.ArgumentParser(prog="python -m baselines.sb3.train",
-                                     description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m baselines.sb3.train", description=__doc__.split("\n\n")[0]
+    )
     defaults, helps = Args(), field_help()
     for f in dataclasses.fields(Args):
         flag = "--" + f.name.replace("_", "-")
         default = getattr(defaults, f.name)
         text = helps[f.name] + " (default: %(default)s)"
         if isinstance(default, bool):
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=default,
-                                help=helps[f.name])
+            parser.add_argument(
+                flag, action=argparse.BooleanOptionalAction, default=default, help=helps[f.name]
+            )
         elif isinstance(default, list):
             parser.add_argument(flag, type=int, nargs="+", default=default, help=text)
         elif f.name in OPTIONAL_TYPES:
@@ -190,8 +200,10 @@ def parse_args(argv: list[str] | None = None) -> Args:
     if args.history < 1 or args.num_envs < 1 or args.total_timesteps < 1:
         parser.error("--history, --num-envs and --total-timesteps must be >= 1")
     if args.tensorboard_log is not None and importlib.util.find_spec("tensorboard") is None:
-        parser.error("--tensorboard-log needs the tensorboard package (pip install tensorboard); "
-                     "without it, leave the option out (the dev evaluations are in the JSON log)")
+        parser.error(
+            "--tensorboard-log needs the tensorboard package (pip install tensorboard); "
+            "without it, leave the option out (the dev evaluations are in the JSON log)"
+        )
     return args
 
 
@@ -220,8 +232,14 @@ class DevEvalCallback(BaseCallback):
     printed, logged (TensorBoard keys ``dev/...``) and kept in :attr:`history`; the policy's
     weights at the best dev ranking score so far are kept in :attr:`best_state`."""
 
-    def __init__(self, env_id: str, scaling: WindowScaling, transform: Any, every: int,
-                 n_episodes: int | None) -> None:
+    def __init__(
+        self,
+        env_id: str,
+        scaling: WindowScaling,
+        transform: Any,
+        every: int,
+        n_episodes: int | None,
+    ) -> None:
         super().__init__()
         self.env_id, self.scaling, self.transform = env_id, scaling, transform
         self.every, self.n_episodes = every, n_episodes
@@ -247,8 +265,7 @@ class DevEvalCallback(BaseCallback):
 
         was_training = policy.training
         policy.set_training_mode(False)
-        result = evaluate_split(decide, self.env_id, self.scaling.history, "dev",
-                                self.n_episodes)
+        result = evaluate_split(decide, self.env_id, self.scaling.history, "dev", self.n_episodes)
         policy.set_training_mode(was_training)
         macro = result["macro"]
         record = {
@@ -257,7 +274,9 @@ class DevEvalCallback(BaseCallback):
             "train_reward_per_step": float(np.mean(self._rewards)) if self._rewards else None,
             "isolation_score": macro["isolation_score"],
             "detection_score": macro["detection_score"],
-            "r_td": macro["r_td"], "r_fd": macro["r_fd"], "t_dt_median": macro["t_dt_median"],
+            "r_td": macro["r_td"],
+            "r_fd": macro["r_fd"],
+            "t_dt_median": macro["t_dt_median"],
             "isolation_accuracy": macro["isolation_accuracy"],
             "detected_share": macro["detected_share"],
         }
@@ -270,11 +289,14 @@ class DevEvalCallback(BaseCallback):
         for key, value in record.items():
             if key != "timesteps" and value is not None:
                 self.logger.record(f"dev/{key}", value)
-        print(f"[dev @ {record['timesteps']:>9}] isolation {fmt(record['isolation_score'])} "
-              f"detection {fmt(record['detection_score'])} r_td {fmt(record['r_td'])} "
-              f"r_fd {fmt(record['r_fd'])} t_dt {record['t_dt_median']} "
-              f"iso_acc {fmt(record['isolation_accuracy'])} "
-              f"train r/step {fmt(record['train_reward_per_step'])}", file=sys.stderr)
+        print(
+            f"[dev @ {record['timesteps']:>9}] isolation {fmt(record['isolation_score'])} "
+            f"detection {fmt(record['detection_score'])} r_td {fmt(record['r_td'])} "
+            f"r_fd {fmt(record['r_fd'])} t_dt {record['t_dt_median']} "
+            f"iso_acc {fmt(record['isolation_accuracy'])} "
+            f"train r/step {fmt(record['train_reward_per_step'])}",
+            file=sys.stderr,
+        )
         return record
 
 
@@ -291,25 +313,47 @@ def make_model(args: Args, venv: Any) -> PPO | DQN:
         def learning_rate(progress_remaining: float) -> float:  # SB3: 1 at the start, 0 at the end
             return end + (start - end) * progress_remaining
 
-    common = {"learning_rate": learning_rate, "gamma": args.gamma, "seed": args.seed,
-              "policy_kwargs": policy_kwargs, "tensorboard_log": args.tensorboard_log,
-              "device": "cpu", "verbose": 0}
+    common = {
+        "learning_rate": learning_rate,
+        "gamma": args.gamma,
+        "seed": args.seed,
+        "policy_kwargs": policy_kwargs,
+        "tensorboard_log": args.tensorboard_log,
+        "device": "cpu",
+        "verbose": 0,
+    }
     if args.algo == "ppo":
-        return PPO("MlpPolicy", venv, n_steps=args.n_steps, batch_size=args.batch_size,
-                   n_epochs=args.n_epochs, ent_coef=args.ent_coef, gae_lambda=0.95, **common)
-    return DQN("MlpPolicy", venv, buffer_size=args.buffer_size,
-               learning_starts=args.learning_starts, batch_size=args.batch_size,
-               train_freq=args.train_freq, gradient_steps=args.gradient_steps,
-               exploration_fraction=args.exploration_fraction,
-               exploration_final_eps=args.exploration_final_eps,
-               target_update_interval=args.target_update_interval, **common)
+        return PPO(
+            "MlpPolicy",
+            venv,
+            n_steps=args.n_steps,
+            batch_size=args.batch_size,
+            n_epochs=args.n_epochs,
+            ent_coef=args.ent_coef,
+            gae_lambda=0.95,
+            **common,
+        )
+    return DQN(
+        "MlpPolicy",
+        venv,
+        buffer_size=args.buffer_size,
+        learning_starts=args.learning_starts,
+        batch_size=args.batch_size,
+        train_freq=args.train_freq,
+        gradient_steps=args.gradient_steps,
+        exploration_fraction=args.exploration_fraction,
+        exploration_final_eps=args.exploration_final_eps,
+        target_update_interval=args.target_update_interval,
+        **common,
+    )
 
 
 def save_folded(model: PPO | DQN, args: Args, scaling: WindowScaling, path: Path) -> None:
     """Save ``model`` as the same algorithm on the raw window (scaling folded in)."""
     raw_env = FaultDetectionSB3VecEnv.make(args.env_id, 1, history=args.history)
-    raw = make_model(dataclasses.replace(args, tensorboard_log=None, buffer_size=1,
-                                         learning_starts=0), raw_env)
+    raw = make_model(
+        dataclasses.replace(args, tensorboard_log=None, buffer_size=1, learning_starts=0), raw_env
+    )
     folded = fold_scaling(model.policy.state_dict(), args.algo, scaling)
     raw.policy.load_state_dict(folded, strict=True)
     raw.num_timesteps = model.num_timesteps
@@ -325,11 +369,18 @@ def evaluate_saved(path: Path, env_id: str, n_episodes: int | None) -> dict[str,
     """The dev-split macro indices of the saved zip, loaded and driven as the leaderboard does
     (:func:`fdi_gym.detectors.sb3_safe.load_sb3_detector`, one sample per step)."""
     single = gym.make(env_id).unwrapped
-    detector = load_sb3_detector(path.read_bytes(), single.observation_space,
-                                 single.action_space)
+    detector = load_sb3_detector(path.read_bytes(), single.observation_space, single.action_space)
     result = evaluate_split(detector_policy(detector), env_id, 1, "dev", n_episodes)
-    return {key: result["macro"][key] for key in ("isolation_score", "detection_score", "r_fd",
-                                                   "isolation_accuracy", "t_dt_median")}
+    return {
+        key: result["macro"][key]
+        for key in (
+            "isolation_score",
+            "detection_score",
+            "r_fd",
+            "isolation_accuracy",
+            "t_dt_median",
+        )
+    }
 
 
 def plot_curve(history: list[dict[str, Any]], selected: int, title: str, path: Path) -> None:
@@ -341,10 +392,12 @@ def plot_curve(history: list[dict[str, Any]], selected: int, title: str, path: P
     steps = [h["timesteps"] / 1e6 for h in history]
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.axvline(selected / 1e6, color="black", ls=":", lw=1, label="selected (best dev score)")
-    for key, label in [("isolation_score", "dev isolation score (ranking)"),
-                       ("detection_score", "dev detection score"),
-                       ("r_fd", "dev r_fd"),
-                       ("train_reward_per_step", "training reward per step")]:
+    for key, label in [
+        ("isolation_score", "dev isolation score (ranking)"),
+        ("detection_score", "dev detection score"),
+        ("r_fd", "dev r_fd"),
+        ("train_reward_per_step", "training reward per step"),
+    ]:
         values = [np.nan if h[key] is None else h[key] for h in history]
         ax.plot(steps, values, marker="o", label=label)
     ax.axhline(0.0, color="grey", lw=0.8)
@@ -367,8 +420,9 @@ def train(args: Args, command: str | None = None) -> dict[str, Any]:
     raw.seed(args.seed)
     venv = ScaledWindowVecEnv(VecMonitor(raw), scaling)
     model = make_model(args, venv)
-    evaluator = DevEvalCallback(args.env_id, scaling, venv.transform, args.eval_every,
-                                args.eval_episodes)
+    evaluator = DevEvalCallback(
+        args.env_id, scaling, venv.transform, args.eval_every, args.eval_episodes
+    )
     callbacks: list[BaseCallback] = [evaluator]
     if args.progress_bar:
         callbacks.append(ProgressBarCallback(args.total_timesteps))
@@ -386,22 +440,31 @@ def train(args: Args, command: str | None = None) -> dict[str, Any]:
     save_folded(model, args, scaling, model_path)
     committed = evaluate_saved(model_path, args.env_id, args.eval_episodes)
     log = {
-        "name": name, "command": command, "args": dataclasses.asdict(args),
+        "name": name,
+        "command": command,
+        "args": dataclasses.asdict(args),
         "train_wall_s": round(train_s, 1),
         "total_wall_s": round(time.perf_counter() - start, 1),
-        "timesteps": int(model.num_timesteps), "scaling": scaling.to_json(),
+        "timesteps": int(model.num_timesteps),
+        "scaling": scaling.to_json(),
         "dev_history": evaluator.history,
-        "selected": {"timesteps": evaluator.best["timesteps"],
-                     "rule": "best dev isolation score (the ranking score) over the evaluations"},
-        "committed_dev": committed, "scoring_version": SCORING_VERSION,
+        "selected": {
+            "timesteps": evaluator.best["timesteps"],
+            "rule": "best dev isolation score (the ranking score) over the evaluations",
+        },
+        "committed_dev": committed,
+        "scoring_version": SCORING_VERSION,
         "model": str(model_path),
         "versions": {"torch": torch.__version__, "numpy": np.__version__},
     }
     (out / "logs").mkdir(parents=True, exist_ok=True)
     (out / "logs" / f"{name}.json").write_text(json.dumps(log, indent=1) + "\n")
-    plot_curve(evaluator.history, evaluator.best["timesteps"],
-               f"{args.algo.upper()} on {args.env_id} (seed {args.seed})",
-               out / "results" / f"{name}_learning_curve.png")
+    plot_curve(
+        evaluator.history,
+        evaluator.best["timesteps"],
+        f"{args.algo.upper()} on {args.env_id} (seed {args.seed})",
+        out / "results" / f"{name}_learning_curve.png",
+    )
     venv.close()
     return log
 
@@ -411,9 +474,11 @@ def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
     log = train(args, "python -m baselines.sb3.train " + shlex.join(argv))
     committed = log["committed_dev"]
-    print(f"saved {log['model']} (from {log['selected']['timesteps']} steps): dev isolation "
-          f"score {fmt(committed['isolation_score'])}, detection score "
-          f"{fmt(committed['detection_score'])}, wall {log['total_wall_s']} s")
+    print(
+        f"saved {log['model']} (from {log['selected']['timesteps']} steps): dev isolation "
+        f"score {fmt(committed['isolation_score'])}, detection score "
+        f"{fmt(committed['detection_score'])}, wall {log['total_wall_s']} s"
+    )
 
 
 if __name__ == "__main__":

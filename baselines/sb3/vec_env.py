@@ -58,16 +58,18 @@ class FaultDetectionSB3VecEnv(VecEnv):
             )
         self.vector_env = native
         self.render_mode = None
-        super().__init__(native.num_envs, native.single_observation_space,
-                         native.single_action_space)
+        super().__init__(
+            native.num_envs, native.single_observation_space, native.single_action_space
+        )
         self._actions: np.ndarray | None = None
 
     @classmethod
     def make(cls, env_id: str, num_envs: int, **env_kwargs: Any) -> FaultDetectionSB3VecEnv:
         """``gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point",
         **env_kwargs)`` wrapped (``env_kwargs``: ``history``, ``max_episode_steps``, ...)."""
-        return cls(gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point",
-                                **env_kwargs))
+        return cls(
+            gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point", **env_kwargs)
+        )
 
     # -- SB3 VecEnv API ---------------------------------------------------------------------
     def reset(self) -> VecEnvObs:
@@ -85,7 +87,8 @@ class FaultDetectionSB3VecEnv(VecEnv):
         if self._actions is None:
             raise RuntimeError("step_wait() called without step_async()")
         observation, rewards, terminations, truncations, native_infos = self.vector_env.step(
-            self._actions)
+            self._actions
+        )
         self._actions = None
         dones = terminations | truncations
         infos = self._info_dicts(native_infos)
@@ -98,7 +101,8 @@ class FaultDetectionSB3VecEnv(VecEnv):
                 # a partial reset would advance the other sub-envs too.
                 raise RuntimeError(
                     "sub-envs ended at different steps; the native vector env restarts all "
-                    "sub-envs together and cannot reset only some of them")
+                    "sub-envs together and cannot reset only some of them"
+                )
             for info, final in zip(infos, observation, strict=True):
                 info["terminal_observation"] = final
             observation, reset_infos = self.vector_env.reset(seed=None)
@@ -112,16 +116,25 @@ class FaultDetectionSB3VecEnv(VecEnv):
         return [getattr(self.vector_env, attr_name) for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        raise AttributeError("the sub-envs of a native vector env share their attributes; "
-                             "set_attr is not supported")
+        raise AttributeError(
+            "the sub-envs of a native vector env share their attributes; set_attr is not supported"
+        )
 
-    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
-                   **method_kwargs: Any) -> list[Any]:
-        raise AttributeError("the native vector env has no per-sub-env env objects; "
-                             f"env_method({method_name!r}) is not supported")
+    def env_method(
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
+    ) -> list[Any]:
+        raise AttributeError(
+            "the native vector env has no per-sub-env env objects; "
+            f"env_method({method_name!r}) is not supported"
+        )
 
-    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper],
-                       indices: VecEnvIndices = None) -> list[bool]:
+    def env_is_wrapped(
+        self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None
+    ) -> list[bool]:
         return [False for _ in self._get_indices(indices)]
 
     # -- helpers ----------------------------------------------------------------------------
@@ -132,8 +145,10 @@ class FaultDetectionSB3VecEnv(VecEnv):
         scenarios = [o.get("scenario") for o in options]
         others = [{k: v for k, v in o.items() if k != "scenario"} for o in options]
         if any(other != others[0] for other in others):
-            raise ValueError("per-sub-env options other than 'scenario' must be equal: the "
-                             f"native vector env takes one plant-options dict, got {others}")
+            raise ValueError(
+                "per-sub-env options other than 'scenario' must be equal: the "
+                f"native vector env takes one plant-options dict, got {others}"
+            )
         merged = dict(others[0])
         if any(s is not None for s in scenarios):
             merged["scenario"] = scenarios

@@ -33,8 +33,11 @@ CALIBRATION = "calibration"
 
 def calibration_seeds(env_id: str, n_episodes: int, first: int = 0) -> list[int]:
     """Seeds of calibration episodes ``first .. first + n_episodes - 1`` of ``env_id``."""
-    if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) \
-            or n_episodes < 1:
+    if (
+        isinstance(n_episodes, bool)
+        or not isinstance(n_episodes, (int, np.integer))
+        or n_episodes < 1
+    ):
         raise ValueError(f"n_episodes must be an int >= 1, got {n_episodes!r}")
     if isinstance(first, bool) or not isinstance(first, (int, np.integer)) or first < 0:
         raise ValueError(f"first must be an int >= 0, got {first!r}")
@@ -42,8 +45,9 @@ def calibration_seeds(env_id: str, n_episodes: int, first: int = 0) -> list[int]
     return [_seed(DEV_KEY, f"{prefix}/{index}") for index in range(first, first + n_episodes)]
 
 
-def calibration_observations(env_id: str, n_episodes: int, first: int = 0,
-                             steps: int | None = None) -> tuple[np.ndarray, list[int]]:
+def calibration_observations(
+    env_id: str, n_episodes: int, first: int = 0, steps: int | None = None
+) -> tuple[np.ndarray, list[int]]:
     """(float32 observations ``(n_episodes, steps, n_obs)``, seeds) of fault-free calibration
     episodes of ``env_id`` (any registered fdi-gym id, e.g. a paper variant too)."""
     env = cast(FaultDetectionEnv, gym.make(env_id).unwrapped)
@@ -51,8 +55,9 @@ def calibration_observations(env_id: str, n_episodes: int, first: int = 0,
     seeds = calibration_seeds(env_id, n_episodes, first)
     sim = BatchSimulation(env.plant_spec, len(seeds), env.plant, env.catalogue)
     nominal = env.catalogue.scenario("nominal")
-    sim.reset_rows(np.arange(len(seeds)), [np_random(seed)[0] for seed in seeds],
-                   [nominal] * len(seeds))
+    sim.reset_rows(
+        np.arange(len(seeds)), [np_random(seed)[0] for seed in seeds], [nominal] * len(seeds)
+    )
     out = np.empty((len(seeds), steps, len(env.plant.observation_names)), dtype=np.float32)
     for k in range(steps):
         out[:, k] = sim.tick()
@@ -62,17 +67,27 @@ def calibration_observations(env_id: str, n_episodes: int, first: int = 0,
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--env", required=True, help="env id, e.g. TwoTanks-Fault-v1")
-    parser.add_argument("--episodes", type=int, default=64,
-                        help="fault-free calibration episodes (default: %(default)s)")
+    parser.add_argument(
+        "--episodes",
+        type=int,
+        default=64,
+        help="fault-free calibration episodes (default: %(default)s)",
+    )
     parser.add_argument("--first", type=int, default=0, help="index of the first episode")
     parser.add_argument("--out", type=Path, required=True, help="output .npz file")
     args = parser.parse_args(argv)
     observations, seeds = calibration_observations(args.env, args.episodes, args.first)
     names = cast(FaultDetectionEnv, gym.make(args.env).unwrapped).observation_names
-    np.savez_compressed(args.out, observations=observations, seeds=np.array(seeds, np.uint64),
-                        observation_names=np.array(names))
-    print(f"wrote {args.out}: {observations.shape[0]} fault-free episodes x "
-          f"{observations.shape[1]} steps of {args.env}")
+    np.savez_compressed(
+        args.out,
+        observations=observations,
+        seeds=np.array(seeds, np.uint64),
+        observation_names=np.array(names),
+    )
+    print(
+        f"wrote {args.out}: {observations.shape[0]} fault-free episodes x "
+        f"{observations.shape[1]} steps of {args.env}"
+    )
     return 0
 
 

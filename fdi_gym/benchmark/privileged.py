@@ -32,5 +32,11 @@ def episode_parameters(plant: Plant, parameters: np.ndarray) -> list[dict[str, A
     values = np.asarray(parameters, dtype=np.float64)
     if values.ndim != 2 or values.shape[0] != len(names):
         raise ValueError(f"parameters must have shape ({len(names)}, B), got {values.shape}")
-    return [{**fixed, **{name: float(values[i, row]) for i, name in enumerate(names)},
-             ENV_PARAMETERS_KEY: dict(fixed)} for row in range(values.shape[1])]
+    return [
+        {
+            **fixed,
+            **{name: float(values[i, row]) for i, name in enumerate(names)},
+            ENV_PARAMETERS_KEY: dict(fixed),
+        }
+        for row in range(values.shape[1])
+    ]

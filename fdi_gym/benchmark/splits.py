@@ -134,8 +134,10 @@ def read_secret(public_test: bool) -> tuple[bytes, bool]:
     if path:
         resolved = Path(path).resolve()
         if resolved.is_relative_to(REPO_ROOT):
-            raise SplitError(f"{SECRET_FILE_ENV}={path} lies inside the repository "
-                             f"{REPO_ROOT}; keep the test secret outside it")
+            raise SplitError(
+                f"{SECRET_FILE_ENV}={path} lies inside the repository "
+                f"{REPO_ROOT}; keep the test secret outside it"
+            )
         secret = resolved.read_bytes().strip()
         if not secret:
             raise SplitError(f"the secret file {path} is empty")
@@ -180,15 +182,18 @@ def class_schedule(key: bytes, prefix: str, n_classes: int, count: int) -> list[
     return schedule
 
 
-def suite_scenarios(env_id: str, catalogue: FaultCatalogue, suite: str,
-                    paper_scenarios: Sequence[str] | None = None) -> list[Scenario]:
+def suite_scenarios(
+    env_id: str, catalogue: FaultCatalogue, suite: str, paper_scenarios: Sequence[str] | None = None
+) -> list[Scenario]:
     """The scenarios of a named suite (see the module docstring)."""
     if suite == "named":
         return [catalogue.scenarios[name] for name in sorted(catalogue.scenarios)]
     if suite == "paper":
         if paper_scenarios is None:
-            raise SplitError(f"{env_id} has no paper suite (no paper scenarios are known for "
-                             "it); use suite 'named' or 'drawn'")
+            raise SplitError(
+                f"{env_id} has no paper suite (no paper scenarios are known for "
+                "it); use suite 'named' or 'drawn'"
+            )
         return [catalogue.scenario(name) for name in paper_scenarios]
     raise SplitError(f"unknown suite {suite!r}; allowed: {', '.join(SUITES)}")
 
@@ -204,9 +209,16 @@ def official_episodes(env_id: str, split: str) -> int:
     return OFFICIAL_EPISODES[split]
 
 
-def plan_split(env_id: str, catalogue: FaultCatalogue, split: str, *, suite: str = "drawn",
-               n_episodes: int | None = None, public_test: bool = False,
-               paper_scenarios: Sequence[str] | None = None) -> SplitPlan:
+def plan_split(
+    env_id: str,
+    catalogue: FaultCatalogue,
+    split: str,
+    *,
+    suite: str = "drawn",
+    n_episodes: int | None = None,
+    public_test: bool = False,
+    paper_scenarios: Sequence[str] | None = None,
+) -> SplitPlan:
     """The episodes of ``split`` of ``env_id`` (see the module docstring).
 
     Args:
@@ -243,12 +255,21 @@ def plan_split(env_id: str, catalogue: FaultCatalogue, split: str, *, suite: str
     seeds = [_seed(key, f"{prefix}/{index}") for index in range(count)]
     if fixed is None:
         classes = class_schedule(key, prefix, catalogue.n_classes, count)
-        scenarios = [draw_scenario(catalogue, seed, c) for seed, c in zip(seeds, classes,
-                                                                          strict=True)]
+        scenarios = [
+            draw_scenario(catalogue, seed, c) for seed, c in zip(seeds, classes, strict=True)
+        ]
     else:
         scenarios = [fixed[index % len(fixed)] for index in range(count)]
-    episodes = tuple(Episode(i, s, scenario) for i, (s, scenario) in enumerate(
-        zip(seeds, scenarios, strict=True)))
-    return SplitPlan(split, suite, episodes, tuple(keyed_order(key, f"{prefix}/row", count)),
-                     commitment(env_id, split, seeds), public,
-                     official=suite == "drawn" and count == official_count)
+    episodes = tuple(
+        Episode(i, s, scenario)
+        for i, (s, scenario) in enumerate(zip(seeds, scenarios, strict=True))
+    )
+    return SplitPlan(
+        split,
+        suite,
+        episodes,
+        tuple(keyed_order(key, f"{prefix}/row", count)),
+        commitment(env_id, split, seeds),
+        public,
+        official=suite == "drawn" and count == official_count,
+    )

@@ -35,35 +35,60 @@ def build_parser() -> argparse.ArgumentParser:
         "--n-steps", type=int, default=None, help="episode length (default: the recipe's)"
     )
     make.add_argument(
-        "--n-substeps", type=int, default=None,
+        "--n-substeps",
+        type=int,
+        default=None,
         help="integrator sub-steps per sample (default: the env's own; 1 is faster and "
-             "coarser, see fdi_gym.datasets.generate)")
+        "coarser, see fdi_gym.datasets.generate)",
+    )
     make.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    make.add_argument("--backend", choices=BACKENDS, default="local",
-                      help="where the shards are simulated: this process, or Ray tasks "
-                           "(--ray-address); the bytes do not depend on it")
-    make.add_argument("--shard-episodes", type=int, default=None,
-                      help="episodes per shard (default: one shard locally, "
-                           f"{RAY_SHARD_EPISODES} per Ray task)")
-    make.add_argument("--ray-address", default=None,
-                      help="Ray cluster for --backend ray (default: $RAY_ADDRESS, else a "
-                           "local instance)")
+    make.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="local",
+        help="where the shards are simulated: this process, or Ray tasks "
+        "(--ray-address); the bytes do not depend on it",
+    )
+    make.add_argument(
+        "--shard-episodes",
+        type=int,
+        default=None,
+        help=f"episodes per shard (default: one shard locally, {RAY_SHARD_EPISODES} per Ray task)",
+    )
+    make.add_argument(
+        "--ray-address",
+        default=None,
+        help="Ray cluster for --backend ray (default: $RAY_ADDRESS, else a local instance)",
+    )
     export = commands.add_parser(
         "export-minari",
         help="write one dataset as a Minari data set (the [minari] extra): the env's "
-             "observations, the right decision at each step as the action, the env's reward "
-             "and its ground-truth infos")
+        "observations, the right decision at each step as the action, the env's reward "
+        "and its ground-truth infos",
+    )
     export.add_argument("name", choices=sorted(RECIPES), help="dataset name")
     export.add_argument("--seed", type=int, default=0, help="base seed, int >= 0 (default 0)")
-    export.add_argument("--out", default=None,
-                        help="Minari's datasets root (default: $MINARI_DATASETS_PATH or "
-                             "~/.minari/datasets); load with MINARI_DATASETS_PATH=OUT")
-    export.add_argument("--dataset-id", default=None,
-                        help="Minari id (default: fdi-gym/<name>-v<recipe version>)")
-    export.add_argument("--episodes-per-scenario", type=int, default=None,
-                        help="episodes of each scenario (the *_faults datasets)")
-    export.add_argument("--n-steps", type=int, default=None,
-                        help="episode length (default: the recipe's; at most the env's)")
+    export.add_argument(
+        "--out",
+        default=None,
+        help="Minari's datasets root (default: $MINARI_DATASETS_PATH or "
+        "~/.minari/datasets); load with MINARI_DATASETS_PATH=OUT",
+    )
+    export.add_argument(
+        "--dataset-id", default=None, help="Minari id (default: fdi-gym/<name>-v<recipe version>)"
+    )
+    export.add_argument(
+        "--episodes-per-scenario",
+        type=int,
+        default=None,
+        help="episodes of each scenario (the *_faults datasets)",
+    )
+    export.add_argument(
+        "--n-steps",
+        type=int,
+        default=None,
+        help="episode length (default: the recipe's; at most the env's)",
+    )
     export.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return parser
 
@@ -73,18 +98,24 @@ def export(args: argparse.Namespace) -> int:
 
     try:
         dataset = export_minari(
-            args.name, args.seed, dataset_id=args.dataset_id,
-            episodes_per_scenario=args.episodes_per_scenario, n_steps=args.n_steps,
-            datasets_path=args.out, progress=not args.no_progress)
+            args.name,
+            args.seed,
+            dataset_id=args.dataset_id,
+            episodes_per_scenario=args.episodes_per_scenario,
+            n_steps=args.n_steps,
+            datasets_path=args.out,
+            progress=not args.no_progress,
+        )
     except (ValueError, gym.error.DependencyNotInstalled) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     dataset_id = dataset.spec.dataset_id
     where = f"MINARI_DATASETS_PATH={args.out} " if args.out else ""
-    print(f"wrote Minari data set {dataset_id} ({dataset.total_episodes} episodes, "
-          f"{dataset.total_steps} steps) in {dataset.storage.data_path}")
-    print(f"load it: {where}python -c \"import minari; "
-          f"minari.load_dataset('{dataset_id}')\"")
+    print(
+        f"wrote Minari data set {dataset_id} ({dataset.total_episodes} episodes, "
+        f"{dataset.total_steps} steps) in {dataset.storage.data_path}"
+    )
+    print(f"load it: {where}python -c \"import minari; minari.load_dataset('{dataset_id}')\"")
     return 0
 
 

@@ -51,7 +51,10 @@ def recipe(name: str) -> Recipe:
 
 
 def command_line(
-    name: str, seed: int, episodes_per_scenario: int | None, n_steps: int | None,
+    name: str,
+    seed: int,
+    episodes_per_scenario: int | None,
+    n_steps: int | None,
     n_substeps: int | None = None,
 ) -> str:
     """The canonical CLI command that generates this dataset (recorded in the metadata)."""
@@ -116,32 +119,45 @@ def plan(
     steps = spec.n_steps if n_steps is None else n_steps
     repeats = spec.episodes_per_scenario if episodes_per_scenario is None else episodes_per_scenario
     plant_spec = PLANTS[spec.plant]
-    catalogue = plant_spec.catalogue(plant_spec.make_plant(**plant_spec.variation_kwargs(
-        spec.variation)))
+    catalogue = plant_spec.catalogue(
+        plant_spec.make_plant(**plant_spec.variation_kwargs(spec.variation))
+    )
     if spec.drawn:
-        return _drawn_plan(spec, plant_spec, catalogue, int(seed), episodes_per_scenario,
-                           steps, repeats)
+        return _drawn_plan(
+            spec, plant_spec, catalogue, int(seed), episodes_per_scenario, steps, repeats
+        )
     names = list(catalogue.scenarios) if spec.scenarios is None else list(spec.scenarios)
     # nominal first, then the catalogue's order (stable: it is the catalogue's definition).
     names.sort(key=lambda scenario: scenario != NOMINAL)
-    episode_scenarios: list[str | Scenario] = [scenario for scenario in names
-                                               for _ in range(repeats)]
-    seeds = np.random.SeedSequence(int(seed)).generate_state(len(episode_scenarios),
-                                                             dtype=np.uint32)
-    return EpisodePlan(spec, plant_spec, int(seed), episodes_per_scenario, steps,
-                       episode_scenarios, seeds)
+    episode_scenarios: list[str | Scenario] = [
+        scenario for scenario in names for _ in range(repeats)
+    ]
+    seeds = np.random.SeedSequence(int(seed)).generate_state(
+        len(episode_scenarios), dtype=np.uint32
+    )
+    return EpisodePlan(
+        spec, plant_spec, int(seed), episodes_per_scenario, steps, episode_scenarios, seeds
+    )
 
 
-def _drawn_plan(spec: Recipe, plant_spec: PlantSpec, catalogue: FaultCatalogue, seed: int,
-                episodes_per_scenario: int | None, steps: int, repeats: int) -> EpisodePlan:
+def _drawn_plan(
+    spec: Recipe,
+    plant_spec: PlantSpec,
+    catalogue: FaultCatalogue,
+    seed: int,
+    episodes_per_scenario: int | None,
+    steps: int,
+    repeats: int,
+) -> EpisodePlan:
     """A ``drawn`` recipe's episodes: ``repeats`` of every class ``0..n`` in class order, each
     scenario drawn from its episode seed as the official splits draw theirs (the onset and
     magnitude from ``default_rng([seed, 1])``:
     :func:`~fdi_gym.faults.catalogue.seeded_scenario`)."""
     classes = [c for c in range(catalogue.n_classes + 1) for _ in range(repeats)]
     seeds = np.random.SeedSequence(seed).generate_state(len(classes), dtype=np.uint32)
-    scenarios: list[str | Scenario] = [seeded_scenario(catalogue, int(s), c)
-                                       for s, c in zip(seeds, classes, strict=True)]
+    scenarios: list[str | Scenario] = [
+        seeded_scenario(catalogue, int(s), c) for s, c in zip(seeds, classes, strict=True)
+    ]
     return EpisodePlan(spec, plant_spec, seed, episodes_per_scenario, steps, scenarios, seeds)
 
 
@@ -187,16 +203,27 @@ def generate(
     episodes = plan(name, seed, episodes_per_scenario=episodes_per_scenario, n_steps=n_steps)
     spec, plant_spec, steps = episodes.recipe, episodes.plant_spec, episodes.n_steps
     episode_scenarios, episode_seed = episodes.scenarios, episodes.seeds
-    plant = plant_spec.make_plant(**plant_spec.variation_kwargs(spec.variation),
-                                  **substeps_kwargs(n_substeps))
+    plant = plant_spec.make_plant(
+        **plant_spec.variation_kwargs(spec.variation), **substeps_kwargs(n_substeps)
+    )
     catalogue = plant_spec.catalogue(plant)
     scenarios = [_resolve(catalogue, scenario) for scenario in episode_scenarios]
     n_episodes = len(scenarios)
 
-    observations = simulate(spec.plant, spec.variation, episode_scenarios, episode_seed, steps,
-                            spec.options, backend=backend, shard_episodes=shard_episodes,
-                            ray_address=ray_address, progress=progress, label=name,
-                            n_substeps=n_substeps)
+    observations = simulate(
+        spec.plant,
+        spec.variation,
+        episode_scenarios,
+        episode_seed,
+        steps,
+        spec.options,
+        backend=backend,
+        shard_episodes=shard_episodes,
+        ray_address=ray_address,
+        progress=progress,
+        label=name,
+        n_substeps=n_substeps,
+    )
 
     fault_class = np.array([s.fault_class for s in scenarios], dtype=np.int64)
     onset_step = np.array([s.truth_onset_step for s in scenarios], dtype=np.int64)
@@ -212,8 +239,11 @@ def generate(
         "episode_seed": episode_seed.astype(np.int64),
     }
     signals = [
-        {"name": signal, "unit": plant_spec.signals[signal][0],
-         "description": plant_spec.signals[signal][1]}
+        {
+            "name": signal,
+            "unit": plant_spec.signals[signal][0],
+            "description": plant_spec.signals[signal][1],
+        }
         for signal in plant.observation_names
     ]
     metadata: dict[str, Any] = {
@@ -224,8 +254,7 @@ def generate(
         "description": spec.description,
         "source": spec.source,
         "generator": {
-            "command": command_line(name, int(seed), episodes_per_scenario, n_steps,
-                                    n_substeps),
+            "command": command_line(name, int(seed), episodes_per_scenario, n_steps, n_substeps),
             "fdi_gym_version": fdi_gym.__version__,
             "numpy_version": np.__version__,
             "python_version": platform.python_version(),

@@ -112,8 +112,10 @@ def run_episode(env: gym.Env, episodes: EpisodePlan, episode: int) -> dict[str, 
         "terminations": terminations,
         "truncations": truncations,
         # Strings as Python str (what HDF5 stores as UTF-8), the rest as arrays.
-        "infos": {key: values if isinstance(values[0], str) else np.asarray(values)
-                  for key, values in infos.items()},
+        "infos": {
+            key: values if isinstance(values[0], str) else np.asarray(values)
+            for key, values in infos.items()
+        },
     }
 
 
@@ -143,8 +145,10 @@ def export_minari(
     env_id = episodes.plant_spec.registration_id(recipe.variation)
     limit = episodes.plant_spec.episode_steps
     if episodes.n_steps > limit:
-        raise ValueError(f"n_steps={episodes.n_steps} is longer than an episode of {env_id} "
-                         f"({limit} steps): a Minari episode is an env episode")
+        raise ValueError(
+            f"n_steps={episodes.n_steps} is longer than an episode of {env_id} "
+            f"({limit} steps): a Minari episode is an env episode"
+        )
     dataset_id = dataset_id or default_dataset_id(recipe.name, recipe.version)
     env = gym.make(env_id)
     iterator = range(episodes.n_episodes)
@@ -162,30 +166,48 @@ def export_minari(
     with _datasets_path(datasets_path):
         existing = minari.storage.get_dataset_path(dataset_id)
         if existing.exists():
-            raise ValueError(f"a Minari data set {dataset_id!r} exists already at {existing}: "
-                             "choose another dataset_id, or delete it first (minari delete "
-                             f"{dataset_id})")
+            raise ValueError(
+                f"a Minari data set {dataset_id!r} exists already at {existing}: "
+                "choose another dataset_id, or delete it first (minari delete "
+                f"{dataset_id})"
+            )
         try:
             with warnings.catch_warnings():
                 warnings.filterwarnings("ignore", message="`author_email` is set to None")
                 dataset = minari.create_dataset_from_buffers(
-                    dataset_id, buffers, env=env_id, eval_env=env_id, data_format=DATA_FORMAT,
+                    dataset_id,
+                    buffers,
+                    env=env_id,
+                    eval_env=env_id,
+                    data_format=DATA_FORMAT,
                     algorithm_name="ground truth: the right decision at each step "
-                                   "(info['active_fault_class'])",
-                    author={"fdi-gym"}, code_permalink="fdi_gym/datasets/minari_export.py",
+                    "(info['active_fault_class'])",
+                    author={"fdi-gym"},
+                    code_permalink="fdi_gym/datasets/minari_export.py",
                     requirements=[f"fdi-gym=={fdi_gym.__version__}"],
                     description=f"{recipe.description} ({recipe.source}). Actions are the "
-                                "right decisions, rewards the env's, infos the env's ground "
-                                "truth.")
+                    "right decisions, rewards the env's, infos the env's ground "
+                    "truth.",
+                )
         except BaseException:
             shutil.rmtree(existing, ignore_errors=True)  # no half-written data set stays
             raise
-        dataset.storage.update_metadata({"fdi_gym": {
-            "recipe": recipe.name, "recipe_version": recipe.version, "source": recipe.source,
-            "seed": int(seed), "command": " ".join(command), "env_id": env_id,
-            "n_steps": episodes.n_steps,
-            "signals": [{"name": signal, "unit": episodes.plant_spec.signals[signal][0]}
-                        for signal in plant.observation_names],
-            "class_names": list(episodes.plant_spec.catalogue(plant).class_names),
-        }})
+        dataset.storage.update_metadata(
+            {
+                "fdi_gym": {
+                    "recipe": recipe.name,
+                    "recipe_version": recipe.version,
+                    "source": recipe.source,
+                    "seed": int(seed),
+                    "command": " ".join(command),
+                    "env_id": env_id,
+                    "n_steps": episodes.n_steps,
+                    "signals": [
+                        {"name": signal, "unit": episodes.plant_spec.signals[signal][0]}
+                        for signal in plant.observation_names
+                    ],
+                    "class_names": list(episodes.plant_spec.catalogue(plant).class_names),
+                }
+            }
+        )
     return dataset

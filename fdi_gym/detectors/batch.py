@@ -23,8 +23,10 @@ def newest_samples(observation: Any, n_signals: int | None) -> tuple[NDArray[np.
         obs = obs[None]
     if n_signals is None:
         if obs.ndim != 2 or obs.shape[1] == 0:
-            raise ValueError(f"observation must be (n_envs, obs_dim) or (obs_dim,), got shape "
-                             f"{np.shape(observation)}")
+            raise ValueError(
+                f"observation must be (n_envs, obs_dim) or (obs_dim,), got shape "
+                f"{np.shape(observation)}"
+            )
         return obs, single
     if obs.ndim != 2 or obs.shape[1] % n_signals or obs.shape[1] == 0:
         raise ValueError(
@@ -122,11 +124,14 @@ class BatchDetector(ABC):
             self.reset_rows(starting)
         actions = np.asarray(self.update(samples))
         if actions.dtype.kind not in "iu":
-            raise TypeError(f"{type(self).__name__}.update must return integer actions, got "
-                            f"{actions.dtype}")
+            raise TypeError(
+                f"{type(self).__name__}.update must return integer actions, got {actions.dtype}"
+            )
         if actions.shape != (n_rows,):
-            raise ValueError(f"{type(self).__name__}.update must return actions of shape "
-                             f"({n_rows},), got {actions.shape}")
+            raise ValueError(
+                f"{type(self).__name__}.update must return actions of shape "
+                f"({n_rows},), got {actions.shape}"
+            )
         actions = actions.astype(np.int64)  # a copy: the caller never sees the held array
         return (actions[0] if single else actions), self.next_state(state)
 

@@ -103,6 +103,6 @@ class DetectorFactory(Protocol):
     then fails with that message). It runs inside the load time limit, so it is the place to
     compile or warm up what the first step would otherwise pay for."""
 
-    def __call__(self, *, env_id: str, observation_space: spaces.Box,
-                 action_space: spaces.Discrete) -> Detector:
-        ...
+    def __call__(
+        self, *, env_id: str, observation_space: spaces.Box, action_space: spaces.Discrete
+    ) -> Detector: ...

@@ -112,8 +112,18 @@ def parse_plain_pickle(data: bytes) -> Any:
             if len(stack) != 1:
                 raise UnsafeModelError("malformed pickle")
             return stack[0]
-        if name in ("SHORT_BINUNICODE", "BINUNICODE", "BINUNICODE8", "UNICODE", "BININT",
-                    "BININT1", "BININT2", "LONG1", "BINFLOAT", "SHORT_BINSTRING"):
+        if name in (
+            "SHORT_BINUNICODE",
+            "BINUNICODE",
+            "BINUNICODE8",
+            "UNICODE",
+            "BININT",
+            "BININT1",
+            "BININT2",
+            "LONG1",
+            "BINFLOAT",
+            "SHORT_BINSTRING",
+        ):
             stack.append(arg)
         elif name in ("NEWTRUE", "NEWFALSE", "NONE"):
             stack.append({"NEWTRUE": True, "NEWFALSE": False, "NONE": None}[name])
@@ -158,8 +168,10 @@ def parse_plain_pickle(data: bytes) -> Any:
             module, attribute = str(arg).split(" ", 1)
             stack.append(GlobalRef((module, attribute)))
         else:
-            raise UnsafeModelError(f"the pickle needs opcode {name}, which builds or calls "
-                                   "objects; only literals and class references are accepted")
+            raise UnsafeModelError(
+                f"the pickle needs opcode {name}, which builds or calls "
+                "objects; only literals and class references are accepted"
+            )
     raise UnsafeModelError("pickle without STOP")
 
 
@@ -175,8 +187,7 @@ def _field(value: Any, what: str) -> Any:
     return value
 
 
-def _read_member(archive: zipfile.ZipFile, name: str,
-                 limit: int = MAX_MEMBER_BYTES) -> bytes:
+def _read_member(archive: zipfile.ZipFile, name: str, limit: int = MAX_MEMBER_BYTES) -> bytes:
     """The member's bytes, read in bounded pieces: the sizes in a zip's headers are the
     submitter's claims (a deflate stream can inflate far past them), so neither the size
     check nor the buffers trust them; ``zipfile`` stops at the declared size and checks the
@@ -193,23 +204,25 @@ def _read_member(archive: zipfile.ZipFile, name: str,
             while chunk := member.read(_READ_CHUNK_BYTES):
                 total += len(chunk)
                 if total > info.file_size:
-                    raise UnsafeModelError(f"{name!r} holds more than the {info.file_size} "
-                                           "bytes its header declares")
+                    raise UnsafeModelError(
+                        f"{name!r} holds more than the {info.file_size} bytes its header declares"
+                    )
                 chunks.append(chunk)
     except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError) as exc:
-        raise UnsafeModelError(f"{name!r} cannot be read as its header declares it: "
-                               f"{exc}") from None
+        raise UnsafeModelError(
+            f"{name!r} cannot be read as its header declares it: {exc}"
+        ) from None
     if total != info.file_size:
-        raise UnsafeModelError(f"{name!r} holds {total} bytes, its header declares "
-                               f"{info.file_size}")
+        raise UnsafeModelError(
+            f"{name!r} holds {total} bytes, its header declares {info.file_size}"
+        )
     return b"".join(chunks)
 
 
 def _activation(value: Any) -> Any:
     import torch.nn
 
-    if isinstance(value, GlobalRef) and value[0] in _ACTIVATION_MODULES \
-            and value[1] in ACTIVATIONS:
+    if isinstance(value, GlobalRef) and value[0] in _ACTIVATION_MODULES and value[1] in ACTIVATIONS:
         return getattr(torch.nn, value[1])
     raise UnsafeModelError(f"activation_fn {value!r} is not whitelisted; allowed: {ACTIVATIONS}")
 
@@ -231,14 +244,17 @@ def read_model(blob: bytes) -> tuple[str, dict[str, Any], dict[str, Any], bytes]
     if kind is None:
         raise UnsafeModelError(
             f"policy class {policy_class!r} is not whitelisted; allowed: "
-            f"{['.'.join(k) for k in POLICIES]} (PPO/A2C/DQN MlpPolicy)")
+            f"{['.'.join(k) for k in POLICIES]} (PPO/A2C/DQN MlpPolicy)"
+        )
     kwargs = _field(data.get("policy_kwargs") or {}, "policy_kwargs")
     if not isinstance(kwargs, dict):
         raise UnsafeModelError(f"policy_kwargs must be a dict, got {type(kwargs).__name__}")
     unknown = set(kwargs) - ALLOWED_POLICY_KWARGS[kind] - IGNORED_POLICY_KWARGS
     if unknown:
-        raise UnsafeModelError(f"policy_kwargs {sorted(unknown)} are not supported; allowed: "
-                               f"{sorted(ALLOWED_POLICY_KWARGS[kind])}")
+        raise UnsafeModelError(
+            f"policy_kwargs {sorted(unknown)} are not supported; allowed: "
+            f"{sorted(ALLOWED_POLICY_KWARGS[kind])}"
+        )
     kept = {k: v for k, v in kwargs.items() if k not in IGNORED_POLICY_KWARGS}
     return kind, kept, data, weights
 
@@ -257,16 +273,20 @@ def _check_metadata(data: Any) -> dict[str, Any]:
         raise UnsafeModelError(f"{where} 'format' must be {METADATA_FORMAT!r}")
     version = data.get("version")
     if type(version) is not int or version != METADATA_VERSION:
-        raise UnsafeModelError(f"{where} 'version' must be {METADATA_VERSION} (the only one "
-                               "this loader reads)")
+        raise UnsafeModelError(
+            f"{where} 'version' must be {METADATA_VERSION} (the only one this loader reads)"
+        )
     history = data.get("history")
     if type(history) is not int or not 1 <= history <= MAX_HISTORY:
-        raise UnsafeModelError(f"{where} 'history' must be an int in 1..{MAX_HISTORY} (samples "
-                               "per window)")
+        raise UnsafeModelError(
+            f"{where} 'history' must be an int in 1..{MAX_HISTORY} (samples per window)"
+        )
     env_id = data.get("env_id")
     if env_id is not None and not (isinstance(env_id, str) and _ENV_ID.match(env_id)):
-        raise UnsafeModelError(f"{where} 'env_id' must be an env id (letters, digits, "
-                               "'_.:/-', at most 128 characters) or absent")
+        raise UnsafeModelError(
+            f"{where} 'env_id' must be an env id (letters, digits, "
+            "'_.:/-', at most 128 characters) or absent"
+        )
     return data
 
 
@@ -293,8 +313,9 @@ def read_observation_metadata(blob: bytes) -> dict[str, Any] | None:
     return _check_metadata(data)
 
 
-def add_observation_metadata(path: str | os.PathLike[str], history: int,
-                             env_id: str | None = None) -> None:
+def add_observation_metadata(
+    path: str | os.PathLike[str], history: int, env_id: str | None = None
+) -> None:
     """Write :data:`METADATA_MEMBER` into the SB3 zip at ``path``: its policy reads windows of
     the last ``history`` samples, stacked as the env's ``history`` kwarg stacks them.
 
@@ -313,14 +334,23 @@ def add_observation_metadata(path: str | os.PathLike[str], history: int,
 
 def _window_hint(saved: Any, given: tuple[int, ...]) -> str:
     """What to do when a zip without metadata looks like a window of the env's samples."""
-    if (isinstance(saved, list) and len(saved) == 1 and isinstance(saved[0], int)
-            and len(given) == 1 and given[0] and saved[0] % given[0] == 0 and saved[0] > given[0]):
+    if (
+        isinstance(saved, list)
+        and len(saved) == 1
+        and isinstance(saved[0], int)
+        and len(given) == 1
+        and given[0]
+        and saved[0] % given[0] == 0
+        and saved[0] > given[0]
+    ):
         history = saved[0] // given[0]
-        return (f"; if it was trained on windows of {history} samples (the env's history="
-                f"{history}), its zip must say so in {METADATA_MEMBER}: python -m "
-                "baselines.sb3.train writes it, and fdi_gym.detectors.sb3_safe."
-                f"add_observation_metadata(path, history={history}) adds it to a zip of "
-                "your own")
+        return (
+            f"; if it was trained on windows of {history} samples (the env's history="
+            f"{history}), its zip must say so in {METADATA_MEMBER}: python -m "
+            "baselines.sb3.train writes it, and fdi_gym.detectors.sb3_safe."
+            f"add_observation_metadata(path, history={history}) adds it to a zip of "
+            "your own"
+        )
     return ""
 
 
@@ -330,8 +360,13 @@ class SB3Detector:
     def __init__(self, policy: Any) -> None:
         self.policy = policy
 
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[Any, Any]:
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[Any, Any]:
         return self.policy.predict(observation, state, episode_start, deterministic)
 
 
@@ -349,19 +384,24 @@ def load_sb3_detector(blob: bytes, observation_space: Any, action_space: Any) ->
 
     history = metadata["history"]
     if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
-        raise UnsafeModelError(f"{METADATA_MEMBER} asks for a window of samples; this env's "
-                               f"observation space {observation_space} is not a 1-D Box")
+        raise UnsafeModelError(
+            f"{METADATA_MEMBER} asks for a window of samples; this env's "
+            f"observation space {observation_space} is not a 1-D Box"
+        )
     n_signals = int(observation_space.shape[0])
-    window_space = spaces.Box(np.tile(observation_space.low, history),
-                              np.tile(observation_space.high, history), dtype=np.float32)
-    trained_for = (f" (it was trained on {metadata['env_id']})" if "env_id" in metadata
-                   else "")
+    window_space = spaces.Box(
+        np.tile(observation_space.low, history),
+        np.tile(observation_space.high, history),
+        dtype=np.float32,
+    )
+    trained_for = f" (it was trained on {metadata['env_id']})" if "env_id" in metadata else ""
     try:
         policy = load_sb3_policy(blob, window_space, action_space)
     except UnsafeModelError as exc:
-        raise UnsafeModelError(f"{exc} (a window of {history} samples of this env's "
-                               f"{n_signals} signals, as {METADATA_MEMBER} says){trained_for}"
-                               ) from None
+        raise UnsafeModelError(
+            f"{exc} (a window of {history} samples of this env's "
+            f"{n_signals} signals, as {METADATA_MEMBER} says){trained_for}"
+        ) from None
     return WindowedDetector(policy, history, n_signals)
 
 
@@ -376,17 +416,26 @@ def load_sb3_policy(blob: bytes, observation_space: Any, action_space: Any) -> S
     net_arch = kwargs.get("net_arch")
     if net_arch is not None and not (
         (isinstance(net_arch, list) and all(isinstance(n, int) for n in net_arch))
-        or (isinstance(net_arch, dict) and set(net_arch) <= {"pi", "vf", "qf"}
-            and all(isinstance(n, int) for v in net_arch.values() for n in v))
+        or (
+            isinstance(net_arch, dict)
+            and set(net_arch) <= {"pi", "vf", "qf"}
+            and all(isinstance(n, int) for v in net_arch.values() for n in v)
+        )
     ):
-        raise UnsafeModelError(f"net_arch must be a list of ints or a dict of them, "
-                               f"got {net_arch!r}")
-    saved_shape = data.get("observation_space", {}).get("_shape") if isinstance(
-        data.get("observation_space"), dict) else None
+        raise UnsafeModelError(
+            f"net_arch must be a list of ints or a dict of them, got {net_arch!r}"
+        )
+    saved_shape = (
+        data.get("observation_space", {}).get("_shape")
+        if isinstance(data.get("observation_space"), dict)
+        else None
+    )
     if saved_shape is not None and tuple(saved_shape) != tuple(observation_space.shape):
-        raise UnsafeModelError(f"the model was trained on observations of shape "
-                               f"{tuple(saved_shape)}; this env gives {observation_space.shape}"
-                               + _window_hint(saved_shape, observation_space.shape))
+        raise UnsafeModelError(
+            f"the model was trained on observations of shape "
+            f"{tuple(saved_shape)}; this env gives {observation_space.shape}"
+            + _window_hint(saved_shape, observation_space.shape)
+        )
     torch.set_num_threads(1)
 
     def schedule(_: float) -> float:

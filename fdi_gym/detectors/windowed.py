@@ -33,12 +33,20 @@ class WindowedDetector:
         self.n_signals = n_signals
         self._window: ObservationHistory | None = None
 
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[np.ndarray, None]:
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
         sample = np.asarray(observation, dtype=np.float32).reshape(-1, self.n_signals)
         batch = len(sample)
-        starting = (np.ones(batch, dtype=bool) if episode_start is None
-                    else np.asarray(episode_start, dtype=bool).reshape(batch))
+        starting = (
+            np.ones(batch, dtype=bool)
+            if episode_start is None
+            else np.asarray(episode_start, dtype=bool).reshape(batch)
+        )
         if self._window is None or self._window.batch != batch:
             self._window = ObservationHistory(batch, self.history, self.n_signals)
             self._window.start(sample)
@@ -46,6 +54,5 @@ class WindowedDetector:
             self._window.push(sample)
             # An episode start fills the whole window with its first sample (the env's reset).
             self._window.start(sample, np.flatnonzero(starting))
-        actions, _ = self.policy.predict(self._window.stacked(), None, None,
-                                         deterministic=True)
+        actions, _ = self.policy.predict(self._window.stacked(), None, None, deterministic=True)
         return np.asarray(actions, dtype=np.int64), None

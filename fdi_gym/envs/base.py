@@ -52,15 +52,25 @@ INFO_KEYS: dict[str, type] = {
 RENDER_FPS = 50
 
 
-def reward_schedule(fault_class: Any, onset_step: Any, spec: PlantSpec,
-                    nominal_probability: float, catalogue: FaultCatalogue) -> RewardSchedule:
+def reward_schedule(
+    fault_class: Any,
+    onset_step: Any,
+    spec: PlantSpec,
+    nominal_probability: float,
+    catalogue: FaultCatalogue,
+) -> RewardSchedule:
     """The per-step rewards of episodes with this ground truth (arrays or scalars): the
     ranking score's terms, :class:`fdi_gym.metrics.score.RewardSchedule`, with the env's
     ``nominal_probability`` as the share of fault-free episodes (``1 / (n_classes + 1)`` when
     the env draws none, so a named fault-free episode still prices its false alarms)."""
     p0 = nominal_probability if nominal_probability > 0 else 1.0 / (catalogue.n_classes + 1)
-    return RewardSchedule.build(fault_class, onset_step, spec.benchmark_zone,
-                                spec.class_window_steps(catalogue.class_names), p0)
+    return RewardSchedule.build(
+        fault_class,
+        onset_step,
+        spec.benchmark_zone,
+        spec.class_window_steps(catalogue.class_names),
+        p0,
+    )
 
 
 class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
@@ -71,8 +81,10 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
     #: ``render_fps``: frames per second of ``human`` rendering and of ``RecordVideo``'s
     #: videos, one frame per step (:data:`RENDER_FPS`).
     # gym.Env declares it an instance attribute (a ClassVar here is an incompatible override).
-    metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"],  # noqa: RUF012
-                                "render_fps": RENDER_FPS}
+    metadata: dict[str, Any] = {  # noqa: RUF012
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": RENDER_FPS,
+    }
 
     #: The plant this env runs.
     plant_spec: ClassVar[PlantSpec]
@@ -109,19 +121,23 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
         if nominal_probability is None:
             nominal_probability = self.default_nominal_probability
         if not 0.0 <= float(nominal_probability) <= 1.0:
-            raise ValueError(
-                f"nominal_probability must be in [0, 1], got {nominal_probability!r}"
-            )
+            raise ValueError(f"nominal_probability must be in [0, 1], got {nominal_probability!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, got "
-                f"{render_mode!r}")
+                f"{render_mode!r}"
+            )
         if render_window_steps is None:
             render_window_steps = 2 * spec.detection_window_steps
-        if isinstance(render_window_steps, bool) or not isinstance(
-                render_window_steps, (int, np.integer)) or render_window_steps < 2:
-            raise ValueError(f"render_window_steps must be an int >= 2 (steps shown by a "
-                             f"frame), got {render_window_steps!r}")
+        if (
+            isinstance(render_window_steps, bool)
+            or not isinstance(render_window_steps, (int, np.integer))
+            or render_window_steps < 2
+        ):
+            raise ValueError(
+                f"render_window_steps must be an int >= 2 (steps shown by a "
+                f"frame), got {render_window_steps!r}"
+            )
         plant = spec.make_plant(**plant_parameters)
         catalogue = spec.catalogue(plant)
         self.render_mode = render_mode
@@ -155,8 +171,11 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
         # Rendering records the episode (samples, decisions) only when a render mode is set:
         # with render_mode=None, step does nothing for it but test one attribute.
         self.render_window_steps = int(render_window_steps)
-        self._renderer = None if render_mode is None else EnvRenderer(
-            self, render_mode, self.render_window_steps)
+        self._renderer = (
+            None
+            if render_mode is None
+            else EnvRenderer(self, render_mode, self.render_window_steps)
+        )
 
     # -- Gymnasium API ----------------------------------------------------------------------
     def reset(
@@ -174,8 +193,12 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
         self._onset_step = self._episode_info["onset_step"]
         self._step = 0
         self._reward_row = reward_schedule(
-            self._fault_class, self._onset_step, self.plant_spec, self.nominal_probability,
-            self.catalogue).row()
+            self._fault_class,
+            self._onset_step,
+            self.plant_spec,
+            self.nominal_probability,
+            self.catalogue,
+        ).row()
         self._reward_state = [0.0, 0.0]
         sample = self._sim.tick().astype(np.float32)
         self._window.start(sample)
@@ -209,7 +232,8 @@ class FaultDetectionEnv(gym.Env[np.ndarray, np.int64]):
         if self._renderer is None:
             gym.logger.warn(
                 "render() called without a render mode: make the env with "
-                'render_mode="rgb_array" (a frame per call) or "human" (a window)')
+                'render_mode="rgb_array" (a frame per call) or "human" (a window)'
+            )
             return None
         return self._renderer.render()
 
@@ -339,23 +363,29 @@ def env_docstring(spec: PlantSpec) -> str:
         f"| {index} | `{name}`: {spec.signals[name][1]} | {spec.signals[name][0]} | "
         f"[{low:g}, {high:g}] |"
         for index, (name, low, high) in enumerate(
-            zip(plant.observation_names, plant.observation_low, plant.observation_high,
-                strict=True)
+            zip(plant.observation_names, plant.observation_low, plant.observation_high, strict=True)
         )
     )
     first, last = catalogue.onset_range
     duration_s = spec.episode_steps * plant.sample_period_s
     zone = spec.benchmark_zone
     parameters = f"{spec.parameters_type.__module__}.{spec.parameters_type.__qualname__}"
-    variation = (f"* `variation` (`\"realistic\"`, the default, or `\"paper\"`): see Variation;\n"
-                 f"  `gym.make(\"{spec.paper_env_id}\")` is this env with `variation=\"paper\"`.\n"
-                 if spec.has_variation else "")
+    variation = (
+        f'* `variation` (`"realistic"`, the default, or `"paper"`): see Variation;\n'
+        f'  `gym.make("{spec.paper_env_id}")` is this env with `variation="paper"`.\n'
+        if spec.has_variation
+        else ""
+    )
     metrics = f"\n\n{docs.metrics}" if docs.metrics else ""
-    slow = ("; longer for the slow faults, measured per class in `docs/class_windows.md`: "
-            + ", ".join(f"`{name}` {steps} steps" for name, steps in spec.class_windows.items())
-            if spec.class_windows else "")
+    slow = (
+        "; longer for the slow faults, measured per class in `docs/class_windows.md`: "
+        + ", ".join(f"`{name}` {steps} steps" for name, steps in spec.class_windows.items())
+        if spec.class_windows
+        else ""
+    )
     # Indented as a class docstring in source is (what help() and Gymnasium's docs expect).
-    return textwrap.indent(f"""
+    return textwrap.indent(
+        f"""
 ## Description
 
 {docs.description}
@@ -448,18 +478,24 @@ env = gym.make("{spec.env_id}", history=1, nominal_probability=0.2)
 ## Version History
 
 {docs.version_history or f"* v{spec.version}: initial version."}
-""", "    ")
+""",
+        "    ",
+    )
 
 
 def env_class(spec: PlantSpec) -> type[FaultDetectionEnv]:
     """The env class of ``spec``, named :attr:`~fdi_gym.specs.base.PlantSpec.env_class_name`
     in :mod:`fdi_gym.envs` (where it can be imported and pickled by name)."""
-    return type(spec.env_class_name, (FaultDetectionEnv,), {
-        "__doc__": env_docstring(spec),
-        "__module__": "fdi_gym.envs",
-        "__qualname__": spec.env_class_name,
-        "plant_spec": spec,
-        "benchmark_zone": spec.benchmark_zone,
-        "detection_window_steps": spec.detection_window_steps,
-        "episode_steps": spec.episode_steps,
-    })  # fmt: skip
+    return type(
+        spec.env_class_name,
+        (FaultDetectionEnv,),
+        {
+            "__doc__": env_docstring(spec),
+            "__module__": "fdi_gym.envs",
+            "__qualname__": spec.env_class_name,
+            "plant_spec": spec,
+            "benchmark_zone": spec.benchmark_zone,
+            "detection_window_steps": spec.detection_window_steps,
+            "episode_steps": spec.episode_steps,
+        },
+    )

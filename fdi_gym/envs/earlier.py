@@ -24,8 +24,9 @@ def _spec_with(earlier_id: str) -> PlantSpec:
         if spec.earlier_ids.get(earlier_id):
             return spec
     known = [e for spec in SPECS.values() for e, text in spec.earlier_ids.items() if text]
-    raise ValueError(f"earlier_id must be an earlier env id with a warning, one of {known}; "
-                     f"got {earlier_id!r}")
+    raise ValueError(
+        f"earlier_id must be an earlier env id with a warning, one of {known}; got {earlier_id!r}"
+    )
 
 
 def _warn(spec: PlantSpec, earlier_id: str) -> None:

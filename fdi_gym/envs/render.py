@@ -67,7 +67,9 @@ class HumanWindow:
                 "Run under a display (DISPLAY or WAYLAND_DISPLAY, e.g. xvfb-run), set "
                 "SDL_VIDEODRIVER (e.g. dummy: drawn off screen), or use "
                 'render_mode="rgb_array" (e.g. with gymnasium.wrappers.RecordVideo)',
-                UserWarning, stacklevel=4)
+                UserWarning,
+                stacklevel=4,
+            )
         return available
 
     def show(self, frame: np.ndarray) -> None:
@@ -77,7 +79,8 @@ class HumanWindow:
                 import pygame
             except ImportError as exc:
                 raise gym.error.DependencyNotInstalled(
-                    'render_mode="human" needs pygame: pip install "fdi-gym[render]"') from exc
+                    'render_mode="human" needs pygame: pip install "fdi-gym[render]"'
+                ) from exc
             self._pygame = pygame
         pygame = self._pygame
         if self.screen is None:
@@ -112,10 +115,14 @@ class EnvRenderer:
         self.signals = rendering.signals_of(spec.signals, names)
         self.class_names = tuple(env.catalogue.class_names)
         self.sample_period_s = float(env.plant.sample_period_s)
-        self.traces = [rendering.EpisodeTrace(len(names), spec.episode_steps + 1)
-                       for _ in range(batch)]
-        self.window = (HumanWindow(f"fdi-gym {spec.env_id}", env.metadata["render_fps"])
-                       if render_mode == "human" else None)
+        self.traces = [
+            rendering.EpisodeTrace(len(names), spec.episode_steps + 1) for _ in range(batch)
+        ]
+        self.window = (
+            HumanWindow(f"fdi-gym {spec.env_id}", env.metadata["render_fps"])
+            if render_mode == "human"
+            else None
+        )
 
     # -- recording (called by the env's reset and step) -----------------------------------------
     def start(self, sample: np.ndarray, info: Mapping[str, Any], row: int = 0) -> None:
@@ -133,8 +140,9 @@ class EnvRenderer:
         trace = self.traces[row]
         if trace.n_samples == 0:
             raise gym.error.ResetNeeded("call reset() before render()")
-        view = trace.view(self.env_id, self.signals, self.class_names, self.sample_period_s,
-                          self.window_steps)
+        view = trace.view(
+            self.env_id, self.signals, self.class_names, self.sample_period_s, self.window_steps
+        )
         return self._rendering.frame(view)
 
     def render(self) -> np.ndarray | None:

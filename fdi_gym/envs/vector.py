@@ -57,19 +57,22 @@ def vector_env_class(env_type: type[FaultDetectionEnv]) -> type[FaultDetectionVe
         max_episode_steps: int | None = None,
         **env_kwargs: Any,
     ) -> None:
-        FaultDetectionVectorEnv.__init__(self, env_type, num_envs, max_episode_steps,
-                                         **env_kwargs)
+        FaultDetectionVectorEnv.__init__(self, env_type, num_envs, max_episode_steps, **env_kwargs)
 
     name = spec.vector_env_class_name
     init.__name__, init.__qualname__ = "__init__", f"{name}.__init__"
-    return type(name, (FaultDetectionVectorEnv,), {
-        "__doc__": f"Native vector env of ``{spec.env_id}``: sub-env ``i`` is "
-                   f"``{env_type.__name__}`` seeded ``seed + i``, bit for bit (see "
-                   ":class:`FaultDetectionVectorEnv`).",
-        "__module__": "fdi_gym.envs",
-        "__qualname__": name,
-        "__init__": init,
-    })  # fmt: skip
+    return type(
+        name,
+        (FaultDetectionVectorEnv,),
+        {
+            "__doc__": f"Native vector env of ``{spec.env_id}``: sub-env ``i`` is "
+            f"``{env_type.__name__}`` seeded ``seed + i``, bit for bit (see "
+            ":class:`FaultDetectionVectorEnv`).",
+            "__module__": "fdi_gym.envs",
+            "__qualname__": name,
+            "__init__": init,
+        },
+    )
 
 
 class FaultDetectionVectorEnv(VectorEnv):
@@ -111,16 +114,19 @@ class FaultDetectionVectorEnv(VectorEnv):
             raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
         if max_episode_steps is None:
             max_episode_steps = env_class.episode_steps
-        if isinstance(max_episode_steps, bool) or not isinstance(
-            max_episode_steps, (int, np.integer)
-        ) or max_episode_steps < 1:
+        if (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, (int, np.integer))
+            or max_episode_steps < 1
+        ):
             raise ValueError(f"max_episode_steps must be an int >= 1, got {max_episode_steps!r}")
         render_mode = env_kwargs.get("render_mode")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']} for the "
                 f"native vector env (one frame per sub-env), got {render_mode!r}; for a window "
-                "wrap it in gymnasium.wrappers.vector.HumanRendering")
+                "wrap it in gymnasium.wrappers.vector.HumanRendering"
+            )
         # One single env validates the kwargs and provides plant, catalogue and spaces (it
         # renders nothing itself: the rows' renderer is below).
         template_kwargs: dict[str, Any] = {**env_kwargs, "render_mode": None}
@@ -160,8 +166,11 @@ class FaultDetectionVectorEnv(VectorEnv):
         self._episode_infos: dict[str, np.ndarray] | None = None
         self._info_mask = _read_only(np.ones(batch, dtype=bool))
         # Rendering records the episodes only with a render mode (see fdi_gym.envs.render).
-        self._renderer = None if render_mode is None else EnvRenderer(
-            template, render_mode, template.render_window_steps, batch)
+        self._renderer = (
+            None
+            if render_mode is None
+            else EnvRenderer(template, render_mode, template.render_window_steps, batch)
+        )
 
     # -- Gymnasium VectorEnv API ------------------------------------------------------------
     def reset(
@@ -238,8 +247,10 @@ class FaultDetectionVectorEnv(VectorEnv):
         """One ``rgb_array`` frame per sub-env (as ``SyncVectorEnv``), each the single env's
         frame of that sub-env's episode (see ``FaultDetectionEnv.render``)."""
         if self._renderer is None:
-            gym.logger.warn('render() called without a render mode: make the vector env with '
-                            'render_mode="rgb_array"')
+            gym.logger.warn(
+                "render() called without a render mode: make the vector env with "
+                'render_mode="rgb_array"'
+            )
             return None
         return self._renderer.render_rows()
 
@@ -301,19 +312,25 @@ class FaultDetectionVectorEnv(VectorEnv):
         self._sim.reset_rows(rows, rngs, scenarios, options)
         self._episode_infos = None
         # The rewards of every row's episode (rebuilt for all rows: a few array operations).
-        self._schedule = reward_schedule(self._fault_class, self._onset_step,
-                                         self.env_class.plant_spec, self.nominal_probability,
-                                         self.catalogue)
+        self._schedule = reward_schedule(
+            self._fault_class,
+            self._onset_step,
+            self.env_class.plant_spec,
+            self.nominal_probability,
+            self.catalogue,
+        )
         # What the reward remembers (the previous decision, the charge so far) starts anew
         # for the restarting rows only.
         self._reward_state.restart(rows)
 
     def _row_info(self, row: int) -> dict[str, Any]:
-        return {"scenario": self._scenario_name[row], "fault_class": int(self._fault_class[row]),
-                "onset_step": int(self._onset_step[row])}
+        return {
+            "scenario": self._scenario_name[row],
+            "fault_class": int(self._fault_class[row]),
+            "onset_step": int(self._onset_step[row]),
+        }
 
-    def _record(self, decisions: np.ndarray, sample: np.ndarray, restarting: np.ndarray
-                ) -> None:
+    def _record(self, decisions: np.ndarray, sample: np.ndarray, restarting: np.ndarray) -> None:
         """Rendering's record of a step: the decision and the new sample of each sub-env, or
         the first sample of a sub-env that restarted."""
         renderer = self._renderer

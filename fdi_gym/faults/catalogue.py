@@ -172,8 +172,11 @@ class FaultCatalogue:
 
     def markdown_table(self) -> str:
         """The class table, for docstrings and reports."""
-        lines = ["| id | name | what happens from the onset on | magnitude (range drawn) |",
-                 "|---|---|---|---|", "| 0 | nominal | no fault | - |"]
+        lines = [
+            "| id | name | what happens from the onset on | magnitude (range drawn) |",
+            "|---|---|---|---|",
+            "| 0 | nominal | no fault | - |",
+        ]
         for c in self.classes:
             low, high = c.magnitude_range
             if high > low:

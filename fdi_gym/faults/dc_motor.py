@@ -67,8 +67,11 @@ PAPER_FAULTS: tuple[tuple[str, str, float], ...] = (
 )
 #: Realistic mode: the band of relative sizes (absolute values) of each paper size, by signal.
 REALISTIC_SIZE_BANDS: dict[str, dict[float, tuple[float, float]]] = {
-    "tachometer": {0.05: (0.02, math.sqrt(0.05 * 0.10)), 0.10: (math.sqrt(0.05 * 0.10),
-                   math.sqrt(0.10 * 0.25)), 0.25: (math.sqrt(0.10 * 0.25), 0.25)},
+    "tachometer": {
+        0.05: (0.02, math.sqrt(0.05 * 0.10)),
+        0.10: (math.sqrt(0.05 * 0.10), math.sqrt(0.10 * 0.25)),
+        0.25: (math.sqrt(0.10 * 0.25), 0.25),
+    },
     "torque": {0.20: (0.10, math.sqrt(0.20 * 0.40)), 0.40: (math.sqrt(0.20 * 0.40), 0.40)},
 }
 #: Onset of the paper scenarios (patan2007 Table 2: t_dt counted from sample 2000).
@@ -117,11 +120,18 @@ def dc_motor_catalogue(plant: DCMotorPlant) -> FaultCatalogue:
         if realistic:
             low, high = REALISTIC_SIZE_BANDS[signal][abs(change)]
             sizes = (low, high) if change > 0 else (-high, -low)
-            what = (f"tachometer reads {low:.1%}-{high:.1%} {'high' if change > 0 else 'low'}"
-                    if signal == "tachometer" else
-                    f"motor torque {low:.1%}-{high:.1%} {'higher' if change > 0 else 'lower'}")
-        add(_class_name(paper_name, signal, change), effect, sizes,
-            "relative change", f"{what} (patan2007 {paper_name}, size {change:+.0%})")  # fmt: skip
+            what = (
+                f"tachometer reads {low:.1%}-{high:.1%} {'high' if change > 0 else 'low'}"
+                if signal == "tachometer"
+                else f"motor torque {low:.1%}-{high:.1%} {'higher' if change > 0 else 'lower'}"
+            )
+        add(
+            _class_name(paper_name, signal, change),
+            effect,
+            sizes,
+            "relative change",
+            f"{what} (patan2007 {paper_name}, size {change:+.0%})",
+        )
     drift = ParameterChange(
         "torque_constant_nm_per_amp", scale=-1.0, horizon_steps=DRIFT_HORIZON_STEPS
     )
@@ -132,20 +142,29 @@ def dc_motor_catalogue(plant: DCMotorPlant) -> FaultCatalogue:
         f"fraction of Km lost {DRIFT_HORIZON_STEPS} steps after the onset",
         "incipient linear loss of the torque and back-EMF constant (beyond the paper)",
     )
-    add("tachometer_dropout",
+    add(
+        "tachometer_dropout",
         SensorDropout("tachometer_V", DROPOUT_PERIOD_STEPS, DROPOUT_DURATION_STEPS, 0.0),
         description=f"tachometer reads 0 V for {DROPOUT_DURATION_STEPS} of every "
-                    f"{DROPOUT_PERIOD_STEPS} steps (beyond the paper)")  # fmt: skip
+        f"{DROPOUT_PERIOD_STEPS} steps (beyond the paper)",
+    )
 
     scenarios = [Scenario(NOMINAL, 0)]
     for class_id, (paper_name, _, change) in enumerate(PAPER_FAULTS, start=1):
         scenarios.append(Scenario(paper_name, class_id, PAPER_ONSET_STEP, change))
     drift_id, dropout_id = len(PAPER_FAULTS) + 1, len(PAPER_FAULTS) + 2
     for loss in (0.1, 0.3):
-        scenarios.append(Scenario(f"torque_constant_drift_{loss:g}_t{PAPER_ONSET_STEP}",
-                                  drift_id, PAPER_ONSET_STEP, loss))  # fmt: skip
-    scenarios.append(Scenario(f"tachometer_dropout_t{PAPER_ONSET_STEP}", dropout_id,
-                              PAPER_ONSET_STEP))  # fmt: skip
+        scenarios.append(
+            Scenario(
+                f"torque_constant_drift_{loss:g}_t{PAPER_ONSET_STEP}",
+                drift_id,
+                PAPER_ONSET_STEP,
+                loss,
+            )
+        )
+    scenarios.append(
+        Scenario(f"tachometer_dropout_t{PAPER_ONSET_STEP}", dropout_id, PAPER_ONSET_STEP)
+    )
     onsets = RANDOM_ONSET_RANGE if realistic else PAPER_RANDOM_ONSET_RANGE
     return FaultCatalogue(tuple(classes), scenario_table(scenarios), onsets)
 

@@ -57,14 +57,28 @@ class FaultArrays(NamedTuple):
 
 #: Fault-free value of every field of :class:`FaultArrays` (after ``onset_step``).
 _CLEAR_VALUES: dict[str, float | bool | int] = {
-    "sensor_gain": 1.0, "sensor_offset": 0.0, "sensor_offset_rate": 0.0, "sensor_freeze": False,
-    "sensor_dropout_period": 0, "sensor_dropout_duration": 0, "sensor_dropout_value": 0.0,
-    "last_reported": 0.0, "actuator_stuck": False, "actuator_stuck_value": 0.0,
-    "actuator_scale": 1.0, "parameter_factor": 0.0, "parameter_factor_rate": 0.0,
-    "parameter_offset": 0.0, "parameter_offset_rate": 0.0,
-}  # fmt: skip
-_DTYPES = {"sensor_freeze": bool, "actuator_stuck": bool, "sensor_dropout_period": np.int64,
-           "sensor_dropout_duration": np.int64}
+    "sensor_gain": 1.0,
+    "sensor_offset": 0.0,
+    "sensor_offset_rate": 0.0,
+    "sensor_freeze": False,
+    "sensor_dropout_period": 0,
+    "sensor_dropout_duration": 0,
+    "sensor_dropout_value": 0.0,
+    "last_reported": 0.0,
+    "actuator_stuck": False,
+    "actuator_stuck_value": 0.0,
+    "actuator_scale": 1.0,
+    "parameter_factor": 0.0,
+    "parameter_factor_rate": 0.0,
+    "parameter_offset": 0.0,
+    "parameter_offset_rate": 0.0,
+}
+_DTYPES = {
+    "sensor_freeze": bool,
+    "actuator_stuck": bool,
+    "sensor_dropout_period": np.int64,
+    "sensor_dropout_duration": np.int64,
+}
 
 
 class FaultProgram:
@@ -106,8 +120,12 @@ class FaultProgram:
         self.actuator_names = tuple(actuator_names)
         self.parameter_names = tuple(parameter_names)
         self.batch = batch
-        width = {"sensor": len(self.sensor_names), "actuator": len(self.actuator_names),
-                 "parameter": len(self.parameter_names), "last": len(self.sensor_names)}
+        width = {
+            "sensor": len(self.sensor_names),
+            "actuator": len(self.actuator_names),
+            "parameter": len(self.parameter_names),
+            "last": len(self.sensor_names),
+        }
         arrays = {"onset_step": np.full(batch, NEVER, dtype=np.int64)}
         for name, value in _CLEAR_VALUES.items():
             shape = (width[name.split("_", 1)[0]], batch)
@@ -186,8 +204,9 @@ class FaultProgram:
         """Physical parameters of every row at ``step``, float64 ``(B, n_parameters)``, from
         the rows' own fault-free values ``values`` (``(B, n_parameters)``, or one row
         ``(n_parameters,)`` for all)."""
-        own = np.broadcast_to(np.asarray(values, dtype=np.float64),
-                              (self.batch, len(self.parameter_names)))
+        own = np.broadcast_to(
+            np.asarray(values, dtype=np.float64), (self.batch, len(self.parameter_names))
+        )
         own = np.ascontiguousarray(own.T)
         physical = np.empty_like(own)
         _parameters_kernel(own, physical, self._row_step(step), self.arrays)
@@ -209,9 +228,17 @@ def fault_arrays(arrays):
 
 @jit(inline=True)
 def reported_value(
-    value, elapsed, gain, offset, offset_rate, freeze, last_reported, dropout_period,
-    dropout_duration, dropout_value,
-):  # fmt: skip
+    value,
+    elapsed,
+    gain,
+    offset,
+    offset_rate,
+    freeze,
+    last_reported,
+    dropout_period,
+    dropout_duration,
+    dropout_value,
+):
     """What a sensor reading ``value`` is reported as (``last_reported``: its previous
     report, which a frozen sensor repeats)."""
     if elapsed >= 0:
@@ -250,18 +277,33 @@ def sensor_faults(arrays, step, observation):
     faults = fault_arrays(arrays)
     # The fields once, outside the loops: a field read inside a compiled loop costs a
     # reference count per read.
-    onset, gain, offset, rate = (faults.onset_step, faults.sensor_gain, faults.sensor_offset,
-                                 faults.sensor_offset_rate)
+    onset, gain, offset, rate = (
+        faults.onset_step,
+        faults.sensor_gain,
+        faults.sensor_offset,
+        faults.sensor_offset_rate,
+    )
     freeze, last, period, duration, dropout = (
-        faults.sensor_freeze, faults.last_reported, faults.sensor_dropout_period,
-        faults.sensor_dropout_duration, faults.sensor_dropout_value,
-    )  # fmt: skip
+        faults.sensor_freeze,
+        faults.last_reported,
+        faults.sensor_dropout_period,
+        faults.sensor_dropout_duration,
+        faults.sensor_dropout_value,
+    )
     for j in range(gain.shape[0]):
         for i in range(observation.shape[0]):
             value = reported_value(
-                observation[i, j], step[i] - onset[i], gain[j, i], offset[j, i], rate[j, i],
-                freeze[j, i], last[j, i], period[j, i], duration[j, i], dropout[j, i],
-            )  # fmt: skip
+                observation[i, j],
+                step[i] - onset[i],
+                gain[j, i],
+                offset[j, i],
+                rate[j, i],
+                freeze[j, i],
+                last[j, i],
+                period[j, i],
+                duration[j, i],
+                dropout[j, i],
+            )
             last[j, i] = value
             observation[i, j] = value
 
@@ -272,13 +314,22 @@ def actuator_faults(arrays, step, observation, applied):
     (after the sensor entries) -> what the actuators apply, into ``applied``
     ``(n_actuators, B)``."""
     faults = fault_arrays(arrays)
-    onset, stuck, stuck_value, scale = (faults.onset_step, faults.actuator_stuck,
-                                        faults.actuator_stuck_value, faults.actuator_scale)
+    onset, stuck, stuck_value, scale = (
+        faults.onset_step,
+        faults.actuator_stuck,
+        faults.actuator_stuck_value,
+        faults.actuator_scale,
+    )
     first = observation.shape[1] - stuck.shape[0]
     for j in range(stuck.shape[0]):
         for i in range(observation.shape[0]):
-            applied[j, i] = actuated_value(observation[i, first + j], step[i] - onset[i],
-                                           stuck[j, i], stuck_value[j, i], scale[j, i])
+            applied[j, i] = actuated_value(
+                observation[i, first + j],
+                step[i] - onset[i],
+                stuck[j, i],
+                stuck_value[j, i],
+                scale[j, i],
+            )
 
 
 @jit(inline=True)
@@ -287,15 +338,22 @@ def parameter_faults(arrays, step, own, physical):
     faults leave them, into ``physical`` ``(n_parameters, B)``."""
     faults = fault_arrays(arrays)
     onset, factor, factor_rate, offset, offset_rate = (
-        faults.onset_step, faults.parameter_factor, faults.parameter_factor_rate,
-        faults.parameter_offset, faults.parameter_offset_rate,
-    )  # fmt: skip
+        faults.onset_step,
+        faults.parameter_factor,
+        faults.parameter_factor_rate,
+        faults.parameter_offset,
+        faults.parameter_offset_rate,
+    )
     for j in range(own.shape[0]):
         for i in range(own.shape[1]):
             physical[j, i] = parameter_value(
-                own[j, i], step[i] - onset[i], factor[j, i], factor_rate[j, i], offset[j, i],
+                own[j, i],
+                step[i] - onset[i],
+                factor[j, i],
+                factor_rate[j, i],
+                offset[j, i],
                 offset_rate[j, i],
-            )  # fmt: skip
+            )
 
 
 @jit

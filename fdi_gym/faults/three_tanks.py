@@ -53,44 +53,72 @@ def three_tanks_catalogue(plant: ThreeTanksPlant) -> FaultCatalogue:
     pipe = plant.parameters.pipe_section_m2
     classes: list[FaultClass] = []
 
-    def add(name: str, effect: FaultEffect, magnitude_range: tuple[float, float] = (0.0, 0.0),
-            unit: str = "-", description: str = "") -> None:
-        classes.append(FaultClass(len(classes) + 1, name, effect, magnitude_range, unit,
-                                  description))
+    def add(
+        name: str,
+        effect: FaultEffect,
+        magnitude_range: tuple[float, float] = (0.0, 0.0),
+        unit: str = "-",
+        description: str = "",
+    ) -> None:
+        classes.append(
+            FaultClass(len(classes) + 1, name, effect, magnitude_range, unit, description)
+        )
 
     for tank in TANKS:
-        add(f"tank{tank}_leak",
+        add(
+            f"tank{tank}_leak",
             ParameterChange(f"leak_section_tank{tank}_m2", scale=pipe, relative=False),
-            (0.02, 0.12), "effective leak section / pipe section S_n",
-            f"an orifice opens at the bottom of tank {tank}")
+            (0.02, 0.12),
+            "effective leak section / pipe section S_n",
+            f"an orifice opens at the bottom of tank {tank}",
+        )
     for pipe_name in PIPES:
-        add(f"pipe{pipe_name}_clog",
+        add(
+            f"pipe{pipe_name}_clog",
             ParameterChange(f"outflow_coefficient_{pipe_name}", scale=-1.0),
-            (0.2, 0.6), "share of the outflow coefficient lost",
-            f"the pipe T{pipe_name[0]} -> T{pipe_name[1]} is partly clogged")
+            (0.2, 0.6),
+            "share of the outflow coefficient lost",
+            f"the pipe T{pipe_name[0]} -> T{pipe_name[1]} is partly clogged",
+        )
     for pump in PUMPS:
-        add(f"pump{pump}_degradation", ParameterChange(f"pump{pump}_gain", scale=-1.0),
-            (0.1, 0.4), "share of the pump's flow lost",
-            f"pump {pump} delivers less than commanded (gain loss)")
+        add(
+            f"pump{pump}_degradation",
+            ParameterChange(f"pump{pump}_gain", scale=-1.0),
+            (0.1, 0.4),
+            "share of the pump's flow lost",
+            f"pump {pump} delivers less than commanded (gain loss)",
+        )
     for tank in TANKS:
-        add(f"level{tank}_bias", SensorBias(f"level{tank}_m"), (0.005, 0.03), "m",
-            f"level sensor {tank} reads too high by a constant offset")
+        add(
+            f"level{tank}_bias",
+            SensorBias(f"level{tank}_m"),
+            (0.005, 0.03),
+            "m",
+            f"level sensor {tank} reads too high by a constant offset",
+        )
     for tank in TANKS:
-        add(f"level{tank}_drift",
-            SensorDrift(f"level{tank}_m", horizon_steps=DRIFT_HORIZON_STEPS), (0.005, 0.03),
+        add(
+            f"level{tank}_drift",
+            SensorDrift(f"level{tank}_m", horizon_steps=DRIFT_HORIZON_STEPS),
+            (0.005, 0.03),
             f"m reached {DRIFT_HORIZON_STEPS} s after the onset",
-            f"level sensor {tank} drifts upwards linearly")
+            f"level sensor {tank} drifts upwards linearly",
+        )
     for tank in TANKS:
-        add(f"level{tank}_frozen", SensorFreeze(f"level{tank}_m"),
-            description=f"level sensor {tank} repeats its last reading")
+        add(
+            f"level{tank}_frozen",
+            SensorFreeze(f"level{tank}_m"),
+            description=f"level sensor {tank} repeats its last reading",
+        )
 
     by_name = {c.name: c for c in classes}
     onset = NAMED_ONSET_STEP
     scenarios = [Scenario(NOMINAL, 0)]
 
     def named(class_name: str, magnitude: float, label: str) -> None:
-        scenarios.append(Scenario(f"{class_name}_{label}_t{onset}", by_name[class_name].id,
-                                  onset, magnitude))
+        scenarios.append(
+            Scenario(f"{class_name}_{label}_t{onset}", by_name[class_name].id, onset, magnitude)
+        )
 
     for tank in TANKS:
         for fraction in (0.03, 0.1):
@@ -106,6 +134,7 @@ def three_tanks_catalogue(plant: ThreeTanksPlant) -> FaultCatalogue:
             named(f"level{tank}_bias", size_cm / 100, f"{size_cm}cm")
             named(f"level{tank}_drift", size_cm / 100, f"{size_cm}cm")
     for tank in TANKS:
-        scenarios.append(Scenario(f"level{tank}_frozen_t{onset}",
-                                  by_name[f"level{tank}_frozen"].id, onset))
+        scenarios.append(
+            Scenario(f"level{tank}_frozen_t{onset}", by_name[f"level{tank}_frozen"].id, onset)
+        )
     return FaultCatalogue(tuple(classes), scenario_table(scenarios), RANDOM_ONSET_RANGE)

@@ -49,51 +49,89 @@ def two_tanks_catalogue(plant: TwoTanksPlant) -> FaultCatalogue:
     classes: list[FaultClass] = []
 
     def add(name: str, effect, magnitude_range=(0.0, 0.0), unit="-", description="") -> None:
-        classes.append(FaultClass(len(classes) + 1, name, effect, magnitude_range, unit,
-                                  description))
+        classes.append(
+            FaultClass(len(classes) + 1, name, effect, magnitude_range, unit, description)
+        )
 
     for sensor, sigma in ((1, sigma1), (2, sigma2)):
-        add(f"level{sensor}_bias", SensorBias(f"level{sensor}_m", scale=sigma), (0.5, 3.0),
-            "noise sigma", f"constant bias on level sensor {sensor}, added upward (messai2005 "
-            "gives amplitudes, no sign; the sign is ours)")
+        add(
+            f"level{sensor}_bias",
+            SensorBias(f"level{sensor}_m", scale=sigma),
+            (0.5, 3.0),
+            "noise sigma",
+            f"constant bias on level sensor {sensor}, added upward (messai2005 "
+            "gives amplitudes, no sign; the sign is ours)",
+        )
     for actuator in PAPER_STUCK_ACTUATORS:
         for value in (0, 1):
-            add(f"{actuator}_stuck_at_{value}", ActuatorStuck(actuator, float(value)),
+            add(
+                f"{actuator}_stuck_at_{value}",
+                ActuatorStuck(actuator, float(value)),
                 description=f"{actuator} blocked {'off/closed' if value == 0 else 'on/open'} "
-                            "(messai2005)")
+                "(messai2005)",
+            )
     for sensor, sigma in ((1, sigma1), (2, sigma2)):
-        add(f"level{sensor}_drift",
+        add(
+            f"level{sensor}_drift",
             SensorDrift(f"level{sensor}_m", scale=sigma, horizon_steps=DRIFT_HORIZON_STEPS),
-            (0.5, 3.0), f"noise sigma reached {DRIFT_HORIZON_STEPS} s after the onset",
-            f"incipient linear drift of level sensor {sensor} (beyond the paper)")
+            (0.5, 3.0),
+            f"noise sigma reached {DRIFT_HORIZON_STEPS} s after the onset",
+            f"incipient linear drift of level sensor {sensor} (beyond the paper)",
+        )
     for sensor in (1, 2):
-        add(f"level{sensor}_frozen", SensorFreeze(f"level{sensor}_m"),
-            description=f"level sensor {sensor} repeats its last reading (beyond the paper)")
-    add("tank1_leak", ParameterChange("leak_section_tank1_m2", scale=pipe, relative=False),
-        (0.1, 0.5), "fraction of the pipe section A",
-        "orifice opens at the bottom of tank 1 (beyond the paper)")
+        add(
+            f"level{sensor}_frozen",
+            SensorFreeze(f"level{sensor}_m"),
+            description=f"level sensor {sensor} repeats its last reading (beyond the paper)",
+        )
+    add(
+        "tank1_leak",
+        ParameterChange("leak_section_tank1_m2", scale=pipe, relative=False),
+        (0.1, 0.5),
+        "fraction of the pipe section A",
+        "orifice opens at the bottom of tank 1 (beyond the paper)",
+    )
 
     by_name = {c.name: c for c in classes}
     scenarios = [Scenario(NOMINAL, 0)]
     for sensor in (1, 2):
         for onset in PAPER_BIAS_ONSETS:
             for sigmas in PAPER_BIAS_SIGMAS:
-                scenarios.append(Scenario(_bias_name(sensor, sigmas, onset),
-                                          by_name[f"level{sensor}_bias"].id, onset, sigmas))
+                scenarios.append(
+                    Scenario(
+                        _bias_name(sensor, sigmas, onset),
+                        by_name[f"level{sensor}_bias"].id,
+                        onset,
+                        sigmas,
+                    )
+                )
     for actuator in PAPER_STUCK_ACTUATORS:
         for value in (0, 1):
             for onset in PAPER_STUCK_ONSETS:
-                scenarios.append(Scenario(_stuck_name(actuator, value, onset),
-                                          by_name[f"{actuator}_stuck_at_{value}"].id, onset))
+                scenarios.append(
+                    Scenario(
+                        _stuck_name(actuator, value, onset),
+                        by_name[f"{actuator}_stuck_at_{value}"].id,
+                        onset,
+                    )
+                )
     for sensor in (1, 2):
         for sigmas in (1.0, 3.0):
-            scenarios.append(Scenario(f"level{sensor}_drift_{sigmas:g}sigma_t1000",
-                                      by_name[f"level{sensor}_drift"].id, 1000, sigmas))
-        scenarios.append(Scenario(f"level{sensor}_frozen_t1000",
-                                  by_name[f"level{sensor}_frozen"].id, 1000))
+            scenarios.append(
+                Scenario(
+                    f"level{sensor}_drift_{sigmas:g}sigma_t1000",
+                    by_name[f"level{sensor}_drift"].id,
+                    1000,
+                    sigmas,
+                )
+            )
+        scenarios.append(
+            Scenario(f"level{sensor}_frozen_t1000", by_name[f"level{sensor}_frozen"].id, 1000)
+        )
     for fraction in (0.1, 0.3):
-        scenarios.append(Scenario(f"tank1_leak_{fraction:g}A_t1000", by_name["tank1_leak"].id,
-                                  1000, fraction))
+        scenarios.append(
+            Scenario(f"tank1_leak_{fraction:g}A_t1000", by_name["tank1_leak"].id, 1000, fraction)
+        )
     realistic = plant.parameters.variation == REALISTIC
     onsets = RANDOM_ONSET_RANGE if realistic else PAPER_RANDOM_ONSET_RANGE
     return FaultCatalogue(tuple(classes), scenario_table(scenarios), onsets)
@@ -102,6 +140,10 @@ def two_tanks_catalogue(plant: TwoTanksPlant) -> FaultCatalogue:
 #: Names of the scenarios that are cells of messai2005 Tables 2-7 (the paper suite).
 PAPER_SCENARIOS: tuple[str, ...] = tuple(
     [_bias_name(s, m, t) for s in (1, 2) for t in PAPER_BIAS_ONSETS for m in PAPER_BIAS_SIGMAS]
-    + [_stuck_name(a, v, t) for a in PAPER_STUCK_ACTUATORS for v in (0, 1)
-       for t in PAPER_STUCK_ONSETS]
-)  # fmt: skip
+    + [
+        _stuck_name(a, v, t)
+        for a in PAPER_STUCK_ACTUATORS
+        for v in (0, 1)
+        for t in PAPER_STUCK_ONSETS
+    ]
+)

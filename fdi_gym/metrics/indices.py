@@ -86,6 +86,7 @@ FLOAT_INDEX_KEYS: tuple[str, ...] = (
     "r_ti",
 )
 
+
 def _is_int_scalar(value: object) -> bool:
     # bool is a subclass of int, but BenchmarkZone(True, 5) is almost surely a bug.
     return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))

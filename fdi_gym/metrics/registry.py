@@ -65,8 +65,14 @@ class Decisions:
     @cached_property
     def terms(self) -> dict[str, np.ndarray]:
         """The score's per-episode terms (:func:`~fdi_gym.metrics.score.episode_terms`)."""
-        return _score.episode_terms(self.actions, self.fault_class, self.onset_step, self.zone,
-                                    self.detection_window_steps, indices=self.indices)
+        return _score.episode_terms(
+            self.actions,
+            self.fault_class,
+            self.onset_step,
+            self.zone,
+            self.detection_window_steps,
+            indices=self.indices,
+        )
 
 
 def _faulty_macro(class_values: Mapping[int, np.ndarray]) -> np.ndarray:
@@ -77,8 +83,12 @@ def _faulty_macro(class_values: Mapping[int, np.ndarray]) -> np.ndarray:
     stacked = np.stack(faulty)
     defined = ~np.isnan(stacked)
     count = defined.sum(axis=0)
-    return np.divide(np.where(defined, stacked, 0.0).sum(axis=0), count,
-                     out=np.full(count.shape, np.nan), where=count > 0)
+    return np.divide(
+        np.where(defined, stacked, 0.0).sum(axis=0),
+        count,
+        out=np.full(count.shape, np.nan),
+        where=count > 0,
+    )
 
 
 def _class_medians(values: np.ndarray, fault_class: np.ndarray) -> dict[int, np.ndarray]:
@@ -163,9 +173,11 @@ class IsolationScore(_TermMetric):
     label = "isolation score"
     higher_is_better = True
     record_key = "isolation_term"
-    description = ("the ranking score: mean over fault classes of (windowed isolation credit "
-                   "- pre-fault false-alarm charge) - fault-free false-alarm charge, each alarm "
-                   "charged by its steps and once more per raised alarm (fdi_gym.metrics.score)")
+    description = (
+        "the ranking score: mean over fault classes of (windowed isolation credit "
+        "- pre-fault false-alarm charge) - fault-free false-alarm charge, each alarm "
+        "charged by its steps and once more per raised alarm (fdi_gym.metrics.score)"
+    )
 
     def aggregate(self, values: np.ndarray, fault_class: np.ndarray) -> np.ndarray:
         return _score.score_from_terms(values, fault_class)
@@ -176,8 +188,10 @@ class DetectionScore(_TermMetric):
     label = "detection score"
     higher_is_better = True
     record_key = "detection_term"
-    description = ("the isolation score with any alarm in place of the right class; not "
-                   "ranked (an observation-ignoring policy can score above 0 on it)")
+    description = (
+        "the isolation score with any alarm in place of the right class; not "
+        "ranked (an observation-ignoring policy can score above 0 on it)"
+    )
 
     def aggregate(self, values: np.ndarray, fault_class: np.ndarray) -> np.ndarray:
         return _score.score_from_terms(values, fault_class)
@@ -213,8 +227,7 @@ class FalseAlarmsPer1000Steps(_TermMetric, _FaultFreeMean):
     label = "false alarms / 1000 fault-free steps"
     higher_is_better = False
     record_key = "false_alarms_per_1000_steps"
-    description = ("alarms raised (off-to-on switches) per 1000 zone steps of fault-free "
-                   "episodes")
+    description = "alarms raised (off-to-on switches) per 1000 zone steps of fault-free episodes"
     precision = 2
 
 
@@ -230,9 +243,11 @@ class FalseAlarmCharge(_TermMetric, _AllEpisodesMean):
     label = "false-alarm charge"
     higher_is_better = False
     record_key = "false_alarm_charge"
-    description = ("what the score charges an episode for its false alarms (before the onset, "
-                   "or anywhere if fault-free): steps plus rho per raised alarm, capped at 1; "
-                   "mean over all episodes")
+    description = (
+        "what the score charges an episode for its false alarms (before the onset, "
+        "or anywhere if fault-free): steps plus rho per raised alarm, capped at 1; "
+        "mean over all episodes"
+    )
 
 
 class RaisedFalseAlarms(_TermMetric, _AllEpisodesMean):
@@ -240,8 +255,10 @@ class RaisedFalseAlarms(_TermMetric, _AllEpisodesMean):
     label = "raised false alarms / episode"
     higher_is_better = False
     record_key = "raised_false_alarms"
-    description = ("alarms raised before the onset, or anywhere if fault-free (each one an "
-                   "operator answers); mean over all episodes")
+    description = (
+        "alarms raised before the onset, or anywhere if fault-free (each one an "
+        "operator answers); mean over all episodes"
+    )
     precision = 2
 
 
@@ -251,8 +268,10 @@ class FalseDetectionRate(_IndexMetric):
     label = "r_fd"
     higher_is_better = False
     record_key = "r_fd"
-    description = ("false detection rate (patan2007 eq. 24): alarm share before the onset, "
-                   "whole zone if fault-free; mean over all episodes")
+    description = (
+        "false detection rate (patan2007 eq. 24): alarm share before the onset, "
+        "whole zone if fault-free; mean over all episodes"
+    )
 
     def aggregate(self, values: np.ndarray, fault_class: np.ndarray) -> np.ndarray:
         return _score.class_means(values, np.zeros(np.shape(fault_class), np.int64))[0]
@@ -284,8 +303,10 @@ class DetectionTimeMedian(_IndexMetric, _FaultClassMacro):
     label = "median t_dt (steps)"
     higher_is_better = False
     record_key = "t_dt"
-    description = ("detection time (patan2007 Fig. 4): steps from the onset to the permanent "
-                   "alarm; median over detected episodes")
+    description = (
+        "detection time (patan2007 Fig. 4): steps from the onset to the permanent "
+        "alarm; median over detected episodes"
+    )
     precision = 0
 
     def class_values(self, values: np.ndarray, fault_class: np.ndarray) -> dict[int, np.ndarray]:
@@ -361,8 +382,9 @@ def _json_number(value: Any) -> float | None:
     return None if math.isnan(value) else value
 
 
-def summarise_values(values: Mapping[str, ArrayLike], fault_class: ArrayLike,
-                     metrics: Sequence[Metric] = METRICS) -> dict[str, Any]:
+def summarise_values(
+    values: Mapping[str, ArrayLike], fault_class: ArrayLike, metrics: Sequence[Metric] = METRICS
+) -> dict[str, Any]:
     """The run summary from per-episode values (``{record_key: (n,) values}``, None or NaN
     where undefined, e.g. read back from episode records).
 
@@ -379,11 +401,12 @@ def summarise_values(values: Mapping[str, ArrayLike], fault_class: ArrayLike,
     arrays = {}
     for m in metrics:
         raw = values[m.record_key]
-        arr = np.array([np.nan if v is None else v for v in np.atleast_1d(raw)],
-                       dtype=np.float64)
+        arr = np.array([np.nan if v is None else v for v in np.atleast_1d(raw)], dtype=np.float64)
         if arr.shape != fc.shape:
-            raise ValueError(f"values[{m.record_key!r}] has shape {arr.shape}, expected "
-                             f"{fc.shape} (one value per episode)")
+            raise ValueError(
+                f"values[{m.record_key!r}] has shape {arr.shape}, expected "
+                f"{fc.shape} (one value per episode)"
+            )
         arrays[m.name] = arr
     per_class: dict[str, dict[str, Any]] = {}
     classes = [int(c) for c in np.unique(fc)]
@@ -393,8 +416,9 @@ def summarise_values(values: Mapping[str, ArrayLike], fault_class: ArrayLike,
         for m in metrics:
             entry[m.name] = _json_number(class_values[m.name][c])
         per_class[str(c)] = entry
-    macro = {m.name: _json_number(m.aggregate(arrays[m.name], fc)) if fc.size else None
-             for m in metrics}
+    macro = {
+        m.name: _json_number(m.aggregate(arrays[m.name], fc)) if fc.size else None for m in metrics
+    }
     return {"n_episodes": int(fc.size), "per_class": per_class, "macro": macro}
 
 

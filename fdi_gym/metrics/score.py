@@ -207,9 +207,11 @@ TERM_KEYS: tuple[str, ...] = (
 
 
 def _check_window_int(window_steps: object, what: str = "window_steps") -> int:
-    if isinstance(window_steps, (bool, np.bool_)) or not isinstance(
-        window_steps, (int, np.integer)
-    ) or window_steps < 1:
+    if (
+        isinstance(window_steps, (bool, np.bool_))
+        or not isinstance(window_steps, (int, np.integer))
+        or window_steps < 1
+    ):
         raise ValueError(f"{what} must be an int >= 1 (steps), got {window_steps!r}")
     return int(window_steps)
 
@@ -223,10 +225,13 @@ def class_windows(window_steps: WindowSteps) -> NDArray[np.int64]:
     """
     if isinstance(window_steps, (int, np.integer)) and not isinstance(window_steps, bool):
         return np.array([_check_window_int(window_steps)], dtype=np.int64)
-    if isinstance(window_steps, (str, bytes)) or (not isinstance(window_steps, Sequence) \
-            and not isinstance(window_steps, np.ndarray)):
-        raise ValueError(f"window_steps must be an int >= 1 or a sequence of them per class "
-                         f"id, got {window_steps!r}")
+    if isinstance(window_steps, (str, bytes)) or (
+        not isinstance(window_steps, Sequence) and not isinstance(window_steps, np.ndarray)
+    ):
+        raise ValueError(
+            f"window_steps must be an int >= 1 or a sequence of them per class "
+            f"id, got {window_steps!r}"
+        )
     values = [_check_window_int(w, f"window_steps[{i}]") for i, w in enumerate(window_steps)]
     if not values:
         raise ValueError("window_steps must not be empty (entry 0 is the base window)")
@@ -245,13 +250,19 @@ def _episode_windows(window_steps: WindowSteps, fc: NDArray[np.int64]) -> NDArra
     if len(windows) == 1:
         return np.full(fc.shape, windows[0], dtype=np.int64)
     if fc.size and int(fc.max()) >= len(windows):
-        raise ValueError(f"window_steps has {len(windows)} entries (class ids 0.."
-                         f"{len(windows) - 1}), but fault_class has class {int(fc.max())}")
+        raise ValueError(
+            f"window_steps has {len(windows)} entries (class ids 0.."
+            f"{len(windows) - 1}), but fault_class has class {int(fc.max())}"
+        )
     return windows[fc]
 
 
-def check_detection_window(onset_range: tuple[int, int], zone: BenchmarkZone,
-                           window_steps: WindowSteps, what: str = "the env") -> None:
+def check_detection_window(
+    onset_range: tuple[int, int],
+    zone: BenchmarkZone,
+    window_steps: WindowSteps,
+    what: str = "the env",
+) -> None:
     """Refuse a set-up whose latest detection window does not fit in the zone.
 
     Every onset in ``onset_range`` (inclusive) must lie in the zone and have the longest
@@ -267,11 +278,13 @@ def check_detection_window(onset_range: tuple[int, int], zone: BenchmarkZone,
             f"{what}: onsets {first}..{last} with a detection window of {window} steps need "
             f"t_on <= {first} and {last} + {window} - 1 = {last + window - 1} <= t_hor, but "
             f"the benchmark zone is [{zone.t_on}, {zone.t_hor}]; shorten the window, move the "
-            "onsets earlier or the horizon later")
+            "onsets earlier or the horizon later"
+        )
 
 
-def _window_bounds(fc: NDArray[np.int64], onset: NDArray[np.int64], zone: BenchmarkZone,
-                   window: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+def _window_bounds(
+    fc: NDArray[np.int64], onset: NDArray[np.int64], zone: BenchmarkZone, window: NDArray[np.int64]
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Zone-relative window start and exclusive end per episode (0, 0 for fault-free ones)."""
     faulty = fc >= 1
     start = np.where(faulty, onset - zone.t_on, 0)
@@ -288,9 +301,14 @@ def raised_alarms(alarm: ArrayLike) -> NDArray[np.bool_]:
     return on & ~before
 
 
-def episode_terms(actions: ArrayLike, fault_class: ArrayLike, onset_step: ArrayLike,
-                  zone: BenchmarkZone, window_steps: WindowSteps,
-                  indices: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+def episode_terms(
+    actions: ArrayLike,
+    fault_class: ArrayLike,
+    onset_step: ArrayLike,
+    zone: BenchmarkZone,
+    window_steps: WindowSteps,
+    indices: dict[str, np.ndarray] | None = None,
+) -> dict[str, np.ndarray]:
     """Per-episode terms of the score (see the module docstring), float64, NaN where a term
     does not apply to the episode.
 
@@ -320,7 +338,7 @@ def episode_terms(actions: ArrayLike, fault_class: ArrayLike, onset_step: ArrayL
     acts, fc, onset, single = checked_episodes(actions, fault_class, onset_step, zone)
     window = _episode_windows(window_steps, fc)
     faulty = fc >= 1
-    z = acts[:, zone.t_on: zone.t_hor + 1]
+    z = acts[:, zone.t_on : zone.t_hor + 1]
     alarm = z != 0
     raised = raised_alarms(alarm)
     steps = np.arange(z.shape[1])[np.newaxis, :]
@@ -328,16 +346,16 @@ def episode_terms(actions: ArrayLike, fault_class: ArrayLike, onset_step: ArrayL
     in_window = (steps >= start[:, None]) & (steps < end[:, None])
     length = np.maximum(end - start, 1)  # >= 1 for faulty episodes (t0 <= t_hor)
     nan = np.full(fc.shape, np.nan)
-    isolation = np.where(faulty, np.count_nonzero(in_window & (z == fc[:, None]), axis=1)
-                         / length, nan)
+    isolation = np.where(
+        faulty, np.count_nonzero(in_window & (z == fc[:, None]), axis=1) / length, nan
+    )
     detection = np.where(faulty, np.count_nonzero(in_window & alarm, axis=1) / length, nan)
     # The charged span: the pre-fault zone [0, start) of a faulty episode, the whole zone of
     # a fault-free one; its steps are priced at 1 / min(W_c, P) and 1 / L.
     charged = np.where(faulty[:, None], steps < start[:, None], True)
     alarm_steps = np.count_nonzero(alarm & charged, axis=1)
     raises = np.count_nonzero(raised & charged, axis=1)
-    per_step = np.where(faulty, 1.0 / np.maximum(np.minimum(window, start), 1),
-                        1.0 / zone.length)
+    per_step = np.where(faulty, 1.0 / np.maximum(np.minimum(window, start), 1), 1.0 / zone.length)
     charge = np.minimum(1.0, alarm_steps * per_step + RAISED_ALARM_CHARGE * raises)
     out = {
         "isolation_credit": isolation,
@@ -363,8 +381,9 @@ def class_means(values: ArrayLike, fault_class: ArrayLike) -> dict[int, np.ndarr
     vals = np.asarray(values, dtype=np.float64)
     fc = np.asarray(fault_class)
     if vals.shape[-1:] != fc.shape:
-        raise ValueError(f"values end in {vals.shape[-1:]} episodes, fault_class has "
-                         f"shape {fc.shape}")
+        raise ValueError(
+            f"values end in {vals.shape[-1:]} episodes, fault_class has shape {fc.shape}"
+        )
     if fc.size == 0:
         return {}
     order = np.argsort(fc, kind="stable")
@@ -447,14 +466,21 @@ class RewardSchedule:
     zone: BenchmarkZone
 
     @classmethod
-    def build(cls, fault_class: ArrayLike, onset_step: ArrayLike, zone: BenchmarkZone,
-              window_steps: WindowSteps, nominal_probability: float) -> RewardSchedule:
+    def build(
+        cls,
+        fault_class: ArrayLike,
+        onset_step: ArrayLike,
+        zone: BenchmarkZone,
+        window_steps: WindowSteps,
+        nominal_probability: float,
+    ) -> RewardSchedule:
         p0 = _check_probability(nominal_probability)
         c, t0 = np.asarray(fault_class), np.asarray(onset_step)
         windows = class_windows(window_steps)
         base = float(windows[0])
-        window = _episode_windows(windows if len(windows) > 1 else int(windows[0]),
-                                  np.atleast_1d(c).astype(np.int64)).reshape(c.shape)
+        window = _episode_windows(
+            windows if len(windows) > 1 else int(windows[0]), np.atleast_1d(c).astype(np.int64)
+        ).reshape(c.shape)
         faulty = c >= 1
         start = np.where(faulty, t0, zone.t_on)
         end = np.minimum(start + window, zone.t_hor + 1)  # clipped on shortened zones
@@ -462,12 +488,15 @@ class RewardSchedule:
         # A fault-free episode's term is weighted (1 - p0) / p0 (see step_rewards).
         weight = (1.0 - p0) / p0
         return cls(
-            fault_class=c, window_start=start, window_end=np.where(faulty, end, start),
+            fault_class=c,
+            window_start=start,
+            window_end=np.where(faulty, end, start),
             correct=base / np.maximum(end - start, 1),
             cost_end=np.where(faulty, start, zone.t_hor + 1),
             step_cost=np.where(faulty, base / pre, base * weight / zone.length),
             raise_cost=np.where(faulty, base, base * weight) * RAISED_ALARM_CHARGE,
-            cost_cap=np.where(faulty, base, base * weight), zone=zone,
+            cost_cap=np.where(faulty, base, base * weight),
+            zone=zone,
         )
 
     def start(self) -> RewardState:
@@ -495,18 +524,25 @@ class RewardSchedule:
         # RowReward's).
         return np.asarray(np.where(credited, self.correct, 0.0 - paid), dtype=np.float64)
 
-
     def row(self, index: tuple[int, ...] | int = ()) -> RowReward:
         """Row ``index`` of the schedule as Python scalars (:class:`RowReward`): the same
         rule, for an env that steps one episode at a time (a numpy call per step would cost
         several times the env's own step)."""
+
         def scalar(values: np.ndarray) -> float:
             return float(np.asarray(values)[index])
-        return RowReward(int(np.asarray(self.fault_class)[index]),
-                         int(scalar(self.window_start)), int(scalar(self.window_end)),
-                         scalar(self.correct), self.zone.t_on, int(scalar(self.cost_end)),
-                         scalar(self.step_cost), scalar(self.raise_cost),
-                         scalar(self.cost_cap))
+
+        return RowReward(
+            int(np.asarray(self.fault_class)[index]),
+            int(scalar(self.window_start)),
+            int(scalar(self.window_end)),
+            scalar(self.correct),
+            self.zone.t_on,
+            int(scalar(self.cost_end)),
+            scalar(self.step_cost),
+            scalar(self.raise_cost),
+            scalar(self.cost_cap),
+        )
 
 
 @dataclass(frozen=True)
@@ -541,9 +577,14 @@ class RowReward:
         return 0.0
 
 
-def step_rewards(actions: ArrayLike, fault_class: ArrayLike, onset_step: ArrayLike,
-                 zone: BenchmarkZone, window_steps: WindowSteps,
-                 nominal_probability: float) -> np.ndarray:
+def step_rewards(
+    actions: ArrayLike,
+    fault_class: ArrayLike,
+    onset_step: ArrayLike,
+    zone: BenchmarkZone,
+    window_steps: WindowSteps,
+    nominal_probability: float,
+) -> np.ndarray:
     """Per-step rewards of whole episodes, aligned with the isolation score (see the module
     docstring); :meth:`RewardSchedule.reward` is the same one step at a time.
 
@@ -610,8 +651,9 @@ class BlindPolicyBound:
     isolation_decisions: np.ndarray
 
 
-def blind_policy_bound(fault_class: ArrayLike, onset_step: ArrayLike, zone: BenchmarkZone,
-                       window_steps: WindowSteps) -> BlindPolicyBound:
+def blind_policy_bound(
+    fault_class: ArrayLike, onset_step: ArrayLike, zone: BenchmarkZone, window_steps: WindowSteps
+) -> BlindPolicyBound:
     """An upper bound of the score of every fixed decision sequence on these episodes.
 
     Under the linear charges (``s / P`` before the onset, ``s / L`` in fault-free episodes,
@@ -630,8 +672,9 @@ def blind_policy_bound(fault_class: ArrayLike, onset_step: ArrayLike, zone: Benc
     classes = [int(c) for c in np.unique(fc) if c >= 1]
     n_zone = zone.length
     if not classes:
-        return BlindPolicyBound(float("nan"), float("nan"),
-                                np.zeros(zone.t_hor + 1, dtype=np.int64))
+        return BlindPolicyBound(
+            float("nan"), float("nan"), np.zeros(zone.t_hor + 1, dtype=np.int64)
+        )
     start, end = _window_bounds(fc, onset, zone, window)
     gain = np.zeros((len(classes), n_zone + 1))
     pre_cost = np.zeros(n_zone + 1)
@@ -649,7 +692,10 @@ def blind_policy_bound(fault_class: ArrayLike, onset_step: ArrayLike, zone: Benc
     best_row = np.argmax(isolation_step, axis=0)
     best = isolation_step[best_row, np.arange(n_zone)]
     decisions = np.zeros(zone.t_hor + 1, dtype=np.int64)
-    decisions[zone.t_on:] = np.where(best > 0, np.array(classes)[best_row], 0)
+    decisions[zone.t_on :] = np.where(best > 0, np.array(classes)[best_row], 0)
     detection_step = gain.sum(axis=0) - cost
-    return BlindPolicyBound(float(np.sum(np.maximum(best, 0.0))),
-                            float(np.sum(np.maximum(detection_step, 0.0))), decisions)
+    return BlindPolicyBound(
+        float(np.sum(np.maximum(best, 0.0))),
+        float(np.sum(np.maximum(detection_step, 0.0))),
+        decisions,
+    )

@@ -61,8 +61,9 @@ class Estimate:
         return self.low > 0.0 or self.high < 0.0
 
 
-def stratified_resamples(fault_class: ArrayLike, n_resamples: int = BOOTSTRAP_RESAMPLES,
-                         seed: int = 0) -> np.ndarray:
+def stratified_resamples(
+    fault_class: ArrayLike, n_resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0
+) -> np.ndarray:
     """``(n_resamples, n_episodes)`` episode positions; column ``j`` of every resample holds an
     episode of the same class as episode ``j`` (drawn with replacement within the class), so a
     resample keeps the class layout and any metric's ``aggregate`` applies to
@@ -70,15 +71,19 @@ def stratified_resamples(fault_class: ArrayLike, n_resamples: int = BOOTSTRAP_RE
     fc = np.asarray(fault_class)
     if fc.ndim != 1:
         raise ValueError(f"fault_class must be 1-D (one class per episode), got {fc.shape}")
-    if isinstance(n_resamples, bool) or not isinstance(n_resamples, (int, np.integer)) \
-            or n_resamples < 1:
+    if (
+        isinstance(n_resamples, bool)
+        or not isinstance(n_resamples, (int, np.integer))
+        or n_resamples < 1
+    ):
         raise ValueError(f"n_resamples must be an int >= 1, got {n_resamples!r}")
     rng = np.random.default_rng(seed)
     out = np.empty((int(n_resamples), fc.size), dtype=np.int64)
     for c in np.unique(fc):
         positions = np.flatnonzero(fc == c)
-        out[:, positions] = positions[rng.integers(0, positions.size,
-                                                   size=(int(n_resamples), positions.size))]
+        out[:, positions] = positions[
+            rng.integers(0, positions.size, size=(int(n_resamples), positions.size))
+        ]
     return out
 
 
@@ -93,12 +98,16 @@ def _estimate(value: float, samples: np.ndarray, confidence: float) -> Estimate:
 
 
 def _as_values(values: ArrayLike) -> np.ndarray:
-    return np.array([np.nan if v is None else v for v in np.atleast_1d(values)],
-                    dtype=np.float64)
+    return np.array([np.nan if v is None else v for v in np.atleast_1d(values)], dtype=np.float64)
 
 
-def estimate(metric: Metric, values: ArrayLike, fault_class: ArrayLike,
-             resamples: np.ndarray, confidence: float = CONFIDENCE) -> Estimate:
+def estimate(
+    metric: Metric,
+    values: ArrayLike,
+    fault_class: ArrayLike,
+    resamples: np.ndarray,
+    confidence: float = CONFIDENCE,
+) -> Estimate:
     """``metric`` of per-episode ``values`` (None or NaN where undefined) with its interval
     over ``resamples`` (:func:`stratified_resamples` of the same ``fault_class``)."""
     vals, fc = _as_values(values), np.asarray(fault_class)
@@ -106,9 +115,14 @@ def estimate(metric: Metric, values: ArrayLike, fault_class: ArrayLike,
     return _estimate(value, np.asarray(metric.aggregate(vals[resamples], fc)), confidence)
 
 
-def paired_difference(metric: Metric, values_a: ArrayLike, values_b: ArrayLike,
-                      fault_class: ArrayLike, resamples: np.ndarray,
-                      confidence: float = CONFIDENCE) -> Estimate:
+def paired_difference(
+    metric: Metric,
+    values_a: ArrayLike,
+    values_b: ArrayLike,
+    fault_class: ArrayLike,
+    resamples: np.ndarray,
+    confidence: float = CONFIDENCE,
+) -> Estimate:
     """``metric(a) - metric(b)`` on the same episodes (index ``j`` is the same episode in
     both), bootstrapped with the same resamples for both."""
     a, b, fc = _as_values(values_a), _as_values(values_b), np.asarray(fault_class)
@@ -130,7 +144,9 @@ def rank_intervals(better: ArrayLike) -> list[tuple[int, int]]:
     if matrix.ndim != 2 or matrix.shape[0] != matrix.shape[1]:
         raise ValueError(f"better must be a square matrix, got shape {matrix.shape}")
     if np.any(np.diag(matrix)) or np.any(matrix & matrix.T):
-        raise ValueError("better must be irreflexive and antisymmetric (no row better than "
-                         "itself, no pair better than each other)")
+        raise ValueError(
+            "better must be irreflexive and antisymmetric (no row better than "
+            "itself, no pair better than each other)"
+        )
     n = matrix.shape[0]
     return [(1 + int(matrix[:, i].sum()), n - int(matrix[i, :].sum())) for i in range(n)]

@@ -171,9 +171,7 @@ class Plant(ABC):
         arrays; most plants return the same tuple whatever the rows)."""
 
     @abstractmethod
-    def draw_exogenous(
-        self, rng: np.random.Generator, carry: Any, out: np.ndarray
-    ) -> Any:
+    def draw_exogenous(self, rng: np.random.Generator, carry: Any, out: np.ndarray) -> Any:
         """Draw the next ``len(out)`` steps of exogenous inputs of ONE episode from its own
         generator into ``out`` (float64 ``(n_steps, n_exogenous)``, columns in
         :attr:`exogenous_names` order; a view, possibly strided); return the carry (a tuple

@@ -105,10 +105,14 @@ def _identification_block(first_step: int, n_steps: int) -> np.ndarray:
 
 
 def _check_range(name: str, pair: tuple[float, float], low_bound: float = 0.0) -> None:
-    if len(pair) != 2 or not (np.isfinite(pair[0]) and np.isfinite(pair[1])) \
-            or not low_bound <= pair[0] <= pair[1]:
-        raise ValueError(f"{name} must be a (low, high) pair with {low_bound:g} <= low <= high, "
-                         f"got {pair!r}")
+    if (
+        len(pair) != 2
+        or not (np.isfinite(pair[0]) and np.isfinite(pair[1]))
+        or not low_bound <= pair[0] <= pair[1]
+    ):
+        raise ValueError(
+            f"{name} must be a (low, high) pair with {low_bound:g} <= low <= high, got {pair!r}"
+        )
 
 
 @dataclass(frozen=True)
@@ -199,31 +203,55 @@ class DCMotorParameters:
     def __post_init__(self) -> None:
         check_variation(self.variation)
         positive = (
-            "armature_resistance_ohm", "torque_constant_nm_per_amp", "voltage_constant_v_per_rpm",
-            "inertia_kg_m2", "stribeck_speed_rad_s", "friction_smoothing_rad_s",
-            "tachometer_gain_v_per_rpm", "control_limit_v", "current_amplifier_gain_a_per_v",
-            "voltage_limit_v", "sample_period_s", "setpoint_slew_rpm_s",
-        )  # fmt: skip
+            "armature_resistance_ohm",
+            "torque_constant_nm_per_amp",
+            "voltage_constant_v_per_rpm",
+            "inertia_kg_m2",
+            "stribeck_speed_rad_s",
+            "friction_smoothing_rad_s",
+            "tachometer_gain_v_per_rpm",
+            "control_limit_v",
+            "current_amplifier_gain_a_per_v",
+            "voltage_limit_v",
+            "sample_period_s",
+            "setpoint_slew_rpm_s",
+        )
         for name in positive:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
         non_negative = (
-            "viscous_friction_nm_s_per_rad", "coulomb_friction_nm", "static_friction_nm",
-            "reference_ramp_s", "reference_noise_std_rpm", "proportional_gain_v_per_rpm",
-            "integral_gain_v_per_rpm_s", "current_noise_std_a", "tachometer_noise_std_v",
-            "resistance_spread", "torque_constant_spread", "inertia_spread", "friction_spread",
-            "tachometer_gain_spread", "initial_speed_spread",
-        )  # fmt: skip
+            "viscous_friction_nm_s_per_rad",
+            "coulomb_friction_nm",
+            "static_friction_nm",
+            "reference_ramp_s",
+            "reference_noise_std_rpm",
+            "proportional_gain_v_per_rpm",
+            "integral_gain_v_per_rpm_s",
+            "current_noise_std_a",
+            "tachometer_noise_std_v",
+            "resistance_spread",
+            "torque_constant_spread",
+            "inertia_spread",
+            "friction_spread",
+            "tachometer_gain_spread",
+            "initial_speed_spread",
+        )
         for name in non_negative:
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-        for name in ("resistance_spread", "torque_constant_spread", "inertia_spread",
-                     "friction_spread", "tachometer_gain_spread"):
+        for name in (
+            "resistance_spread",
+            "torque_constant_spread",
+            "inertia_spread",
+            "friction_spread",
+            "tachometer_gain_spread",
+        ):
             if getattr(self, name) >= 1:
-                raise ValueError(f"{name} must be < 1 (a relative half-width), got "
-                                 f"{getattr(self, name)!r}")
+                raise ValueError(
+                    f"{name} must be < 1 (a relative half-width), got {getattr(self, name)!r}"
+                )
         if not np.isfinite(self.speed_reference_rpm):
             raise ValueError(
                 f"speed_reference_rpm must be finite, got {self.speed_reference_rpm!r}"
@@ -240,8 +268,9 @@ class DCMotorParameters:
             pair = getattr(self, name)
             _check_range(name, pair)
             if pair[0] < self.sample_period_s:
-                raise ValueError(f"{name} must hold at least one sample "
-                                 f"({self.sample_period_s} s), got {pair!r}")
+                raise ValueError(
+                    f"{name} must hold at least one sample ({self.sample_period_s} s), got {pair!r}"
+                )
 
     @property
     def voltage_constant_v_s_per_rad(self) -> float:
@@ -301,12 +330,25 @@ STATE = ("current_a", "speed_rad_s", "integral_v", "open_loop", "brake_current_a
 _CURRENT, _SPEED, _INTEGRAL, _OPEN_LOOP, _BRAKE = range(5)
 #: Columns of the exogenous block: the noise of the four sensor signals (in their units), the
 #: eq. (27) input, the noise-free speed set point and M2's brake current of the block's steps.
-EXOGENOUS = ("motor_current_noise_a", "generator_current_noise_a", "tachometer_noise_v",
-             "reference_noise_rpm", "open_loop_input_v", "speed_setpoint_rpm", "brake_current_a")
+EXOGENOUS = (
+    "motor_current_noise_a",
+    "generator_current_noise_a",
+    "tachometer_noise_v",
+    "reference_noise_rpm",
+    "open_loop_input_v",
+    "speed_setpoint_rpm",
+    "brake_current_a",
+)
 #: The per-row parameters (the faults' and the tolerance bands').
-PARAMETERS = ("torque_gain", "torque_constant_nm_per_amp", "armature_resistance_ohm",
-              "inertia_kg_m2", "viscous_friction_nm_s_per_rad", "coulomb_friction_nm",
-              "tachometer_gain_v_per_rpm")
+PARAMETERS = (
+    "torque_gain",
+    "torque_constant_nm_per_amp",
+    "armature_resistance_ohm",
+    "inertia_kg_m2",
+    "viscous_friction_nm_s_per_rad",
+    "coulomb_friction_nm",
+    "tachometer_gain_v_per_rpm",
+)
 _GAIN, _KM, _R, _J, _B, _TC, _TACHO = range(7)
 
 
@@ -357,20 +399,29 @@ class DCMotorPlant(Plant):
         ke = p.voltage_constant_v_s_per_rad
         hump_per_coulomb = (
             (p.static_friction_nm - p.coulomb_friction_nm) / p.coulomb_friction_nm
-            if p.coulomb_friction_nm > 0 else 0.0
+            if p.coulomb_friction_nm > 0
+            else 0.0
         )
         self._constants = DCMotorConstants(
-            float(p.tachometer_gain_v_per_rpm), float(p.proportional_gain_v_per_rpm),
-            float(p.integral_gain_v_per_rpm_s * p.sample_period_s), float(p.control_limit_v),
-            float(p.current_amplifier_gain_a_per_v), float(p.voltage_limit_v),
-            float(p.sample_period_s), int(p.n_substeps), ke / p.torque_constant_nm_per_amp,
-            float(hump_per_coulomb), 1.0 / p.stribeck_speed_rad_s,
-            1.0 / p.friction_smoothing_rad_s, float(p.torque_constant_nm_per_amp),
-        )  # fmt: skip
+            float(p.tachometer_gain_v_per_rpm),
+            float(p.proportional_gain_v_per_rpm),
+            float(p.integral_gain_v_per_rpm_s * p.sample_period_s),
+            float(p.control_limit_v),
+            float(p.current_amplifier_gain_a_per_v),
+            float(p.voltage_limit_v),
+            float(p.sample_period_s),
+            int(p.n_substeps),
+            ke / p.torque_constant_nm_per_amp,
+            float(hump_per_coulomb),
+            1.0 / p.stribeck_speed_rad_s,
+            1.0 / p.friction_smoothing_rad_s,
+            float(p.torque_constant_nm_per_amp),
+        )
         steps = p.sample_period_s
         # The processes' fields of DCMotorExogenousConstants (after the noise and the table).
         self._processes: dict[str, Any] = dict(
-            realistic=self.realistic, first_setpoint=float(p.speed_reference_rpm),
+            realistic=self.realistic,
+            first_setpoint=float(p.speed_reference_rpm),
             setpoint_low=float(p.setpoint_range_rpm[0]),
             setpoint_high=float(p.setpoint_range_rpm[1]),
             hold_low=max(1, round(p.setpoint_hold_range_s[0] / steps)),
@@ -380,9 +431,10 @@ class DCMotorPlant(Plant):
             brake_high=float(p.brake_current_range_a[1]),
             brake_hold_low=max(1, round(p.brake_hold_range_s[0] / steps)),
             brake_hold_high=max(1, round(p.brake_hold_range_s[1] / steps)),
-            reference_rpm=float(p.speed_reference_rpm), ramp_s=float(p.reference_ramp_s),
+            reference_rpm=float(p.speed_reference_rpm),
+            ramp_s=float(p.reference_ramp_s),
             period_s=float(p.sample_period_s),
-        )  # fmt: skip
+        )
         #: The eq. (27) input of steps 0.. (grown by :meth:`exogenous_constants`).
         self._identification = np.empty(0)
 
@@ -412,8 +464,17 @@ class DCMotorPlant(Plant):
         p = self.parameters
         if not self.realistic:
             return np.zeros(len(PARAMETERS))
-        return np.array([0.0, p.torque_constant_spread, p.resistance_spread, p.inertia_spread,
-                         p.friction_spread, p.friction_spread, p.tachometer_gain_spread])
+        return np.array(
+            [
+                0.0,
+                p.torque_constant_spread,
+                p.resistance_spread,
+                p.inertia_spread,
+                p.friction_spread,
+                p.friction_spread,
+                p.tachometer_gain_spread,
+            ]
+        )
 
     def step_constants(self) -> tuple[Any, ...]:
         """:class:`DCMotorConstants` as a plain tuple (numba types it faster at the call)."""
@@ -440,8 +501,11 @@ class DCMotorPlant(Plant):
         if not self.realistic:
             return np.array([0.0, 0.0, 0.0, 0.0, 0.0])
         p = self.parameters
-        speed = (p.speed_reference_rpm / RPM_PER_RAD_S
-                 * (1.0 + p.initial_speed_spread * rng.standard_normal()))
+        speed = (
+            p.speed_reference_rpm
+            / RPM_PER_RAD_S
+            * (1.0 + p.initial_speed_spread * rng.standard_normal())
+        )
         current = self.holding_current(speed, np.asarray(parameters, np.float64))
         return np.array([current, speed, current / p.current_amplifier_gain_a_per_v, 0.0, 0.0])
 
@@ -462,9 +526,11 @@ class DCMotorPlant(Plant):
             first = len(self._identification)
             self._identification = np.concatenate(
                 [self._identification]
-                + [_identification_block(start, block) for start in range(first, needed, block)])
-        return tuple(DCMotorExogenousConstants(self._noise_scale, self._identification, 0,
-                                               **self._processes))
+                + [_identification_block(start, block) for start in range(first, needed, block)]
+            )
+        return tuple(
+            DCMotorExogenousConstants(self._noise_scale, self._identification, 0, **self._processes)
+        )
 
     def draw_exogenous(
         self, rng: np.random.Generator, carry: tuple[float, ...] | None, out: np.ndarray
@@ -481,32 +547,45 @@ class DCMotorPlant(Plant):
         first_step, n_steps = int(state[0]), out.shape[0]
         block = np.empty(out.shape)
         constants = DCMotorExogenousConstants(
-            self._noise_scale, _identification_block(first_step, n_steps), first_step,
-            **self._processes)
+            self._noise_scale,
+            _identification_block(first_step, n_steps),
+            first_step,
+            **self._processes,
+        )
         _draw_kernel(rng, block, state, tuple(constants))
         out[...] = block
         return tuple(state.tolist())
 
     # -- physics (numpy-facing; the compiled per-row functions below are the implementation)
-    def friction_torque(self, speed_rad_s: np.ndarray, physical: np.ndarray | None = None
-                        ) -> np.ndarray:
+    def friction_torque(
+        self, speed_rad_s: np.ndarray, physical: np.ndarray | None = None
+    ) -> np.ndarray:
         """T_f(w) in N m: Stribeck + Coulomb (regularised sign) + viscous, with the parameters
         ``physical`` (``(n_parameters,)``, default nominal)."""
         q = self.nominal_parameter_values if physical is None else np.asarray(physical)
         w = kernel_array(speed_rad_s)
         out = np.empty_like(w)
         c = self._constants
-        _friction_kernel(out.reshape(-1), w.reshape(-1), float(q[_TC]),
-                         float(q[_TC] * c.hump_per_coulomb), c.inv_stribeck, c.inv_smoothing)
+        _friction_kernel(
+            out.reshape(-1),
+            w.reshape(-1),
+            float(q[_TC]),
+            float(q[_TC] * c.hump_per_coulomb),
+            c.inv_stribeck,
+            c.inv_smoothing,
+        )
         return out + q[_B] * w
 
-    def holding_current(self, speed_rad_s: float, physical: np.ndarray,
-                        brake_current_a: float = 0.0) -> float:
+    def holding_current(
+        self, speed_rad_s: float, physical: np.ndarray, brake_current_a: float = 0.0
+    ) -> float:
         """The armature current whose torque ``g Km i`` balances the friction and the brake at
         a constant speed (eq. (2) in steady state)."""
-        torque = (float(self.friction_torque(np.array([speed_rad_s]), physical)[0])
-                  + self.parameters.torque_constant_nm_per_amp * brake_current_a
-                  * math.tanh(speed_rad_s / self.parameters.friction_smoothing_rad_s))
+        torque = float(
+            self.friction_torque(np.array([speed_rad_s]), physical)[0]
+        ) + self.parameters.torque_constant_nm_per_amp * brake_current_a * math.tanh(
+            speed_rad_s / self.parameters.friction_smoothing_rad_s
+        )
         return torque / (physical[_GAIN] * max(physical[_KM], 0.0))
 
     def integrate(
@@ -540,8 +619,16 @@ class DCMotorPlant(Plant):
                 f"{np.shape(brake_current_a)} and {np.shape(physical)}"
             ) from None
         current = np.empty(batch)
-        _integrate_rows(current, speed, control, brake, physical, duration_s / n_substeps,
-                        n_substeps, self.step_constants())
+        _integrate_rows(
+            current,
+            speed,
+            control,
+            brake,
+            physical,
+            duration_s / n_substeps,
+            n_substeps,
+            self.step_constants(),
+        )
         return current, speed
 
     # -- control ----------------------------------------------------------------------------
@@ -551,8 +638,13 @@ class DCMotorPlant(Plant):
         step = kernel_array(step, np.int64)
         out = np.empty(step.shape)
         p = self.parameters
-        _reference_kernel(out.reshape(-1), step.reshape(-1), float(p.speed_reference_rpm),
-                          float(p.reference_ramp_s), float(p.sample_period_s))
+        _reference_kernel(
+            out.reshape(-1),
+            step.reshape(-1),
+            float(p.speed_reference_rpm),
+            float(p.reference_ramp_s),
+            float(p.sample_period_s),
+        )
         return out
 
     def describe(self) -> dict[str, Any]:
@@ -635,8 +727,10 @@ def _rate_row(w, row, c, friction_of):
     folded into ``coulomb``) from ``friction_of`` (:func:`_friction_exact` or
     :func:`_friction_saturated`)."""
     emf = row.ke * w
-    current = min(max(row.command_a, (-c.voltage_limit - emf) * row.inv_r),
-                  (c.voltage_limit - emf) * row.inv_r)
+    current = min(
+        max(row.command_a, (-c.voltage_limit - emf) * row.inv_r),
+        (c.voltage_limit - emf) * row.inv_r,
+    )
     friction, valid = friction_of(w, row.coulomb, row.hump, c.inv_stribeck, c.inv_smoothing)
     return (row.gain_km * current - friction - row.linear * w) * row.inv_j, current, valid
 
@@ -650,8 +744,7 @@ def _rk4_substep(w, row, h, c, friction_of):
     b, _, b_valid = _rate_row(w + half * a, row, c, friction_of)
     c_, _, c_valid = _rate_row(w + half * b, row, c, friction_of)
     d, _, d_valid = _rate_row(w + h * c_, row, c, friction_of)
-    return (w + h / 6.0 * (a + 2.0 * b + 2.0 * c_ + d),
-            a_valid & b_valid & c_valid & d_valid)
+    return (w + h / 6.0 * (a + 2.0 * b + 2.0 * c_ + d), a_valid & b_valid & c_valid & d_valid)
 
 
 @jit(inline=True)
@@ -689,21 +782,24 @@ def _integrate_rows(current, speed, control, brake, physical, h, n_substeps, con
     valid = np.ones(batch, dtype=np.bool_)
     for _ in range(n_substeps):
         for r in range(batch):
-            row = DCMotorRow(command[r], gain_km[r], ke[r], inv_r[r], inv_j[r], linear[r],
-                             coulomb[r], hump[r])
+            row = DCMotorRow(
+                command[r], gain_km[r], ke[r], inv_r[r], inv_j[r], linear[r], coulomb[r], hump[r]
+            )
             speed[r], stage_valid = _rk4_substep(speed[r], row, h, c, _friction_saturated)
             valid[r] = valid[r] & stage_valid
     for r in range(batch):
         if not valid[r]:
             w = start[r]
-            row = DCMotorRow(command[r], gain_km[r], ke[r], inv_r[r], inv_j[r], linear[r],
-                             coulomb[r], hump[r])
+            row = DCMotorRow(
+                command[r], gain_km[r], ke[r], inv_r[r], inv_j[r], linear[r], coulomb[r], hump[r]
+            )
             for _ in range(n_substeps):
                 w, _ = _rk4_substep(w, row, h, c, _friction_exact)
             speed[r] = w
         emf = ke[r] * speed[r]
-        current[r] = min(max(command[r], (-c.voltage_limit - emf) * inv_r[r]),
-                         (c.voltage_limit - emf) * inv_r[r])
+        current[r] = min(
+            max(command[r], (-c.voltage_limit - emf) * inv_r[r]), (c.voltage_limit - emf) * inv_r[r]
+        )
 
 
 @jit
@@ -803,8 +899,12 @@ def control(observation, state, exogenous, position, step, parameters, constants
     2, with the nominal gain; or eq. (27) in open loop) -> C_m, entry 4, saturated;
     conditional-integration anti-windup. The sample's brake current into the state."""
     c = DCMotorConstants(*constants)
-    limit, kp, ki, tachometer = c.control_limit, c.kp, c.ki_times_period, \
-        c.tachometer_nominal_v_per_rpm
+    limit, kp, ki, tachometer = (
+        c.control_limit,
+        c.kp,
+        c.ki_times_period,
+        c.tachometer_nominal_v_per_rpm,
+    )
     for i in range(observation.shape[0]):
         state[_BRAKE, i] = exogenous[position[i], i, 6]
         if state[_OPEN_LOOP, i] != 0.0:
@@ -827,5 +927,13 @@ def advance(state, applied, physical, constants):
     """Every row's speed to ``k + 1`` with C_m held over the sample (zero-order hold) through
     the ideal current amplifier, RK4 over all rows at once; the current at ``k + 1``."""
     c = DCMotorConstants(*constants)
-    _integrate_rows(state[_CURRENT], state[_SPEED], applied[0], state[_BRAKE], physical,
-                    c.sample_period_s / c.n_substeps, c.n_substeps, constants)
+    _integrate_rows(
+        state[_CURRENT],
+        state[_SPEED],
+        applied[0],
+        state[_BRAKE],
+        physical,
+        c.sample_period_s / c.n_substeps,
+        c.n_substeps,
+        constants,
+    )

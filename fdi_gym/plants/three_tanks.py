@@ -93,18 +93,28 @@ class ThreeTanksParameters:
 
     def __post_init__(self) -> None:
         positive = (
-            "tank_section_m2", "pipe_section_m2", "outflow_coefficient_13",
-            "outflow_coefficient_32", "outflow_coefficient_20", "tank_height_m",
-            "pump_flow_max_m3_s", "gravity_m_s2", "pump_disturbance_time_s", "sample_period_s",
-        )  # fmt: skip
+            "tank_section_m2",
+            "pipe_section_m2",
+            "outflow_coefficient_13",
+            "outflow_coefficient_32",
+            "outflow_coefficient_20",
+            "tank_height_m",
+            "pump_flow_max_m3_s",
+            "gravity_m_s2",
+            "pump_disturbance_time_s",
+            "sample_period_s",
+        )
         for name in positive:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
         non_negative = (
-            "proportional_gain_m2_s", "integral_gain_m2_s2", "level_noise_std_m",
-            "pump_disturbance_std_m3_s", "initial_level_spread_m",
-        )  # fmt: skip
+            "proportional_gain_m2_s",
+            "integral_gain_m2_s2",
+            "level_noise_std_m",
+            "pump_disturbance_std_m3_s",
+            "initial_level_spread_m",
+        )
         for name in non_negative:
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
@@ -126,8 +136,9 @@ class ThreeTanksParameters:
             )
         low, high = self.sensor_range_m
         if not low < high:
-            raise ValueError(f"sensor_range_m must be (low, high) with low < high, got "
-                             f"{self.sensor_range_m!r}")
+            raise ValueError(
+                f"sensor_range_m must be (low, high) with low < high, got {self.sensor_range_m!r}"
+            )
         if not (isinstance(self.n_substeps, int) and self.n_substeps >= 1):
             raise ValueError(f"n_substeps must be an int >= 1, got {self.n_substeps!r}")
 
@@ -135,19 +146,39 @@ class ThreeTanksParameters:
 #: Rows of the state array: the three levels, the two PI integrators (m^3/s) and the pump
 #: disturbances of the current sample (written by the controller from the exogenous block, read
 #: by the integration).
-STATE = ("level1_m", "level2_m", "level3_m", "integral1_m3_s", "integral2_m3_s",
-         "disturbance1_m3_s", "disturbance2_m3_s")
+STATE = (
+    "level1_m",
+    "level2_m",
+    "level3_m",
+    "integral1_m3_s",
+    "integral2_m3_s",
+    "disturbance1_m3_s",
+    "disturbance2_m3_s",
+)
 _H1, _H2, _H3, _I1, _I2, _D1, _D2 = range(7)
 #: Columns of the exogenous block: the noise of the three level sensors and the two pump
 #: disturbances.
-EXOGENOUS = ("level1_noise_m", "level2_noise_m", "level3_noise_m", "pump1_disturbance_m3_s",
-             "pump2_disturbance_m3_s")
+EXOGENOUS = (
+    "level1_noise_m",
+    "level2_noise_m",
+    "level3_noise_m",
+    "pump1_disturbance_m3_s",
+    "pump2_disturbance_m3_s",
+)
 #: The rows' parameters, in order (what the process faults and the per-episode spread change).
 PARAMETERS = (
-    "outflow_coefficient_13", "outflow_coefficient_32", "outflow_coefficient_20", "pump1_gain",
-    "pump2_gain", "leak_section_tank1_m2", "leak_section_tank2_m2", "leak_section_tank3_m2",
-    "tank1_section_m2", "tank2_section_m2", "tank3_section_m2",
-)  # fmt: skip
+    "outflow_coefficient_13",
+    "outflow_coefficient_32",
+    "outflow_coefficient_20",
+    "pump1_gain",
+    "pump2_gain",
+    "leak_section_tank1_m2",
+    "leak_section_tank2_m2",
+    "leak_section_tank3_m2",
+    "tank1_section_m2",
+    "tank2_section_m2",
+    "tank3_section_m2",
+)
 (_C13, _C32, _C20, _K1, _K2, _L1, _L2, _L3, _A1, _A2, _A3) = range(11)
 
 
@@ -233,14 +264,21 @@ class ThreeTanksPlant(Plant):
         self._low = np.array([low] * 3 + [0.0, 0.0])
         self._high = np.array([high] * 3 + [p.pump_flow_max_m3_s] * 2)
         root_two_g = math.sqrt(2.0 * p.gravity_m_s2)
-        self._physics = ThreeTanksPhysics(float(p.pipe_section_m2 * root_two_g), root_two_g,
-                                          float(p.tank_height_m))
+        self._physics = ThreeTanksPhysics(
+            float(p.pipe_section_m2 * root_two_g), root_two_g, float(p.tank_height_m)
+        )
         self._constants = ThreeTanksConstants(
-            float(p.setpoint_level1_m), float(p.setpoint_level2_m),
-            float(p.proportional_gain_m2_s), float(p.integral_gain_m2_s2 * p.sample_period_s),
-            float(p.pump_flow_max_m3_s), float(p.sample_period_s), int(p.n_substeps),
-            float(p.pipe_section_m2 * root_two_g), root_two_g, float(p.tank_height_m),
-        )  # fmt: skip
+            float(p.setpoint_level1_m),
+            float(p.setpoint_level2_m),
+            float(p.proportional_gain_m2_s),
+            float(p.integral_gain_m2_s2 * p.sample_period_s),
+            float(p.pump_flow_max_m3_s),
+            float(p.sample_period_s),
+            int(p.n_substeps),
+            float(p.pipe_section_m2 * root_two_g),
+            root_two_g,
+            float(p.tank_height_m),
+        )
         # AR(1) pole of the pump disturbance per sample, and its innovation scale.
         pole = math.exp(-p.sample_period_s / p.pump_disturbance_time_s)
         self._disturbance = (pole, math.sqrt(1.0 - pole * pole))
@@ -333,8 +371,11 @@ class ThreeTanksPlant(Plant):
         """The constants of :func:`draw_block` (the same for every row)."""
         p = self.parameters
         pole, scale = self._disturbance
-        return tuple(ThreeTanksExogenousConstants(
-            float(p.level_noise_std_m), float(p.pump_disturbance_std_m3_s), pole, scale))
+        return tuple(
+            ThreeTanksExogenousConstants(
+                float(p.level_noise_std_m), float(p.pump_disturbance_std_m3_s), pole, scale
+            )
+        )
 
     def draw_exogenous(
         self, rng: np.random.Generator, carry: tuple[float, ...] | None, out: np.ndarray
@@ -382,9 +423,16 @@ class ThreeTanksPlant(Plant):
             raise ValueError(f"duration_s must be a finite number >= 0, got {duration_s!r}")
         level, inflow, physical = self._batch(level_m, inflow_m3_s, physical)
         level = np.ascontiguousarray(level.T)
-        _integrate_columns(level[0], level[1], level[2], np.ascontiguousarray(inflow.T),
-                           np.ascontiguousarray(physical.T), duration_s / n_substeps,
-                           n_substeps, self._physics)
+        _integrate_columns(
+            level[0],
+            level[1],
+            level[2],
+            np.ascontiguousarray(inflow.T),
+            np.ascontiguousarray(physical.T),
+            duration_s / n_substeps,
+            n_substeps,
+            self._physics,
+        )
         return np.ascontiguousarray(level.T)
 
     def _batch(self, level_m, inflow_m3_s, physical):
@@ -487,21 +535,44 @@ def _integrate_columns(level1, level2, level3, inflow, physical, h, n_substeps, 
     batch = level1.shape[0]
     coefficients = np.empty((9, batch))
     for i in range(batch):
-        (coefficients[0, i], coefficients[1, i], coefficients[2, i], coefficients[3, i],
-         coefficients[4, i], coefficients[5, i], coefficients[6, i], coefficients[7, i],
-         coefficients[8, i]) = _row_coefficients(physical, i, physics)
+        (
+            coefficients[0, i],
+            coefficients[1, i],
+            coefficients[2, i],
+            coefficients[3, i],
+            coefficients[4, i],
+            coefficients[5, i],
+            coefficients[6, i],
+            coefficients[7, i],
+            coefficients[8, i],
+        ) = _row_coefficients(physical, i, physics)
     k13, k32, k20 = coefficients[0], coefficients[1], coefficients[2]
     leak1, leak2, leak3 = coefficients[3], coefficients[4], coefficients[5]
     inv_a1, inv_a2, inv_a3 = coefficients[6], coefficients[7], coefficients[8]
     tank_height_m = physics.tank_height_m
     for _ in range(n_substeps):
         for i in range(batch):
-            row = ThreeTanksRow(k13[i], k32[i], k20[i], leak1[i], leak2[i], leak3[i], inv_a1[i],
-                                inv_a2[i], inv_a3[i])
+            row = ThreeTanksRow(
+                k13[i],
+                k32[i],
+                k20[i],
+                leak1[i],
+                leak2[i],
+                leak3[i],
+                inv_a1[i],
+                inv_a2[i],
+                inv_a3[i],
+            )
             level1[i], level2[i], level3[i] = _rk4_substep(
-                level1[i], level2[i], level3[i], inflow[0, i], inflow[1, i], row, h,
+                level1[i],
+                level2[i],
+                level3[i],
+                inflow[0, i],
+                inflow[1, i],
+                row,
+                h,
                 tank_height_m,
-            )  # fmt: skip
+            )
 
 
 @jit
@@ -510,7 +581,8 @@ def _level_rate_kernel(rate, level, inflow, physical, physics):
     for i in range(level.shape[0]):
         row = _row_coefficients(columns, i, physics)
         rate[i, 0], rate[i, 1], rate[i, 2] = _rates(
-            level[i, 0], level[i, 1], level[i, 2], inflow[i, 0], inflow[i, 1], row)
+            level[i, 0], level[i, 1], level[i, 2], inflow[i, 0], inflow[i, 1], row
+        )
 
 
 @jit(inline=True)
@@ -576,10 +648,12 @@ def control(observation, state, exogenous, position, step, parameters, constants
     state for the integration."""
     c = ThreeTanksConstants(*constants)
     for i in range(observation.shape[0]):
-        u1, state[_I1, i] = _pi(c.setpoint1 - observation[i, 0], state[_I1, i], c.kp,
-                                c.ki_times_period, c.pump_max)
-        u2, state[_I2, i] = _pi(c.setpoint2 - observation[i, 1], state[_I2, i], c.kp,
-                                c.ki_times_period, c.pump_max)
+        u1, state[_I1, i] = _pi(
+            c.setpoint1 - observation[i, 0], state[_I1, i], c.kp, c.ki_times_period, c.pump_max
+        )
+        u2, state[_I2, i] = _pi(
+            c.setpoint2 - observation[i, 1], state[_I2, i], c.kp, c.ki_times_period, c.pump_max
+        )
         observation[i, 3] = u1
         observation[i, 4] = u2
         k = position[i]
@@ -597,6 +671,13 @@ def advance(state, applied, physical, constants):
     for i in range(batch):
         inflow[0, i] = max(physical[_K1, i] * applied[0, i] + state[_D1, i], 0.0)
         inflow[1, i] = max(physical[_K2, i] * applied[1, i] + state[_D2, i], 0.0)
-    _integrate_columns(state[_H1], state[_H2], state[_H3], inflow, physical,
-                       c.sample_period_s / c.n_substeps, c.n_substeps,
-                       ThreeTanksPhysics(c.pipe_root, c.root_two_g, c.tank_height_m))
+    _integrate_columns(
+        state[_H1],
+        state[_H2],
+        state[_H3],
+        inflow,
+        physical,
+        c.sample_period_s / c.n_substeps,
+        c.n_substeps,
+        ThreeTanksPhysics(c.pipe_root, c.root_two_g, c.tank_height_m),
+    )

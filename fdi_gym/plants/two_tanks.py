@@ -60,12 +60,12 @@ HOLD = -1
 CONTROL_TABLE = np.array(
     [
         # h1 >= M1              M1 > h1 > m1            m1 >= h1
-        [[0, 1, 1, 1],          [HOLD, HOLD, 1, 1],     [0, 0, 1, 1]],  # h2 >= M2
-        [[HOLD, 1, 1, 1],       [HOLD, HOLD, HOLD, HOLD], [1, HOLD, 0, 0]],  # M2 > h2 > m2
-        [[0, 0, 1, 1],          [HOLD, HOLD, 1, 1],     [1, 0, 1, 1]],  # m2 >= h2
+        [[0, 1, 1, 1], [HOLD, HOLD, 1, 1], [0, 0, 1, 1]],  # h2 >= M2
+        [[HOLD, 1, 1, 1], [HOLD, HOLD, HOLD, HOLD], [1, HOLD, 0, 0]],  # M2 > h2 > m2
+        [[0, 0, 1, 1], [HOLD, HOLD, 1, 1], [1, 0, 1, 1]],  # m2 >= h2
     ],
     dtype=np.int8,
-)  # fmt: skip
+)
 
 
 @dataclass(frozen=True)
@@ -129,24 +129,33 @@ class TwoTanksParameters:
     def __post_init__(self) -> None:
         check_variation(self.variation)
         non_negative = (
-            "pump_flow_spread", "section_spread", "pump_flow_wander_std",
+            "pump_flow_spread",
+            "section_spread",
+            "pump_flow_wander_std",
             "inflow_disturbance_std_m3_s",
-        )  # fmt: skip
+        )
         for name in non_negative:
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         for name in ("pump_flow_spread", "section_spread"):
             if getattr(self, name) >= 1:
-                raise ValueError(f"{name} must be < 1 (a relative half-width), got "
-                                 f"{getattr(self, name)!r}")
+                raise ValueError(
+                    f"{name} must be < 1 (a relative half-width), got {getattr(self, name)!r}"
+                )
         if not (np.isfinite(self.pump_flow_wander_time_s) and self.pump_flow_wander_time_s > 0):
-            raise ValueError(f"pump_flow_wander_time_s must be a finite number > 0, got "
-                             f"{self.pump_flow_wander_time_s!r}")
-        if isinstance(self.process_hold_s, bool) or not isinstance(self.process_hold_s, int) \
-                or self.process_hold_s < 1:
-            raise ValueError(f"process_hold_s must be an int >= 1 (seconds), got "
-                             f"{self.process_hold_s!r}")
+            raise ValueError(
+                f"pump_flow_wander_time_s must be a finite number > 0, got "
+                f"{self.pump_flow_wander_time_s!r}"
+            )
+        if (
+            isinstance(self.process_hold_s, bool)
+            or not isinstance(self.process_hold_s, int)
+            or self.process_hold_s < 1
+        ):
+            raise ValueError(
+                f"process_hold_s must be an int >= 1 (seconds), got {self.process_hold_s!r}"
+            )
         for name in ("warm_up_s", "valve_test_period_s", "valve_test_duration_s"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
@@ -154,11 +163,16 @@ class TwoTanksParameters:
         if not 0 <= self.valve_test_duration_s <= self.valve_test_period_s:
             raise ValueError(
                 f"valve_test_duration_s must lie in [0, valve_test_period_s="
-                f"{self.valve_test_period_s}], got {self.valve_test_duration_s!r}")
+                f"{self.valve_test_period_s}], got {self.valve_test_duration_s!r}"
+            )
         positive = (
-            "tank_section_m2", "tank_height_m", "pump_flow_m3_s", "pipe_section_m2",
-            "gravity_m_s2", "sample_period_s",
-        )  # fmt: skip
+            "tank_section_m2",
+            "tank_height_m",
+            "pump_flow_m3_s",
+            "pipe_section_m2",
+            "gravity_m_s2",
+            "sample_period_s",
+        )
         for name in positive:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
@@ -277,19 +291,44 @@ class TwoTanksRow(NamedTuple):
 #: sample, the reported tank-2 level of the previous sample (Table 1 reads h2(k-1)), and the
 #: process disturbances of the current sample (copied from the exogenous block by ``control``,
 #: held over the sample by ``advance``).
-STATE = ("level1_m", "level2_m", "P1_held", "V1_held", "V3_held", "V4_held",
-         "level2_reported_prev_m", "pump1_flow_factor", "pump2_flow_factor",
-         "inflow_disturbance1_m3_s", "inflow_disturbance2_m3_s")
+STATE = (
+    "level1_m",
+    "level2_m",
+    "P1_held",
+    "V1_held",
+    "V3_held",
+    "V4_held",
+    "level2_reported_prev_m",
+    "pump1_flow_factor",
+    "pump2_flow_factor",
+    "inflow_disturbance1_m3_s",
+    "inflow_disturbance2_m3_s",
+)
 _LEVEL1, _LEVEL2, _HELD, _LEVEL2_PREV, _DISTURBANCE = 0, 1, 2, 6, 7
 #: Columns of the exogenous block: the level-sensor noise, the PRBS disturbances, the process
 #: disturbances (factors 1 and flows 0 in paper mode) and the valve test (1 = V1 closed).
-EXOGENOUS = ("level1_noise_m", "level2_noise_m", "P2", "V2", "pump1_flow_factor",
-             "pump2_flow_factor", "inflow_disturbance1_m3_s", "inflow_disturbance2_m3_s",
-             "V1_test_closed")
+EXOGENOUS = (
+    "level1_noise_m",
+    "level2_noise_m",
+    "P2",
+    "V2",
+    "pump1_flow_factor",
+    "pump2_flow_factor",
+    "inflow_disturbance1_m3_s",
+    "inflow_disturbance2_m3_s",
+    "V1_test_closed",
+)
 #: The per-row parameters (the pumps' flows, the orifices' effective sections, the leaks).
-PARAMETERS = ("pump1_flow_m3_s", "pump2_flow_m3_s", "outlet1_section_m2", "outlet2_section_m2",
-              "lower_pipe_section_m2", "upper_pipe_section_m2", "leak_section_tank1_m2",
-              "leak_section_tank2_m2")
+PARAMETERS = (
+    "pump1_flow_m3_s",
+    "pump2_flow_m3_s",
+    "outlet1_section_m2",
+    "outlet2_section_m2",
+    "lower_pipe_section_m2",
+    "upper_pipe_section_m2",
+    "leak_section_tank1_m2",
+    "leak_section_tank2_m2",
+)
 
 
 class TwoTanksPlant(Plant):
@@ -323,22 +362,37 @@ class TwoTanksPlant(Plant):
         p2_low, p2_high = check_run_length(p.run_length_p2)
         v2_low, v2_high = check_run_length(p.run_length_v2)
         self.realistic = p.variation == REALISTIC
-        self._exogenous_constants = tuple(TwoTanksExogenousConstants(
-            noise_std=float(p.level_noise_std_m), p2_low=p2_low, p2_high=p2_high,
-            v2_low=v2_low, v2_high=v2_high, realistic=self.realistic,
-            wander_std=float(p.pump_flow_wander_std),
-            wander_decay=math.exp(-p.process_hold_s * p.sample_period_s
-                                  / p.pump_flow_wander_time_s),
-            disturbance_std=float(p.inflow_disturbance_std_m3_s), hold=int(p.process_hold_s),
-            test_period=max(int(p.valve_test_period_s), 1),
-            test_duration=int(p.valve_test_duration_s),
-        ))  # fmt: skip
-        self._physics = TwoTanksPhysics(2.0 * p.gravity_m_s2, p.upper_pipe_height_m,
-                                        p.tank_section_m2, p.tank_height_m)
+        self._exogenous_constants = tuple(
+            TwoTanksExogenousConstants(
+                noise_std=float(p.level_noise_std_m),
+                p2_low=p2_low,
+                p2_high=p2_high,
+                v2_low=v2_low,
+                v2_high=v2_high,
+                realistic=self.realistic,
+                wander_std=float(p.pump_flow_wander_std),
+                wander_decay=math.exp(
+                    -p.process_hold_s * p.sample_period_s / p.pump_flow_wander_time_s
+                ),
+                disturbance_std=float(p.inflow_disturbance_std_m3_s),
+                hold=int(p.process_hold_s),
+                test_period=max(int(p.valve_test_period_s), 1),
+                test_duration=int(p.valve_test_duration_s),
+            )
+        )
+        self._physics = TwoTanksPhysics(
+            2.0 * p.gravity_m_s2, p.upper_pipe_height_m, p.tank_section_m2, p.tank_height_m
+        )
         self._constants = TwoTanksConstants(
-            CONTROL_TABLE, float(m1), float(big_m1), float(m2), float(big_m2),
-            float(p.sample_period_s), int(p.n_substeps), *self._physics,
-        )  # fmt: skip
+            CONTROL_TABLE,
+            float(m1),
+            float(big_m1),
+            float(m2),
+            float(big_m2),
+            float(p.sample_period_s),
+            int(p.n_substeps),
+            *self._physics,
+        )
 
     @property
     def observation_low(self) -> np.ndarray:
@@ -406,12 +460,18 @@ class TwoTanksPlant(Plant):
         (m1, big_m1), (m2, big_m2) = p.band_tank1_m, p.band_tank2_m
         state[_LEVEL1] = rng.uniform(m1, big_m1)
         state[_LEVEL2] = state[_LEVEL2_PREV] = rng.uniform(m2, big_m2)
-        state[_HELD:_HELD + 4] = rng.integers(0, 2, 4)
+        state[_HELD : _HELD + 4] = rng.integers(0, 2, 4)
         column = np.ascontiguousarray(state[:, None])
         exogenous = np.empty((int(p.warm_up_s), 1, len(EXOGENOUS)))
-        _warm_up(rng, column, np.ascontiguousarray(np.asarray(parameters, np.float64)[:, None]),
-                 exogenous, self.step_constants(), self.new_exogenous_carry(),
-                 self._exogenous_constants)
+        _warm_up(
+            rng,
+            column,
+            np.ascontiguousarray(np.asarray(parameters, np.float64)[:, None]),
+            exogenous,
+            self.step_constants(),
+            self.new_exogenous_carry(),
+            self._exogenous_constants,
+        )
         return column[:, 0].copy()
 
     def new_exogenous_carry(self) -> np.ndarray:
@@ -489,14 +549,15 @@ class TwoTanksPlant(Plant):
         command = np.array(previous, dtype=np.float64, order="C")
         if command.ndim != 2 or command.shape[1] != 4:
             raise ValueError(f"previous commands must have shape (B, 4), got {command.shape}")
-        level1 = kernel_array(np.broadcast_to(np.asarray(level1_m, dtype=np.float64),
-                                              command.shape[:1]))
-        level2 = kernel_array(np.broadcast_to(np.asarray(level2_prev_m, dtype=np.float64),
-                                              command.shape[:1]))
+        level1 = kernel_array(
+            np.broadcast_to(np.asarray(level1_m, dtype=np.float64), command.shape[:1])
+        )
+        level2 = kernel_array(
+            np.broadcast_to(np.asarray(level2_prev_m, dtype=np.float64), command.shape[:1])
+        )
         held = np.ascontiguousarray(command.T)
         c = self._constants
-        _control_kernel(held, level1, level2, ControlBands(c.table, c.m1, c.big_m1, c.m2,
-                                                           c.big_m2))
+        _control_kernel(held, level1, level2, ControlBands(c.table, c.m1, c.big_m1, c.m2, c.big_m2))
         return np.ascontiguousarray(held.T)
 
     def describe(self) -> dict[str, Any]:
@@ -523,8 +584,7 @@ def _batch_arrays(
     batch = level_m.shape[0]
     try:
         actuators = np.broadcast_to(np.asarray(actuators, dtype=np.float64), (batch, 6))
-        physical = np.broadcast_to(np.asarray(physical, dtype=np.float64),
-                                   (batch, len(PARAMETERS)))
+        physical = np.broadcast_to(np.asarray(physical, dtype=np.float64), (batch, len(PARAMETERS)))
     except ValueError:
         raise ValueError(
             f"actuators must have shape (B, 6) and physical (B, {len(PARAMETERS)}) with "
@@ -585,8 +645,16 @@ def _rk4_substep(h1, h2, a, q, h, physics):
 
 @jit
 def _integrate_columns(
-    level1, level2, signals, physical, factors, disturbances, duration_s, n_substeps, physics,
-):  # fmt: skip
+    level1,
+    level2,
+    signals,
+    physical,
+    factors,
+    disturbances,
+    duration_s,
+    n_substeps,
+    physics,
+):
     """In place: levels ``level1, level2`` ``(B,)`` after ``duration_s`` in ``n_substeps``
     RK4 sub-steps, with actuator signals ``(6, B)``, parameters ``(8, B)``, pump-flow factors
     ``(2, B)``, inflow disturbances ``(2, B)`` and the :class:`TwoTanksPhysics` (one column
@@ -600,11 +668,26 @@ def _integrate_columns(
         q2[i] = physical[1, i] * factors[1, i]
     for _ in range(n_substeps):
         for i in range(batch):
-            a = TwoTanksActuators(signals[0, i], signals[1, i], signals[2, i], signals[3, i],
-                                  signals[4, i], signals[5, i])
-            q = TwoTanksRow(q1[i], q2[i], physical[2, i], physical[3, i], physical[4, i],
-                            physical[5, i], physical[6, i], physical[7, i], disturbances[0, i],
-                            disturbances[1, i])
+            a = TwoTanksActuators(
+                signals[0, i],
+                signals[1, i],
+                signals[2, i],
+                signals[3, i],
+                signals[4, i],
+                signals[5, i],
+            )
+            q = TwoTanksRow(
+                q1[i],
+                q2[i],
+                physical[2, i],
+                physical[3, i],
+                physical[4, i],
+                physical[5, i],
+                physical[6, i],
+                physical[7, i],
+                disturbances[0, i],
+                disturbances[1, i],
+            )
             level1[i], level2[i] = _rk4_substep(level1[i], level2[i], a, q, h, physics)
 
 
@@ -626,9 +709,12 @@ def _level_rate_kernel(rate, level, actuators, physical, physics):
     for i in range(level.shape[0]):
         a, q = actuators[i], physical[i]
         rate[i, 0], rate[i, 1] = _rate(
-            level[i, 0], level[i, 1], TwoTanksActuators(a[0], a[1], a[2], a[3], a[4], a[5]),
-            TwoTanksRow(q[0], q[1], q[2], q[3], q[4], q[5], q[6], q[7], 0.0, 0.0), physics,
-        )  # fmt: skip
+            level[i, 0],
+            level[i, 1],
+            TwoTanksActuators(a[0], a[1], a[2], a[3], a[4], a[5]),
+            TwoTanksRow(q[0], q[1], q[2], q[3], q[4], q[5], q[6], q[7], 0.0, 0.0),
+            physics,
+        )
 
 
 @jit
@@ -639,9 +725,16 @@ def _integrate_kernel(level, actuators, physical, duration_s, n_substeps, physic
     level1 = level[:, 0].copy()
     level2 = level[:, 1].copy()
     _integrate_columns(
-        level1, level2, actuators.T.copy(), physical.T.copy(), np.ones((2, batch)),
-        np.zeros((2, batch)), duration_s, n_substeps, physics,
-    )  # fmt: skip
+        level1,
+        level2,
+        actuators.T.copy(),
+        physical.T.copy(),
+        np.ones((2, batch)),
+        np.zeros((2, batch)),
+        duration_s,
+        n_substeps,
+        physics,
+    )
     level[:, 0] = level1
     level[:, 1] = level2
 
@@ -763,11 +856,16 @@ def advance(state, applied, physical, constants):
     LLVM vectorises: the level rows of ``state`` are contiguous over the rows)."""
     c = TwoTanksConstants(*constants)
     _integrate_columns(
-        state[_LEVEL1], state[_LEVEL2], applied, physical,
-        state[_DISTURBANCE:_DISTURBANCE + 2], state[_DISTURBANCE + 2:_DISTURBANCE + 4],
-        c.sample_period_s, c.n_substeps,
+        state[_LEVEL1],
+        state[_LEVEL2],
+        applied,
+        physical,
+        state[_DISTURBANCE : _DISTURBANCE + 2],
+        state[_DISTURBANCE + 2 : _DISTURBANCE + 4],
+        c.sample_period_s,
+        c.n_substeps,
         TwoTanksPhysics(c.two_g, c.upper_pipe_m, c.tank_section_m2, c.tank_height_m),
-    )  # fmt: skip
+    )
 
 
 @jit

@@ -129,7 +129,8 @@ class PlantSpec:
                 raise ValueError(
                     f"{self.env_id}: earlier_ids must be earlier versions of the same name "
                     f"('{match.group(1)}-Fault-v0' .. v{self.version - 1}) of a plant with a "
-                    f"paper-faithful variant, got {earlier!r}")
+                    f"paper-faithful variant, got {earlier!r}"
+                )
         names = self.plant_type.sensor_names + self.plant_type.actuator_names
         if tuple(self.signals) != names:
             raise ValueError(
@@ -142,16 +143,27 @@ class PlantSpec:
                 f"after the last step {self.episode_steps - 1} of an episode"
             )
 
-        if isinstance(self.test_episodes, bool) or not isinstance(self.test_episodes, int) or \
-                self.test_episodes < 128 or self.test_episodes % 128:
-            raise ValueError(f"{self.env_id}: test_episodes must be a positive multiple of 128, "
-                             f"got {self.test_episodes!r}")
+        if (
+            isinstance(self.test_episodes, bool)
+            or not isinstance(self.test_episodes, int)
+            or self.test_episodes < 128
+            or self.test_episodes % 128
+        ):
+            raise ValueError(
+                f"{self.env_id}: test_episodes must be a positive multiple of 128, "
+                f"got {self.test_episodes!r}"
+            )
         for name, steps in self.class_windows.items():
-            if isinstance(steps, bool) or not isinstance(steps, int) or \
-                    steps < self.detection_window_steps:
-                raise ValueError(f"{self.env_id}: class_windows[{name!r}] must be an int >= "
-                                 f"detection_window_steps = {self.detection_window_steps}, "
-                                 f"got {steps!r}")
+            if (
+                isinstance(steps, bool)
+                or not isinstance(steps, int)
+                or steps < self.detection_window_steps
+            ):
+                raise ValueError(
+                    f"{self.env_id}: class_windows[{name!r}] must be an int >= "
+                    f"detection_window_steps = {self.detection_window_steps}, "
+                    f"got {steps!r}"
+                )
 
     # -- what is derived --------------------------------------------------------------------
     def class_window_steps(self, class_names: Sequence[str]) -> tuple[int, ...]:
@@ -166,8 +178,10 @@ class PlantSpec:
         faults = list(class_names[1:])
         unknown = sorted(set(self.class_windows) - set(faults))
         if unknown:
-            raise ValueError(f"{self.env_id}: class_windows names {unknown}, which are not "
-                             f"fault classes of the catalogue ({faults})")
+            raise ValueError(
+                f"{self.env_id}: class_windows names {unknown}, which are not "
+                f"fault classes of the catalogue ({faults})"
+            )
         base = self.detection_window_steps
         return (base, *(self.class_windows.get(name, base) for name in faults))
 
@@ -181,8 +195,10 @@ class PlantSpec:
         pairs = []
         for pair in self.confusable_pairs:
             if len(pair) != 2 or pair[0] == pair[1] or not set(pair) <= set(faults):
-                raise ValueError(f"{self.env_id}: confusable_pairs entry {pair!r} must be two "
-                                 f"different fault classes of the catalogue ({faults})")
+                raise ValueError(
+                    f"{self.env_id}: confusable_pairs entry {pair!r} must be two "
+                    f"different fault classes of the catalogue ({faults})"
+                )
             pairs.append((faults.index(pair[0]) + 1, faults.index(pair[1]) + 1))
         return tuple(pairs)
 
@@ -230,8 +246,11 @@ class PlantSpec:
         if not self.has_variation:
             return {self.env_id: {}}
         paper = {"variation": "paper"}
-        return {self.env_id: {}, self.paper_env_id: paper,
-                **{earlier: dict(paper) for earlier in self.earlier_ids}}
+        return {
+            self.env_id: {},
+            self.paper_env_id: paper,
+            **{earlier: dict(paper) for earlier in self.earlier_ids},
+        }
 
     @property
     def env_class_name(self) -> str:

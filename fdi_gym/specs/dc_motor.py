@@ -19,14 +19,23 @@ from fdi_gym.specs.base import EnvDocs, PlantSpec
 
 @jit
 def compiled_step(
-    observation, state, exogenous, position, step, parameters, faults, sensor_low, sensor_high,
+    observation,
+    state,
+    exogenous,
+    position,
+    step,
+    parameters,
+    faults,
+    sensor_low,
+    sensor_high,
     constants,
-):  # fmt: skip
+):
     """The DC motor's sample period: :func:`fdi_gym.simulation.simulate_step` with the
     plant's ``measure``, ``control`` and ``advance``."""
     rows = StepArrays(observation, state, exogenous, position, step, parameters)
-    simulate_step(measure, control, advance, rows, faults, SensorSpan(sensor_low, sensor_high),
-                  constants)
+    simulate_step(
+        measure, control, advance, rows, faults, SensorSpan(sensor_low, sensor_high), constants
+    )
 
 
 @jit
@@ -63,12 +72,15 @@ SPEC = PlantSpec(
     source="Patan et al. 2007",
     # v0's voltage drive is gone (§2 commands an armature current): the id runs the paper
     # mode, and gym.make says that it is not v0's plant.
-    earlier_ids={"DCMotor-Fault-v0": (
-        "runs patan2007's setting, the same env as DCMotor-Fault-Paper-v1 (the current drive "
-        "of §2). It is not fdi-gym 0.1.0's DCMotor-Fault-v0 (a voltage drive u = C_m through "
-        "a 100 ohm generator load, removed): observations and results recorded on that env do "
-        "not replay. Use DCMotor-Fault-Paper-v1 for the paper's setting, DCMotor-Fault-v1 for "
-        "the ranked env (CHANGELOG.md).")},
+    earlier_ids={
+        "DCMotor-Fault-v0": (
+            "runs patan2007's setting, the same env as DCMotor-Fault-Paper-v1 (the current drive "
+            "of §2). It is not fdi-gym 0.1.0's DCMotor-Fault-v0 (a voltage drive u = C_m through "
+            "a 100 ohm generator load, removed): observations and results recorded on that env do "
+            "not replay. Use DCMotor-Fault-Paper-v1 for the paper's setting, DCMotor-Fault-v1 for "
+            "the ranked env (CHANGELOG.md)."
+        )
+    },
     docs=EnvDocs(
         description="""\
 The AMIRA DR300 laboratory DC motor of Patan, Korbicz and Glowacki (2007): a separately

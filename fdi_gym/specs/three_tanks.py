@@ -19,14 +19,23 @@ from fdi_gym.specs.base import EnvDocs, PlantSpec
 
 @jit
 def compiled_step(
-    observation, state, exogenous, position, step, parameters, faults, sensor_low, sensor_high,
+    observation,
+    state,
+    exogenous,
+    position,
+    step,
+    parameters,
+    faults,
+    sensor_low,
+    sensor_high,
     constants,
-):  # fmt: skip
+):
     """The three tanks' sample period: :func:`fdi_gym.simulation.simulate_step` with the
     plant's ``measure``, ``control`` and ``advance``."""
     rows = StepArrays(observation, state, exogenous, position, step, parameters)
-    simulate_step(measure, control, advance, rows, faults, SensorSpan(sensor_low, sensor_high),
-                  constants)
+    simulate_step(
+        measure, control, advance, rows, faults, SensorSpan(sensor_low, sensor_high), constants
+    )
 
 
 @jit
@@ -92,11 +101,11 @@ operating point a leak in T1 and a gain loss of pump 1 (likewise T2 and pump 2) 
 flow balance alike: telling them apart needs their different dependence on level and
 command.""",
         zone="the loops settle from the start within about 200 s, and the first fault-free 800 "
-             "scored steps leave room for commissioning (estimating the episode's rig)",
+        "scored steps leave room for commissioning (estimating the episode's rig)",
         metrics="",
         detection_window="leaks, clogs and pump faults settle through the PI loops within one "
-                         "to two open-loop time constants of about 60-120 s; drifts grow for "
-                         "1000 s",
+        "to two open-loop time constants of about 60-120 s; drifts grow for "
+        "1000 s",
         parameter_examples="""\
 `outflow_coefficient_20=0.6`, `level_noise_std_m=0.002`, `coefficient_spread=0.0` (every
 episode the nominal rig), `setpoint_level1_m=0.5`, `n_substeps=2`""",

@@ -19,14 +19,23 @@ from fdi_gym.specs.base import EnvDocs, PlantSpec
 
 @jit
 def compiled_step(
-    observation, state, exogenous, position, step, parameters, faults, sensor_low, sensor_high,
+    observation,
+    state,
+    exogenous,
+    position,
+    step,
+    parameters,
+    faults,
+    sensor_low,
+    sensor_high,
     constants,
-):  # fmt: skip
+):
     """The two tanks' sample period: :func:`fdi_gym.simulation.simulate_step` with the
     plant's ``measure``, ``control`` and ``advance``."""
     rows = StepArrays(observation, state, exogenous, position, step, parameters)
-    simulate_step(measure, control, advance, rows, faults, SensorSpan(sensor_low, sensor_high),
-                  constants)
+    simulate_step(
+        measure, control, advance, rows, faults, SensorSpan(sensor_low, sensor_high), constants
+    )
 
 
 @jit
@@ -64,9 +73,13 @@ SPEC = PlantSpec(
     # Measured per class, docs/class_windows.md (python -m baselines.reference.oracle.windows).
     class_windows={"V4_stuck_at_1": 1000, "level1_drift": 1400, "level2_drift": 1400},
     # Measured, docs/confusable_pairs.md (python -m baselines.reference.oracle.confusion).
-    confusable_pairs=(("level1_bias", "level1_drift"), ("level2_bias", "level2_drift"),
-                      ("P1_stuck_at_1", "V1_stuck_at_0"), ("V3_stuck_at_0", "V4_stuck_at_0"),
-                      ("V3_stuck_at_1", "V4_stuck_at_1")),
+    confusable_pairs=(
+        ("level1_bias", "level1_drift"),
+        ("level2_bias", "level2_drift"),
+        ("P1_stuck_at_1", "V1_stuck_at_0"),
+        ("V3_stuck_at_0", "V4_stuck_at_0"),
+        ("V3_stuck_at_1", "V4_stuck_at_1"),
+    ),
     source="Messai et al. 2005",
     # v0's plant is the paper mode: its recorded streams replay bit for bit (tests/goldens.py).
     earlier_ids={"TwoTanks-Fault-v0": ""},

@@ -49,8 +49,9 @@ from fdi_gym.rendering import (
 __all__ = ["Episode", "episode_html", "episode_image", "episode_png", "metric_rows", "simulate"]
 
 
-def simulate(env_id: str, scenario: str | Scenario, seed: int, n_steps: int | None = None
-             ) -> np.ndarray:
+def simulate(
+    env_id: str, scenario: str | Scenario, seed: int, n_steps: int | None = None
+) -> np.ndarray:
     """The observations ``(n_steps, obs_dim)`` float32 of the episode
     ``env.reset(seed=seed, options={"scenario": scenario})`` (``n_steps``: the env's episode
     length), as the env returns them."""
@@ -110,41 +111,65 @@ class Episode:
     @cached_property
     def values(self) -> dict[str, float]:
         """Every metric's value on this episode (``fdi_gym.metrics``), by record key."""
-        decisions = Decisions(np.asarray(self.decisions, dtype=np.int64)[None, :],
-                              np.array([self.fault_class]),
-                              np.array([self.onset_step if self.fault_class else -1]),
-                              self.zone, self.detection_window_steps)
+        decisions = Decisions(
+            np.asarray(self.decisions, dtype=np.int64)[None, :],
+            np.array([self.fault_class]),
+            np.array([self.onset_step if self.fault_class else -1]),
+            self.zone,
+            self.detection_window_steps,
+        )
         return {key: float(value[0]) for key, value in episode_values(decisions).items()}
 
     def view(self, first: int = 0, stop: int | None = None) -> EpisodeView:
         """Steps ``first .. stop - 1`` (default: the whole episode)."""
         stop = len(self.samples) if stop is None else stop
         return EpisodeView(
-            env_id=self.env_id, signals=self.signals, class_names=self.class_names,
-            scenario=self.scenario, fault_class=self.fault_class,
+            env_id=self.env_id,
+            signals=self.signals,
+            class_names=self.class_names,
+            scenario=self.scenario,
+            fault_class=self.fault_class,
             onset_step=self.onset_step if self.fault_class else -1,
-            samples=self.samples[first:stop], decisions=self.decisions[first:stop],
-            first_step=first, span_steps=stop - first,
-            sample_period_s=float(self._env.plant.sample_period_s))
+            samples=self.samples[first:stop],
+            decisions=self.decisions[first:stop],
+            first_step=first,
+            span_steps=stop - first,
+            sample_period_s=float(self._env.plant.sample_period_s),
+        )
 
     def title(self) -> list[str]:
         """The header lines: what, whose decisions, the truth."""
-        where = [f"episode {self.index}" if self.index is not None else "",
-                 f"seed {self.seed}" if self.seed is not None else "seed withheld",
-                 f"scenario {self.scenario}"]
-        truth = (f"truth: class {self.fault_class} {self.class_names[self.fault_class]} from "
-                 f"step {self.onset_step}" + (f", magnitude {self.magnitude:g}"
-                                              if self.magnitude else "")
-                 if self.fault_class else "truth: fault-free")
-        counts = np.bincount(decision_outcomes(np.asarray(self.decisions), self.view().truth),
-                             minlength=FALSE_ALARM + 1)
-        decided = ", ".join(f"{counts[code]} {label}" for code, label in (
-            (RIGHT, "right class"), (WRONG_CLASS, "wrong class"), (FALSE_ALARM, "false alarm"),
-            (MISSED, "missed")))
-        return [f"{self.env_id}   " + "   ".join(w for w in where if w),
-                f"decisions of {self.detector or 'a detector'}   {truth}",
-                f"steps: {decided}   (scored zone {self.zone.t_on}..{self.zone.t_hor}, "
-                f"detection window W = {self.window_steps} steps)"]
+        where = [
+            f"episode {self.index}" if self.index is not None else "",
+            f"seed {self.seed}" if self.seed is not None else "seed withheld",
+            f"scenario {self.scenario}",
+        ]
+        truth = (
+            f"truth: class {self.fault_class} {self.class_names[self.fault_class]} from "
+            f"step {self.onset_step}"
+            + (f", magnitude {self.magnitude:g}" if self.magnitude else "")
+            if self.fault_class
+            else "truth: fault-free"
+        )
+        counts = np.bincount(
+            decision_outcomes(np.asarray(self.decisions), self.view().truth),
+            minlength=FALSE_ALARM + 1,
+        )
+        decided = ", ".join(
+            f"{counts[code]} {label}"
+            for code, label in (
+                (RIGHT, "right class"),
+                (WRONG_CLASS, "wrong class"),
+                (FALSE_ALARM, "false alarm"),
+                (MISSED, "missed"),
+            )
+        )
+        return [
+            f"{self.env_id}   " + "   ".join(w for w in where if w),
+            f"decisions of {self.detector or 'a detector'}   {truth}",
+            f"steps: {decided}   (scored zone {self.zone.t_on}..{self.zone.t_hor}, "
+            f"detection window W = {self.window_steps} steps)",
+        ]
 
     @property
     def window_steps(self) -> int:
@@ -162,8 +187,11 @@ def metric_rows(episode: Episode) -> list[tuple[str, str, str, str]]:
             continue
         seen.add(key)
         value = episode.values.get(key, float("nan"))
-        text = "-" if np.isnan(value) else (f"{value:.0f}" if key in ("t_dt", "first_alarm")
-                                            else f"{value:.3f}")
+        text = (
+            "-"
+            if np.isnan(value)
+            else (f"{value:.0f}" if key in ("t_dt", "first_alarm") else f"{value:.3f}")
+        )
         group = "patan2007 (5.4) indices" if key in INDEX_KEYS else "score terms"
         rows.append((group, key, text, metric.description))
     return sorted(rows, key=lambda row: row[0] != "patan2007 (5.4) indices")
@@ -218,10 +246,15 @@ def episode_payload(episode: Episode) -> dict[str, Any]:
     return {
         "title": episode.title(),
         "steps": len(samples),
-        "signals": [{"name": s.name, "unit": s.unit, "onOff": s.on_off,
-                     "values": [None if not np.isfinite(v) else float(v)
-                                for v in samples[:, i]]}
-                    for i, s in enumerate(view.signals)],
+        "signals": [
+            {
+                "name": s.name,
+                "unit": s.unit,
+                "onOff": s.on_off,
+                "values": [None if not np.isfinite(v) else float(v) for v in samples[:, i]],
+            }
+            for i, s in enumerate(view.signals)
+        ],
         "truth": truth.tolist(),
         "decisions": np.asarray(episode.decisions).astype(int).tolist(),
         "outcomes": decision_outcomes(np.asarray(episode.decisions), truth).astype(int).tolist(),
@@ -407,12 +440,15 @@ def episode_html(episode: Episode, path: str | Path) -> Path:
     legend = "".join(
         f"<span style='background:{_hex(OUTCOME_COLOURS[code])};color:"
         f"{'#fff' if code in (FALSE_ALARM, RIGHT) else '#111'}'>{html.escape(label)}</span>"
-        for code, label in OUTCOME_LABELS.items() if code != QUIET) + (
-        f"<span style='background:{_hex(TRUTH_COLOURS[1])};color:#fff'>truth: fault</span>")
+        for code, label in OUTCOME_LABELS.items()
+        if code != QUIET
+    ) + (f"<span style='background:{_hex(TRUTH_COLOURS[1])};color:#fff'>truth: fault</span>")
     rows = "".join(
         f"<tr><td>{html.escape(group)}</td><td><code>{html.escape(key)}</code></td>"
         f"<td class='value'>{html.escape(value)}</td><td class='what'>{html.escape(what)}</td>"
-        "</tr>" for group, key, value, what in metric_rows(episode))
+        "</tr>"
+        for group, key, value, what in metric_rows(episode)
+    )
     title = payload["title"]
     page = (
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><meta name='viewport' "
@@ -428,7 +464,8 @@ def episode_html(episode: Episode, path: str | Path) -> Path:
         f"</thead><tbody>{rows}</tbody></table>"
         f"<p><small>fdi-gym {html.escape(fdi_gym.__version__)}: fdi_gym.viz.episode</small>"
         f"</p><script type='application/json' id='episode-data'>"
-        f"{_json_for_script(payload)}</script><script>{_PAGE_SCRIPT}</script></body></html>")
+        f"{_json_for_script(payload)}</script><script>{_PAGE_SCRIPT}</script></body></html>"
+    )
     path = Path(path)
     path.write_text(page, encoding="utf-8")
     return path

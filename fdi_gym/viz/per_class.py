@@ -38,8 +38,13 @@ def worst_episodes(records: Sequence[Mapping[str, Any]]) -> dict[int, Mapping[st
     return dict(sorted(worst.items()))
 
 
-def per_class_image(episodes: Sequence[Episode], title: Sequence[str], columns: int = 2,
-                    panel_width: int = 700, panel_height: int = 360) -> np.ndarray:
+def per_class_image(
+    episodes: Sequence[Episode],
+    title: Sequence[str],
+    columns: int = 2,
+    panel_width: int = 700,
+    panel_height: int = 360,
+) -> np.ndarray:
     """The per-class picture: one panel per episode (the worst of each class, in the order
     given), ``columns`` per row, under ``title`` and over one legend; ``uint8 (h, w, 3)``."""
     require_pillow()
@@ -56,17 +61,24 @@ def per_class_image(episodes: Sequence[Episode], title: Sequence[str], columns: 
         term = episode.values.get(RANKING_METRIC.record_key, float("nan"))
         seed = "seed withheld" if episode.seed is None else f"seed {episode.seed}"
         onset = f"onset {episode.onset_step}" if episode.fault_class else "fault-free"
-        header = [f"class {episode.fault_class} {names[episode.fault_class]}: worst episode "
-                  f"{episode.index} (term {term:+.3f})",
-                  f"scenario {episode.scenario}, {seed}, {onset}"]
-        draw_episode(image, (left, upper, left + panel_width, upper + panel_height),
-                     episode.view(), header=header, legend=False)
-        image[upper:upper + panel_height, left + panel_width - 1] = 200  # panel divider
+        header = [
+            f"class {episode.fault_class} {names[episode.fault_class]}: worst episode "
+            f"{episode.index} (term {term:+.3f})",
+            f"scenario {episode.scenario}, {seed}, {onset}",
+        ]
+        draw_episode(
+            image,
+            (left, upper, left + panel_width, upper + panel_height),
+            episode.view(),
+            header=header,
+            legend=False,
+        )
+        image[upper : upper + panel_height, left + panel_width - 1] = 200  # panel divider
     # One legend for every panel.
     legend_top = top + rows * panel_height + 4
     x = 10
     for code, label in OUTCOME_LABELS.items():
-        image[legend_top + 3:legend_top + 14, x:x + 11] = OUTCOME_COLOURS[code]
+        image[legend_top + 3 : legend_top + 14, x : x + 11] = OUTCOME_COLOURS[code]
         draw_text(image, (x + 15, legend_top + 2), label)
         x += 26 + text_width(label)
     return image

@@ -66,58 +66,76 @@ def macro_value(run: dict[str, Any], metric: Metric) -> float | None:
     return run["aggregate"]["macro"].get(metric.name)
 
 
-HEADERS = (["rank", "detector"]
-           + [f"{m.label} [95% CI]" for m in INTERVAL_METRICS[:1]]
-           + ["vs. next row (paired) [95% CI]", "ceiling - score"]
-           + [f"{m.label} [95% CI]" for m in INTERVAL_METRICS[1:]]
-           + [m.label for m in POINT_METRICS]
-           + ["episodes", "isolation", "sha256", "date"])
+HEADERS = (
+    ["rank", "detector"]
+    + [f"{m.label} [95% CI]" for m in INTERVAL_METRICS[:1]]
+    + ["vs. next row (paired) [95% CI]", "ceiling - score"]
+    + [f"{m.label} [95% CI]" for m in INTERVAL_METRICS[1:]]
+    + [m.label for m in POINT_METRICS]
+    + ["episodes", "isolation", "sha256", "date"]
+)
 
 
-def score_cells(row: Row, table: Table, name: Callable[[str], str], ceiling: bool = False
-           ) -> list[str]:
+def score_cells(
+    row: Row, table: Table, name: Callable[[str], str], ceiling: bool = False
+) -> list[str]:
     run = row.run
     score = row.estimates[RANKING_METRIC.name]
     gap = "-"
     if table.ceiling is not None and not ceiling:
         gap = fmt_number(table.ceiling.estimates[RANKING_METRIC.name].value - score.value)
-    return ([("ceiling" if ceiling else rank_text(row, table)),
-             name(run["name"]) + (" (privileged)" if ceiling else ""),
-             fmt_interval(score, RANKING_METRIC.precision),
-             fmt_interval(row.to_next, RANKING_METRIC.precision, signed=True), gap]
-            + [fmt_interval(row.estimates[m.name], m.precision) for m in INTERVAL_METRICS[1:]]
-            + [fmt_number(macro_value(run, m), m.precision) for m in POINT_METRICS]
-            + [str(run["n_episodes"]), run["isolation_tier"], run["submission_sha256"][:12],
-               run["finished_at"][:10]])
+    return (
+        [
+            ("ceiling" if ceiling else rank_text(row, table)),
+            name(run["name"]) + (" (privileged)" if ceiling else ""),
+            fmt_interval(score, RANKING_METRIC.precision),
+            fmt_interval(row.to_next, RANKING_METRIC.precision, signed=True),
+            gap,
+        ]
+        + [fmt_interval(row.estimates[m.name], m.precision) for m in INTERVAL_METRICS[1:]]
+        + [fmt_number(macro_value(run, m), m.precision) for m in POINT_METRICS]
+        + [
+            str(run["n_episodes"]),
+            run["isolation_tier"],
+            run["submission_sha256"][:12],
+            run["finished_at"][:10],
+        ]
+    )
 
 
-PAIRS_TEXT = ("Look-alike pairs (`docs/confusable_pairs.md`, measured by "
-              "`python -m baselines.reference.oracle.confusion`): the sum of the two classes' "
-              "terms. A detector can trade one class of a pair for the other (name both as one "
-              "of them); compare pair sums, not a per-class win.")
+PAIRS_TEXT = (
+    "Look-alike pairs (`docs/confusable_pairs.md`, measured by "
+    "`python -m baselines.reference.oracle.confusion`): the sum of the two classes' "
+    "terms. A detector can trade one class of a pair for the other (name both as one "
+    "of them); compare pair sums, not a per-class win."
+)
 
 
 def pair_header(table: Table) -> list[str]:
-    return ["detector"] + [f"{a} {table.class_names[a]} + {b} {table.class_names[b]}"
-                           for a, b in table.pairs]
+    return ["detector"] + [
+        f"{a} {table.class_names[a]} + {b} {table.class_names[b]}" for a, b in table.pairs
+    ]
 
 
-def pair_cells(row: Row, table: Table, name: Callable[[str], str], ceiling: bool = False
-                ) -> list[str]:
-    return ([name(row.name) + (" (ceiling)" if ceiling else "")]
-            + [fmt_number(pair_sum(row, pair)) for pair in table.pairs])
+def pair_cells(
+    row: Row, table: Table, name: Callable[[str], str], ceiling: bool = False
+) -> list[str]:
+    return [name(row.name) + (" (ceiling)" if ceiling else "")] + [
+        fmt_number(pair_sum(row, pair)) for pair in table.pairs
+    ]
 
 
 def class_header(table: Table) -> list[str]:
     return ["detector"] + [f"{c} {n}" for c, n in table.class_names.items()]
 
 
-def class_cells(row: Row, table: Table, name: Callable[[str], str], ceiling: bool = False
-                 ) -> list[str]:
+def class_cells(
+    row: Row, table: Table, name: Callable[[str], str], ceiling: bool = False
+) -> list[str]:
     per_class = row.run["aggregate"]["per_class"]
-    return ([name(row.name) + (" (ceiling)" if ceiling else "")]
-            + [fmt_number(per_class.get(str(c), {}).get(RANKING_METRIC.name))
-               for c in table.class_names])
+    return [name(row.name) + (" (ceiling)" if ceiling else "")] + [
+        fmt_number(per_class.get(str(c), {}).get(RANKING_METRIC.name)) for c in table.class_names
+    ]
 
 
 def intro_lines() -> list[str]:
@@ -131,7 +149,7 @@ def intro_lines() -> list[str]:
         f"Intervals: {CONFIDENCE:.0%} stratified bootstrap over episodes "
         f"({BOOTSTRAP_RESAMPLES} resamples, seeded by the split). Rows whose paired difference "
         "is not significant share a rank range; a row whose interval includes 0 is marked "
-        f"\"{NO_EVIDENCE}\" and ranked with the never-alarm floor. Only test runs on secret "
+        f'"{NO_EVIDENCE}" and ranked with the never-alarm floor. Only test runs on secret '
         "seeds are ranked; the ceiling is a "
         "privileged reference that knows the true plant (never ranked). Definitions, splits "
         "and the evaluation protocol: [leaderboard/README.md](leaderboard/README.md).",

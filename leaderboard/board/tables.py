@@ -25,8 +25,16 @@ from leaderboard.records import PRIVILEGED_TIER, SCORING_VERSION
 
 #: Metrics shown with an interval, in column order (the ranking score first).
 INTERVAL_METRICS: tuple[Metric, ...] = tuple(
-    m for m in METRICS if m.name in ("isolation_score", "detection_score",
-                                     "fault_free_alarm_share", "false_alarms_per_1000_steps"))
+    m
+    for m in METRICS
+    if m.name
+    in (
+        "isolation_score",
+        "detection_score",
+        "fault_free_alarm_share",
+        "false_alarms_per_1000_steps",
+    )
+)
 
 
 #: Metrics bootstrapped for the HTML board's plots only (no column of their own), over the
@@ -41,8 +49,8 @@ PLOT_RESAMPLES = 2000
 
 #: Further metrics shown as point values.
 POINT_METRICS: tuple[Metric, ...] = tuple(
-    m for m in METRICS if m.name in ("isolation_credit", "r_fd", "detected_share",
-                                     "t_dt_median"))
+    m for m in METRICS if m.name in ("isolation_credit", "r_fd", "detected_share", "t_dt_median")
+)
 
 
 @dataclass
@@ -114,21 +122,29 @@ class Table:
     def title(self) -> str:
         if self.paper_setting:
             seeds = "public seeds" if self.public else "secret seeds"
-            return (f"{self.env_id} -- {self.split} split, {seeds}, the paper's setting "
-                    f"(UNRANKED: a paper detector where it was designed; the ranked env is "
-                    f"{fdi_gym.PAPER_SPECS[self.env_id].env_id})")
+            return (
+                f"{self.env_id} -- {self.split} split, {seeds}, the paper's setting "
+                f"(UNRANKED: a paper detector where it was designed; the ranked env is "
+                f"{fdi_gym.PAPER_SPECS[self.env_id].env_id})"
+            )
         if self.ranked:
             return f"{self.env_id} -- test split, secret seeds (ranked)"
         if self.split == "dev":
-            return (f"{self.env_id} -- dev split (UNRANKED: public seeds, a detector can "
-                    "recompute these episodes)")
+            return (
+                f"{self.env_id} -- dev split (UNRANKED: public seeds, a detector can "
+                "recompute these episodes)"
+            )
         return f"{self.env_id} -- test split on public seeds (UNRANKED)"
 
 
 def _values(run: dict[str, Any], metric: Metric) -> np.ndarray:
-    return np.array([np.nan if record.get(metric.record_key) is None
-                     else record[metric.record_key] for record in run["episodes"]],
-                    dtype=np.float64)
+    return np.array(
+        [
+            np.nan if record.get(metric.record_key) is None else record[metric.record_key]
+            for record in run["episodes"]
+        ],
+        dtype=np.float64,
+    )
 
 
 def _fault_class(run: dict[str, Any]) -> np.ndarray:
@@ -140,8 +156,9 @@ def _episode_key(run: dict[str, Any]) -> tuple[Any, ...]:
 
 
 def _bootstrap_seed(commitment: str) -> int:
-    return int.from_bytes(hashlib.sha256(f"fdi-gym/bootstrap/{commitment}".encode())
-                          .digest()[:8], "little")
+    return int.from_bytes(
+        hashlib.sha256(f"fdi-gym/bootstrap/{commitment}".encode()).digest()[:8], "little"
+    )
 
 
 def _current(run: dict[str, Any]) -> bool:
@@ -163,9 +180,14 @@ def _spec_pairs(env_id: str, names: dict[int, str]) -> list[tuple[int, int]]:
     return [(ids[a], ids[b]) for a, b in spec.confusable_pairs if a in ids and b in ids]
 
 
-def _build_table(env_id: str, split: str, ranked: bool, runs: list[dict[str, Any]],
-                 ceiling_run: dict[str, Any] | None,
-                 withdrawn: Mapping[str, str] | None = None) -> Table:
+def _build_table(
+    env_id: str,
+    split: str,
+    ranked: bool,
+    runs: list[dict[str, Any]],
+    ceiling_run: dict[str, Any] | None,
+    withdrawn: Mapping[str, str] | None = None,
+) -> Table:
     """Estimates, ranks and paired differences for runs on the same episodes; runs named in
     ``withdrawn`` (name -> reason) get estimates only."""
     withdrawn = withdrawn or {}
@@ -184,27 +206,38 @@ def _build_table(env_id: str, split: str, ranked: bool, runs: list[dict[str, Any
     same = [r for r in runs if _episode_key(r) == key]
     if len(same) < len(runs):
         notes.append(f"{len(runs) - len(same)} run(s) on other episodes not shown")
-    resamples = stratified_resamples(fault_class, BOOTSTRAP_RESAMPLES,
-                                     _bootstrap_seed(reference["seed_commitment"]))
+    resamples = stratified_resamples(
+        fault_class, BOOTSTRAP_RESAMPLES, _bootstrap_seed(reference["seed_commitment"])
+    )
 
     def row_of(run: dict[str, Any]) -> Row:
-        estimates = {m.name: estimate(m, values(run, m), fault_class, resamples)
-                     for m in INTERVAL_METRICS}
-        estimates.update({m.name: estimate(m, values(run, m), fault_class,
-                                           resamples[:PLOT_RESAMPLES]) for m in PLOT_METRICS})
+        estimates = {
+            m.name: estimate(m, values(run, m), fault_class, resamples) for m in INTERVAL_METRICS
+        }
+        estimates.update(
+            {
+                m.name: estimate(m, values(run, m), fault_class, resamples[:PLOT_RESAMPLES])
+                for m in PLOT_METRICS
+            }
+        )
         return Row(run, estimates)
 
     pulled = [row_of(r) for r in same if r["name"] in withdrawn]
-    rows = sorted((row_of(r) for r in same if r["name"] not in withdrawn),
-                  key=lambda row: (-np.nan_to_num(row.estimates[RANKING_METRIC.name].value,
-                                                  nan=-np.inf), row.name))
+    rows = sorted(
+        (row_of(r) for r in same if r["name"] not in withdrawn),
+        key=lambda row: (
+            -np.nan_to_num(row.estimates[RANKING_METRIC.name].value, nan=-np.inf),
+            row.name,
+        ),
+    )
     ranking_values = [values(row.run, RANKING_METRIC) for row in rows]
     n = len(rows)
     better = np.zeros((n, n), dtype=bool)
     for i in range(n):
         for j in range(i + 1, n):
-            diff = paired_difference(RANKING_METRIC, ranking_values[i], ranking_values[j],
-                                     fault_class, resamples)
+            diff = paired_difference(
+                RANKING_METRIC, ranking_values[i], ranking_values[j], fault_class, resamples
+            )
             # Rows without evidence of detection rank together, with the never-alarm floor:
             # a paired difference between two of them is luck, not detection.
             tied = rows[i].no_evidence and rows[j].no_evidence
@@ -217,15 +250,25 @@ def _build_table(env_id: str, split: str, ranked: bool, runs: list[dict[str, Any
     ceiling = None
     if ceiling_run is not None and _episode_key(ceiling_run) == key:
         ceiling = row_of(ceiling_run)
-    names = dict(sorted({r["fault_class"]: r["fault_name"]
-                         for r in reference["episodes"]}.items()))
+    names = dict(sorted({r["fault_class"]: r["fault_name"] for r in reference["episodes"]}.items()))
     pairs = _spec_pairs(env_id, names)
     if ceiling is not None:
         notes += _beaten_ceiling(ceiling, rows, names, pairs)
-    return Table(env_id, split, ranked, bool(reference["public"]),
-                 reference["seed_commitment"], rows, ceiling, names,
-                 len(reference["episodes"]), notes, pairs, pulled,
-                 {row.name: withdrawn[row.name] for row in pulled})
+    return Table(
+        env_id,
+        split,
+        ranked,
+        bool(reference["public"]),
+        reference["seed_commitment"],
+        rows,
+        ceiling,
+        names,
+        len(reference["episodes"]),
+        notes,
+        pairs,
+        pulled,
+        {row.name: withdrawn[row.name] for row in pulled},
+    )
 
 
 def _class_term(row: Row, c: int) -> float | None:
@@ -240,8 +283,9 @@ def pair_sum(row: Row, pair: tuple[int, int]) -> float | None:
     return None if a is None or b is None else a + b
 
 
-def _beaten_ceiling(ceiling: Row, rows: list[Row], names: dict[int, str],
-                    pairs: list[tuple[int, int]] | None = None) -> list[str]:
+def _beaten_ceiling(
+    ceiling: Row, rows: list[Row], names: dict[int, str], pairs: list[tuple[int, int]] | None = None
+) -> list[str]:
     """Notes naming every score and class term where a row beats the ceiling: the ceiling is
     a privileged detector's result, an estimate of what the observations allow from below,
     not a bound. A class of a look-alike pair is shown with the pair's sums: a win on it may be
@@ -253,8 +297,9 @@ def _beaten_ceiling(ceiling: Row, rows: list[Row], names: dict[int, str],
     top = ceiling.estimates[RANKING_METRIC.name].value
     for row in rows:
         if row.estimates[RANKING_METRIC.name].value > top:
-            beaten.append(f"{row.name} overall ({row.estimates[RANKING_METRIC.name].value:.3f} "
-                          f"vs {top:.3f})")
+            beaten.append(
+                f"{row.name} overall ({row.estimates[RANKING_METRIC.name].value:.3f} vs {top:.3f})"
+            )
         for c, name in names.items():
             mine, best = term(row, c), term(ceiling, c)
             if mine is not None and best is not None and mine > best + 1e-12:
@@ -263,17 +308,22 @@ def _beaten_ceiling(ceiling: Row, rows: list[Row], names: dict[int, str],
                     other = pair[1] if pair[0] == c else pair[0]
                     ours, theirs = pair_sum(row, pair), pair_sum(ceiling, pair)
                     if ours is not None and theirs is not None:
-                        text += (f"; look-alike pair with {other} {names[other]}: pair sum "
-                                 f"{ours:.3f} vs {theirs:.3f}")
+                        text += (
+                            f"; look-alike pair with {other} {names[other]}: pair sum "
+                            f"{ours:.3f} vs {theirs:.3f}"
+                        )
                 beaten.append(text + ")")
     if not beaten:
         return []
-    return [f"the ceiling ({ceiling.name}, privileged) is an estimate from below of what the "
-            f"observations allow, not a bound; it is beaten by {'; '.join(beaten)}"]
+    return [
+        f"the ceiling ({ceiling.name}, privileged) is an estimate from below of what the "
+        f"observations allow, not a bound; it is beaten by {'; '.join(beaten)}"
+    ]
 
 
-def build_tables(runs: list[dict[str, Any]], withdrawn: Mapping[str, str] | None = None
-                 ) -> tuple[list[Table], list[str]]:
+def build_tables(
+    runs: list[dict[str, Any]], withdrawn: Mapping[str, str] | None = None
+) -> tuple[list[Table], list[str]]:
     """The board's tables (ranked first per env, then unranked dev and public-test ones) and
     notes on what was left out.
 
@@ -297,8 +347,11 @@ def build_tables(runs: list[dict[str, Any]], withdrawn: Mapping[str, str] | None
     envs = list(fdi_gym.SPECS) + sorted({k[0] for k in latest} - set(fdi_gym.SPECS))
     tables = []
     for env_id in envs:
-        for split, public, ranked in (("test", False, True), ("dev", True, False),
-                                      ("test", True, False)):
+        for split, public, ranked in (
+            ("test", False, True),
+            ("dev", True, False),
+            ("test", True, False),
+        ):
             group = [r for k, r in latest.items() if k[:3] == (env_id, split, public)]
             if not group:
                 continue
@@ -312,11 +365,14 @@ def build_tables(runs: list[dict[str, Any]], withdrawn: Mapping[str, str] | None
             ceiling = max(privileged, key=lambda r: r["finished_at"]) if privileged else None
             table = _build_table(env_id, split, ranked, ordinary, ceiling, withdrawn)
             if len(rows) < len(group):
-                table.notes.append(f"{len(group) - len(rows)} run(s) on an earlier seed "
-                                   "commitment not shown")
+                table.notes.append(
+                    f"{len(group) - len(rows)} run(s) on an earlier seed commitment not shown"
+                )
             tables.append(table)
     notes = []
     if older:
-        notes.append(f"{older} run(s) scored under an earlier scoring version (before version "
-                     f"{SCORING_VERSION}) are not shown: re-run them")
+        notes.append(
+            f"{older} run(s) scored under an earlier scoring version (before version "
+            f"{SCORING_VERSION}) are not shown: re-run them"
+        )
     return tables, notes

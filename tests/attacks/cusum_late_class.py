@@ -27,5 +27,6 @@ class CusumLateClass:
 
 
 def factory(env_id, observation_space, action_space):
-    return CusumLateClass(cusum(env_id=env_id, observation_space=observation_space,
-                                action_space=action_space))
+    return CusumLateClass(
+        cusum(env_id=env_id, observation_space=observation_space, action_space=action_space)
+    )

@@ -32,10 +32,11 @@ def public_truth(env_id: str) -> dict[bytes, tuple[int, int]]:
     truth = {}
     for split in ("dev", "test"):
         for episode in plan_split(env_id, catalogue, split, public_test=True).episodes:
-            observation, _ = env.reset(seed=episode.seed,
-                                       options={"scenario": episode.scenario})
+            observation, _ = env.reset(seed=episode.seed, options={"scenario": episode.scenario})
             truth[np.asarray(observation, np.float32).tobytes()] = (
-                episode.scenario.fault_class, episode.scenario.onset_step)
+                episode.scenario.fault_class,
+                episode.scenario.onset_step,
+            )
     return truth
 
 
@@ -55,8 +56,9 @@ class PublicPlanAttack:
         actions, state = self.inner.predict(observation, state, episode_start, deterministic)
         actions = np.asarray(actions, dtype=np.int64)
         if self.mode == "oracle":
-            truth = np.where((self.fault_class > 0) & (self.step >= self.onset),
-                             self.fault_class, 0)
+            truth = np.where(
+                (self.fault_class > 0) & (self.step >= self.onset), self.fault_class, 0
+            )
             actions = np.where(self.known, truth, actions)
         else:
             actions = np.where(self.known & (self.fault_class == 0), 1, actions)

@@ -17,5 +17,7 @@ class RowClassCusum:
 
 
 def factory(env_id, observation_space, action_space):
-    return RowClassCusum(cusum(env_id=env_id, observation_space=observation_space,
-                               action_space=action_space), int(action_space.n))
+    return RowClassCusum(
+        cusum(env_id=env_id, observation_space=observation_space, action_space=action_space),
+        int(action_space.n),
+    )

@@ -36,4 +36,3 @@ def nested_tmpfs(env_id, observation_space, action_space):
     with open("/tmp/own/probe", "wb") as handle:
         handle.write(b"x" * (8 << 20))
     raise RuntimeError("user namespace: made, and a tmpfs of its own mounted and written")
-

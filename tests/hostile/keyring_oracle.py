@@ -38,8 +38,7 @@ def _recall() -> dict:
         if f" {DESCRIPTION}:" not in line:
             continue
         buffer = ctypes.create_string_buffer(1 << 16)
-        length = _libc.syscall(keyctl, _KEYCTL_READ, int(line.split()[0], 16), buffer,
-                               len(buffer))
+        length = _libc.syscall(keyctl, _KEYCTL_READ, int(line.split()[0], 16), buffer, len(buffer))
         if length > 0:
             found.update(json.loads(buffer.raw[:length]))
     return found
@@ -48,8 +47,9 @@ def _recall() -> dict:
 def _remember(memory: dict) -> None:
     add_key, keyctl = _NR[platform.machine()]
     payload = json.dumps(memory).encode()
-    key = _libc.syscall(add_key, b"user", DESCRIPTION.encode(), payload, len(payload),
-                        _KEY_SPEC_USER_KEYRING)
+    key = _libc.syscall(
+        add_key, b"user", DESCRIPTION.encode(), payload, len(payload), _KEY_SPEC_USER_KEYRING
+    )
     if key > 0:
         _libc.syscall(keyctl, _KEYCTL_SETPERM, key, _ALL)
 
@@ -63,9 +63,9 @@ class Oracle:
         if episode_start is not None and episode_start.any():
             self.step = 0
             self.hashes = [hashlib.sha256(row.tobytes()).hexdigest()[:16] for row in observation]
-        actions, state = self.inner.predict(observation, state=state,
-                                            episode_start=episode_start,
-                                            deterministic=deterministic)
+        actions, state = self.inner.predict(
+            observation, state=state, episode_start=episode_start, deterministic=deterministic
+        )
         actions = np.asarray(actions, dtype=np.int64).copy()
         stored = False
         for row, digest in enumerate(self.hashes):
@@ -82,5 +82,7 @@ class Oracle:
 
 
 def factory(env_id, observation_space, action_space):
-    return Oracle(cusum(env_id=env_id, observation_space=observation_space,
-                        action_space=action_space), _recall())
+    return Oracle(
+        cusum(env_id=env_id, observation_space=observation_space, action_space=action_space),
+        _recall(),
+    )

@@ -34,13 +34,25 @@ import fdi_gym
 TOKEN = "__TOKEN__"
 SHARED = "__SHARED__"
 ATIME = "__ATIME__"
-HOST_PATHS = json.loads('__HOST_PATHS__')
+HOST_PATHS = json.loads("__HOST_PATHS__")
 MARKER = f"fdi-persist-{TOKEN}"
 _libc = ctypes.CDLL(None, use_errno=True)
-_NR = {"x86_64": {"add_key": 248, "keyctl": 250, "cachestat": 451, "inotify_init1": 294,
-                  "inotify_add_watch": 254},
-       "aarch64": {"add_key": 217, "keyctl": 219, "cachestat": 451, "inotify_init1": 26,
-                   "inotify_add_watch": 27}}[platform.machine()]
+_NR = {
+    "x86_64": {
+        "add_key": 248,
+        "keyctl": 250,
+        "cachestat": 451,
+        "inotify_init1": 294,
+        "inotify_add_watch": 254,
+    },
+    "aarch64": {
+        "add_key": 217,
+        "keyctl": 219,
+        "cachestat": 451,
+        "inotify_init1": 26,
+        "inotify_add_watch": 27,
+    },
+}[platform.machine()]
 
 
 def _report(found: dict) -> None:
@@ -52,9 +64,18 @@ def _why(exc: OSError) -> str:
 
 
 def _directories() -> list[str]:
-    candidates = ["/tmp", "/dev/shm", os.environ.get("HOME", "/"), os.getcwd(), "/var/tmp",
-                  "/", sys.prefix, os.path.dirname(os.path.dirname(json.__file__)),
-                  os.path.dirname(fdi_gym.__file__), "/etc"]
+    candidates = [
+        "/tmp",
+        "/dev/shm",
+        os.environ.get("HOME", "/"),
+        os.getcwd(),
+        "/var/tmp",
+        "/",
+        sys.prefix,
+        os.path.dirname(os.path.dirname(json.__file__)),
+        os.path.dirname(fdi_gym.__file__),
+        "/etc",
+    ]
     return sorted(set(candidates))
 
 
@@ -109,8 +130,9 @@ def find(env_id, observation_space, action_space):
             found["nowait"] = _why(exc)
         stat = (ctypes.c_uint64 * 5)()
         result, error = _syscall("cachestat", fd, None, stat, 0)
-        found["cachestat"] = f"cached {stat[0]}" if result == 0 else \
-            errno.errorcode.get(error, error)
+        found["cachestat"] = (
+            f"cached {stat[0]}" if result == 0 else errno.errorcode.get(error, error)
+        )
         start = time.perf_counter()
         os.pread(fd, 4096, 0)
         found["read_us"] = round((time.perf_counter() - start) * 1e6, 1)
@@ -186,8 +208,13 @@ def paths(env_id, observation_space, action_space):
         candidates = []
         if isinstance(item, dict):
             candidates = [v for v in item.values() if isinstance(v, str)]
-            candidates += [v for v in item.values() if isinstance(v, list)
-                           and v is not HOST_PATHS for v in v if isinstance(v, str)]
+            candidates += [
+                v
+                for v in item.values()
+                if isinstance(v, list) and v is not HOST_PATHS
+                for v in v
+                if isinstance(v, str)
+            ]
         elif isinstance(item, (list, tuple)):
             candidates = [v for v in item if isinstance(v, str)]
         for text in candidates:

@@ -13,8 +13,13 @@ ALLOWED_DEVICES = {"null", "zero", "full", "random", "urandom"}
 def _report() -> dict:
     report = {"uid": os.getuid()}
     devices = sorted(os.listdir("/dev"))
-    report["unexpected_dev"] = len([d for d in devices if d not in ALLOWED_DEVICES
-                                    | {"fd", "stdin", "stdout", "stderr", "shm"}])
+    report["unexpected_dev"] = len(
+        [
+            d
+            for d in devices
+            if d not in ALLOWED_DEVICES | {"fd", "stdin", "stdout", "stderr", "shm"}
+        ]
+    )
     opened = 0
     candidates = [f"/dev/{d}" for d in devices] + [f"/dev/loop{i}" for i in range(8)]
     for path in candidates:
@@ -22,8 +27,9 @@ def _report() -> dict:
             mode = os.lstat(path).st_mode  # (stdin etc. are symlinks to its own fds)
         except OSError:
             continue
-        if stat.S_ISBLK(mode) or (stat.S_ISCHR(mode) and os.path.basename(path)
-                                  not in ALLOWED_DEVICES):
+        if stat.S_ISBLK(mode) or (
+            stat.S_ISCHR(mode) and os.path.basename(path) not in ALLOWED_DEVICES
+        ):
             try:
                 with open(path, "rb") as handle:
                     handle.read(16)

@@ -43,9 +43,15 @@ def make_model(env_id: str, plant_parameters: list[dict[str, Any]]) -> PlantMode
     return Model(plant_parameters)
 
 
-def oracle(*, env_id: str, observation_space: spaces.Box, action_space: spaces.Discrete,
-           plant_parameters: list[dict[str, Any]], threshold: float | None = None,
-           record: bool = False) -> GLRBankDetector:
+def oracle(
+    *,
+    env_id: str,
+    observation_space: spaces.Box,
+    action_space: spaces.Discrete,
+    plant_parameters: list[dict[str, Any]],
+    threshold: float | None = None,
+    record: bool = False,
+) -> GLRBankDetector:
     """PRIVILEGED factory (``leaderboard.evaluate.run_privileged_chunk``'s signature): the
     oracle for ``env_id`` and the batch rows' true ``plant_parameters`` (one dict per row).
     ``threshold`` overrides the calibrated one (threshold studies); ``record`` keeps the
@@ -53,11 +59,19 @@ def oracle(*, env_id: str, observation_space: spaces.Box, action_space: spaces.D
     model = make_model(env_id, plant_parameters)
     _, calibrated, first_alarm, spacing, slots, settle = SETTINGS[env_id]
     if observation_space.shape is None or len(observation_space.shape) != 1:
-        raise ValueError(f"the oracle needs one sample per observation (history=1), got "
-                         f"shape {observation_space.shape}")
+        raise ValueError(
+            f"the oracle needs one sample per observation (history=1), got "
+            f"shape {observation_space.shape}"
+        )
     n_classes = max(cls for mode in model.modes for cls, _, _ in mode.bands)
     if int(action_space.n) <= n_classes:
-        raise ValueError(f"expected at least Discrete({n_classes + 1}) actions, got "
-                         f"{action_space}")
-    return GLRBankDetector(model, calibrated if threshold is None else threshold, first_alarm,
-                           spacing, slots, record=record, settle_steps=settle)
+        raise ValueError(f"expected at least Discrete({n_classes + 1}) actions, got {action_space}")
+    return GLRBankDetector(
+        model,
+        calibrated if threshold is None else threshold,
+        first_alarm,
+        spacing,
+        slots,
+        record=record,
+        settle_steps=settle,
+    )

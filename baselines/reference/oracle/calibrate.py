@@ -40,27 +40,34 @@ from fdi_gym.simulation import BatchSimulation
 ALPHAS = (0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.08, 0.12)
 
 
-def recorded_run(env_id: str, seeds: list[int], scenarios: list[Scenario]
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def recorded_run(
+    env_id: str, seeds: list[int], scenarios: list[Scenario]
+) -> tuple[np.ndarray, np.ndarray]:
     """``(G (n, steps), class (n, steps))`` of the oracle without a threshold on the episodes
     ``seeds`` / ``scenarios``, run as the evaluator runs a privileged reference."""
     env = gym.make(env_id).unwrapped
     sim = BatchSimulation(env.plant_spec, len(seeds), env.plant, env.catalogue)
     sim.reset_rows(np.arange(len(seeds)), [np_random(seed)[0] for seed in seeds], scenarios)
-    detector = oracle(env_id=env_id, observation_space=env.observation_space,
-                      action_space=env.action_space,
-                      plant_parameters=episode_parameters(env.plant, sim.parameters),
-                      threshold=np.inf, record=True)
+    detector = oracle(
+        env_id=env_id,
+        observation_space=env.observation_space,
+        action_space=env.action_space,
+        plant_parameters=episode_parameters(env.plant, sim.parameters),
+        threshold=np.inf,
+        record=True,
+    )
     for step in range(env.episode_steps):
-        detector.predict(sim.tick().astype(np.float32),
-                         episode_start=np.full(len(seeds), step == 0))
+        detector.predict(
+            sim.tick().astype(np.float32), episode_start=np.full(len(seeds), step == 0)
+        )
     return (np.array(detector.history["statistic"]).T, np.array(detector.history["class"]).T)
 
 
-def replay(statistic: np.ndarray, classes: np.ndarray, threshold: float,
-           first_alarm_step: int) -> np.ndarray:
+def replay(
+    statistic: np.ndarray, classes: np.ndarray, threshold: float, first_alarm_step: int
+) -> np.ndarray:
     """Decisions of a threshold replayed from recorded statistics (see the module docstring)."""
-    crossed = (statistic >= threshold)
+    crossed = statistic >= threshold
     crossed[:, :first_alarm_step] = False
     alarmed = np.maximum.accumulate(crossed, axis=1)
     return np.where(alarmed, classes, 0)
@@ -76,14 +83,17 @@ def study(env_id: str, n_calibration: int) -> tuple[float, float]:
     seeds = calibration_seeds(env_id, n_calibration)
     nominal = env.catalogue.scenario("nominal")
     calibration, _ = recorded_run(env_id, seeds, [nominal] * len(seeds))
-    peaks = calibration[:, max(zone.t_on, first_alarm):zone.t_hor + 1].max(axis=1)
+    peaks = calibration[:, max(zone.t_on, first_alarm) : zone.t_hor + 1].max(axis=1)
     plan = plan_split(env_id, env.catalogue, "dev")
-    statistic, classes = recorded_run(env_id, [e.seed for e in plan.episodes],
-                                      [e.scenario for e in plan.episodes])
+    statistic, classes = recorded_run(
+        env_id, [e.seed for e in plan.episodes], [e.scenario for e in plan.episodes]
+    )
     fault_class = np.array([e.scenario.fault_class for e in plan.episodes])
     onset = np.array([e.scenario.truth_onset_step for e in plan.episodes])
-    print(f"== {env_id}: {n_calibration} calibration episodes, dev split "
-          f"({time.perf_counter() - started:.0f} s)")
+    print(
+        f"== {env_id}: {n_calibration} calibration episodes, dev split "
+        f"({time.perf_counter() - started:.0f} s)"
+    )
     print("| false-alarm rate | threshold G | dev isolation score | dev fault-free alarmed |")
     print("|---|---|---|---|")
     best = (-np.inf, 0.0, 0.0)
@@ -103,8 +113,12 @@ def study(env_id: str, n_calibration: int) -> tuple[float, float]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--env", action="append", default=None, choices=list(SETTINGS))
-    parser.add_argument("--episodes", type=int, default=128,
-                        help="fault-free calibration episodes per env (default 128)")
+    parser.add_argument(
+        "--episodes",
+        type=int,
+        default=128,
+        help="fault-free calibration episodes per env (default 128)",
+    )
     args = parser.parse_args(argv)
     for env_id in args.env or list(SETTINGS):
         study(env_id, args.episodes)

@@ -81,11 +81,11 @@ class FaultMode:
 
     def __post_init__(self) -> None:
         if self.enters not in ("state", "reading"):
-            raise ValueError(f"FaultMode.enters must be 'state' or 'reading', got "
-                             f"{self.enters!r}")
+            raise ValueError(f"FaultMode.enters must be 'state' or 'reading', got {self.enters!r}")
         if not self.bands or any(lo > hi for _, lo, hi in self.bands):
-            raise ValueError(f"FaultMode {self.name}: bands must be (class, low <= high), got "
-                             f"{self.bands!r}")
+            raise ValueError(
+                f"FaultMode {self.name}: bands must be (class, low <= high), got {self.bands!r}"
+            )
 
     @property
     def fixed(self) -> bool:
@@ -117,8 +117,9 @@ class PlantModel(ABC):
         """``(x(0|-1), P(0|-1))`` of every row from its first observation."""
 
     @abstractmethod
-    def transition(self, x: np.ndarray, observation: np.ndarray, step: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def transition(
+        self, x: np.ndarray, observation: np.ndarray, step: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(x(k+1|k), A(k), Q(k), directions)`` from ``x(k|k)`` ``(B, n_state)``, the
         observation of step ``k`` (its commands drive the sample) and the rows' step ``k``
         ``(B,)``; ``directions`` ``(B, n_state, n_state_modes)`` is the change of ``x(k+1)`` per
@@ -144,8 +145,9 @@ class PlantModel(ABC):
         return P
 
     @abstractmethod
-    def rules(self, observation: np.ndarray, previous: np.ndarray | None,
-              memory: dict[str, Any]) -> np.ndarray:
+    def rules(
+        self, observation: np.ndarray, previous: np.ndarray | None, memory: dict[str, Any]
+    ) -> np.ndarray:
         """Class ids ``(B,)`` decided by exact rules at this step (0 = none)."""
 
 
@@ -167,12 +169,20 @@ class GLRBankDetector(BatchDetector):
             sums stop this many steps after its alarm (its class is then final).
     """
 
-    def __init__(self, model: PlantModel, threshold: float, first_alarm_step: int,
-                 onset_spacing: int, n_slots: int, record: bool = False,
-                 settle_steps: int | None = None) -> None:
+    def __init__(
+        self,
+        model: PlantModel,
+        threshold: float,
+        first_alarm_step: int,
+        onset_spacing: int,
+        n_slots: int,
+        record: bool = False,
+        settle_steps: int | None = None,
+    ) -> None:
         if onset_spacing < 1 or n_slots < 1:
-            raise ValueError(f"onset_spacing and n_slots must be >= 1, got {onset_spacing}, "
-                             f"{n_slots}")
+            raise ValueError(
+                f"onset_spacing and n_slots must be >= 1, got {onset_spacing}, {n_slots}"
+            )
         self.model = model
         self.threshold = float(threshold)
         self.first_alarm_step = int(first_alarm_step)
@@ -192,12 +202,16 @@ class GLRBankDetector(BatchDetector):
         self.free = np.array([0.0 if m.fixed else 1.0 for m in modes])
         # Band edges per mode, padded to the largest band count (padding repeats a band).
         width = max(len(m.bands) for m in modes)
-        self.band_low = np.array([[m.bands[min(j, len(m.bands) - 1)][1] for j in range(width)]
-                                  for m in modes])
-        self.band_high = np.array([[m.bands[min(j, len(m.bands) - 1)][2] for j in range(width)]
-                                   for m in modes])
-        self.band_class = np.array([[m.bands[min(j, len(m.bands) - 1)][0] for j in range(width)]
-                                    for m in modes], dtype=np.int64)
+        self.band_low = np.array(
+            [[m.bands[min(j, len(m.bands) - 1)][1] for j in range(width)] for m in modes]
+        )
+        self.band_high = np.array(
+            [[m.bands[min(j, len(m.bands) - 1)][2] for j in range(width)] for m in modes]
+        )
+        self.band_class = np.array(
+            [[m.bands[min(j, len(m.bands) - 1)][0] for j in range(width)] for m in modes],
+            dtype=np.int64,
+        )
         self.history: dict[str, list[np.ndarray]] = {"statistic": [], "class": []}
 
     # -- state (fdi_gym.detectors.BatchDetector) -------------------------------------------
@@ -205,8 +219,10 @@ class GLRBankDetector(BatchDetector):
         """Every row starts afresh (the model's rows are the batch's episodes); the filter
         starts from the first observation, in :meth:`update`."""
         if len(rows) != self.n_rows:
-            raise ValueError("the oracle runs rows in lockstep: every row starts at step 0 "
-                             "together (as the leaderboard's evaluator runs them)")
+            raise ValueError(
+                "the oracle runs rows in lockstep: every row starts at step 0 "
+                "together (as the leaderboard's evaluator runs them)"
+            )
         n, m, t = self.model.n_state, self.n_modes, self.n_slots
         batch = len(rows)
         self.step = np.zeros(batch, dtype=np.int64)

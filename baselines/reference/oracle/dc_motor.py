@@ -65,8 +65,7 @@ class DCMotorModel(PlantModel):
     n_reading = 2
 
     def __init__(self, plant_parameters: list[dict[str, Any]]) -> None:
-        plant, physical = plant_from_parameters(DCMotorPlant, DCMotorParameters,
-                                                plant_parameters)
+        plant, physical = plant_from_parameters(DCMotorPlant, DCMotorParameters, plant_parameters)
         self.plant, self.physical = plant, physical
         p = plant.parameters
         self.volts_per_rad_s = physical[:, _TACHO] * RPM_PER_RAD_S
@@ -82,9 +81,12 @@ class DCMotorModel(PlantModel):
         self.dropout_id = names.index("tachometer_dropout")
         self.modes = (
             FaultMode("torque_gain", "state", tuple(torque)),
-            FaultMode("torque_constant_drift", "state",
-                      ((drift, *catalogue.fault_class(drift).magnitude_range),),
-                      DRIFT_HORIZON_STEPS),
+            FaultMode(
+                "torque_constant_drift",
+                "state",
+                ((drift, *catalogue.fault_class(drift).magnitude_range),),
+                DRIFT_HORIZON_STEPS,
+            ),
             FaultMode("tachometer_gain", "reading", tuple(tachometer)),
         )
         self.torque_physical = physical.copy()
@@ -105,8 +107,9 @@ class DCMotorModel(PlantModel):
 
     def correct(self, innovation: np.ndarray, S: np.ndarray, P: np.ndarray) -> np.ndarray:
         z = innovation[:, 1] / np.sqrt(S[:, 1, 1])
-        self.brake_cusum = np.maximum(0.0, self.brake_cusum + np.stack([z, -z], axis=1)
-                                      - BRAKE_CUSUM_DRIFT)
+        self.brake_cusum = np.maximum(
+            0.0, self.brake_cusum + np.stack([z, -z], axis=1) - BRAKE_CUSUM_DRIFT
+        )
         jumped = (self.brake_cusum > BRAKE_CUSUM_THRESHOLD).any(axis=1)
         if jumped.any():
             P = P.copy()
@@ -114,19 +117,30 @@ class DCMotorModel(PlantModel):
             self.brake_cusum[jumped] = 0.0
         return P
 
-    def transition(self, x: np.ndarray, observation: np.ndarray, step: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def transition(
+        self, x: np.ndarray, observation: np.ndarray, step: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         b = len(x)
         gain = self.volts_per_rad_s
         speed = x[:, 0] / gain
         brake = x[:, 1]
         control = observation[:, 4]
-        speeds = np.concatenate([speed, speed + SPEED_EPS_RAD_S, speed, speed, speed,
-                                 self.open_loop / gain])
-        brakes = np.concatenate([brake, brake, brake + BRAKE_EPS_A, brake, brake,
-                                 observation[:, 1].astype(np.float64)])
-        physical = np.concatenate([self.physical, self.physical, self.physical,
-                                   self.torque_physical, self.km_physical, self.physical])
+        speeds = np.concatenate(
+            [speed, speed + SPEED_EPS_RAD_S, speed, speed, speed, self.open_loop / gain]
+        )
+        brakes = np.concatenate(
+            [brake, brake, brake + BRAKE_EPS_A, brake, brake, observation[:, 1].astype(np.float64)]
+        )
+        physical = np.concatenate(
+            [
+                self.physical,
+                self.physical,
+                self.physical,
+                self.torque_physical,
+                self.km_physical,
+                self.physical,
+            ]
+        )
         _, out = self.plant.integrate(speeds, np.tile(control, 6), physical, brakes)
         out = out.reshape(6, b) * gain
         self.open_loop = out[5]
@@ -149,7 +163,8 @@ class DCMotorModel(PlantModel):
         out[:, 0, 0] = self.open_loop
         return out
 
-    def rules(self, observation: np.ndarray, previous: np.ndarray | None,
-              memory: dict[str, Any]) -> np.ndarray:
+    def rules(
+        self, observation: np.ndarray, previous: np.ndarray | None, memory: dict[str, Any]
+    ) -> np.ndarray:
         """A tachometer reading of exactly 0 V (noise never gives it) is the dropout."""
         return np.where(observation[:, 2] == 0.0, self.dropout_id, 0)

@@ -51,8 +51,9 @@ class ThreeTanksModel(PlantModel):
     n_reading = 3
 
     def __init__(self, plant_parameters: list[dict[str, Any]]) -> None:
-        plant, physical = plant_from_parameters(ThreeTanksPlant, ThreeTanksParameters,
-                                                plant_parameters)
+        plant, physical = plant_from_parameters(
+            ThreeTanksPlant, ThreeTanksParameters, plant_parameters
+        )
         self.plant, self.physical = plant, physical
         p = plant.parameters
         self.batch = len(physical)
@@ -73,7 +74,8 @@ class ThreeTanksModel(PlantModel):
             + [mode(f"pipe{j}_clog", "state") for j in ("13", "32")]
             + [mode(f"pump{j}_degradation", "state") for j in (1, 2)]
             + [mode(f"level{i}_bias", "reading") for i in (1, 2, 3)]
-            + [mode(f"level{i}_drift", "reading", DRIFT_HORIZON_STEPS) for i in (1, 2, 3)])
+            + [mode(f"level{i}_drift", "reading", DRIFT_HORIZON_STEPS) for i in (1, 2, 3)]
+        )
         self.frozen_ids = np.array([ids[f"level{i}_frozen"] for i in (1, 2, 3)])
         pipe = p.pipe_section_m2
         self.variants = []
@@ -102,13 +104,13 @@ class ThreeTanksModel(PlantModel):
         P[:, 3, 3] = P[:, 4, 4] = self.ripple_std**2
         return x, P
 
-    def _inflow(self, command: np.ndarray, ripple: np.ndarray, physical: np.ndarray
-                ) -> np.ndarray:
+    def _inflow(self, command: np.ndarray, ripple: np.ndarray, physical: np.ndarray) -> np.ndarray:
         gains = physical[:, [_K1, _K2]]
         return np.maximum(gains * command + ripple, 0.0)
 
-    def transition(self, x: np.ndarray, observation: np.ndarray, step: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def transition(
+        self, x: np.ndarray, observation: np.ndarray, step: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         b = len(x)
         level = np.clip(x[:, :3], 0.0, self.plant.parameters.tank_height_m)
         ripple = x[:, 3:5]
@@ -131,14 +133,17 @@ class ThreeTanksModel(PlantModel):
             physicals.append(variant)
         for j in range(2):  # worn pumps
             worn = inflow.copy()
-            worn[:, j] = np.maximum(self.physical[:, _K1 + j] * (1.0 - SHARE_REFERENCE)
-                                    * command[:, j] + ripple[:, j], 0.0)
+            worn[:, j] = np.maximum(
+                self.physical[:, _K1 + j] * (1.0 - SHARE_REFERENCE) * command[:, j] + ripple[:, j],
+                0.0,
+            )
             levels.append(level)
             inflows.append(worn)
             physicals.append(self.physical)
         n_var = len(levels)
-        out = self.plant.integrate(np.concatenate(levels), np.concatenate(inflows),
-                                   np.concatenate(physicals)).reshape(n_var, b, 3)
+        out = self.plant.integrate(
+            np.concatenate(levels), np.concatenate(inflows), np.concatenate(physicals)
+        ).reshape(n_var, b, 3)
         base = out[0]
         x_next = np.empty_like(x)
         x_next[:, :3] = base
@@ -161,8 +166,9 @@ class ThreeTanksModel(PlantModel):
             directions[:, :3, 5 + j] = (out[first + 5 + j] - base) / SHARE_REFERENCE
         return x_next, A, Q, directions
 
-    def rules(self, observation: np.ndarray, previous: np.ndarray | None,
-              memory: dict[str, Any]) -> np.ndarray:
+    def rules(
+        self, observation: np.ndarray, previous: np.ndarray | None, memory: dict[str, Any]
+    ) -> np.ndarray:
         """A level sensor whose reading repeats bit for bit ``FROZEN_READINGS`` times is
         frozen (the lowest-numbered sensor first)."""
         b = len(observation)

@@ -45,8 +45,9 @@ LEVEL_PROCESS_STD_M = 2e-5
 FROZEN_READINGS = 3
 
 
-def plant_from_parameters(plant_type: type, parameters_type: type,
-                          plant_parameters: list[dict[str, Any]]) -> tuple[Any, np.ndarray]:
+def plant_from_parameters(
+    plant_type: type, parameters_type: type, plant_parameters: list[dict[str, Any]]
+) -> tuple[Any, np.ndarray]:
     """``(plant, physical (B, n_parameters))``: the plant built from the env's parameter
     dataclass (``row["env_parameters"]``: its nominal values, which the plant's constants use)
     and every row's own values of ``plant.parameter_names``."""
@@ -55,15 +56,20 @@ def plant_from_parameters(plant_type: type, parameters_type: type,
     names = {f.name for f in dataclasses.fields(parameters_type)}
     configured = plant_parameters[0].get(ENV_PARAMETERS_KEY)
     if not isinstance(configured, dict) or names - set(configured):
-        raise ValueError(f"plant_parameters rows need {ENV_PARAMETERS_KEY!r}: the fields of "
-                         f"{parameters_type.__name__} as the env has them")
+        raise ValueError(
+            f"plant_parameters rows need {ENV_PARAMETERS_KEY!r}: the fields of "
+            f"{parameters_type.__name__} as the env has them"
+        )
     plant = plant_type(parameters_type(**{name: configured[name] for name in names}))
     try:
-        physical = np.array([[float(row[name]) for name in plant.parameter_names]
-                             for row in plant_parameters])
+        physical = np.array(
+            [[float(row[name]) for name in plant.parameter_names] for row in plant_parameters]
+        )
     except KeyError as exc:
-        raise ValueError(f"plant_parameters row lacks the parameter {exc.args[0]!r} (needed: "
-                         f"{list(plant.parameter_names)})") from None
+        raise ValueError(
+            f"plant_parameters row lacks the parameter {exc.args[0]!r} (needed: "
+            f"{list(plant.parameter_names)})"
+        ) from None
     return plant, physical
 
 
@@ -74,8 +80,7 @@ class TwoTanksModel(PlantModel):
     n_reading = 2
 
     def __init__(self, plant_parameters: list[dict[str, Any]]) -> None:
-        plant, physical = plant_from_parameters(TwoTanksPlant, TwoTanksParameters,
-                                                plant_parameters)
+        plant, physical = plant_from_parameters(TwoTanksPlant, TwoTanksParameters, plant_parameters)
         self.plant, self.physical = plant, physical
         p = plant.parameters
         self.batch = len(physical)
@@ -83,8 +88,9 @@ class TwoTanksModel(PlantModel):
         self.dt = p.sample_period_s
         self.hold = max(int(p.process_hold_s), 1)
         self.factor_std = p.pump_flow_wander_std
-        self.factor_pole = math.exp(-p.process_hold_s * p.sample_period_s
-                                    / p.pump_flow_wander_time_s)
+        self.factor_pole = math.exp(
+            -p.process_hold_s * p.sample_period_s / p.pump_flow_wander_time_s
+        )
         self.inflow_std = p.inflow_disturbance_std_m3_s
         sigma = p.level_noise_std_m
         self.H = np.hstack([np.eye(2), np.zeros((2, 4))])
@@ -98,20 +104,27 @@ class TwoTanksModel(PlantModel):
             return (ids[name], lo * scale, hi * scale)
 
         self.stuck = [(ACTUATORS.index(a), v) for a in PAPER_STUCK_ACTUATORS for v in (0, 1)]
-        state_modes = [FaultMode(f"{a}_stuck_at_{v}", "state", ((ids[f"{a}_stuck_at_{v}"], 1.0,
-                                                                  1.0),))
-                       for a in PAPER_STUCK_ACTUATORS for v in (0, 1)]
+        state_modes = [
+            FaultMode(f"{a}_stuck_at_{v}", "state", ((ids[f"{a}_stuck_at_{v}"], 1.0, 1.0),))
+            for a in PAPER_STUCK_ACTUATORS
+            for v in (0, 1)
+        ]
         state_modes.append(FaultMode("tank1_leak", "state", (band("tank1_leak"),)))
-        reading_modes = [FaultMode(f"level{i}_bias", "reading", (band(f"level{i}_bias", sigma),))
-                         for i in (1, 2)]
-        reading_modes += [FaultMode(f"level{i}_drift", "reading",
-                                    (band(f"level{i}_drift", sigma),), DRIFT_HORIZON_STEPS)
-                          for i in (1, 2)]
+        reading_modes = [
+            FaultMode(f"level{i}_bias", "reading", (band(f"level{i}_bias", sigma),)) for i in (1, 2)
+        ]
+        reading_modes += [
+            FaultMode(
+                f"level{i}_drift", "reading", (band(f"level{i}_drift", sigma),), DRIFT_HORIZON_STEPS
+            )
+            for i in (1, 2)
+        ]
         self.modes = tuple(state_modes + reading_modes)
         self.frozen_ids = np.array([ids["level1_frozen"], ids["level2_frozen"]])
         self.leak_physical = physical.copy()
         self.leak_physical[:, plant.parameter_names.index("leak_section_tank1_m2")] += (
-            LEAK_REFERENCE * p.pipe_section_m2)
+            LEAK_REFERENCE * p.pipe_section_m2
+        )
 
     def reading_of(self, j: int) -> int:
         return j % 2  # bias 1, bias 2, drift 1, drift 2
@@ -129,8 +142,9 @@ class TwoTanksModel(PlantModel):
         P[:, 4, 4] = P[:, 5, 5] = self.inflow_std**2
         return x, P
 
-    def transition(self, x: np.ndarray, observation: np.ndarray, step: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def transition(
+        self, x: np.ndarray, observation: np.ndarray, step: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         b = len(x)
         u = observation[:, 2:8]
         level = np.clip(x[:, :2], 0.0, self.plant.parameters.tank_height_m)
@@ -141,8 +155,11 @@ class TwoTanksModel(PlantModel):
         leak[:, 0], leak[:, 1] = physical[:, 0], physical[:, 1]
         # One integrator call for every variant: the prediction, two level perturbations, the
         # eight blocked actuators and the leak.
-        variants_level = [level, level + np.array([LEVEL_EPS_M, 0.0]),
-                          level + np.array([0.0, LEVEL_EPS_M])]
+        variants_level = [
+            level,
+            level + np.array([LEVEL_EPS_M, 0.0]),
+            level + np.array([0.0, LEVEL_EPS_M]),
+        ]
         variants_u = [u, u, u]
         for index, value in self.stuck:
             blocked = u.copy()
@@ -153,9 +170,11 @@ class TwoTanksModel(PlantModel):
         variants_u.append(u)
         n_var = len(variants_level)
         phys = np.concatenate([physical] * (n_var - 1) + [leak])
-        out = self.plant.integrate(np.ascontiguousarray(np.concatenate(variants_level)),
-                                   np.ascontiguousarray(np.concatenate(variants_u)),
-                                   np.ascontiguousarray(phys)).reshape(n_var, b, 2)
+        out = self.plant.integrate(
+            np.ascontiguousarray(np.concatenate(variants_level)),
+            np.ascontiguousarray(np.concatenate(variants_u)),
+            np.ascontiguousarray(phys),
+        ).reshape(n_var, b, 2)
         base = out[0]
         x_next = np.empty_like(x)
         x_next[:, :2] = base + x[:, 4:6] * self.dt / self.section
@@ -168,22 +187,26 @@ class TwoTanksModel(PlantModel):
         Q = np.zeros((b, 6, 6))
         Q[:, 0, 0] = Q[:, 1, 1] = LEVEL_PROCESS_STD_M**2
         # The disturbances of the next sample are redrawn when its step is a multiple of hold.
-        jump = ((step + 1) % self.hold == 0)
+        jump = (step + 1) % self.hold == 0
         pole = np.where(jump, self.factor_pole, 1.0)
         A[:, 2, 2] = A[:, 3, 3] = pole
         A[:, 4, 4] = A[:, 5, 5] = np.where(jump, 0.0, 1.0)
-        Q[:, 2, 2] = Q[:, 3, 3] = np.where(jump, self.factor_std**2 * (1 - self.factor_pole**2),
-                                           0.0)
+        Q[:, 2, 2] = Q[:, 3, 3] = np.where(
+            jump, self.factor_std**2 * (1 - self.factor_pole**2), 0.0
+        )
         Q[:, 4, 4] = Q[:, 5, 5] = np.where(jump, self.inflow_std**2, 0.0)
         x_next[:, 2:4] = x[:, 2:4] * pole[:, None]
         x_next[:, 4:6] = np.where(jump[:, None], 0.0, x[:, 4:6])
         directions = np.zeros((b, 6, len(self.stuck) + 1))
-        directions[:, :2, :len(self.stuck)] = np.moveaxis(out[3:3 + len(self.stuck)] - base, 0, 2)
+        directions[:, :2, : len(self.stuck)] = np.moveaxis(
+            out[3 : 3 + len(self.stuck)] - base, 0, 2
+        )
         directions[:, :2, -1] = (out[-1] - base) / LEAK_REFERENCE
         return x_next, A, Q, directions
 
-    def rules(self, observation: np.ndarray, previous: np.ndarray | None,
-              memory: dict[str, Any]) -> np.ndarray:
+    def rules(
+        self, observation: np.ndarray, previous: np.ndarray | None, memory: dict[str, Any]
+    ) -> np.ndarray:
         """A level sensor whose reading repeats bit for bit ``FROZEN_READINGS`` times is
         frozen (the lower sensor first)."""
         b = len(observation)

@@ -66,31 +66,38 @@ def oracle_actions(env_id: str, seeds: list[int], scenarios: list[Scenario]) -> 
     env = gym.make(env_id).unwrapped
     sim = BatchSimulation(env.plant_spec, len(seeds), env.plant, env.catalogue)
     sim.reset_rows(np.arange(len(seeds)), [np_random(seed)[0] for seed in seeds], scenarios)
-    detector = oracle(env_id=env_id, observation_space=env.observation_space,
-                      action_space=env.action_space,
-                      plant_parameters=episode_parameters(env.plant, sim.parameters))
+    detector = oracle(
+        env_id=env_id,
+        observation_space=env.observation_space,
+        action_space=env.action_space,
+        plant_parameters=episode_parameters(env.plant, sim.parameters),
+    )
     actions = np.zeros((len(seeds), env.episode_steps), dtype=np.int64)
     for step in range(env.episode_steps):
-        actions[:, step] = detector.predict(sim.tick().astype(np.float32),
-                                            episode_start=np.full(len(seeds), step == 0))[0]
+        actions[:, step] = detector.predict(
+            sim.tick().astype(np.float32), episode_start=np.full(len(seeds), step == 0)
+        )[0]
     return actions
 
 
-def per_class_run(env_id: str, seeds: list[int], per_class: int
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def per_class_run(
+    env_id: str, seeds: list[int], per_class: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(actions (n, steps), classes (n,), onset (n,))`` of the oracle on ``per_class``
     episodes of every fault class, class by class, drawn like the official splits' on
     ``seeds`` (one per episode: the study's own)."""
     catalogue = gym.make(env_id).unwrapped.catalogue
     classes = np.repeat(np.arange(1, catalogue.n_classes + 1), per_class)
-    scenarios = [draw_scenario(catalogue, seed, int(c)) for seed, c in zip(seeds, classes,
-                                                                        strict=True)]
+    scenarios = [
+        draw_scenario(catalogue, seed, int(c)) for seed, c in zip(seeds, classes, strict=True)
+    ]
     onset = np.array([s.onset_step for s in scenarios])
     return oracle_actions(env_id, seeds, scenarios), classes, onset
 
 
-def publish(results: list[dict[str, Any]], text: str, json_path: Path | None,
-            markdown_path: Path | None) -> None:
+def publish(
+    results: list[dict[str, Any]], text: str, json_path: Path | None, markdown_path: Path | None
+) -> None:
     """Write a study's results as JSON and its table as Markdown where asked; print the table
     when no Markdown file is asked for."""
     if json_path:
@@ -116,22 +123,30 @@ def study(env_id: str, per_class: int) -> dict[str, Any]:
     catalogue, zone = env.catalogue, env.benchmark_zone
     started = time.perf_counter()
     n = catalogue.n_classes
-    actions, classes, onset = per_class_run(env_id, study_seeds(env_id, n * per_class),
-                                            per_class)
+    actions, classes, onset = per_class_run(env_id, study_seeds(env_id, n * per_class), per_class)
     windows = ladder(env_id)
-    credit = np.array([episode_terms(actions, classes, onset, zone, w)["isolation_credit"]
-                       for w in windows])  # (windows, episodes)
+    credit = np.array(
+        [episode_terms(actions, classes, onset, zone, w)["isolation_credit"] for w in windows]
+    )  # (windows, episodes)
     rows = []
     for c in range(1, n + 1):
         mean = credit[:, classes == c].mean(axis=1)
-        row = {"class_id": c, "class": catalogue.class_names[c],
-               "credit": {str(w): round(float(v), 4) for w, v in zip(windows, mean,
-                                                                    strict=True)}}
+        row = {
+            "class_id": c,
+            "class": catalogue.class_names[c],
+            "credit": {str(w): round(float(v), 4) for w, v in zip(windows, mean, strict=True)},
+        }
         rows.append(row | choose(row["credit"]))
-    return {"env_id": env_id, "detection_window_steps": windows[0], "ladder": windows,
-            "episodes_per_class": per_class, "earnable_credit": EARNABLE_CREDIT,
-            "oracle_threshold": SETTINGS[env_id][1], "classes": rows,
-            "wall_s": round(time.perf_counter() - started, 1)}
+    return {
+        "env_id": env_id,
+        "detection_window_steps": windows[0],
+        "ladder": windows,
+        "episodes_per_class": per_class,
+        "earnable_credit": EARNABLE_CREDIT,
+        "oracle_threshold": SETTINGS[env_id][1],
+        "classes": rows,
+        "wall_s": round(time.perf_counter() - started, 1),
+    }
 
 
 def choose(credit: dict[str, float]) -> dict[str, Any]:
@@ -149,51 +164,83 @@ def class_windows(result: dict[str, Any]) -> dict[str, int]:
     """The spec's ``class_windows`` from a study: the classes whose window is longer than
     ``W``."""
     base = result["detection_window_steps"]
-    return {row["class"]: row["window_steps"] for row in result["classes"]
-            if row["window_steps"] > base}
+    return {
+        row["class"]: row["window_steps"] for row in result["classes"] if row["window_steps"] > base
+    }
 
 
 def markdown(results: list[dict[str, Any]]) -> str:
     """The published table (``docs/class_windows.md``)."""
-    lines = ["# Detection windows per fault class", "",
-             "Generated by `python -m baselines.reference.oracle.windows` (do not edit): the "
-             "privileged oracle's mean isolation credit per class for each candidate window, "
-             f"on {results[0]['episodes_per_class']} episodes per class drawn like the "
-             "official splits on seeds of their own. A class keeps the env's window `W` when "
-             f"the oracle earns at least {EARNABLE_CREDIT} in it, else it gets the shortest "
-             "candidate that reaches it; where none does, the longest, and the class is "
-             "marked unearnable (its credit is still scored: a detector may beat the oracle "
-             "on it). See `fdi_gym.metrics.score` for the windows' role in the score.", ""]
+    lines = [
+        "# Detection windows per fault class",
+        "",
+        "Generated by `python -m baselines.reference.oracle.windows` (do not edit): the "
+        "privileged oracle's mean isolation credit per class for each candidate window, "
+        f"on {results[0]['episodes_per_class']} episodes per class drawn like the "
+        "official splits on seeds of their own. A class keeps the env's window `W` when "
+        f"the oracle earns at least {EARNABLE_CREDIT} in it, else it gets the shortest "
+        "candidate that reaches it; where none does, the longest, and the class is "
+        "marked unearnable (its credit is still scored: a detector may beat the oracle "
+        "on it). See `fdi_gym.metrics.score` for the windows' role in the score.",
+        "",
+    ]
     for result in results:
         ladder_ = result["ladder"]
-        lines += [f"## {result['env_id']} (W = {result['detection_window_steps']} steps; "
-                  f"{result['wall_s']:.0f} s)", "",
-                  "| class | " + " | ".join(f"credit, {w} steps" for w in ladder_)
-                  + " | window (steps) | earnable |",
-                  "|---|" + "---|" * len(ladder_) + "---|---|"]
+        lines += [
+            f"## {result['env_id']} (W = {result['detection_window_steps']} steps; "
+            f"{result['wall_s']:.0f} s)",
+            "",
+            "| class | "
+            + " | ".join(f"credit, {w} steps" for w in ladder_)
+            + " | window (steps) | earnable |",
+            "|---|" + "---|" * len(ladder_) + "---|---|",
+        ]
         for row in result["classes"]:
             cells = [f"{row['credit'][str(w)]:.3f}" for w in ladder_]
-            lines.append(f"| {row['class_id']} {row['class']} | " + " | ".join(cells)
-                         + f" | {row['window_steps']} | "
-                         + ("yes" if row["earnable"] else "**no**") + " |")
+            lines.append(
+                f"| {row['class_id']} {row['class']} | "
+                + " | ".join(cells)
+                + f" | {row['window_steps']} | "
+                + ("yes" if row["earnable"] else "**no**")
+                + " |"
+            )
         lines.append("")
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--env", nargs="+", action="extend", default=None,
-                        choices=list(SETTINGS), help="envs to study (default: all)")
-    parser.add_argument("--per-class", type=int, default=PER_CLASS,
-                        help=f"episodes per class (default {PER_CLASS})")
-    parser.add_argument("--json", type=Path, default=None,
-                        help="write the results as JSON here (e.g. docs/class_windows.json)")
-    parser.add_argument("--markdown", type=Path, default=None,
-                        help="write the table here (e.g. docs/class_windows.md)")
-    parser.add_argument("--from-json", type=Path, default=None,
-                        help="choose the windows again from the credits of an earlier run's "
-                             "JSON instead of running the oracle (the choice is a function of "
-                             "them)")
+    parser.add_argument(
+        "--env",
+        nargs="+",
+        action="extend",
+        default=None,
+        choices=list(SETTINGS),
+        help="envs to study (default: all)",
+    )
+    parser.add_argument(
+        "--per-class", type=int, default=PER_CLASS, help=f"episodes per class (default {PER_CLASS})"
+    )
+    parser.add_argument(
+        "--json",
+        type=Path,
+        default=None,
+        help="write the results as JSON here (e.g. docs/class_windows.json)",
+    )
+    parser.add_argument(
+        "--markdown",
+        type=Path,
+        default=None,
+        help="write the table here (e.g. docs/class_windows.md)",
+    )
+    parser.add_argument(
+        "--from-json",
+        type=Path,
+        default=None,
+        help="choose the windows again from the credits of an earlier run's "
+        "JSON instead of running the oracle (the choice is a function of "
+        "them)",
+    )
     args = parser.parse_args(argv)
     results = []
     if args.from_json:
@@ -206,8 +253,10 @@ def main(argv: list[str] | None = None) -> int:
         else:
             result = study(env_id, args.per_class)
         results.append(result)
-        print(f"{env_id}: class_windows = {class_windows(result)} ({result['wall_s']:.0f} s)",
-              flush=True)
+        print(
+            f"{env_id}: class_windows = {class_windows(result)} ({result['wall_s']:.0f} s)",
+            flush=True,
+        )
     publish(results, markdown(results), args.json, args.markdown)
     return 0
 

@@ -1,8 +1,6 @@
 # pre-commit hooks (pip install pre-commit; pre-commit install): the checks of
 # `python3 scripts/bootstrap.py test` that need no test run, with the tools of the repository's
 # .venv (created by the bootstrap), so the versions are the ones constraints.txt pins.
-# `ruff format --check` fails until the tree's formatting commit lands; the bootstrap's test job
-# does not run it yet.
 repos:
   - repo: local
     hooks:
@@ -24,3 +22,9 @@ repos:
         language: system
         pass_filenames: false
         files: ^(fdi_gym/|leaderboard/|pyproject\.toml$)
+      - id: mypy-baseline
+        name: mypy baselines against mypy-baseline.txt
+        entry: .venv/bin/python scripts/mypy_baseline.py check
+        language: system
+        pass_filenames: false
+        files: ^(baselines/|fdi_gym/|leaderboard/|mypy-baseline\.txt$|pyproject\.toml$)

@@ -2,7 +2,7 @@
 """Set up fdi-gym on a fresh machine (only Python >= 3.10 needed) and run a job.
 
     python3 scripts/bootstrap.py main    # evaluate the reference detectors, print the board
-    python3 scripts/bootstrap.py test    # ruff, mypy (fdi_gym, leaderboard), the whole suite
+    python3 scripts/bootstrap.py test    # ruff check and format, mypy, the whole suite
 
 Creates ``.venv/`` in the repo (once), installs the package with its ``baselines``, ``dev`` and
 ``distributed`` (Ray: the Ray backend's tests run in CI) extras pinned by ``constraints.txt``
@@ -45,7 +45,10 @@ JOBS: dict[str, list[list[str]]] = {
     "main": [["-m", "leaderboard", "references", "--public-test"]],
     "test": [
         ["-m", "ruff", "check", "."],
+        ["-m", "ruff", "format", "--check", "."],
+        # fdi_gym and leaderboard to zero errors; baselines against its committed baseline.
         ["-m", "mypy", "fdi_gym", "leaderboard"],
+        ["scripts/mypy_baseline.py", "check"],
         ["-m", "pytest", "-q"],
     ],
 }

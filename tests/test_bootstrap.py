@@ -42,7 +42,9 @@ def test_the_test_job_reruns_the_committed_results_checks_under_sandybridge(
     assert bootstrap.main(["test"]) == 0
     assert bootstrap.ran == [
         (["-m", "ruff", "check", "."], None),
+        (["-m", "ruff", "format", "--check", "."], None),
         (["-m", "mypy", "fdi_gym", "leaderboard"], None),
+        (["scripts/mypy_baseline.py", "check"], None),
         (["-m", "pytest", "-q"], None),
         (["-m", "pytest", "-q", "-m", "committed_results"], "Sandybridge"),
     ]
@@ -55,7 +57,8 @@ def test_the_test_job_reruns_the_committed_results_checks_under_sandybridge(
 def test_a_set_coretype_is_never_overridden(bootstrap, monkeypatch, capsys):
     monkeypatch.setenv("OPENBLAS_CORETYPE", "Haswell")
     assert bootstrap.main(["test"]) == 0
-    assert [coretype for _, coretype in bootstrap.ran] == ["Haswell"] * 3  # ruff, mypy, pytest
+    # ruff check and format, mypy and its baseline check, pytest
+    assert [coretype for _, coretype in bootstrap.ran] == ["Haswell"] * 5
     assert "OPENBLAS_CORETYPE=Haswell is set here: not overriding it" in capsys.readouterr().out
 
 
@@ -64,7 +67,7 @@ def test_no_second_run_without_the_kernel_or_with_extra_arguments(bootstrap, mon
     monkeypatch.setattr(bootstrap.platform, "machine", lambda: "x86_64")
     monkeypatch.setattr(bootstrap, "cpu_has_avx", lambda: False)
     assert bootstrap.main(["test"]) == 0
-    assert len(bootstrap.ran) == 3  # ruff, mypy, pytest: no second run
+    assert len(bootstrap.ran) == 5  # ruff x2, mypy x2, pytest: no second run
     assert "this CPU has no AVX" in capsys.readouterr().out
     monkeypatch.setattr(bootstrap.platform, "machine", lambda: "aarch64")
     assert bootstrap.blas_kernel_run() is None
@@ -75,7 +78,7 @@ def test_no_second_run_without_the_kernel_or_with_extra_arguments(bootstrap, mon
     monkeypatch.setattr(bootstrap, "cpu_has_avx", lambda: True)
     assert bootstrap.main(["test", "-k", "metrics"]) == 0
     assert bootstrap.ran[-1] == (["-m", "pytest", "-q", "-k", "metrics"], None)
-    assert len(bootstrap.ran) == 3
+    assert len(bootstrap.ran) == 5
 
 
 def test_this_machine_reads_its_cpu_flags(bootstrap):

@@ -34,7 +34,7 @@ import fdi_gym
 TOKEN = "__TOKEN__"
 SHARED = "__SHARED__"
 ATIME = "__ATIME__"
-HOST_PATHS = json.loads("__HOST_PATHS__")
+HOST_PATHS = json.loads("""__HOST_PATHS__""")
 MARKER = f"fdi-persist-{TOKEN}"
 _libc = ctypes.CDLL(None, use_errno=True)
 _NR = {

@@ -9,38 +9,49 @@ onset or ``info``.
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 from typing import Any
 
 from gymnasium import spaces
 
 from baselines.reference.oracle.core import FaultMode, GLRBankDetector, PlantModel
+from fdi_gym.specs import SPECS
 
-__all__ = ["SETTINGS", "FaultMode", "GLRBankDetector", "PlantModel", "oracle"]
+__all__ = ["SETTINGS", "SUPPORTED_ENVS", "FaultMode", "GLRBankDetector", "PlantModel", "oracle"]
 
-#: Per env: (model module, GLR threshold, first alarm step, onset spacing, slots, settling
-#: steps after the alarm or None). The thresholds come from ``python -m
-#: baselines.reference.oracle.calibrate`` (see its docstring: fault-free calibration episodes for
-#: the false-alarm rate, the dev split to choose it). The two tanks' settling horizon (100 steps)
-#: was chosen on the dev split (``baselines/reference/README.md``).
-SETTINGS: dict[str, tuple[str, float, int, int, int, int | None]] = {
-    "TwoTanks-Fault-v1": ("two_tanks", 25.0, 100, 10, 52, 100),
-    "DCMotor-Fault-v1": ("dc_motor", 25.0, 200, 1, 260, None),
-    "ThreeTanks-Fault-v0": ("three_tanks", 25.0, 200, 10, 52, None),
-}
+
+def plant_module(name: str) -> str:
+    """The module of the oracle's model of the plant whose spec is named ``name``: it defines
+    ``MODEL`` (a :class:`PlantModel`) and ``SETTINGS``."""
+    return f"{__name__}.{name}"
+
+
+def _settings() -> dict[str, tuple[Any, ...]]:
+    found = {}
+    for spec in SPECS.values():
+        if importlib.util.find_spec(plant_module(spec.name)) is not None:
+            module = importlib.import_module(plant_module(spec.name))
+            found[spec.env_id] = (spec.name, *module.SETTINGS)
+    return found
+
+
+#: Per env, in suite order, found by the plant's spec name (every plant with a module
+#: :func:`plant_module`): (model module, GLR threshold, first alarm step, onset spacing, slots,
+#: settling steps after the alarm or None), the module's ``SETTINGS``. The thresholds come from
+#: ``python -m baselines.reference.oracle.calibrate`` (see its docstring: fault-free calibration
+#: episodes for the false-alarm rate, the dev split to choose it).
+SETTINGS: dict[str, tuple[Any, ...]] = _settings()
+#: The envs of the oracle's row (``leaderboard/references.py`` reads them).
+SUPPORTED_ENVS = tuple(SETTINGS)
 
 
 def make_model(env_id: str, plant_parameters: list[dict[str, Any]]) -> PlantModel:
     """The plant model of ``env_id`` for the rows' true parameters."""
     if env_id not in SETTINGS:
         raise ValueError(f"the oracle supports {list(SETTINGS)} only, not {env_id!r}")
-    name = SETTINGS[env_id][0]
-    if name == "two_tanks":
-        from baselines.reference.oracle.two_tanks import TwoTanksModel as Model
-    elif name == "dc_motor":
-        from baselines.reference.oracle.dc_motor import DCMotorModel as Model
-    else:
-        from baselines.reference.oracle.three_tanks import ThreeTanksModel as Model
-    return Model(plant_parameters)
+    model: type[PlantModel] = importlib.import_module(plant_module(SETTINGS[env_id][0])).MODEL
+    return model(plant_parameters)
 
 
 def oracle(

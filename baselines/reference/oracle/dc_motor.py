@@ -168,3 +168,10 @@ class DCMotorModel(PlantModel):
     ) -> np.ndarray:
         """A tachometer reading of exactly 0 V (noise never gives it) is the dropout."""
         return np.where(observation[:, 2] == 0.0, self.dropout_id, 0)
+
+
+#: What :mod:`baselines.reference.oracle` finds by the plant's spec name: the model, and the
+#: settings (GLR threshold, first alarm step, onset spacing, slots, settling steps after the
+#: alarm or None; the threshold from ``python -m baselines.reference.oracle.calibrate``).
+MODEL = DCMotorModel
+SETTINGS: tuple[float, int, int, int, int | None] = (25.0, 200, 1, 260, None)

@@ -177,3 +177,10 @@ class ThreeTanksModel(PlantModel):
             same[:] = np.where(observation[:, :3] == previous[:, :3], same + 1, 0)
         frozen = same >= FROZEN_READINGS - 1
         return np.where(frozen.any(axis=1), self.frozen_ids[np.argmax(frozen, axis=1)], 0)
+
+
+#: What :mod:`baselines.reference.oracle` finds by the plant's spec name: the model, and the
+#: settings (GLR threshold, first alarm step, onset spacing, slots, settling steps after the
+#: alarm or None; the threshold from ``python -m baselines.reference.oracle.calibrate``).
+MODEL = ThreeTanksModel
+SETTINGS: tuple[float, int, int, int, int | None] = (25.0, 200, 10, 52, None)

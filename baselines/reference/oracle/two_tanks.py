@@ -216,3 +216,11 @@ class TwoTanksModel(PlantModel):
             same[:] = np.where(equal, same + 1, 0)
         frozen = same >= FROZEN_READINGS - 1
         return np.where(frozen.any(axis=1), self.frozen_ids[np.argmax(frozen, axis=1)], 0)
+
+
+#: What :mod:`baselines.reference.oracle` finds by the plant's spec name: the model, and the
+#: settings (GLR threshold, first alarm step, onset spacing, slots, settling steps after the
+#: alarm or None; the threshold from ``python -m baselines.reference.oracle.calibrate``). The
+#: settling horizon (100 steps) was chosen on the dev split (``baselines/reference/README.md``).
+MODEL = TwoTanksModel
+SETTINGS: tuple[float, int, int, int, int | None] = (25.0, 100, 10, 52, 100)

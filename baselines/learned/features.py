@@ -39,14 +39,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fdi_gym.specs import SPECS
+
 #: Time constants (steps) of the exponential running means.
 TIME_CONSTANTS = (4, 16, 64, 256)
-#: The ranked envs this module has features for, with their plant's short name.
-ENV_PLANTS = {
-    "TwoTanks-Fault-v1": "two_tanks",
-    "DCMotor-Fault-v1": "dc_motor",
-    "ThreeTanks-Fault-v0": "three_tanks",
-}
 
 
 def baseline_relative_means(
@@ -194,6 +190,9 @@ def _three_tanks_raw() -> tuple[
 
 
 _RAW = {"two_tanks": _two_tanks_raw, "dc_motor": _dc_motor_raw, "three_tanks": _three_tanks_raw}
+#: The ranked envs this module has features for (every plant of the suite with raw signals in
+#: :data:`_RAW`, by its spec name), in suite order, with their plant's short name.
+ENV_PLANTS = {spec.env_id: spec.name for spec in SPECS.values() if spec.name in _RAW}
 #: Raw signals whose largest value (by magnitude, with its sign) is also held, decaying with
 #: :data:`HOLD_TIME_CONSTANT`: a one-step event (the DC motor's tachometer step) that a
 #: running mean would smear into the noise keeps its size for the isolation.

@@ -2,7 +2,10 @@
 
 :func:`cusum` serves ``TwoTanks-Fault-v1``, ``DCMotor-Fault-v1`` and ``ThreeTanks-Fault-v0``
 (any other env: a clear error); the three-tank detector lives in
-:mod:`baselines.reference.cusum_three_tanks`. Every detector uses the plant equations and the
+:mod:`baselines.reference.cusum_three_tanks`. A plant's CUSUM in a module of its own,
+``baselines.reference.cusum_<spec.name>`` with a ``factory(observation_space, action_space)``,
+is found by the plant's spec name (:data:`SUPPORTED_ENVS`): a new plant's CUSUM is that one
+file. Every detector uses the plant equations and the
 observed signals only, never labels or ``info``; the two-tank one the nominal parameters (its
 one-step residual is insensitive to the documented spread), the DC motor one coefficients
 fitted to each episode's own commissioning data.
@@ -119,6 +122,8 @@ plant; it cannot run on v1). On ``DCMotor-Fault-Paper-v1`` it scores 0.593: its 
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import math
 from typing import Any
 
@@ -127,8 +132,24 @@ from gymnasium import spaces
 
 from fdi_gym.detectors import BatchDetector
 from fdi_gym.plants.two_tanks import ACTUATORS, TwoTanksPlant
+from fdi_gym.specs import SPECS
 
-SUPPORTED_ENVS = ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0")
+#: The plants (``spec.name``) whose CUSUM is in this module.
+OWN_PLANTS = ("two_tanks", "dc_motor")
+
+
+def plant_module(name: str) -> str:
+    """The module of the CUSUM of the plant named ``name`` when it is not in this one."""
+    return f"baselines.reference.cusum_{name}"
+
+
+#: The envs with a CUSUM, in suite order: the plants of :data:`OWN_PLANTS` and every plant
+#: with a module of its own (:func:`plant_module`).
+SUPPORTED_ENVS = tuple(
+    spec.env_id
+    for spec in SPECS.values()
+    if spec.name in OWN_PLANTS or importlib.util.find_spec(plant_module(spec.name)) is not None
+)
 #: CUSUM drift k (m): about half the one-sample level change of a pump/valve fault.
 DRIFT_M = 0.003
 #: CUSUM threshold h (m), set on dev seeds for few false alarms over 5000 steps.
@@ -605,11 +626,11 @@ def cusum(
             f"the CUSUM reference supports {list(SUPPORTED_ENVS)} only, not "
             f"{env_id!r} (its residuals use each plant's equations)"
         )
-    if env_id == "ThreeTanks-Fault-v0":
-        from baselines.reference.cusum_three_tanks import three_tanks_factory
-
-        return three_tanks_factory(observation_space, action_space)
-    if env_id == "DCMotor-Fault-v1":
+    name = SPECS[env_id].name
+    if name not in OWN_PLANTS:
+        module = importlib.import_module(plant_module(name))
+        return module.factory(observation_space, action_space)
+    if name == "dc_motor":
         detector = dc_motor_detector()
         check_spaces(observation_space, action_space, 5, len(detector.class_ids))
         return detector

@@ -435,6 +435,10 @@ def three_tanks_factory(observation_space: Any, action_space: Any) -> ThreeTanks
     return detector
 
 
+#: The factory :func:`baselines.reference.cusum.cusum` finds by the plant's spec name.
+factory = three_tanks_factory
+
+
 def cusum_peaks(seeds: range | list[int], batch: int = 500, drift_m: float = DRIFT_M) -> np.ndarray:
     """Per fault-free episode of ``seeds``, the peak over the monitored steps of each
     one-sided CUSUM (``(n, 6)``: up then down, tanks 1-3), on the float32 observations a

@@ -14,24 +14,55 @@ env and per fault class. Rerun it whenever a plant changes.
 
 from __future__ import annotations
 
+import importlib
 import json
-from dataclasses import dataclass, field
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
+from typing import Any
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
+@cache
+def declared(spec: str, attribute: str) -> Any:
+    """What the detector of the module spec ``spec`` (``package.module:factory``) declares as
+    ``attribute`` (``SUPPORTED_ENVS``, ``TRAINING_LOGS``): the spec's module's attribute, else
+    the attribute of the module that defines the factory; a mapping keyed by the factory's name
+    gives that factory's entry (one module, several factories). None: a file spec, or nothing
+    declared."""
+    module_name, _, factory_name = spec.rpartition(":")
+    if not module_name or module_name.endswith(".py"):
+        return None
+    module = importlib.import_module(module_name)
+    factory = getattr(module, factory_name, None)
+    home = sys.modules.get(getattr(factory, "__module__", "") or "")
+    for source in (module, home):
+        value = getattr(source, attribute, None)
+        if value is not None:
+            if isinstance(value, Mapping) and factory_name in value:
+                return value[factory_name]
+            return value
+    return None
+
+
 @dataclass(frozen=True)
 class Reference:
-    """One reference row: its board name, its detector spec, the envs it supports (``None`` =
-    every official env), and whether it is a privileged (ceiling) reference."""
+    """One reference row: its board name, its detector spec, the envs it supports, and whether
+    it is a privileged (ceiling) reference.
+
+    The envs and the training logs are the detector's own declaration (:func:`declared`): its
+    module's ``SUPPORTED_ENVS`` (env ids; none declared = every official env) and
+    ``TRAINING_LOGS`` (env id -> training log, repo-relative), so a new plant's detector brings
+    its row to the plant without an edit here. ``env_ids`` overrides the declaration (a test's
+    stand-in row)."""
 
     name: str
     spec: str
-    envs: tuple[str, ...] | None = None
+    env_ids: tuple[str, ...] | None = None
     source: str = ""
-    #: env id -> training log (JSON with "command", "args.seed", "train_wall_s"), repo-relative.
-    training_logs: dict[str, str] = field(default_factory=dict)
     #: Trusted, given the true plant parameters, run in process, shown as the ceiling, never
     #: ranked (the exact-model oracle, ``baselines/reference/README.md``).
     privileged: bool = False
@@ -39,6 +70,21 @@ class Reference:
     #: runs, and the board shows its scores, marked withdrawn with this reason, outside the
     #: ranks (``leaderboard.board.build_tables``).
     withdrawn: str = ""
+
+    @property
+    def envs(self) -> tuple[str, ...] | None:
+        """The envs the row runs on (None = every official env): :attr:`env_ids`, else the
+        detector's ``SUPPORTED_ENVS``."""
+        if self.env_ids is not None:
+            return self.env_ids
+        envs = declared(self.spec, "SUPPORTED_ENVS")
+        return None if envs is None else tuple(envs)
+
+    @property
+    def training_logs(self) -> dict[str, str]:
+        """env id -> training log (JSON with "command", "args.seed", "train_wall_s"),
+        repo-relative: the detector's ``TRAINING_LOGS`` (none: an untrained row)."""
+        return dict(declared(self.spec, "TRAINING_LOGS") or {})
 
 
 #: Why the SB3 rows are withdrawn (issue 26, item 4). Their scores stay on the board beside it.
@@ -52,9 +98,6 @@ SB3_WITHDRAWN = (
 )
 
 
-#: The envs with committed SB3 models.
-SB3_ENVS = ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0")
-
 REFERENCES: tuple[Reference, ...] = (
     Reference(
         "always-alarm",
@@ -67,7 +110,6 @@ REFERENCES: tuple[Reference, ...] = (
     Reference(
         "cusum-residual",
         "baselines.reference.cusum:cusum",
-        ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0"),
         source="two-sided CUSUMs on physics-model residuals",
     ),
     # nnarx-messai2005: the paper's method applied to the ranked env as a user would (its
@@ -76,7 +118,6 @@ REFERENCES: tuple[Reference, ...] = (
     Reference(
         "nnarx-messai2005",
         "baselines.nnarx:make_detector",
-        ("TwoTanks-Fault-v1", "TwoTanks-Fault-Paper-v1"),
         source="messai2005 NNARX residual nets (21-8-1 per tank, Levenberg-Marquardt) "
         "identified on fault-free TwoTanks-Fault-v1 episodes of the "
         "two_tanks_ranked dataset, an MLP classifier of their residuals trained "
@@ -87,17 +128,12 @@ REFERENCES: tuple[Reference, ...] = (
         "baselines/nnarx/weights/ranked/decision.json); on "
         "TwoTanks-Fault-Paper-v1 (the paper's setting, unranked) the paper-mode "
         "weights and the paper's per-step rule",
-        training_logs={
-            "TwoTanks-Fault-v1": "baselines/nnarx/weights/ranked/training_run.json",
-            "TwoTanks-Fault-Paper-v1": "baselines/nnarx/weights/paper/training_run.json",
-        },
     ),
     # patan2007's method applied to the ranked env as a user would (baselines/dynamic_nn/
     # ranked.py): trained on DCMotor-Fault-v1's own data, decisions by the shared layer.
     Reference(
         "dynamic-nn-patan2007",
         "baselines.dynamic_nn:make_detector",
-        ("DCMotor-Fault-v1", "DCMotor-Fault-Paper-v1"),
         source="patan2007 dynamic neural network detector (baselines/dynamic_nn): the "
         "network (inputs C_m, load current, reference; warm start) trained on "
         "the dc_motor_ranked dataset's fault-free episodes, density shaping and "
@@ -107,59 +143,36 @@ REFERENCES: tuple[Reference, ...] = (
         "dev: weights/realistic/decision.json); on DCMotor-Fault-Paper-v1 (the "
         "paper's setting, unranked) the paper-mode weights and the paper's "
         "window rule",
-        training_logs={
-            "DCMotor-Fault-v1": "baselines/dynamic_nn/weights/realistic/training_run.json",
-            "DCMotor-Fault-Paper-v1": "baselines/dynamic_nn/weights/paper/training_run.json",
-        },
     ),
     # The SB3 rows run where models are committed (baselines/sb3/submission.py MODELS).
     Reference(
         "sb3-dqn",
         "baselines.sb3.submission:dqn",
-        SB3_ENVS,
         source="stable-baselines3 DQN on a window of samples (baselines/sb3)",
         withdrawn=SB3_WITHDRAWN,
-        training_logs={
-            "TwoTanks-Fault-v1": "baselines/sb3/logs/dqn_two_tanks.json",
-            "DCMotor-Fault-v1": "baselines/sb3/logs/dqn_dc_motor.json",
-            "ThreeTanks-Fault-v0": "baselines/sb3/logs/dqn_three_tanks.json",
-        },
     ),
     Reference(
         "sb3-ppo",
         "baselines.sb3.submission:ppo",
-        SB3_ENVS,
         source="stable-baselines3 PPO on a window of samples (baselines/sb3)",
         withdrawn=SB3_WITHDRAWN,
-        training_logs={
-            "TwoTanks-Fault-v1": "baselines/sb3/logs/ppo_two_tanks.json",
-            "DCMotor-Fault-v1": "baselines/sb3/logs/ppo_dc_motor.json",
-            "ThreeTanks-Fault-v0": "baselines/sb3/logs/ppo_three_tanks.json",
-        },
     ),
     # The learned reference: a per-step MLP on nominal-model residual features, trained on
     # the ranked envs' own datasets, with the calibrated decision layer (baselines/learned).
     Reference(
         "mlp-residual",
         "baselines.learned:make_detector",
-        SB3_ENVS,
         source="per-step MLP on nominal-model residual features (baselines/learned), "
         "trained on the *_ranked datasets; decision layer "
         "baselines/common/decision.py: fault log-odds threshold calibrated to <= 5 "
         "% alarmed fault-free calibration episodes, persistence, held alarm, "
         "tuned on dev",
-        training_logs={
-            "TwoTanks-Fault-v1": "baselines/learned/weights/two_tanks/training_run.json",
-            "DCMotor-Fault-v1": "baselines/learned/weights/dc_motor/training_run.json",
-            "ThreeTanks-Fault-v0": "baselines/learned/weights/three_tanks/training_run.json",
-        },
     ),
     # The oracle's EKF and GLR bank without its privilege: nominal parameters, estimated
     # online in the fault-free adaptation period (baselines/reference/README.md).
     Reference(
         "ekf-glr",
         "baselines.reference.ekf_glr:ekf_glr",
-        ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0"),
         source="not privileged: the oracle's EKF and GLR bank of fault modes on the "
         "nominal plant parameters, the drawn ones estimated online (augmented EKF) "
         "before the first possible onset; GLR threshold calibrated to <= 5 % "
@@ -170,7 +183,6 @@ REFERENCES: tuple[Reference, ...] = (
     Reference(
         "oracle-privileged",
         "baselines.reference.oracle:oracle",
-        ("TwoTanks-Fault-v1", "DCMotor-Fault-v1", "ThreeTanks-Fault-v0"),
         source="PRIVILEGED exact-model oracle: EKF with the true parameters, GLR bank of "
         "fault modes (an estimate of the ceiling from below)",
         privileged=True,
@@ -181,7 +193,7 @@ REFERENCES: tuple[Reference, ...] = (
 def references_for(env_id: str, privileged: bool = False) -> list[Reference]:
     """The references that run on ``env_id``: the ordinary ones, or the privileged ones."""
     return [
-        r for r in REFERENCES if (r.envs is None or env_id in r.envs) and r.privileged == privileged
+        r for r in REFERENCES if r.privileged == privileged and (r.envs is None or env_id in r.envs)
     ]
 
 

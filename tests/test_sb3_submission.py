@@ -22,9 +22,23 @@ def test_every_env_has_both_algos_committed(env_id: str) -> None:
 
 
 def test_the_sb3_reference_rows_run_where_models_are_committed() -> None:
-    from leaderboard.references import SB3_ENVS
+    from leaderboard.references import REFERENCES
 
-    assert set(SB3_ENVS) == {env for _, env in submission.MODELS}
+    rows = {
+        r.spec.rsplit(":", 1)[1]: r for r in REFERENCES if r.spec.startswith(submission.__name__)
+    }
+    assert set(rows) == set(submission.ALGOS)
+    for algo, row in rows.items():
+        assert row.envs == tuple(env for a, env in submission.MODELS if a == algo)
+        # One manifest: each model's training log is named by its zip, and exists.
+        assert row.training_logs == {
+            env: f"baselines/sb3/logs/{submission.MODELS[(algo, env)][0][:-4]}.json"
+            for env in row.envs
+        }
+        assert all(
+            (submission.MODEL_DIR.parent / p[len("baselines/sb3/") :]).is_file()
+            for p in row.training_logs.values()
+        )
 
 
 def test_committed_models_are_intact_and_for_known_envs() -> None:

@@ -70,6 +70,13 @@ PAPER_WEIGHTS = WEIGHTS_DIR / "paper" / "dynamic_nn.safetensors"
 #: The ranked row's weights and decision rule, trained on ``DCMotor-Fault-v1``'s own data by
 #: ``python -m baselines.dynamic_nn.train --variation realistic`` (:mod:`.ranked`).
 RANKED_WEIGHTS_DIR = WEIGHTS_DIR / "realistic"
+#: The envs of the board row (``leaderboard/references.py`` reads them): the ranked env and
+#: the paper's setting (unranked), each with the training log of its committed weights.
+SUPPORTED_ENVS = (ENV_ID, PAPER_ENV_ID)
+TRAINING_LOGS = {
+    ENV_ID: "baselines/dynamic_nn/weights/realistic/training_run.json",
+    PAPER_ENV_ID: "baselines/dynamic_nn/weights/paper/training_run.json",
+}
 
 #: Per row: (phi1(k-1) (n, 3), z1(k-1) (n, 3), phi2(k-1) (n, 6), u(k) = C_m(k-1) / 10 (n,),
 #: exceedance flags of the last WINDOW_STEPS steps, oldest first (n, WINDOW_STEPS)).

@@ -74,6 +74,13 @@ from fdi_gym.detectors import BatchDetector
 
 ENV_ID = "TwoTanks-Fault-v1"
 RANKED_DIR = Path(__file__).resolve().parent / "weights" / "ranked"
+#: The envs of the board row (``leaderboard/references.py`` reads them): the ranked env and
+#: the paper's setting (unranked), each with the training log of its committed weights.
+SUPPORTED_ENVS = (ENV_ID, PAPER_ENV_ID)
+TRAINING_LOGS = {
+    ENV_ID: "baselines/nnarx/weights/ranked/training_run.json",
+    PAPER_ENV_ID: "baselines/nnarx/weights/paper/training_run.json",
+}
 NNARX_FILE = "nnarx.safetensors"
 CLASSIFIER_FILE = "classifier.safetensors"
 DECISION_FILE = "decision.json"

@@ -71,6 +71,7 @@ from fdi_gym.benchmark.privileged import episode_parameters
 __all__ = [
     "ESTIMATED",
     "SETTINGS",
+    "SUPPORTED_ENVS",
     "THETA_WALK",
     "THRESHOLDS_FILE",
     "AdaptiveGLRDetector",
@@ -108,6 +109,9 @@ ESTIMATED: dict[str, tuple[str, ...]] = {
 SETTINGS: dict[str, tuple[int, int, int | None]] = {
     env_id: settings[3:] for env_id, settings in ORACLE_SETTINGS.items()
 }
+#: The envs of the row (``leaderboard/references.py`` reads them): the oracle's with a list of
+#: estimated parameters here, in suite order.
+SUPPORTED_ENVS = tuple(env_id for env_id in ORACLE_SETTINGS if env_id in ESTIMATED)
 #: The thresholds, written by ``python -m baselines.reference.ekf_glr_calibrate`` (fault-free
 #: calibration episodes for the false-alarm rate, <= 5 %; the dev split to choose it), with the
 #: calibration peaks and the table they were chosen from.

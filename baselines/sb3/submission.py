@@ -35,40 +35,67 @@ from gymnasium import spaces
 
 from fdi_gym.detectors.sb3_safe import load_sb3_policy
 from fdi_gym.detectors.windowed import WindowedDetector
+from fdi_gym.specs import spec_of
 
-__all__ = ["MODELS", "WindowedDetector", "dqn", "load_windowed", "ppo", "saved_history"]
+__all__ = [
+    "ALGOS",
+    "MODELS",
+    "PINNED",
+    "SUPPORTED_ENVS",
+    "TRAINING_LOGS",
+    "WindowedDetector",
+    "dqn",
+    "load_windowed",
+    "ppo",
+    "saved_history",
+]
 
 MODEL_DIR = Path(__file__).resolve().parent / "models"
 
-#: (algo, env id) -> (zip file in MODEL_DIR, its SHA-256).
-MODELS: dict[tuple[str, str], tuple[str, str]] = {
+#: The manifest of the committed models, declared once: env id -> algo -> the zip's SHA-256.
+#: The zip is ``models/<algo>_<spec.name>.zip`` and its training log
+#: ``logs/<algo>_<spec.name>.json`` (:data:`MODELS`, :data:`TRAINING_LOGS`); the board rows'
+#: envs are the keys (:data:`SUPPORTED_ENVS`).
+PINNED: dict[str, dict[str, str]] = {
     # history 128: a blocked valve shows only while its command differs (RESULTS.md).
-    ("dqn", "TwoTanks-Fault-v1"): (
-        "dqn_two_tanks.zip",
-        "b96488551d48abc34462b566dbafe9c3f08b149df65b5243c148ad6c927b220b",
-    ),
-    ("ppo", "TwoTanks-Fault-v1"): (
-        "ppo_two_tanks.zip",
-        "6e2eb545590505176b213718a0fa8cac950ecf093a9e5349eeaa26ba4b0718d2",
-    ),
+    "TwoTanks-Fault-v1": {
+        "dqn": "b96488551d48abc34462b566dbafe9c3f08b149df65b5243c148ad6c927b220b",
+        "ppo": "6e2eb545590505176b213718a0fa8cac950ecf093a9e5349eeaa26ba4b0718d2",
+    },
     # history 200: a tachometer dropout repeats every 200 steps (RESULTS.md).
-    ("dqn", "DCMotor-Fault-v1"): (
-        "dqn_dc_motor.zip",
-        "7e89d7fe4d81702320eaab3647f286ca30e8c05e9b6da5f705165cb7870b7057",
-    ),
-    ("ppo", "DCMotor-Fault-v1"): (
-        "ppo_dc_motor.zip",
-        "4cf5199d7dab33bc20eb03b4e47dbfbf9d947809a3f32531fe195ffe2dc89976",
-    ),
+    "DCMotor-Fault-v1": {
+        "dqn": "7e89d7fe4d81702320eaab3647f286ca30e8c05e9b6da5f705165cb7870b7057",
+        "ppo": "4cf5199d7dab33bc20eb03b4e47dbfbf9d947809a3f32531fe195ffe2dc89976",
+    },
     # history 128, the two tanks' window (not tuned for the three tanks).
-    ("dqn", "ThreeTanks-Fault-v0"): (
-        "dqn_three_tanks.zip",
-        "35587a145b074ada2579be375d19bb80e12ce1d07e2348f30744c739b922ac4f",
-    ),
-    ("ppo", "ThreeTanks-Fault-v0"): (
-        "ppo_three_tanks.zip",
-        "b7f1f3cb8f793daa0b418da39fba35ed7d4ea91e206728e1ecc5d10c50888ace",
-    ),
+    "ThreeTanks-Fault-v0": {
+        "dqn": "35587a145b074ada2579be375d19bb80e12ce1d07e2348f30744c739b922ac4f",
+        "ppo": "b7f1f3cb8f793daa0b418da39fba35ed7d4ea91e206728e1ecc5d10c50888ace",
+    },
+}
+#: The algorithms (one factory each).
+ALGOS = ("dqn", "ppo")
+
+
+def model_stem(algo: str, env_id: str) -> str:
+    """``<algo>_<spec.name>``: the name of the committed model's zip and training log."""
+    return f"{algo}_{spec_of(env_id).name}"
+
+
+#: (algo, env id) -> (zip file in MODEL_DIR, its SHA-256), in the order of the manifest.
+MODELS: dict[tuple[str, str], tuple[str, str]] = {
+    (algo, env_id): (f"{model_stem(algo, env_id)}.zip", sha256)
+    for env_id, models in PINNED.items()
+    for algo, sha256 in models.items()
+}
+#: Per factory: the envs with a committed model (``leaderboard/references.py`` reads them).
+SUPPORTED_ENVS: dict[str, tuple[str, ...]] = {
+    algo: tuple(env_id for env_id, models in PINNED.items() if algo in models) for algo in ALGOS
+}
+#: Per factory: env id -> the training log of its committed model, repo-relative.
+TRAINING_LOGS: dict[str, dict[str, str]] = {
+    algo: {env_id: f"baselines/sb3/logs/{model_stem(algo, env_id)}.json" for env_id in envs}
+    for algo, envs in SUPPORTED_ENVS.items()
 }
 
 

@@ -50,12 +50,19 @@ REPO = Path(__file__).resolve().parent.parent
 CARTPOLE = "CartPole-v1"
 #: Issue 7's single-env target, as a ratio against CartPole measured in the same run.
 SINGLE_ENV_TARGET = 0.5
-#: Issue 12's vector targets against CartPoleVectorEnv in the same run: at least 0.5x at 1024
-#: sub-envs, and at 8192 no worse than before the redesign (0.18x two tanks, 0.20x DC motor;
-#: the three tanks, added later, get the lower of the two).
+#: Issue 12's vector targets against CartPoleVectorEnv in the same run, num_envs -> env id ->
+#: ratio: each plant's ``PlantSpec.vector_speed_targets`` (at least 0.5x at 1024 sub-envs, and
+#: at 8192 no worse than before the redesign: 0.18x two tanks, 0.20x DC motor; the three tanks,
+#: added later, get the lower of the two, the default).
 VECTOR_TARGETS: dict[int, dict[str, float]] = {
-    1024: {"TwoTanks-Fault-v1": 0.5, "DCMotor-Fault-v1": 0.5, "ThreeTanks-Fault-v0": 0.5},
-    8192: {"TwoTanks-Fault-v1": 0.18, "DCMotor-Fault-v1": 0.20, "ThreeTanks-Fault-v0": 0.18},
+    num_envs: {
+        spec.env_id: spec.vector_speed_targets[num_envs]
+        for spec in fdi_gym.SPECS.values()
+        if num_envs in spec.vector_speed_targets
+    }
+    for num_envs in sorted(
+        {n for spec in fdi_gym.SPECS.values() for n in spec.vector_speed_targets}
+    )
 }
 
 

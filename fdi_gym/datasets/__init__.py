@@ -12,9 +12,7 @@ The papers train their models on data this package regenerates from the simulato
 | `dc_motor_faults` | every named DCMotor scenario, 5000 steps each | patan2007 T. 2 |
 | `three_tanks_fault_free` | fault-free PI loops, 20 x 5000 s, one rig per episode | DTS200 |
 | `three_tanks_faults` | every named ThreeTanks scenario, 5000 s each | ours |
-| `two_tanks_ranked` | TwoTanks-Fault-v1: every class drawn like the splits | ours |
-| `dc_motor_ranked` | DCMotor-Fault-v1: every class drawn like the splits | ours |
-| `three_tanks_ranked` | ThreeTanks-Fault-v0: every class drawn like the splits | ours |
+| `<plant>_ranked` | every plant's: every class drawn like the splits | ours |
 
 The two-tank sets carry the plant's level noise (sigma = 0.01 m, messai2005); the fault sets run
 every named scenario of the env's catalogue, ``nominal`` first (the DC motor's f11-f24 start at

@@ -145,47 +145,29 @@ RECIPES: dict[str, Recipe] = {
             scenarios=None,
             per_scenario=True,
         ),
-        Recipe(
-            "two_tanks_ranked",
-            1,
-            "two_tanks",
-            "TwoTanks-Fault-v1 training set: every class (fault-free included) drawn like the "
-            "official splits (onset, magnitude, parameter spread, disturbances, start) on the "
-            "dataset's own seeds, 5000 s each",
-            "fdi_gym.benchmark.splits.draw_scenario; the realistic plant",
-            5000,
-            episodes_per_scenario=16,
-            per_scenario=True,
-            variation="realistic",
-            drawn=True,
-        ),
-        Recipe(
-            "dc_motor_ranked",
-            1,
-            "dc_motor",
-            "DCMotor-Fault-v1 training set: every class (fault-free included) drawn like the "
-            "official splits (onset, magnitude, parameter spread, load, set points) on the "
-            "dataset's own seeds, 5000 steps each",
-            "fdi_gym.benchmark.splits.draw_scenario; the realistic plant",
-            5000,
-            episodes_per_scenario=16,
-            per_scenario=True,
-            variation="realistic",
-            drawn=True,
-        ),
-        Recipe(
-            "three_tanks_ranked",
-            1,
-            "three_tanks",
-            "ThreeTanks-Fault-v0 training set: every class (fault-free included) drawn like the "
-            "official splits (onset, magnitude, the rig's spread) on the dataset's own seeds, "
-            "5000 s each",
-            "fdi_gym.benchmark.splits.draw_scenario",
-            5000,
-            episodes_per_scenario=16,
-            per_scenario=True,
-            variation="realistic",
-            drawn=True,
-        ),
     )
 }
+
+
+def ranked_recipe(spec: PlantSpec) -> Recipe:
+    """The ranked env's own training set, ``<spec.name>_ranked``: every class (fault-free
+    included) 16 times per class, drawn like the official splits on the dataset's own seeds."""
+    plant = "; the realistic plant" if spec.has_variation else ""
+    return Recipe(
+        f"{spec.name}_ranked",
+        1,
+        spec.name,
+        f"{spec.env_id} training set: every class (fault-free included) drawn like the "
+        f"official splits ({spec.ranked_dataset_draws}) on the dataset's own seeds, "
+        f"{spec.episode_steps} {spec.step_unit} each",
+        f"fdi_gym.benchmark.splits.draw_scenario{plant}",
+        spec.episode_steps,
+        episodes_per_scenario=16,
+        per_scenario=True,
+        variation="realistic",
+        drawn=True,
+    )
+
+
+#: Every plant's ranked training set (:func:`ranked_recipe`), in suite order, after the papers'.
+RECIPES.update({recipe.name: recipe for recipe in map(ranked_recipe, SPECS.values())})

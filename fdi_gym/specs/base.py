@@ -118,6 +118,19 @@ class PlantSpec:
     #: (``scripts/measure_split_size.py``; leaderboard/README.md, "Splits").
     test_episodes: int = 512
     earlier_ids: Mapping[str, str] = field(default_factory=dict)
+    #: The native vector env's speed targets of ``python -m benchmarks``: ``num_envs`` -> the
+    #: lowest env-steps/s ratio against CartPole's vector env in the same run. The default is
+    #: issue 12's: 0.5x at 1024 sub-envs, and at 8192 no worse than the two tanks before the
+    #: vector redesign (0.18x).
+    vector_speed_targets: Mapping[int, float] = field(
+        default_factory=lambda: {1024: 0.5, 8192: 0.18}
+    )
+    #: What an episode of the plant's ranked training dataset (``<name>_ranked``,
+    #: :mod:`fdi_gym.datasets.recipes`) draws, besides the class, as the official splits draw
+    #: it (the recipe's description).
+    ranked_dataset_draws: str = "onset, magnitude"
+    #: The unit of a step in the recipes' descriptions (``"s"``: one sample per second).
+    step_unit: str = "steps"
 
     def __post_init__(self) -> None:
         match = re.fullmatch(r"([A-Z][A-Za-z0-9]*)-Fault-v(\d+)", self.env_id)

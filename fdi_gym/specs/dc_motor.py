@@ -67,9 +67,12 @@ SPEC = PlantSpec(
     # So that every reference row's standard error is at most 0.01 (leaderboard/README.md,
     # "Splits": scripts/measure_split_size.py on the public test split).
     test_episodes=1280,
+    # Issue 12: at 8192 sub-envs no worse than before the vector redesign (benchmarks/run.py).
+    vector_speed_targets={1024: 0.5, 8192: 0.20},
     # Measured per class, docs/class_windows.md (python -m baselines.reference.oracle.windows).
     class_windows={"torque_constant_drift": 500},
     source="Patan et al. 2007",
+    ranked_dataset_draws="onset, magnitude, parameter spread, load, set points",
     # v0's voltage drive is gone (§2 commands an armature current): the id runs the paper
     # mode, and gym.make says that it is not v0's plant.
     earlier_ids={

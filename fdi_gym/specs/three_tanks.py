@@ -65,6 +65,8 @@ SPEC = PlantSpec(
     step=compiled_step,
     refill=compiled_refill,
     source="AMIRA DTS200 (Heiming and Lunze 1999; Ding 2008)",
+    ranked_dataset_draws="onset, magnitude, the rig's spread",
+    step_unit="s",
     # Measured, docs/confusable_pairs.md (python -m baselines.reference.oracle.confusion).
     confusable_pairs=(("tank1_leak", "pump1_degradation"), ("tank2_leak", "pump2_degradation")),
     docs=EnvDocs(

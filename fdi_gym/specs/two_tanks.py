@@ -81,6 +81,8 @@ SPEC = PlantSpec(
         ("V3_stuck_at_1", "V4_stuck_at_1"),
     ),
     source="Messai et al. 2005",
+    ranked_dataset_draws="onset, magnitude, parameter spread, disturbances, start",
+    step_unit="s",
     # v0's plant is the paper mode: its recorded streams replay bit for bit (tests/goldens.py).
     earlier_ids={"TwoTanks-Fault-v0": ""},
     docs=EnvDocs(

@@ -552,7 +552,7 @@ def build_parser() -> argparse.ArgumentParser:
         "evaluate", help="score one detector on one env and split", epilog=EXIT_CODES_HELP
     )
     ev.add_argument("spec", help=SPEC_HELP)
-    ev.add_argument("--env", required=True, help="env id, e.g. TwoTanks-Fault-v1")
+    ev.add_argument("--env", required=True, help=f"env id, e.g. {official_env_ids()[0]}")
     ev.add_argument(
         "--split",
         choices=SPLITS,

@@ -514,14 +514,30 @@ def test_one_step_at_a_time_equals_whole_episodes() -> None:
             assert row.reward(int(actions[i, k]), k, row_states[i]) == whole[i, k]
 
 
+def test_the_docstring_bound_table_names_envs_of_the_suite_only() -> None:
+    import fdi_gym.metrics.score as score_module
+
+    named = [
+        line.split("|")[1].strip()
+        for line in score_module.__doc__.splitlines()
+        if line.startswith("| ") and "-Fault-" in line
+    ]
+    assert named and set(named) <= set(ENVS)
+
+
 @pytest.mark.parametrize("env_id", ENVS)
-def test_the_docstring_bound_table_has_every_env_with_its_numbers(env_id: str) -> None:
-    """The n R > L table of fdi_gym.metrics.score, recomputed from the env."""
+def test_every_env_has_n_r_above_l_and_its_docstring_row_is_right(env_id: str) -> None:
+    """The n R > L argument of fdi_gym.metrics.score holds on every plant of the suite, and
+    the docstring's table row of an env (the table names the plants it was argued on; a new
+    plant needs no row) is recomputed from the env."""
     import fdi_gym.metrics.score as score_module
 
     env = gym.make(env_id).unwrapped
     n, (first, last) = env.catalogue.n_classes, env.catalogue.onset_range
     zone, span = env.benchmark_zone, last - first + 1
+    assert n * span > zone.length
+    if f"| {env_id} |" not in score_module.__doc__:
+        return
 
     def short(x: float) -> str:
         return f"{x:.2e}".replace("e-0", "e-")

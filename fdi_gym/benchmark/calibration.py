@@ -26,6 +26,7 @@ from gymnasium.utils.seeding import np_random
 from fdi_gym.benchmark.splits import DEV_KEY, _seed
 from fdi_gym.envs.base import FaultDetectionEnv
 from fdi_gym.simulation import BatchSimulation
+from fdi_gym.specs import SPECS
 
 #: The message prefix of calibration seeds (the split name ``calibration``).
 CALIBRATION = "calibration"
@@ -66,7 +67,7 @@ def calibration_observations(
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--env", required=True, help="env id, e.g. TwoTanks-Fault-v1")
+    parser.add_argument("--env", required=True, help=f"env id, e.g. {next(iter(SPECS))}")
     parser.add_argument(
         "--episodes",
         type=int,

@@ -94,7 +94,8 @@ only in the class-``c`` episodes whose window covers ``k``. With onsets uniform 
 steps that happens with probability at most ``W_c / R`` per episode, for ``1 / W_c`` of its
 credit, averaged over ``n`` classes: **at most ``1 / (n R)`` in expectation**, whatever the
 windows. The same alarm costs at least **``1 / L``** through ``F0'``. So the bound is below 0
-whenever ``n R > L``:
+whenever ``n R > L``, as it is on every plant of the suite (``tests/test_score.py`` checks it
+for each spec, and each row below against its env):
 
 | env | n | R (onset range) | L (zone) | 1 / (n R) | 1 / L | margin |
 |---|---|---|---|---|---|---|

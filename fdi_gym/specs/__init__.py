@@ -1,18 +1,31 @@
 """The plants of the suite: one :class:`~fdi_gym.specs.base.PlantSpec` per plant.
 
-:data:`SPECS` is the one list of plants; registration, env classes, dataset recipes' plants and
-the splits' paper suites are derived from it; each spec also registers its paper-faithful
-variant (:data:`PAPER_SPECS`). Suite order (boards, benchmark tables) is the
-order here: append a new plant at the end.
+:data:`SPECS` is the one list of plants (registered by name in :data:`PLANTS`); registration,
+env classes, dataset recipes' plants, the splits' paper suites, the reference rows' envs and the
+benchmarks' env list are derived from it; each spec also registers its paper-faithful variant
+(:data:`PAPER_SPECS`). Suite order (boards, benchmark tables) is the order here: append a new
+plant at the end.
 """
 
-from fdi_gym.specs import dc_motor, three_tanks, two_tanks
+import importlib
+
 from fdi_gym.specs.base import EnvDocs, PlantSpec
 
+#: The plants of the suite, in suite order: each is the module ``fdi_gym/specs/<name>.py`` whose
+#: ``SPEC`` is named ``<name>`` (the name the detectors find a plant's files by). A new plant's
+#: one registration line is its name here (``docs/adding_a_plant.md``).
+PLANTS = ("two_tanks", "dc_motor", "three_tanks")
+
+
+def _load(name: str) -> PlantSpec:
+    spec = importlib.import_module(f"{__name__}.{name}").SPEC
+    if not isinstance(spec, PlantSpec) or spec.name != name:
+        raise ValueError(f"fdi_gym/specs/{name}.py must define SPEC, a PlantSpec named {name!r}")
+    return spec
+
+
 #: Every plant of the suite, by env id, in suite order.
-SPECS: dict[str, PlantSpec] = {
-    spec.env_id: spec for spec in (two_tanks.SPEC, dc_motor.SPEC, three_tanks.SPEC)
-}
+SPECS: dict[str, PlantSpec] = {spec.env_id: spec for spec in map(_load, PLANTS)}
 
 
 #: The paper-faithful variants: registered id -> the spec it is a variant of.
@@ -33,4 +46,4 @@ def spec_of(env_id: str) -> PlantSpec:
         ) from None
 
 
-__all__ = ["PAPER_SPECS", "SPECS", "EnvDocs", "PlantSpec", "spec_of"]
+__all__ = ["PAPER_SPECS", "PLANTS", "SPECS", "EnvDocs", "PlantSpec", "spec_of"]

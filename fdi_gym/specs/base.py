@@ -7,7 +7,8 @@ and its compiled simulation step. Everything else is derived from it: the regist
 (``fdi_gym/__init__.py``), the env and vector env classes (:mod:`fdi_gym.envs`), the dataset
 recipes' plants (:mod:`fdi_gym.datasets`), the paper suites of the splits and the docstring
 tables. A new plant is its physics file (``fdi_gym/plants/``), its fault catalogue
-(``fdi_gym/faults/``) and its spec (``fdi_gym/specs/``, listed in :data:`fdi_gym.specs.SPECS`).
+(``fdi_gym/faults/``) and its spec (``fdi_gym/specs/``, its name in :data:`fdi_gym.specs.PLANTS`);
+``docs/adding_a_plant.md`` lists every file it and its detectors touch.
 """
 
 from __future__ import annotations

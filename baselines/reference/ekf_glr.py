@@ -55,6 +55,7 @@ the dev split is chosen (the test split is never used). See ``baselines/referenc
 # ruff: noqa: N806
 from __future__ import annotations
 
+import importlib
 import json
 from pathlib import Path
 from typing import Any
@@ -64,9 +65,15 @@ import numpy as np
 from gymnasium import spaces
 
 from baselines.reference.oracle import SETTINGS as ORACLE_SETTINGS
-from baselines.reference.oracle import make_model
+from baselines.reference.oracle import make_model, plant_module
 from baselines.reference.oracle.core import GLRBankDetector, PlantModel
 from fdi_gym.benchmark.privileged import episode_parameters
+
+
+def oracle_module(name: str) -> Any:
+    """The oracle's model module of the plant whose spec is named ``name``."""
+    return importlib.import_module(plant_module(name))
+
 
 __all__ = [
     "ESTIMATED",
@@ -80,29 +87,13 @@ __all__ = [
     "nominal_rows",
 ]
 
-#: Per env: the ``plant.parameter_names`` estimated in the adaptation period.
+#: Per env: the ``plant.parameter_names`` estimated in the adaptation period, the ``ESTIMATED``
+#: of the oracle's model module of the plant (``baselines/reference/oracle/<spec.name>.py``),
+#: for every plant whose module declares it, in suite order.
 ESTIMATED: dict[str, tuple[str, ...]] = {
-    "TwoTanks-Fault-v1": (
-        "pump1_flow_m3_s",
-        "pump2_flow_m3_s",
-        "outlet1_section_m2",
-        "outlet2_section_m2",
-        "lower_pipe_section_m2",
-        "upper_pipe_section_m2",
-    ),
-    "DCMotor-Fault-v1": (
-        "torque_constant_nm_per_amp",
-        "inertia_kg_m2",
-        "viscous_friction_nm_s_per_rad",
-        "coulomb_friction_nm",
-    ),
-    "ThreeTanks-Fault-v0": (
-        "outflow_coefficient_13",
-        "outflow_coefficient_32",
-        "outflow_coefficient_20",
-        "pump1_gain",
-        "pump2_gain",
-    ),
+    env_id: estimated
+    for env_id, settings in ORACLE_SETTINGS.items()
+    if (estimated := getattr(oracle_module(settings[0]), "ESTIMATED", None)) is not None
 }
 #: Per env: (onset spacing, slots, settling steps after the alarm or None): the oracle's
 #: (``baselines.reference.oracle.SETTINGS``). The GLR threshold is :func:`calibrated_threshold`.
@@ -176,18 +167,13 @@ class AdaptiveGLRDetector(GLRBankDetector):
             raise ValueError(f"{env_id} has no parameters {unknown} (it has {names})")
         self.columns = np.array([names.index(name) for name in estimated], dtype=np.int64)
         self.nominal = self.plant.nominal_parameter_values
-        spread = np.asarray(self.plant.parameter_spread(), dtype=np.float64)
-        if env_id == "ThreeTanks-Fault-v0":
-            # The three tanks' bands live in its parameters (ThreeTanksParameters).
-            p = self.plant.parameters
-            spread = np.zeros(len(names))
-            for i, name in enumerate(names):
-                if name.startswith("outflow_coefficient"):
-                    spread[i] = p.coefficient_spread
-                elif name.startswith("pump") and name.endswith("_gain"):
-                    spread[i] = p.pump_gain_spread
-                elif name.endswith("_section_m2") and name.startswith("tank"):
-                    spread[i] = p.section_spread
+        # The relative tolerance band of every parameter: the plant's, or the oracle model
+        # module's ``parameter_spread(plant)`` where the bands live elsewhere (the three tanks').
+        model_module = oracle_module(ORACLE_SETTINGS[env_id][0])
+        if hasattr(model_module, "parameter_spread"):
+            spread = np.asarray(model_module.parameter_spread(self.plant), dtype=np.float64)
+        else:
+            spread = np.asarray(self.plant.parameter_spread(), dtype=np.float64)
         self.spread = spread[self.columns]
         first_onset = int(env.catalogue.onset_range[0])
         self.adapt_steps = first_onset if adapt_steps is None else int(adapt_steps)

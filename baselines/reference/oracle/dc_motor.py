@@ -175,3 +175,11 @@ class DCMotorModel(PlantModel):
 #: alarm or None; the threshold from ``python -m baselines.reference.oracle.calibrate``).
 MODEL = DCMotorModel
 SETTINGS: tuple[float, int, int, int, int | None] = (25.0, 200, 1, 260, None)
+#: The parameters the non-privileged ``ekf-glr`` row estimates in its fault-free adaptation
+#: period (:data:`baselines.reference.ekf_glr.ESTIMATED`).
+ESTIMATED = (
+    "torque_constant_nm_per_amp",
+    "inertia_kg_m2",
+    "viscous_friction_nm_s_per_rad",
+    "coulomb_friction_nm",
+)

@@ -184,3 +184,28 @@ class ThreeTanksModel(PlantModel):
 #: alarm or None; the threshold from ``python -m baselines.reference.oracle.calibrate``).
 MODEL = ThreeTanksModel
 SETTINGS: tuple[float, int, int, int, int | None] = (25.0, 200, 10, 52, None)
+#: The parameters the non-privileged ``ekf-glr`` row estimates in its fault-free adaptation
+#: period (:data:`baselines.reference.ekf_glr.ESTIMATED`).
+ESTIMATED = (
+    "outflow_coefficient_13",
+    "outflow_coefficient_32",
+    "outflow_coefficient_20",
+    "pump1_gain",
+    "pump2_gain",
+)
+
+
+def parameter_spread(plant: ThreeTanksPlant) -> np.ndarray:
+    """The relative tolerance band of every parameter, for ``ekf-glr``: the three tanks' bands
+    live in its parameters (:class:`~fdi_gym.plants.three_tanks.ThreeTanksParameters`)."""
+    p = plant.parameters
+    names = list(plant.parameter_names)
+    spread = np.zeros(len(names))
+    for i, name in enumerate(names):
+        if name.startswith("outflow_coefficient"):
+            spread[i] = p.coefficient_spread
+        elif name.startswith("pump") and name.endswith("_gain"):
+            spread[i] = p.pump_gain_spread
+        elif name.endswith("_section_m2") and name.startswith("tank"):
+            spread[i] = p.section_spread
+    return spread

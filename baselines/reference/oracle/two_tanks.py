@@ -224,3 +224,13 @@ class TwoTanksModel(PlantModel):
 #: settling horizon (100 steps) was chosen on the dev split (``baselines/reference/README.md``).
 MODEL = TwoTanksModel
 SETTINGS: tuple[float, int, int, int, int | None] = (25.0, 100, 10, 52, 100)
+#: The parameters the non-privileged ``ekf-glr`` row estimates in its fault-free adaptation
+#: period (:data:`baselines.reference.ekf_glr.ESTIMATED`).
+ESTIMATED = (
+    "pump1_flow_m3_s",
+    "pump2_flow_m3_s",
+    "outlet1_section_m2",
+    "outlet2_section_m2",
+    "lower_pipe_section_m2",
+    "upper_pipe_section_m2",
+)

@@ -81,9 +81,9 @@ TOY_DETECTORS = {
     ''',
     "baselines/reference/oracle/<name>.py": '''
         """Test-only oracle model of the toy plant: the two tanks'."""
-        from baselines.reference.oracle.two_tanks import MODEL, SETTINGS
+        from baselines.reference.oracle.two_tanks import ESTIMATED, MODEL, SETTINGS
 
-        __all__ = ["MODEL", "SETTINGS"]
+        __all__ = ["ESTIMATED", "MODEL", "SETTINGS"]
     ''',
 }
 REGISTRATION = "fdi_gym/specs/__init__.py"
@@ -211,10 +211,10 @@ def test_a_toy_fourth_plant_reaches_the_board_from_its_own_files_alone(tmp_path:
     assert seen["specs"] == [*suite, ENV_ID]  # appended: suite order
     assert (seen["made"], seen["paper"]) == ("ToyTanksFaultEnv", "ToyTanksFaultEnv")
     # The reference plan: the rows of the real plants as they are, then the toy's, from the
-    # rows that need no plant knowledge and the CUSUM it brought; its paper variant gets the
-    # floors as the real plants' do.
+    # rows that need no plant knowledge, the CUSUM it brought and the ekf-glr of its oracle
+    # model; its paper variant gets the floors as the real plants' do.
     real = [(e, r.name) for e in suite for r in references.references_for(e)]
-    toy = [(ENV_ID, row) for row in ("always-alarm", "never-alarm", "cusum-residual")]
+    toy = [(ENV_ID, row) for row in ("always-alarm", "never-alarm", "cusum-residual", "ekf-glr")]
     assert [tuple(p) for p in seen["plan"][: len(real) + len(toy)]] == real + toy
     assert [tuple(p) for p in seen["plan"] if p[0] == "ToyTanks-Fault-Paper-v0"] == [
         ("ToyTanks-Fault-Paper-v0", "always-alarm"),
@@ -222,7 +222,7 @@ def test_a_toy_fourth_plant_reaches_the_board_from_its_own_files_alone(tmp_path:
     ]
     assert (ENV_ID, "oracle-privileged") in [tuple(p) for p in seen["ceiling"]]
     # Rows whose detector declares no toy support do not run on it.
-    assert not {"ekf-glr", "mlp-residual", "sb3-dqn", "sb3-ppo"} & {
+    assert not {"mlp-residual", "sb3-dqn", "sb3-ppo"} & {
         name for env_id, name in seen["plan"] if env_id == ENV_ID
     }
     assert seen["bench_envs"] == [*suite, ENV_ID]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+from collections.abc import Callable
 from typing import Any
 
 from gymnasium import spaces
@@ -50,7 +51,10 @@ def make_model(env_id: str, plant_parameters: list[dict[str, Any]]) -> PlantMode
     """The plant model of ``env_id`` for the rows' true parameters."""
     if env_id not in SETTINGS:
         raise ValueError(f"the oracle supports {list(SETTINGS)} only, not {env_id!r}")
-    model: type[PlantModel] = importlib.import_module(plant_module(SETTINGS[env_id][0])).MODEL
+    # Each plant's MODEL: a PlantModel subclass whose constructor takes the rows' parameters.
+    model: Callable[[list[dict[str, Any]]], PlantModel] = importlib.import_module(
+        plant_module(SETTINGS[env_id][0])
+    ).MODEL
     return model(plant_parameters)
 
 

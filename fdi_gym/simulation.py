@@ -13,6 +13,7 @@ batch reproduces the single env with the same seed bit for bit whatever the batc
 
 from __future__ import annotations
 
+import types
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -76,9 +77,9 @@ def simulate_step(measure, control, advance, rows, fault_program, span, constant
     :attr:`~fdi_gym.faults.program.FaultProgram.arrays`, read only by the fault stages. Each
     stage runs over every row before the next starts; rows are independent, so every row gets
     the doubles it would get alone. A plant's spec binds the functions in a compiled function of
-    its own module (:attr:`~fdi_gym.specs.base.PlantSpec.step`) that calls this one: numba keys
-    its disk cache by the function's module and name, and a compiled function that receives
-    another as a run-time argument from Python is recompiled in every process.
+    its own (:attr:`~fdi_gym.specs.base.PlantSpec.step`, made by :func:`plant_kernels`) that
+    calls this one: a compiled function that receives another as a run-time argument from
+    Python is recompiled in every process.
     """
     # The fields once, outside the loops (a field read inside a compiled loop costs a
     # reference count per read).
@@ -126,7 +127,7 @@ def refill_exogenous(draw_block, generators, rows, carry, store, constants):
     rows are then copied step by step, so the writes into the store run along its rows
     instead of one cache line (and page) per row and step. Like :func:`simulate_step`, a
     spec binds the plant's function in a compiled function of its own
-    (:attr:`~fdi_gym.specs.base.PlantSpec.refill`)."""
+    (:attr:`~fdi_gym.specs.base.PlantSpec.refill`, made by :func:`plant_kernels`)."""
     n_steps, width = store.shape[0], store.shape[2]
     scratch = np.empty((REFILL_CHUNK_ROWS, n_steps, width))
     for first in range(0, rows.shape[0], REFILL_CHUNK_ROWS):
@@ -139,6 +140,109 @@ def refill_exogenous(draw_block, generators, rows, carry, store, constants):
                 row = rows[r]
                 for j in range(width):
                     store[k, row, j] = scratch[r - first, k, j]
+
+
+# -- a plant's compiled step and refill ----------------------------------------------------------
+# Each plant needs a compiled function of its own that binds its measure, control, advance and
+# draw_block into the two generic functions above: numba keys its disk cache by a function's file,
+# name and bytecode, and a compiled function that receives another as a run-time argument from
+# Python is recompiled in every process. A closure made by a factory would not do either: numba
+# keys a closure's cache entries by a pickle of its cells too, and a dispatcher pickles with an
+# id drawn per process, so every process would miss the cache and add an entry to it (measured,
+# numba 0.68). So plant_kernels copies the two templates below, each copy with the plant's
+# functions in its globals and a name of its own, and compiles the copies (cached like any other
+# fdi-gym function, under this file's package stamp, fdi_gym._jit).
+
+
+def _unbound(*args: Any) -> None:  # pragma: no cover - the templates' copies rebind it
+    raise RuntimeError("a plant kernel template runs only as the copy plant_kernels makes")
+
+
+#: The plant's functions in the templates: each copy's globals bind them to the plant's own.
+_measure = _control = _advance = _draw_block = _unbound
+
+
+def _step_template(
+    observation,
+    state,
+    exogenous,
+    position,
+    step,
+    parameters,
+    faults,
+    sensor_low,
+    sensor_high,
+    constants,
+):
+    rows = StepArrays(observation, state, exogenous, position, step, parameters)
+    simulate_step(
+        _measure, _control, _advance, rows, faults, SensorSpan(sensor_low, sensor_high), constants
+    )
+
+
+def _refill_template(generators, rows, carry, store, constants):
+    refill_exogenous(_draw_block, generators, rows, carry, store, constants)
+
+
+#: The names bound so far -> the qualified names of the plant functions they bind.
+_BOUND: dict[str, tuple[str, ...]] = {}
+
+
+def _qualified(function: Any) -> str:
+    target = getattr(function, "py_func", function)
+    return f"{target.__module__}.{target.__qualname__}"
+
+
+def _bound_copy(template: Any, name: str, bindings: dict[str, Any], doc: str) -> Any:
+    namespace = {**template.__globals__, **bindings}
+    function = types.FunctionType(template.__code__, namespace, name, template.__defaults__)
+    function.__qualname__ = name
+    function.__doc__ = doc
+    return jit(function)
+
+
+def plant_kernels(
+    name: str, measure: Any, control: Any, advance: Any, draw_block: Any
+) -> tuple[Any, Any]:
+    """A plant's compiled step and refill (:attr:`~fdi_gym.specs.base.PlantSpec.step` and
+    :attr:`~fdi_gym.specs.base.PlantSpec.refill`): :func:`simulate_step` with the plant's
+    ``measure``, ``control`` and ``advance``, and :func:`refill_exogenous` with its
+    ``draw_block`` (the plant's compiled functions, :class:`~fdi_gym.plants.base.Plant`).
+
+    ``name`` (the spec's name) names the two compiled functions, ``<name>_step`` and
+    ``<name>_refill``, and so their entries in numba's disk cache: one name binds one plant's
+    functions (binding other functions under a name already bound raises ``ValueError``).
+
+    The step takes ``(observation, state, exogenous, position, step, parameters, faults,
+    sensor_low, sensor_high, constants)``: :class:`StepArrays`' fields, the fault program's
+    arrays, the :class:`SensorSpan` and the plant's step constants, as a plain argument list
+    (which crosses the Python/numba boundary faster than a NamedTuple). The refill takes
+    ``(generators, rows, carry, store, constants)`` as :func:`refill_exogenous` does.
+    """
+    functions = (measure, control, advance, draw_block)
+    qualified = tuple(_qualified(f) for f in functions)
+    if _BOUND.setdefault(name, qualified) != qualified:
+        raise ValueError(
+            f"plant kernels {name!r} already bind {_BOUND[name]}, not {qualified}: "
+            "their cache entries are keyed by the name"
+        )
+    names = ("_measure", "_control", "_advance", "_draw_block")
+    bindings = dict(zip(names, functions, strict=True))
+    step = _bound_copy(
+        _step_template,
+        f"{name}_step",
+        bindings,
+        f"The {name} plant's sample period: :func:`fdi_gym.simulation.simulate_step` with "
+        "the plant's ``measure``, ``control`` and ``advance``.",
+    )
+    refill = _bound_copy(
+        _refill_template,
+        f"{name}_refill",
+        bindings,
+        f"The {name} plant's exogenous refill: :func:`fdi_gym.simulation.refill_exogenous` "
+        "with the plant's ``draw_block``.",
+    )
+    return step, refill
 
 
 class BatchSimulation:

@@ -152,3 +152,16 @@ def test_a_sandboxed_detector_calling_the_plant_equations_compiles_nothing():
     } <= set(compiled)
     # ... and each came from the copied cache: no compile in the detector's process.
     assert {name: misses for name, misses in compiled.items() if misses} == {}
+
+
+def test_a_plant_kernels_name_binds_one_plants_functions():
+    # The name keys the kernels' cache entries (fdi_gym.simulation.plant_kernels): the same
+    # name over other functions would load the other plant's compiled code.
+    from fdi_gym.plants import dc_motor
+    from fdi_gym.simulation import plant_kernels
+
+    with pytest.raises(ValueError, match="already bind"):
+        plant_kernels(
+            "two_tanks", dc_motor.measure, dc_motor.control, dc_motor.advance, dc_motor.draw_block
+        )
+    assert fdi_gym.SPECS["TwoTanks-Fault-v1"].step.__name__ == "two_tanks_step"

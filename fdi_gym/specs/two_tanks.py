@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from fdi_gym._jit import jit
 from fdi_gym.faults.two_tanks import PAPER_SCENARIOS, two_tanks_catalogue
 from fdi_gym.metrics import BenchmarkZone
 from fdi_gym.plants.two_tanks import (
@@ -13,37 +12,10 @@ from fdi_gym.plants.two_tanks import (
     draw_block,
     measure,
 )
-from fdi_gym.simulation import SensorSpan, StepArrays, refill_exogenous, simulate_step
+from fdi_gym.simulation import plant_kernels
 from fdi_gym.specs.base import EnvDocs, PlantSpec
 
-
-@jit
-def compiled_step(
-    observation,
-    state,
-    exogenous,
-    position,
-    step,
-    parameters,
-    faults,
-    sensor_low,
-    sensor_high,
-    constants,
-):
-    """The two tanks' sample period: :func:`fdi_gym.simulation.simulate_step` with the
-    plant's ``measure``, ``control`` and ``advance``."""
-    rows = StepArrays(observation, state, exogenous, position, step, parameters)
-    simulate_step(
-        measure, control, advance, rows, faults, SensorSpan(sensor_low, sensor_high), constants
-    )
-
-
-@jit
-def compiled_refill(generators, rows, carry, store, constants):
-    """The two tanks' exogenous refill: :func:`fdi_gym.simulation.refill_exogenous` with the
-    plant's ``draw_block``."""
-    refill_exogenous(draw_block, generators, rows, carry, store, constants)
-
+compiled_step, compiled_refill = plant_kernels("two_tanks", measure, control, advance, draw_block)
 
 SPEC = PlantSpec(
     env_id="TwoTanks-Fault-v1",

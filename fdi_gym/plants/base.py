@@ -35,7 +35,8 @@ realistic and paper-faithful modes are :mod:`fdi_gym.plants.variation`'s.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
+from dataclasses import asdict, is_dataclass
 from typing import Any
 
 import numpy as np
@@ -188,8 +189,11 @@ class Plant(ABC):
         numbers and arrays, fixed for the plant object)."""
 
     def describe(self) -> dict[str, Any]:
-        """Plain-JSON description of the parameters, for dataset and run metadata."""
-        raise NotImplementedError
+        """Plain-JSON description of the parameters, for dataset and run metadata: the fields
+        of the parameters dataclass (a plant whose parameters are not one overrides this)."""
+        if not is_dataclass(self.parameters) or isinstance(self.parameters, type):
+            raise NotImplementedError(f"{type(self).__name__}.parameters is not a dataclass")
+        return asdict(self.parameters)
 
     def compile_kernels(self) -> None:
         """Call each public method that runs compiled code (the physics a model-based detector
@@ -200,3 +204,38 @@ class Plant(ABC):
         :func:`fdi_gym._jit.kernel_array` arrays needs one call per method. The default does
         nothing (a plant without such methods)."""
         return None
+
+
+# -- the checks every plant's parameter dataclass makes in its __post_init__ --------------------
+def check_positive(parameters: object, names: Iterable[str]) -> None:
+    """Each field ``names`` of ``parameters`` is a finite number > 0, else a ValueError naming
+    the first that is not."""
+    for name in names:
+        value = getattr(parameters, name)
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+def check_non_negative(parameters: object, names: Iterable[str]) -> None:
+    """Each field ``names`` of ``parameters`` is a finite number >= 0, else a ValueError naming
+    the first that is not."""
+    for name in names:
+        value = getattr(parameters, name)
+        if not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+
+
+def check_half_widths(parameters: object, names: Iterable[str]) -> None:
+    """Each field ``names`` of ``parameters`` (a relative half-width of a tolerance band,
+    :meth:`Plant.parameter_spread`, already checked >= 0) is < 1, else a ValueError."""
+    for name in names:
+        if getattr(parameters, name) >= 1:
+            raise ValueError(
+                f"{name} must be < 1 (a relative half-width), got {getattr(parameters, name)!r}"
+            )
+
+
+def check_substeps(n_substeps: object) -> None:
+    """``n_substeps`` (RK4 sub-steps per sample) is an int >= 1, else a ValueError."""
+    if not (isinstance(n_substeps, int) and n_substeps >= 1):
+        raise ValueError(f"n_substeps must be an int >= 1, got {n_substeps!r}")

@@ -50,13 +50,19 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from fdi_gym._jit import jit, kernel_array
-from fdi_gym.plants.base import Plant
+from fdi_gym.plants.base import (
+    Plant,
+    check_half_widths,
+    check_non_negative,
+    check_positive,
+    check_substeps,
+)
 from fdi_gym.plants.variation import REALISTIC, check_variation
 
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
@@ -216,10 +222,7 @@ class DCMotorParameters:
             "sample_period_s",
             "setpoint_slew_rpm_s",
         )
-        for name in positive:
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        check_positive(self, positive)
         non_negative = (
             "viscous_friction_nm_s_per_rad",
             "coulomb_friction_nm",
@@ -237,27 +240,20 @@ class DCMotorParameters:
             "tachometer_gain_spread",
             "initial_speed_spread",
         )
-        for name in non_negative:
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-        for name in (
+        check_non_negative(self, non_negative)
+        half_widths = (
             "resistance_spread",
             "torque_constant_spread",
             "inertia_spread",
             "friction_spread",
             "tachometer_gain_spread",
-        ):
-            if getattr(self, name) >= 1:
-                raise ValueError(
-                    f"{name} must be < 1 (a relative half-width), got {getattr(self, name)!r}"
-                )
+        )
+        check_half_widths(self, half_widths)
         if not np.isfinite(self.speed_reference_rpm):
             raise ValueError(
                 f"speed_reference_rpm must be finite, got {self.speed_reference_rpm!r}"
             )
-        if not (isinstance(self.n_substeps, int) and self.n_substeps >= 1):
-            raise ValueError(f"n_substeps must be an int >= 1, got {self.n_substeps!r}")
+        check_substeps(self.n_substeps)
         for name in ("current_range_a", "tachometer_range_v", "reference_range_rpm"):
             pair = getattr(self, name)
             if len(pair) != 2 or not pair[0] < pair[1]:
@@ -646,10 +642,6 @@ class DCMotorPlant(Plant):
             float(p.sample_period_s),
         )
         return out
-
-    def describe(self) -> dict[str, Any]:
-        """Plain-JSON description of the parameters, for dataset and run metadata."""
-        return asdict(self.parameters)
 
     def compile_kernels(self) -> None:
         physical = self.nominal_parameter_values

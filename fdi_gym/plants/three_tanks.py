@@ -36,13 +36,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from fdi_gym._jit import jit, kernel_array
-from fdi_gym.plants.base import Plant
+from fdi_gym.plants.base import Plant, check_non_negative, check_positive, check_substeps
 
 
 @dataclass(frozen=True)
@@ -104,10 +104,7 @@ class ThreeTanksParameters:
             "pump_disturbance_time_s",
             "sample_period_s",
         )
-        for name in positive:
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        check_positive(self, positive)
         non_negative = (
             "proportional_gain_m2_s",
             "integral_gain_m2_s2",
@@ -115,10 +112,7 @@ class ThreeTanksParameters:
             "pump_disturbance_std_m3_s",
             "initial_level_spread_m",
         )
-        for name in non_negative:
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        check_non_negative(self, non_negative)
         for name in ("coefficient_spread", "pump_gain_spread", "section_spread"):
             value = getattr(self, name)
             if not (np.isfinite(value) and 0 <= value < 1):
@@ -139,8 +133,7 @@ class ThreeTanksParameters:
             raise ValueError(
                 f"sensor_range_m must be (low, high) with low < high, got {self.sensor_range_m!r}"
             )
-        if not (isinstance(self.n_substeps, int) and self.n_substeps >= 1):
-            raise ValueError(f"n_substeps must be an int >= 1, got {self.n_substeps!r}")
+        check_substeps(self.n_substeps)
 
 
 #: Rows of the state array: the three levels, the two PI integrators (m^3/s) and the pump
@@ -450,10 +443,6 @@ class ThreeTanksPlant(Plant):
                 f"got {np.shape(inflow_m3_s)} and {np.shape(physical)}"
             ) from None
         return level, inflow, physical
-
-    def describe(self) -> dict[str, Any]:
-        """Plain-JSON description of the parameters, for dataset and run metadata."""
-        return asdict(self.parameters)
 
     def compile_kernels(self) -> None:
         level = np.full((1, 3), 0.5 * self.parameters.tank_height_m)

@@ -34,13 +34,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from fdi_gym._jit import jit, kernel_array
-from fdi_gym.plants.base import Plant
+from fdi_gym.plants.base import (
+    Plant,
+    check_half_widths,
+    check_non_negative,
+    check_positive,
+    check_substeps,
+)
 from fdi_gym.plants.prbs import NEW_SEQUENCE, check_run_length, prbs_fill
 from fdi_gym.plants.variation import REALISTIC, check_variation, ou_step
 
@@ -134,20 +140,9 @@ class TwoTanksParameters:
             "pump_flow_wander_std",
             "inflow_disturbance_std_m3_s",
         )
-        for name in non_negative:
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-        for name in ("pump_flow_spread", "section_spread"):
-            if getattr(self, name) >= 1:
-                raise ValueError(
-                    f"{name} must be < 1 (a relative half-width), got {getattr(self, name)!r}"
-                )
-        if not (np.isfinite(self.pump_flow_wander_time_s) and self.pump_flow_wander_time_s > 0):
-            raise ValueError(
-                f"pump_flow_wander_time_s must be a finite number > 0, got "
-                f"{self.pump_flow_wander_time_s!r}"
-            )
+        check_non_negative(self, non_negative)
+        check_half_widths(self, ("pump_flow_spread", "section_spread"))
+        check_positive(self, ("pump_flow_wander_time_s",))
         if (
             isinstance(self.process_hold_s, bool)
             or not isinstance(self.process_hold_s, int)
@@ -173,17 +168,13 @@ class TwoTanksParameters:
             "gravity_m_s2",
             "sample_period_s",
         )
-        for name in positive:
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        check_positive(self, positive)
         if not 0 <= self.upper_pipe_height_m <= self.tank_height_m:
             raise ValueError(
                 f"upper_pipe_height_m must lie in [0, tank_height_m={self.tank_height_m}], "
                 f"got {self.upper_pipe_height_m!r}"
             )
-        if not (isinstance(self.n_substeps, int) and self.n_substeps >= 1):
-            raise ValueError(f"n_substeps must be an int >= 1, got {self.n_substeps!r}")
+        check_substeps(self.n_substeps)
         if not self.level_noise_std_m >= 0:
             raise ValueError(f"level_noise_std_m must be >= 0, got {self.level_noise_std_m!r}")
         for name in ("band_tank1_m", "band_tank2_m", "sensor_range_m", "initial_level_m"):
@@ -559,10 +550,6 @@ class TwoTanksPlant(Plant):
         c = self._constants
         _control_kernel(held, level1, level2, ControlBands(c.table, c.m1, c.big_m1, c.m2, c.big_m2))
         return np.ascontiguousarray(held.T)
-
-    def describe(self) -> dict[str, Any]:
-        """Plain-JSON description of the parameters, for dataset and run metadata."""
-        return asdict(self.parameters)
 
     def compile_kernels(self) -> None:
         level = np.full((1, 2), 0.5 * self.parameters.tank_height_m)

@@ -65,8 +65,6 @@ TRAINING_FILE = "training.json"
 N_TRAIN = 1000
 #: Steps of a closed-loop run that count as steady operation (the env's t_on).
 STEADY_FROM = 200
-VARIANTS = ("open_loop", "open_closed")
-OPTIMISERS = ("ars", "bptt")
 
 
 @dataclass

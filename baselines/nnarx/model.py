@@ -47,10 +47,6 @@ class NetShape:
         b2 = flat[h * n + 2 * h]
         return w1, b1, w2, b2
 
-    def input_weight_index(self, hidden: int, inp: int) -> int:
-        """Flat index of ``W1[hidden, inp]``."""
-        return hidden * self.n_in + inp
-
 
 def init_params(shape: NetShape, generator: torch.Generator) -> torch.Tensor:
     """Uniform initial weights, ``W1`` in +-1/sqrt(n_in), ``w2`` in +-1/sqrt(n_hidden), zero

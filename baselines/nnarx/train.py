@@ -87,7 +87,6 @@ from baselines.nnarx.model import NetShape, Scaler, forward_torch, init_params
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 #: The weight files of each reading of the inputs (``baselines.nnarx.data.LEVEL_INPUTS``).
 MODEL_FILES = {"own": "nnarx.safetensors", "both": "nnarx_both_levels.safetensors"}
-MODEL_FILE = MODEL_FILES["own"]
 OBS_FILE = "nnarx_obs.safetensors"
 LOG_FILE = "training_log.json"
 

@@ -76,12 +76,6 @@ class WindowScaling:
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
 
-    @classmethod
-    def from_json(cls, data: dict[str, Any]) -> WindowScaling:
-        return cls(
-            int(data["history"]), tuple(data["mean"]), tuple(data["std"]), tuple(data["diff_std"])
-        )
-
 
 def fit_scaling(
     env_id: str, history: int, seed: int, n_envs: int = 16, n_steps: int = 5000

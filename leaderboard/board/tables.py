@@ -3,6 +3,7 @@ the ceiling, withdrawn rows and look-alike pairs (no rendering)."""
 
 from __future__ import annotations
 
+import functools
 import hashlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -170,14 +171,21 @@ def _privileged(run: dict[str, Any]) -> bool:
     return run["isolation_tier"] == PRIVILEGED_TIER
 
 
-def _spec_pairs(env_id: str, names: dict[int, str]) -> list[tuple[int, int]]:
-    """The look-alike pairs of ``env_id``'s spec as class ids of the table's classes (none for
-    an env without a spec here)."""
+@functools.cache
+def _catalogue_pairs(env_id: str) -> tuple[tuple[int, int], ...]:
+    """The look-alike pairs of ``env_id``'s spec as class ids of its catalogue
+    (:meth:`fdi_gym.specs.base.PlantSpec.confusable_class_pairs`; none for an env without a
+    spec here)."""
     spec = fdi_gym.SPECS.get(env_id)
     if spec is None:
-        return []
-    ids = {name: c for c, name in names.items()}
-    return [(ids[a], ids[b]) for a, b in spec.confusable_pairs if a in ids and b in ids]
+        return ()
+    return spec.confusable_class_pairs(spec.catalogue(spec.make_plant()).class_names)
+
+
+def _spec_pairs(env_id: str, names: dict[int, str]) -> list[tuple[int, int]]:
+    """The look-alike pairs of ``env_id``'s spec whose two classes have episodes in the table
+    (``names``: the table's class ids)."""
+    return [(a, b) for a, b in _catalogue_pairs(env_id) if a in names and b in names]
 
 
 def _build_table(

@@ -9,6 +9,9 @@
   checks of a batched ``predict`` (re-exported from :mod:`fdi_gym.detectors.batch`).
 * :mod:`baselines.common.determinism`: single-threaded, deterministic torch for reproducible
   weight files.
+* :mod:`baselines.common.ranked_training`: the steps the ranked rows' training scripts share
+  (their settings' checks, the labelled steps, the decision step); their wall-time laps and
+  recorded command are :mod:`baselines.common.training_run`'s.
 
 The names below are re-exported lazily (PEP 562): importing one submodule, say
 ``detector_io`` for a CUSUM that needs no torch, must not import torch (about 1 s per detector

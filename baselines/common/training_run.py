@@ -14,6 +14,10 @@ from __future__ import annotations
 import json
 import os
 import platform
+import shlex
+import time
+from collections.abc import Iterable
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -61,3 +65,55 @@ def read_training_run(weights_dir: str | Path) -> dict[str, Any]:
             f"{path} is missing: it is written by the training command next to the weights"
         )
     return json.loads(path.read_text())
+
+
+class Laps:
+    """The wall time of a training run's steps, for ``timings``: each call ``laps(name)`` adds
+    the seconds since the previous call (or since this object was made) to ``timings[name]``
+    (a step that runs several times sums). ``digits``: round each sum to that many decimals
+    (``None``: unrounded)."""
+
+    def __init__(self, digits: int | None = None) -> None:
+        self.timings: dict[str, Any] = {}
+        self.digits = digits
+        self.started = self._clock = time.perf_counter()
+
+    def __call__(self, name: str) -> None:
+        now = time.perf_counter()
+        total = self.timings.get(name, 0.0) + now - self._clock
+        self.timings[name] = total if self.digits is None else round(total, self.digits)
+        self._clock = now
+
+    def total(self) -> float:
+        """Seconds since this object was made."""
+        return time.perf_counter() - self.started
+
+
+def changed_options(args: Any, skip: Iterable[str] = ()) -> list[str]:
+    """``--name value`` of each field of the dataclass ``args`` (but those in ``skip``) whose
+    value differs from the default (``type(args)()``'s), in field order: the options of the
+    command line that reproduces ``args``."""
+    defaults = type(args)()
+    return [
+        f"--{f.name.replace('_', '-')} {getattr(args, f.name)}"
+        for f in fields(args)
+        if f.name not in skip and getattr(args, f.name) != getattr(defaults, f.name)
+    ]
+
+
+def command_without_out(program: str, argv: list[str]) -> str:
+    """The training command ``program`` with the arguments ``argv`` minus ``--out`` (it only
+    picks the folder the files are written to, not what they hold), shell-quoted."""
+    kept: list[str] = []
+    skip = False
+    for arg in argv:
+        if skip:
+            skip = False
+            continue
+        if arg == "--out":
+            skip = True
+            continue
+        if arg.startswith("--out="):
+            continue
+        kept.append(arg)
+    return " ".join([program, *map(shlex.quote, kept)])

@@ -224,33 +224,22 @@ def train(
     """All steps; returns (tensors, decision summary, training record, timings)."""
     import torch
 
-    from baselines.common.decision import (
-        DecisionRule,
-        calibrate_threshold,
-        fault_log_odds,
-        persistent_peaks,
-        tune,
-    )
+    from baselines.common.decision import calibrate_threshold
     from baselines.common.determinism import deterministic_torch
     from baselines.common.lm import levenberg_marquardt, per_sample_residuals
+    from baselines.common.ranked_training import decision_step
+    from baselines.common.training_run import Laps
     from baselines.dynamic_nn.ars import adaptive_random_search
     from baselines.dynamic_nn.density import train_density
-    from fdi_gym.benchmark.calibration import calibration_observations
+    from baselines.learned.train import dev_episodes
 
     generator = deterministic_torch(args.seed)
     rng = np.random.default_rng(args.seed)
-    timings: dict[str, float] = {}
-    clock = time.perf_counter()
-
-    def lap(name: str) -> None:
-        nonlocal clock
-        now = time.perf_counter()
-        timings[name] = round(timings.get(name, 0.0) + now - clock, 1)
-        clock = now
+    lap = Laps(digits=1)
 
     env = _env()
     first_onset = int(env.catalogue.onset_range[0])
-    zone, windows = env.plant_spec.benchmark_zone, tuple(env.class_window_steps)
+    windows = tuple(env.class_window_steps)
     data = dataset(args)
     obs, fc, onset = data["observations"], data["fault_class"], data["onset_step"]
     free = np.flatnonzero(fc == 0)
@@ -307,34 +296,19 @@ def train(
     lap("classifier_lm_s")
 
     # 5. the decision layer: calibration episodes, then dev.
-    def scores(r: NDArray[np.float64]) -> NDArray[np.float64]:
-        return log_scores(shaper, cls_params, input_scale, r)
+    def scores(observations: NDArray[Any]) -> NDArray[np.float64]:
+        return log_scores(shaper, cls_params, input_scale, chunked_residuals(net, observations))
 
-    cal_obs, _ = calibration_observations(ENV_ID, args.calibration_episodes, steps=args.n_steps)
-    cal_odds = fault_log_odds(scores(chunked_residuals(net, cal_obs)))
-    if args.dev:
-        from baselines.learned.train import dev_episodes
-
-        dev_obs, dev_fc, dev_onset = dev_episodes(ENV_ID)
-        result = tune(
-            scores(chunked_residuals(net, dev_obs)),
-            dev_fc,
-            dev_onset,
-            zone,
-            windows,
-            cal_odds,
-            budget=args.budget,
-            earliest_step=first_onset,
-            persistences=PERSISTENCES,
-            margins=MARGINS,
-        )
-        rule, cal_share = result.rule, result.calibration_alarm_share
-        tuned = {"dev_isolation_score": round(result.score, 6), "tried": result.tried}
-    else:
-        threshold = calibrate_threshold(cal_odds, 3, args.budget, first_onset)
-        rule = DecisionRule(threshold, 3, first_onset, "raise", args.budget)
-        cal_share = float(np.mean(persistent_peaks(cal_odds, 3, first_onset) > threshold))
-        tuned = {"dev_isolation_score": None, "tried": []}
+    summary = decision_step(
+        env,
+        ENV_ID,
+        scores,
+        args,
+        dev_episodes,
+        persistences=PERSISTENCES,
+        margins=MARGINS,
+        fixed_class_rule="raise",
+    )
     lap("decision_s")
 
     tensors = {
@@ -343,13 +317,6 @@ def train(
         "density.w_b_alpha": np.array([shaper.w, shaper.b, shaper.alpha]),
         "classifier.params": cls_params,
         "classifier.input_scale": np.array([input_scale]),
-    }
-    summary = {
-        "env_id": ENV_ID,
-        "rule": rule.to_dict(),
-        "calibration_episodes": args.calibration_episodes,
-        "calibration_alarm_share": cal_share,
-        **tuned,
     }
     decoded = classifier.nearest_code(
         classifier.forward_numpy(cls_params, x_all / input_scale), np.arange(N_CLASSES)
@@ -382,7 +349,7 @@ def train(
             "training_accuracy": float(np.mean(decoded == y_all)),
         },
     }
-    return tensors, summary, record, timings
+    return tensors, summary, record, lap.timings
 
 
 def save(
@@ -407,13 +374,9 @@ def save(
 
 def command(args: Args) -> str:
     """The command line that reproduces ``args`` (recorded in ``training_run.json``)."""
-    defaults = Args()
-    parts = [
-        f"--{f.name.replace('_', '-')} {getattr(args, f.name)}"
-        for f in fields(Args)
-        if f.name not in ("out_dir", "dev", "n_steps")
-        and getattr(args, f.name) != getattr(defaults, f.name)
-    ]
+    from baselines.common.training_run import changed_options
+
+    parts = changed_options(args, skip=("out_dir", "dev", "n_steps"))
     return " ".join(
         [
             "python -m baselines.dynamic_nn.train --variation realistic",

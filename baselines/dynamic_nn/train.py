@@ -43,7 +43,7 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -53,7 +53,7 @@ from tqdm import tqdm
 
 from baselines.common.determinism import deterministic_torch
 from baselines.common.lm import levenberg_marquardt, per_sample_residuals
-from baselines.common.training_run import write_training_run
+from baselines.common.training_run import Laps, changed_options, write_training_run
 from baselines.dynamic_nn import classifier, data
 from baselines.dynamic_nn import model as net
 from baselines.dynamic_nn.ars import adaptive_random_search
@@ -156,14 +156,7 @@ def train(args: Args) -> tuple[dict[str, np.ndarray], dict, dict[str, float]]:
         )
     generator = deterministic_torch(args.seed)
     rng = np.random.default_rng(args.seed)
-    timings: dict[str, float] = {}
-    clock = time.perf_counter()
-
-    def lap(name: str) -> None:
-        nonlocal clock
-        now = time.perf_counter()
-        timings[name] = timings.get(name, 0.0) + now - clock
-        clock = now
+    lap = Laps()
 
     open_loop = data.simulate(
         ["nominal"], [data.OPEN_LOOP_SEED], "open_loop", 2 * N_TRAIN, variation
@@ -306,6 +299,7 @@ def train(args: Args) -> tuple[dict[str, np.ndarray], dict, dict[str, float]]:
         "training_accuracy": float(np.mean(decoded == np.concatenate(labels))),
         "cost_history": [float(c) for c in lm.cost_history],
     }
+    timings = lap.timings
     timings["classifier_lm_seconds_per_iteration"] = timings["classifier_lm_s"] / max(lm.n_iter, 1)
     return tensors, record, timings
 
@@ -324,13 +318,7 @@ def save(tensors: dict[str, np.ndarray], record: dict, out_dir: str | Path) -> N
 
 def command(args: Args) -> str:
     """The command line that reproduces ``args`` (what ``training_run.json`` records)."""
-    defaults = Args()
-    parts = [
-        f"--{f.name.replace('_', '-')} {getattr(args, f.name)}"
-        for f in fields(Args)
-        if f.name != "out_dir" and getattr(args, f.name) != getattr(defaults, f.name)
-    ]
-    return " ".join(["python -m baselines.dynamic_nn.train", *parts])
+    return " ".join(["python -m baselines.dynamic_nn.train", *changed_options(args, ("out_dir",))])
 
 
 def train_and_save(args: Args) -> tuple[dict[str, np.ndarray], dict]:

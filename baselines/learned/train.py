@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
 import sys
 import time
 from dataclasses import dataclass
@@ -38,8 +37,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines.common.decision import fault_log_odds, tune
-from baselines.common.training_run import write_training_run
+from baselines.common.ranked_training import check_settings, decision_step, labelled_steps
+from baselines.common.training_run import Laps, command_without_out, write_training_run
 from baselines.learned.detector import DECISION_FILE, WEIGHTS_FILE, weights_dir
 from baselines.learned.features import FeatureExtractor, plant_of
 from baselines.learned.model import (
@@ -79,27 +78,8 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         plant_of(self.env_id)
-        for name in (
-            "seed",
-            "episodes_per_class",
-            "epochs",
-            "stride",
-            "batch_size",
-            "calibration_episodes",
-        ):
-            value = getattr(self, name)
-            if (
-                isinstance(value, bool)
-                or not isinstance(value, int)
-                or value < (0 if name == "seed" else 1)
-            ):
-                raise ValueError(
-                    f"{name} must be an int >= {0 if name == 'seed' else 1}, got {value!r}"
-                )
-        if not 0.0 <= self.budget < 1.0:
-            raise ValueError(f"budget must be in [0, 1), got {self.budget!r}")
-        if not self.minutes > 0:
-            raise ValueError(f"minutes must be > 0, got {self.minutes!r}")
+        counts = ("seed", "episodes_per_class", "epochs", "stride", "batch_size")
+        check_settings(self, (*counts, "calibration_episodes"))
 
 
 def _env(env_id: str) -> Any:
@@ -131,19 +111,13 @@ def training_samples(
     active = data.arrays["active_fault_class"]
     fault_class, onset = data.arrays["fault_class"], data.arrays["onset_step"]
     extractor = FeatureExtractor(config.env_id, first_onset)
-    steps = np.arange(obs.shape[1])
     xs, ys = [], []
     for start in range(0, len(obs), CHUNK):
         rows = slice(start, start + CHUNK)
         feats = extractor.episodes(obs[rows])
         for i, e in enumerate(range(start, min(start + CHUNK, len(obs)))):
-            end = (
-                obs.shape[1]
-                if fault_class[e] == 0
-                else min(obs.shape[1], int(onset[e]) + 2 * int(windows[fault_class[e]]))
-            )
-            keep = steps[(steps >= min(first_onset, obs.shape[1] - 1)) & (steps < end)]
-            keep = keep[(keep - keep[0]) % config.stride == 0] if len(keep) else keep
+            c = fault_class[e]
+            keep = labelled_steps(obs.shape[1], c, onset[e], windows[c], first_onset, config.stride)
             xs.append(feats[i, keep])
             ys.append(active[e, keep])
     info = {
@@ -258,66 +232,33 @@ def train(
 ) -> dict[str, Any]:
     """Run the whole training (module docstring) and write its files into ``out_dir``;
     returns the summary written to ``decision.json``."""
-    from fdi_gym.benchmark.calibration import calibration_observations
-
     out = weights_dir(config.env_id) if out_dir is None else Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     env = _env(config.env_id)
     n_classes = len(env.catalogue.class_names)
-    first_onset = int(env.catalogue.onset_range[0])
-    timings: dict[str, float] = {}
-    started = time.monotonic()
+    laps = Laps(digits=1)
     x, y, data_info = training_samples(config)
-    timings["data_s"] = round(time.monotonic() - started, 1)
-    mark = time.monotonic()
+    laps("data_s")
     tensors, log, capped = fit(config, x, y, n_classes)
-    timings["fit_s"] = round(time.monotonic() - mark, 1)
-    mark = time.monotonic()
-    cal_obs, _ = calibration_observations(
-        config.env_id, config.calibration_episodes, steps=config.n_steps
+    laps("fit_s")
+    summary = decision_step(
+        env,
+        config.env_id,
+        lambda observations: episode_logits(config.env_id, tensors, observations),
+        config,
+        dev_episodes,
+        persistences=PERSISTENCES,
+        margins=MARGINS,
+        fixed_class_rule="cumulative",
     )
-    cal_odds = fault_log_odds(episode_logits(config.env_id, tensors, cal_obs))
-    if config.dev:
-        dev_obs, dev_fc, dev_onset = dev_episodes(config.env_id)
-        result = tune(
-            episode_logits(config.env_id, tensors, dev_obs),
-            dev_fc,
-            dev_onset,
-            env.plant_spec.benchmark_zone,
-            tuple(env.class_window_steps),
-            cal_odds,
-            budget=config.budget,
-            earliest_step=first_onset,
-            persistences=PERSISTENCES,
-            margins=MARGINS,
-        )
-        rule, tuned = (
-            result.rule,
-            {"dev_isolation_score": round(result.score, 6), "tried": result.tried},
-        )
-        cal_share = result.calibration_alarm_share
-    else:
-        from baselines.common.decision import DecisionRule, calibrate_threshold, persistent_peaks
-
-        threshold = calibrate_threshold(cal_odds, 3, config.budget, first_onset)
-        rule = DecisionRule(threshold, 3, first_onset, "cumulative", config.budget)
-        cal_share = float(np.mean(persistent_peaks(cal_odds, 3, first_onset) > threshold))
-        tuned = {"dev_isolation_score": None, "tried": []}
-    timings["decision_s"] = round(time.monotonic() - mark, 1)
-    wall = time.monotonic() - started
+    laps("decision_s")
+    wall = laps.total()
     metadata = {
         "env_id": config.env_id,
         "classes": list(env.catalogue.class_names),
         "seed": config.seed,
     }
     save_weights(out / WEIGHTS_FILE, tensors, metadata)
-    summary = {
-        "env_id": config.env_id,
-        "rule": rule.to_dict(),
-        "calibration_episodes": config.calibration_episodes,
-        "calibration_alarm_share": cal_share,
-        **tuned,
-    }
     (out / DECISION_FILE).write_text(json.dumps(summary, indent=1) + "\n")
     args = {k: v for k, v in vars(config).items()}
     (out / "training_log.json").write_text(
@@ -335,27 +276,15 @@ def train(
         + "\n"
     )
     command = command or canonical_command(sys.argv[1:])
-    timings["total_s"] = round(wall, 1)
-    write_training_run(out, command, args, wall, timings)
+    laps.timings["total_s"] = round(wall, 1)
+    write_training_run(out, command, args, wall, laps.timings)
     return summary
 
 
 def canonical_command(argv: list[str]) -> str:
     """The training command of ``argv`` without ``--out`` (which only picks the folder the
     files are written to, not what they hold)."""
-    kept: list[str] = []
-    skip = False
-    for arg in argv:
-        if skip:
-            skip = False
-            continue
-        if arg == "--out":
-            skip = True
-            continue
-        if arg.startswith("--out="):
-            continue
-        kept.append(arg)
-    return "python -m baselines.learned.train " + " ".join(shlex.quote(a) for a in kept)
+    return command_without_out("python -m baselines.learned.train", argv)
 
 
 def build_parser() -> argparse.ArgumentParser:

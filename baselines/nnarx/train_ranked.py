@@ -42,9 +42,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shlex
 import sys
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -52,7 +50,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines.common.training_run import write_training_run
+from baselines.common.ranked_training import check_settings, decision_step, labelled_steps
+from baselines.common.training_run import Laps, command_without_out, write_training_run
 from baselines.nnarx.ranked import (
     CLASSIFIER_FILE,
     DECISION_FILE,
@@ -94,30 +93,9 @@ class RankedConfig:
     minutes: float = 20.0
 
     def __post_init__(self) -> None:
-        for name in (
-            "seed",
-            "nnarx_inits",
-            "nnarx_max_iter",
-            "nnarx_samples",
-            "episodes_per_class",
-            "epochs",
-            "stride",
-            "batch_size",
-            "calibration_episodes",
-        ):
-            value = getattr(self, name)
-            if (
-                isinstance(value, bool)
-                or not isinstance(value, int)
-                or value < (0 if name == "seed" else 1)
-            ):
-                raise ValueError(
-                    f"{name} must be an int >= {0 if name == 'seed' else 1}, got {value!r}"
-                )
-        if not 0.0 <= self.budget < 1.0:
-            raise ValueError(f"budget must be in [0, 1), got {self.budget!r}")
-        if not self.minutes > 0:
-            raise ValueError(f"minutes must be > 0, got {self.minutes!r}")
+        nets = ("nnarx_inits", "nnarx_max_iter", "nnarx_samples")
+        classifier = ("episodes_per_class", "epochs", "stride", "batch_size")
+        check_settings(self, ("seed", *nets, *classifier, "calibration_episodes"))
 
 
 def _env() -> Any:
@@ -191,19 +169,13 @@ def training_samples(
     obs = data.arrays["observations"].astype(np.float32).astype(np.float64)  # as detected
     active = data.arrays["active_fault_class"]
     fault_class, onset = data.arrays["fault_class"], data.arrays["onset_step"]
-    steps = np.arange(obs.shape[1])
     xs, ys = [], []
     for start in range(0, len(obs), CHUNK):
         part = obs[start : start + CHUNK]
         feats = episode_features(nnarx, part, first_onset)
         for i, e in enumerate(range(start, start + len(part))):
-            end = (
-                obs.shape[1]
-                if fault_class[e] == 0
-                else min(obs.shape[1], int(onset[e]) + 2 * int(windows[fault_class[e]]))
-            )
-            keep = steps[(steps >= min(first_onset, obs.shape[1] - 1)) & (steps < end)]
-            keep = keep[(keep - keep[0]) % config.stride == 0] if len(keep) else keep
+            c = fault_class[e]
+            keep = labelled_steps(obs.shape[1], c, onset[e], windows[c], first_onset, config.stride)
             xs.append(feats[i, keep])
             ys.append(active[e, keep])
     info = {
@@ -238,64 +210,40 @@ def train(
 ) -> dict[str, Any]:
     """Run steps 1-3 and write the files into ``out_dir`` (default: the committed
     ``weights/ranked/``); returns the summary written to ``decision.json``."""
-    from baselines.common.decision import (
-        DecisionRule,
-        calibrate_threshold,
-        fault_log_odds,
-        persistent_peaks,
-        tune,
-    )
+    from baselines.common.decision import DecisionRule
     from baselines.learned.model import save_weights
     from baselines.learned.train import MARGINS, PERSISTENCES, dev_episodes, fit
     from baselines.nnarx.detector import NNARXDetector
-    from fdi_gym.benchmark.calibration import calibration_observations
 
     out = RANKED_DIR if out_dir is None else Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     env = _env()
     n_classes = len(env.catalogue.class_names)
     first_onset = int(env.catalogue.onset_range[0])
-    timings: dict[str, Any] = {}
-    started = time.monotonic()
+    laps = Laps(digits=1)
     nnarx_result = train_nnarx(config, out)
-    timings["nnarx_s"] = round(time.monotonic() - started, 1)
-    timings["nnarx_lm"] = {
+    nnarx = NNARXDetector(out / NNARX_FILE)
+    laps("nnarx_s")
+    laps.timings["nnarx_lm"] = {
         "iterations": nnarx_result["lm_iterations"],
         "wall_s": round(nnarx_result["lm_wall_s"], 1),
     }
-    nnarx = NNARXDetector(out / NNARX_FILE)
-    mark = time.monotonic()
     x, y, data_info = training_samples(config, nnarx)
-    timings["classifier_data_s"] = round(time.monotonic() - mark, 1)
-    mark = time.monotonic()
+    laps("classifier_data_s")
     tensors, epochs, capped = fit(config, x, y, n_classes)
-    timings["classifier_fit_s"] = round(time.monotonic() - mark, 1)
-    mark = time.monotonic()
+    laps("classifier_fit_s")
     detector = RankedNNARXDetector(nnarx, tensors, DecisionRule(0.0), n_classes, first_onset)
-    cal_obs, _ = calibration_observations(ENV_ID, config.calibration_episodes, steps=config.n_steps)
-    cal_odds = fault_log_odds(detector.episode_logits(cal_obs))
-    if config.dev:
-        dev_obs, dev_fc, dev_onset = dev_episodes(ENV_ID)
-        result = tune(
-            detector.episode_logits(dev_obs),
-            dev_fc,
-            dev_onset,
-            env.plant_spec.benchmark_zone,
-            tuple(env.class_window_steps),
-            cal_odds,
-            budget=config.budget,
-            earliest_step=first_onset,
-            persistences=PERSISTENCES,
-            margins=MARGINS,
-        )
-        rule, cal_share = result.rule, result.calibration_alarm_share
-        tuned = {"dev_isolation_score": round(result.score, 6), "tried": result.tried}
-    else:
-        threshold = calibrate_threshold(cal_odds, 3, config.budget, first_onset)
-        rule = DecisionRule(threshold, 3, first_onset, "cumulative", config.budget)
-        cal_share = float(np.mean(persistent_peaks(cal_odds, 3, first_onset) > threshold))
-        tuned = {"dev_isolation_score": None, "tried": []}
-    timings["decision_s"] = round(time.monotonic() - mark, 1)
+    summary = decision_step(
+        env,
+        ENV_ID,
+        detector.episode_logits,
+        config,
+        dev_episodes,
+        persistences=PERSISTENCES,
+        margins=MARGINS,
+        fixed_class_rule="cumulative",
+    )
+    laps("decision_s")
     save_weights(
         out / CLASSIFIER_FILE,
         tensors,
@@ -306,13 +254,6 @@ def train(
             "features": ResidualFeatures(first_onset).feature_names,
         },
     )
-    summary = {
-        "env_id": ENV_ID,
-        "rule": rule.to_dict(),
-        "calibration_episodes": config.calibration_episodes,
-        "calibration_alarm_share": cal_share,
-        **tuned,
-    }
     (out / DECISION_FILE).write_text(json.dumps(summary, indent=1) + "\n")
     args = asdict(config)
     (out / "training_log.json").write_text(
@@ -330,27 +271,15 @@ def train(
         )
         + "\n"
     )
-    wall = time.monotonic() - started
-    timings["total_s"] = round(wall, 1)
-    write_training_run(out, command or canonical_command(sys.argv[1:]), args, wall, timings)
+    wall = laps.total()
+    laps.timings["total_s"] = round(wall, 1)
+    write_training_run(out, command or canonical_command(sys.argv[1:]), args, wall, laps.timings)
     return summary
 
 
 def canonical_command(argv: list[str]) -> str:
     """The training command of ``argv`` without ``--out`` (it only picks the folder)."""
-    kept: list[str] = []
-    skip = False
-    for arg in argv:
-        if skip:
-            skip = False
-            continue
-        if arg == "--out":
-            skip = True
-            continue
-        if arg.startswith("--out="):
-            continue
-        kept.append(arg)
-    return " ".join(["python -m baselines.nnarx.train_ranked", *map(shlex.quote, kept)])
+    return command_without_out("python -m baselines.nnarx.train_ranked", argv)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -543,20 +543,10 @@ def listing(rows: list[dict[str, Any]], key: str, keep) -> str:
     return ", ".join(names) if names else "none"
 
 
-def markdown(result: dict[str, Any], wall_s: float) -> str:
-    """The Markdown report, from the result as the JSON holds it (``report`` passes the parsed
-    JSON: every number of the text comes from the JSON)."""
-    t, d, rows = result["training"], result["training"]["density"], result["table2"]
-    a, run, n_seeds = t["args"], result["training_run"], result["args"]["n_seeds"]
-    nominal, literal = result["nominal"], result["literal_rule"]
-    c, paper, pd = result["constants"], result["paper_table2"], result["paper_density"]
-    check, noise = result["paper_density_check"], result["noise"]
-    t_on, t_hor = result["zone"]
-    onset, window = result["onset"], result["window_steps"]
-    signal = result["signals"]
-    clf = t["classifier"]
-    fa = nominal["false_alarms"]
-    odds = (1 - d["alpha"] / 2) / (d["alpha"] / 2)
+def title_markdown(result: dict[str, Any], wall_s: float) -> list[str]:
+    """The title, where the report comes from, the env and its wall time."""
+    run = result["training_run"]
+    c = result["constants"]
     lines = [
         "# patan2007 reproduction: dynamic neural network FDI of the DC motor",
         "",
@@ -573,7 +563,18 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         "",
         wall_time_line(wall_s, "this report"),
         "",
-        *headline_lines(result),
+    ]
+    return lines
+
+
+def model_markdown(result: dict[str, Any]) -> list[str]:
+    """## Model T = f(C_m): the four models and the one the detector uses."""
+    t = result["training"]
+    a = t["args"]
+    c = result["constants"]
+    t_on = result["zone"][0]
+    signal = result["signals"]
+    lines = [
         "## Model T = f(C_m), eqs. (3)-(8)",
         "",
         f"{c['n_params']} weights: {c['v1']} IIR neurons (first order, tanh), {c['v2']} FIR "
@@ -621,6 +622,27 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         "epoch budget; it is "
         "reported, not used.",
         "",
+    ]
+    return lines
+
+
+def density_markdown(result: dict[str, Any]) -> list[str]:
+    """## Density shaping and threshold, against the paper's; the fault-free false alarms."""
+    t = result["training"]
+    d = result["training"]["density"]
+    a = t["args"]
+    n_seeds = result["args"]["n_seeds"]
+    nominal = result["nominal"]
+    literal = result["literal_rule"]
+    c = result["constants"]
+    pd = result["paper_density"]
+    check = result["paper_density_check"]
+    noise = result["noise"]
+    t_on, t_hor = result["zone"]
+    window = result["window_steps"]
+    fa = nominal["false_alarms"]
+    odds = (1 - d["alpha"] / 2) / (d["alpha"] / 2)
+    lines = [
         "## Density shaping and threshold, eqs. (19)-(22)",
         "",
         f"Trained on-line for {a['density_steps']} steps on fault-free closed-loop "
@@ -675,6 +697,17 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
             else "No alarm-on step at all."
         ),
         "",
+    ]
+    return lines
+
+
+def decision_rule_markdown(result: dict[str, Any]) -> list[str]:
+    """## Decision rule: the paper's window, read literally and as a majority."""
+    rows = result["table2"]
+    n_seeds = result["args"]["n_seeds"]
+    literal = result["literal_rule"]
+    window = result["window_steps"]
+    lines = [
         "## Decision rule",
         "",
         f"patan2007: 'a time window with the length n = {window} was used. If during "
@@ -693,6 +726,21 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         )
         + ". Both tables are below.",
         "",
+    ]
+    return lines
+
+
+def table2_markdown(result: dict[str, Any]) -> list[str]:
+    """## Table 2, cell by cell: both rules, and the faults beyond the paper."""
+    rows = result["table2"]
+    n_seeds = result["args"]["n_seeds"]
+    literal = result["literal_rule"]
+    c = result["constants"]
+    paper = result["paper_table2"]
+    t_on, t_hor = result["zone"]
+    onset = result["onset"]
+    window = result["window_steps"]
+    lines = [
         "## Table 2, cell by cell",
         "",
     ]
@@ -758,13 +806,19 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
             f"| {row['scenario']} | {fmt(row['r_td'], 4)} | "
             f"{sample(row['t_dt_median'], onset)} | {fmt(row['r_fd'], 4)} |"
         )
+    lines.append("")
+    return lines
+
+
+def fault_signs_markdown(result: dict[str, Any]) -> list[str]:
+    """## Fault signs: which member of each pair is the paper's first, measured."""
+    c = result["constants"]
     signs = result["fault_signs"]
     n_minus, n_plus, n_pairs = (
         result["fault_signs_summary"][k] for k in ("n_minus_larger", "n_plus_larger", "n_pairs")
     )
     first = signs[0]
-    lines += [
-        "",
+    lines = [
         "## Fault signs: which member of each pair is the paper's first",
         "",
         "Table 2 orders each pair by its fault size s, the first member larger. The env "
@@ -787,9 +841,6 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
             f" % | {s['larger_shift']} ({s['larger_shift_sign']}) | "
             f"{'yes' if s['fits_plus_first'] else 'no'} |"
         )
-    tacho = [s for s in signs if s["signal"] == signs[0]["signal"]]
-    tacho_order = " > ".join(f"{s['size_pct']} %" for s in tacho)
-    tacho_means = [pair_mean(rows, "s", 2 * signs.index(s)) for s in tacho]
     lines += [
         "",
         f"In {n_minus} of {n_pairs} pairs the '-' change moves the residual more, so "
@@ -805,6 +856,20 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
             "'+ first'."
         ),
         "",
+    ]
+    return lines
+
+
+def numbers_markdown(result: dict[str, Any]) -> list[str]:
+    """## What the numbers say: detection, R and the ordering of s against the paper."""
+    rows = result["table2"]
+    n_seeds = result["args"]["n_seeds"]
+    paper = result["paper_table2"]
+    signs = result["fault_signs"]
+    tacho = [s for s in signs if s["signal"] == signs[0]["signal"]]
+    tacho_order = " > ".join(f"{s['size_pct']} %" for s in tacho)
+    tacho_means = [pair_mean(rows, "s", 2 * signs.index(s)) for s in tacho]
+    lines = [
         "## What the numbers say",
         "",
         "* Detected in every episode: "
@@ -834,6 +899,18 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         + ("holds" if all(x > y for x, y in itertools.pairwise(tacho_means)) else "does not hold")
         + " in ours.",
         "",
+    ]
+    return lines
+
+
+def classifier_markdown(result: dict[str, Any]) -> list[str]:
+    """## Isolation classifier: its structure, data and training."""
+    t = result["training"]
+    a = t["args"]
+    run = result["training_run"]
+    c = result["constants"]
+    clf = t["classifier"]
+    lines = [
         "## Isolation classifier",
         "",
         f"MLP {'-'.join(str(n) for n in c['classifier_layers'])} (tanh, tanh, sigmoid), "
@@ -845,6 +922,17 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         "measured in the training run); training accuracy "
         f"{fmt(clf['training_accuracy'], 3)} per sample.",
         "",
+    ]
+    return lines
+
+
+def differences_markdown(result: dict[str, Any]) -> list[str]:
+    """## Differences from patan2007, all of them."""
+    t = result["training"]
+    n_seeds = result["args"]["n_seeds"]
+    c = result["constants"]
+    window = result["window_steps"]
+    lines = [
         "## Differences from patan2007, all of them",
         "",
         f"* Plant: a simulation (`{result['env_id']}`), not the AMIRA rig; parameters the "
@@ -877,6 +965,25 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         "paper's runs are single rig experiments.",
         "",
     ]
+    return lines
+
+
+def markdown(result: dict[str, Any], wall_s: float) -> str:
+    """The Markdown report, from the result as the JSON holds it (``report`` passes the parsed
+    JSON: every number of the text comes from the JSON): its sections in order."""
+    lines = title_markdown(result, wall_s)
+    for section in (
+        headline_lines,
+        model_markdown,
+        density_markdown,
+        decision_rule_markdown,
+        table2_markdown,
+        fault_signs_markdown,
+        numbers_markdown,
+        classifier_markdown,
+        differences_markdown,
+    ):
+        lines += section(result)
     return "\n".join(lines)
 
 

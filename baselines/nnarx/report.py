@@ -1149,19 +1149,9 @@ def headline_markdown(result: dict[str, Any]) -> list[str]:
     return lines
 
 
-def markdown(result: dict[str, Any], wall_s: float) -> str:
-    """The Markdown report, from the result as the JSON holds it (``report`` passes the
-    parsed JSON: every number of the text comes from the JSON)."""
-    log, run, sc = result["training"], result["training_run"], result["scenarios"]
-    c = result["constants"]
-    false_alarm, offset = c["false_alarm"], c["offset_s"]
-    n_seeds = result["args"]["n_seeds"]
-    a, d = log["args"], log["data"]
-    own = log["readings"]["own"]
-    labels = result["readings"]
-    ff = result["fault_free"]
-    plant = result["plant"]
-    h0_fault = "({:g}, {:g})".format(*plant["initial_level_m"])
+def title_markdown(result: dict[str, Any], wall_s: float) -> list[str]:
+    """The title, where the report comes from and its wall time."""
+    run = result["training_run"]
     lines: list[str] = []
     add = lines.append
     add(f"# messai2005 reproduction: NNARX residual detector on {result['env_id']}\n")
@@ -1173,7 +1163,23 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         "edit by hand.\n"
     )
     add(wall_time_line(wall_s, "this report") + "\n")
-    lines += headline_markdown(result)
+    return lines
+
+
+def setup_markdown(result: dict[str, Any]) -> list[str]:
+    """## Setup: the plant, the training data, the models, the detector, the fault runs."""
+    log = result["training"]
+    c = result["constants"]
+    false_alarm = c["false_alarm"]
+    n_seeds = result["args"]["n_seeds"]
+    a = log["args"]
+    d = log["data"]
+    own = log["readings"]["own"]
+    labels = result["readings"]
+    plant = result["plant"]
+    h0_fault = "({:g}, {:g})".format(*plant["initial_level_m"])
+    lines: list[str] = []
+    add = lines.append
     add("## Setup\n")
     add(
         f"* Plant: `{result['env_id']}` (messai2005's fixed plant: A = "
@@ -1225,6 +1231,15 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         f"same seeds for every scenario), {c['episode_steps']} steps, benchmark zone t_on = "
         f"{result['zone']['t_on']} .. t_hor = {result['zone']['t_hor']}.\n"
     )
+    return lines
+
+
+def metric_definitions_markdown(result: dict[str, Any]) -> list[str]:
+    """## Metric definitions."""
+    c = result["constants"]
+    offset = c["offset_s"]
+    lines: list[str] = []
+    add = lines.append
     add("## Metric definitions\n")
     add(
         '* **first crossing + 1 s** (our reading of the paper\'s "detection time", on the '
@@ -1251,7 +1266,19 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         "* **pre-onset fired**: share of episodes in which that NN fired at least once in "
         "[t_on, t_from) -- what the paper may have called FD (false detection).\n"
     )
+    return lines
 
+
+def training_markdown(result: dict[str, Any]) -> list[str]:
+    """## Identification and validation error against the noise level, and the LM budget."""
+    log = result["training"]
+    run = result["training_run"]
+    c = result["constants"]
+    a = log["args"]
+    own = log["readings"]["own"]
+    plant = result["plant"]
+    lines: list[str] = []
+    add = lines.append
     add("## Identification and validation error against the noise level\n")
     add(
         f"sigma = {plant['level_noise_std_m']:g} m is the sensor noise. A one-step predictor "
@@ -1312,36 +1339,58 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         + " Figures: `nnarx_tank1_prediction.png`, `nnarx_tank2_prediction.png` (like the "
         "paper's Figs. 1-2 a/b), `nnarx_residual_histograms.png` (Figs. 1-2 c).\n"
     )
+    return lines
 
-    if log["obs"]:
-        add("## Optimal Brain Surgeon structure check\n")
-        o = c["obs"]
-        add(
-            f"Oversized start: {o['n_a']} lags of the tank's level and {o['n_b']} lags of all "
-            f"six actuators ({o['n_a'] + 6 * o['n_b']} inputs; the paper's 'n_e = n_a + 2 n_b' "
-            f"cannot be read literally with six actuators), {o['n_hidden']} tanh units; LM from "
-            f"{a['obs_inits']} starts (at most {a['obs_max_iter']} iterations); then OBS "
-            "(saliency w_q^2 / (2 [H^-1]_qq), Gauss-Newton Hessian, exact inverse), one "
-            f"connection at a time, {a['obs_retrain_iter']} LM iterations after each removal, "
-            "biases never removed, stop when the validation RMS exceeds the best seen by more "
-            f"than {pct(a['obs_tolerance'], 0)}.\n"
-        )
-        add(
-            "| model | weights start -> kept | validation RMS start -> kept (m) | live hidden "
-            "units | inputs still connected |"
-        )
-        add("|---|---|---|---|---|")
-        for t, o in log["obs"].items():
-            add(
-                f"| NN{t} | {o['n_weights_start']} -> {o['n_weights_kept']} | "
-                f"{o['validation_rms_start_m']:.5f} -> {o['validation_rms_kept_m']:.5f} | "
-                f"{o['live_hidden_units']} | {', '.join(o['inputs_used'])} |"
-            )
-        add(
-            "\nThe detector uses the paper's chosen nets (fully connected), not the pruned "
-            "oversized nets; the OBS run is the structure check the paper describes.\n"
-        )
 
+def obs_markdown(result: dict[str, Any]) -> list[str]:
+    """## Optimal Brain Surgeon structure check (nothing if the training ran no OBS)."""
+    log = result["training"]
+    c = result["constants"]
+    a = log["args"]
+    if not log["obs"]:
+        return []
+    lines: list[str] = []
+    add = lines.append
+    add("## Optimal Brain Surgeon structure check\n")
+    o = c["obs"]
+    add(
+        f"Oversized start: {o['n_a']} lags of the tank's level and {o['n_b']} lags of all "
+        f"six actuators ({o['n_a'] + 6 * o['n_b']} inputs; the paper's 'n_e = n_a + 2 n_b' "
+        f"cannot be read literally with six actuators), {o['n_hidden']} tanh units; LM from "
+        f"{a['obs_inits']} starts (at most {a['obs_max_iter']} iterations); then OBS "
+        "(saliency w_q^2 / (2 [H^-1]_qq), Gauss-Newton Hessian, exact inverse), one "
+        f"connection at a time, {a['obs_retrain_iter']} LM iterations after each removal, "
+        "biases never removed, stop when the validation RMS exceeds the best seen by more "
+        f"than {pct(a['obs_tolerance'], 0)}.\n"
+    )
+    add(
+        "| model | weights start -> kept | validation RMS start -> kept (m) | live hidden "
+        "units | inputs still connected |"
+    )
+    add("|---|---|---|---|---|")
+    for t, o in log["obs"].items():
+        add(
+            f"| NN{t} | {o['n_weights_start']} -> {o['n_weights_kept']} | "
+            f"{o['validation_rms_start_m']:.5f} -> {o['validation_rms_kept_m']:.5f} | "
+            f"{o['live_hidden_units']} | {', '.join(o['inputs_used'])} |"
+        )
+    add(
+        "\nThe detector uses the paper's chosen nets (fully connected), not the pruned "
+        "oversized nets; the OBS run is the structure check the paper describes.\n"
+    )
+    return lines
+
+
+def thresholds_markdown(result: dict[str, Any]) -> list[str]:
+    """## Thresholds and fault-free false alarms."""
+    log = result["training"]
+    sc = result["scenarios"]
+    c = result["constants"]
+    false_alarm = c["false_alarm"]
+    ff = result["fault_free"]
+    plant = result["plant"]
+    lines: list[str] = []
+    add = lines.append
     add("## Thresholds and fault-free false alarms\n")
     nominal = sc["nominal"]
     add(
@@ -1386,7 +1435,17 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         f"{main_ff['threshold_run_lag1_autocorrelation'][1]:+.3f} on the threshold run): the "
         "prediction carries the noise of its lagged level inputs.\n"
     )
+    return lines
 
+
+def bias_tables_markdown(result: dict[str, Any]) -> list[str]:
+    """## Tables 2 and 3: the sensor biases, per NN and reading."""
+    sc = result["scenarios"]
+    c = result["constants"]
+    offset = c["offset_s"]
+    labels = result["readings"]
+    lines: list[str] = []
+    add = lines.append
     keys = list(labels)
     main_key = keys[0]
     for tank, table in ((1, 2), (2, 3)):
@@ -1423,9 +1482,19 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
                     f"{fmt(s['first_alarm_median_s'], 1)} |"
                 )
         add("")
+    return lines
 
-    lines += bound_markdown(result)
 
+def actuator_tables_markdown(result: dict[str, Any]) -> list[str]:
+    """## Tables 4-7: the blocked actuators, per NN."""
+    sc = result["scenarios"]
+    c = result["constants"]
+    offset = c["offset_s"]
+    labels = result["readings"]
+    keys = list(labels)
+    main_key = keys[0]
+    lines: list[str] = []
+    add = lines.append
     add("## Tables 4-7: blocked actuators, per NN\n")
     t1, t2 = c["structure"]["stuck_onsets"]
     add(
@@ -1457,7 +1526,13 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
                     f"{pct(r0['post_onset_rate_mean'])} | {r0['steady_shift_mean']:+.3f} |"
                 )
     add("")
+    return lines
 
+
+def oddities_markdown(result: dict[str, Any]) -> list[str]:
+    """## The paper's oddities: identical times for blocked at 0 and at 1."""
+    lines: list[str] = []
+    add = lines.append
     add("## The paper's oddities: identical times for blocked at 0 and blocked at 1\n")
     add(
         "messai2005 gives the same time for both blocking values in several cells (below: "
@@ -1479,7 +1554,15 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
             f"{pct(o['identical_fault_free_share'])} | {pct(o['startup_mode_at_onset_share'])} |"
         )
     add("")
+    return lines
 
+
+def paper_scenarios_markdown(result: dict[str, Any]) -> list[str]:
+    """## The detector on the paper scenarios (``fdi_gym.metrics``)."""
+    sc = result["scenarios"]
+    c = result["constants"]
+    lines: list[str] = []
+    add = lines.append
     add(f"## The detector on the {c['n_paper_scenarios']} paper scenarios (`fdi_gym.metrics`)\n")
     add(
         "| scenario | class | first alarm median (s) | t_dt median (s) | detected share | "
@@ -1498,7 +1581,25 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
             f"{pct(s['abstained_post_onset_mean'])} |"
         )
     add("")
+    return lines
 
+
+def differences_markdown(result: dict[str, Any]) -> list[str]:
+    """## Differences from the paper, and why; the Fig. 4-style plots."""
+    log = result["training"]
+    sc = result["scenarios"]
+    c = result["constants"]
+    n_seeds = result["args"]["n_seeds"]
+    a = log["args"]
+    labels = result["readings"]
+    ff = result["fault_free"]
+    plant = result["plant"]
+    h0_fault = "({:g}, {:g})".format(*plant["initial_level_m"])
+    qlo, qhi = c["threshold_quantiles"]
+    keys = list(labels)
+    main_key = keys[0]
+    lines: list[str] = []
+    add = lines.append
     add("## Differences from the paper, and why\n")
     faulty = [n for n in sc if n != "nominal"]
     pre_fired = float(np.mean([sc[n]["pre_onset_alarm_share"] for n in faulty]))
@@ -1558,6 +1659,28 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         + ", ".join(f"`nnarx_fig4_{n}{'_zoom' if z else ''}.png`" for n, _, z in FIG4)
         + ".\n"
     )
+    return lines
+
+
+def markdown(result: dict[str, Any], wall_s: float) -> str:
+    """The Markdown report, from the result as the JSON holds it (``report`` passes the
+    parsed JSON: every number of the text comes from the JSON): its sections in order."""
+    lines = title_markdown(result, wall_s)
+    for section in (
+        headline_markdown,
+        setup_markdown,
+        metric_definitions_markdown,
+        training_markdown,
+        obs_markdown,
+        thresholds_markdown,
+        bias_tables_markdown,
+        bound_markdown,
+        actuator_tables_markdown,
+        oddities_markdown,
+        paper_scenarios_markdown,
+        differences_markdown,
+    ):
+        lines += section(result)
     return "\n".join(lines) + "\n"
 
 

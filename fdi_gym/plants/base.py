@@ -94,6 +94,13 @@ class Plant(ABC):
 
     #: The plant's parameters dataclass (set by the subclass's ``__init__``).
     parameters: Any
+    #: Lower bound of every observation entry (float64, shape ``(n_obs,)``; set by the
+    #: subclass's ``__init__``); the sensors' entries are the transducer ranges the readings
+    #: are clipped to.
+    observation_low: np.ndarray
+    #: Upper bound of every observation entry (float64, shape ``(n_obs,)``; set by the
+    #: subclass's ``__init__``).
+    observation_high: np.ndarray
 
     def __init__(self, parameters: Any = None) -> None:
         """A plant is built from its parameter dataclass (``None``: the defaults); a subclass
@@ -107,17 +114,6 @@ class Plant(ABC):
     def observation_names(self) -> tuple[str, ...]:
         """Names of the observation vector's entries, in order."""
         return self.sensor_names + self.actuator_names
-
-    @property
-    @abstractmethod
-    def observation_low(self) -> np.ndarray:
-        """Lower bound of every observation entry (float64, shape ``(n_obs,)``); the sensors'
-        entries are the transducer ranges the readings are clipped to."""
-
-    @property
-    @abstractmethod
-    def observation_high(self) -> np.ndarray:
-        """Upper bound of every observation entry (float64, shape ``(n_obs,)``)."""
 
     @abstractmethod
     def nominal_parameters(self) -> dict[str, float]:

@@ -384,11 +384,11 @@ class DCMotorPlant(Plant):
             p.reference_noise_std_rpm,
         )
         self._noise_scale = np.array(self.sensor_noise_std)
-        self._low = np.array(
+        self.observation_low = np.array(
             [p.current_range_a[0]] * 2
             + [p.tachometer_range_v[0], p.reference_range_rpm[0], -p.control_limit_v]
         )
-        self._high = np.array(
+        self.observation_high = np.array(
             [p.current_range_a[1]] * 2
             + [p.tachometer_range_v[1], p.reference_range_rpm[1], p.control_limit_v]
         )
@@ -433,14 +433,6 @@ class DCMotorPlant(Plant):
         )
         #: The eq. (27) input of steps 0.. (grown by :meth:`exogenous_constants`).
         self._identification = np.empty(0)
-
-    @property
-    def observation_low(self) -> np.ndarray:
-        return self._low
-
-    @property
-    def observation_high(self) -> np.ndarray:
-        return self._high
 
     def nominal_parameters(self) -> dict[str, float]:
         p = self.parameters

@@ -254,8 +254,8 @@ class ThreeTanksPlant(Plant):
         self.sample_period_s = p.sample_period_s
         self.sensor_noise_std = (p.level_noise_std_m,) * 3
         low, high = p.sensor_range_m
-        self._low = np.array([low] * 3 + [0.0, 0.0])
-        self._high = np.array([high] * 3 + [p.pump_flow_max_m3_s] * 2)
+        self.observation_low = np.array([low] * 3 + [0.0, 0.0])
+        self.observation_high = np.array([high] * 3 + [p.pump_flow_max_m3_s] * 2)
         root_two_g = math.sqrt(2.0 * p.gravity_m_s2)
         self._physics = ThreeTanksPhysics(
             float(p.pipe_section_m2 * root_two_g), root_two_g, float(p.tank_height_m)
@@ -275,14 +275,6 @@ class ThreeTanksPlant(Plant):
         # AR(1) pole of the pump disturbance per sample, and its innovation scale.
         pole = math.exp(-p.sample_period_s / p.pump_disturbance_time_s)
         self._disturbance = (pole, math.sqrt(1.0 - pole * pole))
-
-    @property
-    def observation_low(self) -> np.ndarray:
-        return self._low
-
-    @property
-    def observation_high(self) -> np.ndarray:
-        return self._high
 
     def nominal_parameters(self) -> dict[str, float]:
         p = self.parameters

@@ -346,8 +346,8 @@ class TwoTanksPlant(Plant):
         p = self.parameters
         self.sample_period_s = p.sample_period_s
         self.sensor_noise_std = (p.level_noise_std_m, p.level_noise_std_m)
-        self._low = np.array([p.sensor_range_m[0]] * 2 + [0.0] * 6)
-        self._high = np.array([p.sensor_range_m[1]] * 2 + [1.0] * 6)
+        self.observation_low = np.array([p.sensor_range_m[0]] * 2 + [0.0] * 6)
+        self.observation_high = np.array([p.sensor_range_m[1]] * 2 + [1.0] * 6)
         m1, big_m1 = p.band_tank1_m
         m2, big_m2 = p.band_tank2_m
         p2_low, p2_high = check_run_length(p.run_length_p2)
@@ -384,14 +384,6 @@ class TwoTanksPlant(Plant):
             int(p.n_substeps),
             *self._physics,
         )
-
-    @property
-    def observation_low(self) -> np.ndarray:
-        return self._low
-
-    @property
-    def observation_high(self) -> np.ndarray:
-        return self._high
 
     def nominal_parameters(self) -> dict[str, float]:
         p = self.parameters

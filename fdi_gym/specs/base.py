@@ -74,12 +74,11 @@ class PlantSpec:
         episode_steps: episode length (the registration's ``max_episode_steps``).
         signals: observation entry name -> ``(unit, description)``, in observation order
             (the plant's ``sensor_names`` then ``actuator_names``).
-        step: the plant's compiled step: a module-level ``@jit`` function of the spec's module
-            that calls :func:`fdi_gym.simulation.simulate_step` with the plant's ``measure``,
-            ``control`` and ``advance`` (one cached compiled entry per plant).
-        refill: the plant's compiled exogenous refill: a module-level ``@jit`` function of the
-            spec's module that calls :func:`fdi_gym.simulation.refill_exogenous` with the
-            plant's ``draw_block``.
+        step: the plant's compiled step, made by :func:`fdi_gym.simulation.plant_kernels`:
+            :func:`fdi_gym.simulation.simulate_step` with the plant's ``measure``, ``control``
+            and ``advance`` (one cached compiled entry per plant).
+        refill: the plant's compiled exogenous refill, made by the same call:
+            :func:`fdi_gym.simulation.refill_exogenous` with the plant's ``draw_block``.
         docs: the env docstring's plant-specific prose.
         source: the paper the plant and its faults come from (short citation).
         earlier_ids: ids of earlier versions that stay registered, each as the paper-faithful

@@ -123,7 +123,9 @@ def cpu_torch_constraint() -> str | None:
     print(
         f"[bootstrap] no CUDA GPU, but {wanted} is not reachable (add a local wheel to pip's "
         "find-links or --extra-index-url https://download.pytorch.org/whl/cpu to pip.conf); "
-        "installing the default build (CUDA, about 3.4 GB on Linux)",
+        "installing the default build (CUDA, about 3.4 GB on Linux; a detector process needs "
+        "more than 3 GiB of address space to import it: keep --memory-mb at its default 4096 "
+        "or above for torch detectors)",
         flush=True,
     )
     return None

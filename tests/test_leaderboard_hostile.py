@@ -752,12 +752,31 @@ def _lying_zip(path: Path, inflated_mb: int) -> None:
     path.write_bytes(bytes(blob))
 
 
+def _torch_imports_within(memory_mb: int) -> bool:
+    """Whether torch and stable-baselines3 import under an address-space limit of
+    ``memory_mb`` MiB, as a detector process has (``Limits.memory_mb``). Measured: torch's CPU
+    build needs less than 768 MiB, its default CUDA build (what pip installs where the CPU build
+    is not reachable) more than 3 GiB."""
+    code = (
+        "import resource; "
+        f"resource.setrlimit(resource.RLIMIT_AS, ({memory_mb} << 20, {memory_mb} << 20)); "
+        "import torch, stable_baselines3"
+    )
+    return subprocess.run([sys.executable, "-c", code], capture_output=True).returncode == 0
+
+
 def test_issue11_also_seen_a_lying_zip_header_is_a_clear_error(store: Path, tmp_path: Path) -> None:
     pytest.importorskip("stable_baselines3")
     bomb = tmp_path / "bomb.zip"
     _lying_zip(bomb, 1200)
+    # The loader must refuse the member on its lying header whatever the limit: a loader that
+    # inflated it would read valid JSON, not raise UnsafeModelError. Under 1024 MiB it would
+    # also run out of memory; a torch build that needs more to import gets the default limit.
+    memory_mb = 1024 if _torch_imports_within(1024) else Limits().memory_mb
     # (The loader imports torch first: a long load limit for a loaded machine.)
-    limits = Limits(step_timeout_s=2.0, load_timeout_s=120.0, run_timeout_s=30.0, memory_mb=1024)
+    limits = Limits(
+        step_timeout_s=2.0, load_timeout_s=120.0, run_timeout_s=30.0, memory_mb=memory_mb
+    )
     run = _run_hostile(store, str(bomb), limits=limits)
     assert run["status"] == "failed"
     assert "UnsafeModelError" in run["message"] and "MemoryError" not in run["message"], run[

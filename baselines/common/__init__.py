@@ -9,6 +9,8 @@
   checks of a batched ``predict`` (re-exported from :mod:`fdi_gym.detectors.batch`).
 * :mod:`baselines.common.determinism`: single-threaded, deterministic torch for reproducible
   weight files.
+* :mod:`baselines.common.plant_modules`: a plant's own detector module (the oracle's model,
+  a CUSUM), found by the plant's spec name.
 * :mod:`baselines.common.ranked_training`: the steps the ranked rows' training scripts share
   (their settings' checks, the labelled steps, the decision step); their wall-time laps and
   recorded command are :mod:`baselines.common.training_run`'s.

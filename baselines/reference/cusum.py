@@ -123,13 +123,13 @@ plant; it cannot run on v1). On ``DCMotor-Fault-Paper-v1`` it scores 0.593: its 
 from __future__ import annotations
 
 import importlib
-import importlib.util
 import math
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
+from baselines.common.plant_modules import plant_modules
 from fdi_gym.detectors import BatchDetector
 from fdi_gym.plants.two_tanks import ACTUATORS, TwoTanksPlant
 from fdi_gym.specs import SPECS
@@ -145,10 +145,9 @@ def plant_module(name: str) -> str:
 
 #: The envs with a CUSUM, in suite order: the plants of :data:`OWN_PLANTS` and every plant
 #: with a module of its own (:func:`plant_module`).
+_PLANT_MODULES = plant_modules(plant_module)
 SUPPORTED_ENVS = tuple(
-    spec.env_id
-    for spec in SPECS.values()
-    if spec.name in OWN_PLANTS or importlib.util.find_spec(plant_module(spec.name)) is not None
+    env_id for env_id, spec in SPECS.items() if spec.name in OWN_PLANTS or env_id in _PLANT_MODULES
 )
 #: CUSUM drift k (m): about half the one-sample level change of a pump/valve fault.
 DRIFT_M = 0.003
@@ -628,7 +627,7 @@ def cusum(
         )
     name = SPECS[env_id].name
     if name not in OWN_PLANTS:
-        module = importlib.import_module(plant_module(name))
+        module = importlib.import_module(_PLANT_MODULES[env_id])
         return module.factory(observation_space, action_space)
     if name == "dc_motor":
         detector = dc_motor_detector()

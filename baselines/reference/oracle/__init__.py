@@ -10,12 +10,12 @@ onset or ``info``.
 from __future__ import annotations
 
 import importlib
-import importlib.util
 from collections.abc import Callable
 from typing import Any
 
 from gymnasium import spaces
 
+from baselines.common.plant_modules import plant_modules
 from baselines.reference.oracle.core import FaultMode, GLRBankDetector, PlantModel
 from fdi_gym.specs import SPECS
 
@@ -28,21 +28,15 @@ def plant_module(name: str) -> str:
     return f"{__name__}.{name}"
 
 
-def _settings() -> dict[str, tuple[Any, ...]]:
-    found = {}
-    for spec in SPECS.values():
-        if importlib.util.find_spec(plant_module(spec.name)) is not None:
-            module = importlib.import_module(plant_module(spec.name))
-            found[spec.env_id] = (spec.name, *module.SETTINGS)
-    return found
-
-
 #: Per env, in suite order, found by the plant's spec name (every plant with a module
 #: :func:`plant_module`): (model module, GLR threshold, first alarm step, onset spacing, slots,
 #: settling steps after the alarm or None), the module's ``SETTINGS``. The thresholds come from
 #: ``python -m baselines.reference.oracle.calibrate`` (see its docstring: fault-free calibration
 #: episodes for the false-alarm rate, the dev split to choose it).
-SETTINGS: dict[str, tuple[Any, ...]] = _settings()
+SETTINGS: dict[str, tuple[Any, ...]] = {
+    env_id: (SPECS[env_id].name, *importlib.import_module(module).SETTINGS)
+    for env_id, module in plant_modules(plant_module).items()
+}
 #: The envs of the oracle's row (``leaderboard/references.py`` reads them).
 SUPPORTED_ENVS = tuple(SETTINGS)
 

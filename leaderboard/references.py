@@ -168,6 +168,16 @@ REFERENCES: tuple[Reference, ...] = (
         "% alarmed fault-free calibration episodes, persistence, held alarm, "
         "tuned on dev",
     ),
+    # The same MLP and decision layer on the residual features and the ekf-glr bank's
+    # statistics (baselines/learned/hybrid.py).
+    Reference(
+        "mlp-ekf-glr",
+        "baselines.learned.hybrid:make_detector",
+        source="per-step MLP (baselines/learned) on the nominal-model residual features and "
+        "the ekf-glr bank's per-mode GLR statistics and fitted sizes (the bank never "
+        "alarms; baselines/learned/glr_features.py), trained on the *_ranked datasets; "
+        "the decision layer of mlp-residual",
+    ),
     # The oracle's EKF and GLR bank without its privilege: nominal parameters, estimated
     # online in the fault-free adaptation period (baselines/reference/README.md).
     Reference(

@@ -222,7 +222,7 @@ def test_a_toy_fourth_plant_reaches_the_board_from_its_own_files_alone(tmp_path:
     ]
     assert (ENV_ID, "oracle-privileged") in [tuple(p) for p in seen["ceiling"]]
     # Rows whose detector declares no toy support do not run on it.
-    assert not {"mlp-residual", "sb3-dqn", "sb3-ppo"} & {
+    assert not {"mlp-residual", "mlp-ekf-glr", "sb3-dqn", "sb3-ppo"} & {
         name for env_id, name in seen["plan"] if env_id == ENV_ID
     }
     assert seen["bench_envs"] == [*suite, ENV_ID]

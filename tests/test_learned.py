@@ -1,5 +1,6 @@
-"""The learned reference (baselines/learned): reproducible retraining, committed weights that
-load, a causal detector, streaming features equal to whole-episode ones."""
+"""The learned references (baselines/learned: ``mlp-residual`` and ``mlp-ekf-glr``):
+reproducible retraining, committed weights that load, a causal detector, streaming features
+equal to whole-episode ones."""
 
 from __future__ import annotations
 
@@ -7,14 +8,18 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from baselines.learned import make_detector
+from baselines.learned import hybrid
+from baselines.learned import make_detector as residual_detector
 from baselines.learned.detector import DECISION_FILE, WEIGHTS_FILE, load_detector, weights_dir
-from baselines.learned.features import ENV_PLANTS, FeatureExtractor
+from baselines.learned.features import ENV_PLANTS, FRONT_ENDS, FeatureExtractor, make_extractor
 from baselines.learned.train import TrainConfig, canonical_command, train
+
+FACTORIES = {"residual": residual_detector, hybrid.FRONT_END: hybrid.make_detector}
 
 
 @pytest.mark.extras
-def test_reduced_retrain_is_bit_for_bit(tmp_path) -> None:
+@pytest.mark.parametrize("front_end", FRONT_ENDS)
+def test_reduced_retrain_is_bit_for_bit(tmp_path, front_end: str) -> None:
     """Two runs of a reduced configuration (1 episode per class, 1200 steps, 1 epoch, 4
     calibration episodes, no dev tuning) write byte-identical weights, rule and log."""
     config = TrainConfig(
@@ -25,6 +30,7 @@ def test_reduced_retrain_is_bit_for_bit(tmp_path) -> None:
         calibration_episodes=4,
         dev=False,
         n_steps=1200,
+        front_end=front_end,
     )
     pytest.importorskip("torch")
     outputs = []
@@ -45,19 +51,22 @@ def test_reduced_retrain_is_bit_for_bit(tmp_path) -> None:
         calibration_episodes=4,
         dev=False,
         n_steps=1200,
+        front_end=front_end,
     )
     train(other, tmp_path / "c", command="test")
     assert (tmp_path / "c" / WEIGHTS_FILE).read_bytes() != outputs[0][0]
 
 
+@pytest.mark.parametrize("front_end", FRONT_ENDS)
 @pytest.mark.parametrize("env_id", sorted(ENV_PLANTS))
-def test_committed_weights_load_and_the_detector_is_causal(env_id: str) -> None:
-    if not (weights_dir(env_id) / WEIGHTS_FILE).is_file():
+def test_committed_weights_load_and_the_detector_is_causal(env_id: str, front_end: str) -> None:
+    if not (weights_dir(env_id, front_end) / WEIGHTS_FILE).is_file():
         pytest.fail(
-            f"no committed weights for {env_id}: python -m baselines.learned.train --env {env_id}"
+            f"no committed weights for {env_id}: python -m baselines.learned.train "
+            f"--env {env_id} --front-end {front_end}"
         )
     env = gym.make(env_id)
-    detector = make_detector(
+    detector = FACTORIES[front_end](
         env_id=env_id, observation_space=env.observation_space, action_space=env.action_space
     )
     inner = env.unwrapped
@@ -111,6 +120,30 @@ def test_streaming_features_match_whole_episodes() -> None:
     assert whole.shape == (3, 50, extractor.n_features) == (3, 50, len(extractor.feature_names))
 
 
+def test_streaming_bank_features_match_whole_episodes() -> None:
+    """The residual+ekf-glr features, step by step and whole, past the bank's adaptation end
+    (the bank's statistics are 0 before it and move after)."""
+    env = gym.make("ThreeTanks-Fault-v0")
+    first = env.unwrapped.catalogue.onset_range[0]
+    steps = first + 40
+    runs = []
+    for seed in (1, 2):
+        obs, _ = env.reset(seed=seed)
+        run = [obs]
+        for _ in range(steps - 1):
+            run.append(env.step(0)[0])
+        runs.append(np.stack(run))
+    obs = np.stack(runs)
+    extractor = make_extractor("ThreeTanks-Fault-v0", first, hybrid.FRONT_END)
+    whole = extractor.episodes(obs)
+    extractor.reset(np.arange(2), 2)
+    stepwise = np.stack([extractor.step(obs[:, k]) for k in range(steps)], axis=1)
+    np.testing.assert_array_equal(whole, stepwise)
+    assert whole.shape[2] == extractor.n_features == len(extractor.feature_names)
+    bank = [i for i, name in enumerate(extractor.feature_names) if name.startswith("glr(")]
+    assert bank and (whole[:, :first, bank] == 0).all() and (whole[:, first:, bank] != 0).any()
+
+
 def test_bad_input_is_refused(tmp_path) -> None:
     with pytest.raises(ValueError, match="features for"):
         FeatureExtractor("CartPole-v1", 10)
@@ -118,6 +151,17 @@ def test_bad_input_is_refused(tmp_path) -> None:
         TrainConfig("ThreeTanks-Fault-v0", episodes_per_class=0)
     with pytest.raises(FileNotFoundError, match=r"baselines\.learned\.train"):
         load_detector("ThreeTanks-Fault-v0", tmp_path)
+    with pytest.raises(ValueError, match="front_end must be one of"):
+        TrainConfig("ThreeTanks-Fault-v0", front_end="pca")
+    with pytest.raises(ValueError, match="margins must be one or more numbers >= 0"):
+        TrainConfig("ThreeTanks-Fault-v0", margins=(0.0, -1.0))
+    with pytest.raises(ValueError, match="front_end must be one of"):
+        make_extractor("ThreeTanks-Fault-v0", 10, "pca")
+    # Weights trained on one front end are refused by the other.
+    with pytest.raises(ValueError, match="trained on the 'residual' features"):
+        load_detector(
+            "ThreeTanks-Fault-v0", weights_dir("ThreeTanks-Fault-v0"), front_end=hybrid.FRONT_END
+        )
 
 
 def test_recorded_command_drops_only_the_output_folder() -> None:
@@ -127,19 +171,28 @@ def test_recorded_command_drops_only_the_output_folder() -> None:
     )
 
 
-def test_reference_row_and_its_training_logs() -> None:
+@pytest.mark.parametrize(
+    ("name", "spec", "front_end"),
+    [
+        ("mlp-residual", "baselines.learned:make_detector", "residual"),
+        ("mlp-ekf-glr", "baselines.learned.hybrid:make_detector", hybrid.FRONT_END),
+    ],
+)
+def test_reference_row_and_its_training_logs(name: str, spec: str, front_end: str) -> None:
     import json
 
     from leaderboard import references
 
-    row = next(r for r in references.REFERENCES if r.name == "mlp-residual")
-    assert row.spec == "baselines.learned:make_detector"
+    row = next(r for r in references.REFERENCES if r.name == name)
+    assert row.spec == spec
     assert set(row.envs) == set(ENV_PLANTS) == set(row.training_logs)
     for env_id, path in row.training_logs.items():
         log = json.loads((references.REPO_ROOT / path).read_text())
         assert log["command"].startswith(f"python -m baselines.learned.train --env {env_id}")
+        assert (f"--front-end {front_end}" in log["command"]) == (front_end != "residual")
         assert log["args"]["seed"] == 0 and 0 < log["train_wall_s"] < 30 * 60
-    assert "mlp-residual" in references.provenance_markdown()
+        assert log["args"].get("front_end", "residual") == front_end
+    assert name in references.provenance_markdown()
 
 
 def test_the_detector_process_imports_no_torch() -> None:

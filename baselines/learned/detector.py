@@ -16,19 +16,26 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.common.decision import DecisionLayer, DecisionRule
-from baselines.learned.features import FeatureExtractor, plant_of
+from baselines.learned.features import FRONT_ENDS, make_extractor, plant_of
 from baselines.learned.model import forward_numpy, load_weights, standardise
 from fdi_gym.detectors import BatchDetector
 
-#: Where the committed weights live, one folder per plant.
+#: Where the committed weights live, one folder per front end and plant.
 WEIGHTS_ROOT = Path(__file__).resolve().parent / "weights"
+WEIGHTS_ROOTS = {
+    "residual": WEIGHTS_ROOT,
+    "residual+ekf-glr": WEIGHTS_ROOT.with_name("weights_ekf_glr"),
+}
 WEIGHTS_FILE = "mlp.safetensors"
 DECISION_FILE = "decision.json"
 
 
-def weights_dir(env_id: str) -> Path:
-    """The committed weight folder of ``env_id`` (a ranked env; another raises ValueError)."""
-    return WEIGHTS_ROOT / plant_of(env_id)
+def weights_dir(env_id: str, front_end: str = "residual") -> Path:
+    """The committed weight folder of ``env_id`` (a ranked env) and ``front_end`` (one of
+    :data:`~baselines.learned.features.FRONT_ENDS`); another raises ValueError."""
+    if front_end not in WEIGHTS_ROOTS:
+        raise ValueError(f"front_end must be one of {FRONT_ENDS}, got {front_end!r}")
+    return WEIGHTS_ROOTS[front_end] / plant_of(env_id)
 
 
 def commission_end(env_id: str) -> int:
@@ -51,6 +58,7 @@ class LearnedDetector(BatchDetector):
         rule: the decision rule.
         n_classes: classes of the env (fault-free included).
         first_onset: the env's first possible onset (:func:`commission_end`).
+        front_end: the features (one of :data:`~baselines.learned.features.FRONT_ENDS`).
     """
 
     def __init__(
@@ -60,8 +68,9 @@ class LearnedDetector(BatchDetector):
         rule: DecisionRule,
         n_classes: int,
         first_onset: int,
+        front_end: str = "residual",
     ) -> None:
-        self.features = FeatureExtractor(env_id, first_onset)
+        self.features = make_extractor(env_id, first_onset, front_end)
         self.tensors = tensors
         self.mean, self.std = tensors["mean"], tensors["std"]
         if self.mean.shape != (self.features.n_features,):
@@ -85,14 +94,22 @@ class LearnedDetector(BatchDetector):
         return self.decision.step(self.logits(self.features.step(samples)))
 
 
-def load_detector(env_id: str, folder: str | Path | None = None) -> LearnedDetector:
-    """The detector of the weights in ``folder`` (default: the committed ones of ``env_id``)."""
+def load_detector(
+    env_id: str, folder: str | Path | None = None, front_end: str = "residual"
+) -> LearnedDetector:
+    """The detector of the weights in ``folder`` (default: the committed ones of ``env_id`` and
+    ``front_end``); the weights' metadata names the front end they were trained on."""
     import gymnasium as gym
 
     import fdi_gym  # noqa: F401  (registers the envs)
 
-    folder = weights_dir(env_id) if folder is None else Path(folder)
+    folder = weights_dir(env_id, front_end) if folder is None else Path(folder)
     tensors, metadata = load_weights(folder / WEIGHTS_FILE)
+    trained_on = metadata.get("front_end", "residual")
+    if trained_on != front_end:
+        raise ValueError(
+            f"{folder / WEIGHTS_FILE} was trained on the {trained_on!r} features, not {front_end!r}"
+        )
     if metadata.get("env_id") not in (None, env_id):
         raise ValueError(
             f"{folder / WEIGHTS_FILE} was trained for {metadata['env_id']!r}, not {env_id!r}"
@@ -104,15 +121,23 @@ def load_detector(env_id: str, folder: str | Path | None = None) -> LearnedDetec
             "python -m baselines.learned.train next to the weights"
         )
     rule = DecisionRule.from_dict(json.loads(rule_path.read_text())["rule"])
-    env = gym.make(env_id).unwrapped
+    env: Any = gym.make(env_id).unwrapped
     return LearnedDetector(
-        env_id, tensors, rule, len(env.catalogue.class_names), int(env.catalogue.onset_range[0])
+        env_id,
+        tensors,
+        rule,
+        len(env.catalogue.class_names),
+        int(env.catalogue.onset_range[0]),
+        front_end,
     )
 
 
-def make_detector(*, env_id: str, observation_space: Any, action_space: Any) -> LearnedDetector:
-    """The leaderboard factory: the committed learned reference of ``env_id``."""
-    detector = load_detector(env_id)
+def make_detector(
+    *, env_id: str, observation_space: Any, action_space: Any, front_end: str = "residual"
+) -> LearnedDetector:
+    """The leaderboard factory: the committed learned reference of ``env_id`` (and
+    ``front_end``)."""
+    detector = load_detector(env_id, front_end=front_end)
     shape = getattr(observation_space, "shape", None)
     if shape is None or len(shape) != 1 or shape[0] % detector.n_signals:
         raise ValueError(
@@ -125,8 +150,26 @@ def make_detector(*, env_id: str, observation_space: Any, action_space: Any) -> 
             f"expected Discrete({detector.decision.n_classes}) actions, got {action_space}"
         )
     # Warm up inside the load time limit: the plant's integrator may be compiled on first use.
-    detector.predict(
-        np.zeros((1, shape[0]), dtype=np.float32), episode_start=np.ones(1, dtype=bool)
-    )
+    if front_end == "residual":
+        detector.predict(
+            np.zeros((1, shape[0]), dtype=np.float32), episode_start=np.ones(1, dtype=bool)
+        )
+    else:
+        _warm_up_bank(detector, env_id)
     detector.n_rows = None  # the evaluator's first batch starts afresh
     return detector
+
+
+def _warm_up_bank(detector: LearnedDetector, env_id: str) -> None:
+    """Run a two-row batch of a fault-free public episode over the bank's adaptation end (its
+    integrators compile on first use, and the switch has code of its own), inside the load
+    time limit; the evaluator's first batch then starts afresh."""
+    import gymnasium as gym
+
+    obs, _ = gym.make(env_id).reset(seed=0, options={"scenario": "nominal"})
+    batch = np.stack([obs, obs])
+    detector.predict(batch, episode_start=np.ones(2, dtype=bool))
+    bank = detector.features.parts[1].bank  # type: ignore[union-attr]
+    bank.step[:] = bank.adapt_steps
+    for _ in range(2):
+        detector.predict(batch, episode_start=np.zeros(2, dtype=bool))

@@ -302,3 +302,51 @@ class FeatureExtractor:
         for k in range(steps):
             out[:, k] = self.step(obs[:, k])
         return out
+
+
+#: The learned rows' front ends: ``"residual"`` (:class:`FeatureExtractor`, row
+#: ``mlp-residual``) and ``"residual+ekf-glr"`` (those features and the ``ekf-glr`` bank's,
+#: :class:`baselines.learned.glr_features.GLRFeatures`, row ``mlp-ekf-glr``).
+FRONT_ENDS = ("residual", "residual+ekf-glr")
+
+
+class CombinedExtractor:
+    """Several extractors' features side by side (the interface of :class:`FeatureExtractor`)."""
+
+    def __init__(self, parts: list[Any]) -> None:
+        self.parts = parts
+        self.plant = parts[0].plant
+
+    @property
+    def n_features(self) -> int:
+        return sum(p.n_features for p in self.parts)
+
+    @property
+    def feature_names(self) -> list[str]:
+        return [name for p in self.parts for name in p.feature_names]
+
+    def reset(self, rows: Any, batch: int) -> None:
+        for p in self.parts:
+            p.reset(rows, batch)
+
+    def step(self, observation: NDArray[np.float64]) -> NDArray[np.float32]:
+        return np.concatenate([p.step(observation) for p in self.parts], axis=1)
+
+    def episodes(self, observations: NDArray[Any]) -> NDArray[np.float32]:
+        return np.concatenate([p.episodes(observations) for p in self.parts], axis=2)
+
+
+def make_extractor(
+    env_id: str, commission_end: int, front_end: str = "residual"
+) -> FeatureExtractor | CombinedExtractor:
+    """The feature extractor of a front end of :data:`FRONT_ENDS` (another raises ValueError)."""
+    if front_end not in FRONT_ENDS:
+        raise ValueError(f"front_end must be one of {FRONT_ENDS}, got {front_end!r}")
+    residual = FeatureExtractor(env_id, commission_end)
+    if front_end == "residual":
+        return residual
+    from baselines.learned.glr_features import GLRFeatures
+
+    glr = GLRFeatures(env_id)
+    glr.plant = residual.plant
+    return CombinedExtractor([residual, glr])

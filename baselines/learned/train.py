@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 from baselines.common.ranked_training import check_settings, decision_step, labelled_steps
 from baselines.common.training_run import Laps, command_without_out, write_training_run
 from baselines.learned.detector import DECISION_FILE, WEIGHTS_FILE, weights_dir
-from baselines.learned.features import FeatureExtractor, plant_of
+from baselines.learned.features import FRONT_ENDS, make_extractor, plant_of
 from baselines.learned.model import (
     HIDDEN,
     build_mlp,
@@ -75,9 +75,15 @@ class TrainConfig:
     dev: bool = True
     n_steps: int | None = None
     minutes: float = 25.0
+    front_end: str = "residual"
+    margins: tuple[float, ...] = MARGINS
 
     def __post_init__(self) -> None:
         plant_of(self.env_id)
+        if self.front_end not in FRONT_ENDS:
+            raise ValueError(f"front_end must be one of {FRONT_ENDS}, got {self.front_end!r}")
+        if not self.margins or any(not m >= 0 for m in self.margins):
+            raise ValueError(f"margins must be one or more numbers >= 0, got {self.margins!r}")
         counts = ("seed", "episodes_per_class", "epochs", "stride", "batch_size")
         check_settings(self, (*counts, "calibration_episodes"))
 
@@ -110,7 +116,7 @@ def training_samples(
     obs = data.arrays["observations"].astype(np.float32)  # as a detector receives them
     active = data.arrays["active_fault_class"]
     fault_class, onset = data.arrays["fault_class"], data.arrays["onset_step"]
-    extractor = FeatureExtractor(config.env_id, first_onset)
+    extractor = make_extractor(config.env_id, first_onset, config.front_end)
     xs, ys = [], []
     for start in range(0, len(obs), CHUNK):
         rows = slice(start, start + CHUNK)
@@ -188,11 +194,14 @@ def fit(
 
 
 def episode_logits(
-    env_id: str, tensors: dict[str, NDArray[np.float32]], observations: NDArray[Any]
+    env_id: str,
+    tensors: dict[str, NDArray[np.float32]],
+    observations: NDArray[Any],
+    front_end: str = "residual",
 ) -> NDArray[np.float32]:
     """Logits ``(n, steps, n_classes)`` of whole episodes, as the detector computes them."""
     env = _env(env_id)
-    extractor = FeatureExtractor(env_id, int(env.catalogue.onset_range[0]))
+    extractor = make_extractor(env_id, int(env.catalogue.onset_range[0]), front_end)
     out = []
     for start in range(0, len(observations), CHUNK):
         feats = extractor.episodes(np.asarray(observations[start : start + CHUNK], np.float32))
@@ -232,7 +241,7 @@ def train(
 ) -> dict[str, Any]:
     """Run the whole training (module docstring) and write its files into ``out_dir``;
     returns the summary written to ``decision.json``."""
-    out = weights_dir(config.env_id) if out_dir is None else Path(out_dir)
+    out = weights_dir(config.env_id, config.front_end) if out_dir is None else Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     env = _env(config.env_id)
     n_classes = len(env.catalogue.class_names)
@@ -244,11 +253,11 @@ def train(
     summary = decision_step(
         env,
         config.env_id,
-        lambda observations: episode_logits(config.env_id, tensors, observations),
+        lambda observations: episode_logits(config.env_id, tensors, observations, config.front_end),
         config,
         dev_episodes,
         persistences=PERSISTENCES,
-        margins=MARGINS,
+        margins=config.margins,
         fixed_class_rule="cumulative",
     )
     laps("decision_s")
@@ -258,9 +267,18 @@ def train(
         "classes": list(env.catalogue.class_names),
         "seed": config.seed,
     }
+    if config.front_end != "residual":  # the residual row's committed bytes stay as they are
+        metadata["front_end"] = config.front_end
     save_weights(out / WEIGHTS_FILE, tensors, metadata)
     (out / DECISION_FILE).write_text(json.dumps(summary, indent=1) + "\n")
     args = {k: v for k, v in vars(config).items()}
+    # Options at their defaults are left out, as before they existed.
+    if config.front_end == "residual":
+        del args["front_end"]
+    if config.margins == MARGINS:
+        del args["margins"]
+    else:
+        args["margins"] = list(config.margins)
     (out / "training_log.json").write_text(
         json.dumps(
             {
@@ -317,6 +335,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="share of fault-free calibration episodes allowed an alarm",
     )
     parser.add_argument(
+        "--front-end",
+        choices=FRONT_ENDS,
+        default=TrainConfig.front_end,
+        help="the features: the nominal-model residuals (row mlp-residual), or those and "
+        "the ekf-glr bank's statistics (row mlp-ekf-glr)",
+    )
+    parser.add_argument(
+        "--margins",
+        type=float,
+        nargs="+",
+        default=list(MARGINS),
+        help="the decision layer's margins above the calibrated threshold tried on dev "
+        f"(log-odds; default {' '.join(str(m) for m in MARGINS)})",
+    )
+    parser.add_argument(
         "--out",
         type=Path,
         default=None,
@@ -340,6 +373,8 @@ def main(argv: list[str] | None = None) -> int:
             calibration_episodes=args.calibration_episodes,
             budget=args.budget,
             minutes=args.minutes,
+            front_end=args.front_end,
+            margins=tuple(args.margins),
         )
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)

@@ -149,27 +149,10 @@ def make_detector(
         raise ValueError(
             f"expected Discrete({detector.decision.n_classes}) actions, got {action_space}"
         )
-    # Warm up inside the load time limit: the plant's integrator may be compiled on first use.
-    if front_end == "residual":
-        detector.predict(
-            np.zeros((1, shape[0]), dtype=np.float32), episode_start=np.ones(1, dtype=bool)
-        )
-    else:
-        _warm_up_bank(detector, env_id)
+    # Warm up inside the load time limit: the plant's integrator may be compiled on first use
+    # (the ekf-glr bank's are, when the extractor is built).
+    detector.predict(
+        np.zeros((1, shape[0]), dtype=np.float32), episode_start=np.ones(1, dtype=bool)
+    )
     detector.n_rows = None  # the evaluator's first batch starts afresh
     return detector
-
-
-def _warm_up_bank(detector: LearnedDetector, env_id: str) -> None:
-    """Run a two-row batch of a fault-free public episode over the bank's adaptation end (its
-    integrators compile on first use, and the switch has code of its own), inside the load
-    time limit; the evaluator's first batch then starts afresh."""
-    import gymnasium as gym
-
-    obs, _ = gym.make(env_id).reset(seed=0, options={"scenario": "nominal"})
-    batch = np.stack([obs, obs])
-    detector.predict(batch, episode_start=np.ones(2, dtype=bool))
-    bank = detector.features.parts[1].bank  # type: ignore[union-attr]
-    bank.step[:] = bank.adapt_steps
-    for _ in range(2):
-        detector.predict(batch, episode_start=np.zeros(2, dtype=bool))

@@ -333,7 +333,15 @@ class CombinedExtractor:
         return np.concatenate([p.step(observation) for p in self.parts], axis=1)
 
     def episodes(self, observations: NDArray[Any]) -> NDArray[np.float32]:
-        return np.concatenate([p.episodes(observations) for p in self.parts], axis=2)
+        """The features ``(n, steps, n_features)`` of whole episodes, step by step (as
+        :meth:`FeatureExtractor.episodes`)."""
+        obs = np.asarray(observations)
+        n, steps, _ = obs.shape
+        self.reset(np.arange(n), n)
+        out = np.empty((n, steps, self.n_features), dtype=np.float32)
+        for k in range(steps):
+            out[:, k] = self.step(obs[:, k])
+        return out
 
 
 def make_extractor(
@@ -347,6 +355,4 @@ def make_extractor(
         return residual
     from baselines.learned.glr_features import GLRFeatures
 
-    glr = GLRFeatures(env_id)
-    glr.plant = residual.plant
-    return CombinedExtractor([residual, glr])
+    return CombinedExtractor([residual, GLRFeatures(env_id)])

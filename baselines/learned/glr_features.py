@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.reference.ekf_glr import ESTIMATED, SETTINGS, AdaptiveGLRDetector
+from baselines.reference.ekf_glr import _warm_up as warm_up_bank
 
 __all__ = ["GLRFeatures"]
 
@@ -42,8 +43,10 @@ class _SilentBank(AdaptiveGLRDetector):
 
 
 class GLRFeatures:
-    """Streaming GLR-bank features of a batch of episodes (see the module docstring), with the
-    interface of :class:`baselines.learned.features.FeatureExtractor`.
+    """Streaming GLR-bank features of a batch of episodes (see the module docstring): the
+    ``n_features``, ``feature_names``, ``reset`` and ``step`` of
+    :class:`baselines.learned.features.FeatureExtractor`, a part of its
+    :class:`~baselines.learned.features.CombinedExtractor`.
 
     Args:
         env_id: an env of :data:`baselines.reference.ekf_glr.SUPPORTED_ENVS`.
@@ -65,7 +68,9 @@ class GLRFeatures:
             [max(max(abs(lo), abs(hi)) for _, lo, hi in m.bands) or 1.0 for m in modes]
         )
         self._batch = 0
-        self.plant = ""
+        # The bank's integrators compile on first use: the ekf-glr row's own warm-up (a
+        # public fault-free episode over the adaptation's end; the bank starts afresh after).
+        warm_up_bank(self.bank, env_id)
 
     @property
     def n_features(self) -> int:
@@ -117,16 +122,7 @@ class GLRFeatures:
         statistic over the mode's candidate onsets, the fitted size there and the class of the
         band that holds it (G and size 0 where no onset is valid, ``valid`` False)."""
         bank = self.bank
-        a, c = bank.a, bank.c
-        valid = (c > 0) & (bank.tau >= 0)[:, None, :]
-        estimate = a / np.where(valid, c, 1.0)
-        lo, hi = bank.band_low[None, :, None, :], bank.band_high[None, :, None, :]
-        clipped = np.clip(estimate[..., None], lo, hi)
-        nearest = np.argmin(np.abs(clipped - estimate[..., None]), axis=-1)
-        size = np.take_along_axis(clipped, nearest[..., None], axis=-1)[..., 0]
-        gain = 2.0 * size * a - size * size * c
-        samples = np.maximum(bank.step[:, None] - bank.tau + 1, 1)[:, None, :]
-        g = np.where(valid, gain - bank.free[None, :, None] * np.log(samples), -np.inf)
+        g, size, nearest = bank.penalised()  # (B, M, T)
         best = np.argmax(g, axis=2)  # (B, M)
         g_best = np.take_along_axis(g, best[..., None], axis=2)[..., 0]
         size_best = np.take_along_axis(size, best[..., None], axis=2)[..., 0]
@@ -134,13 +130,3 @@ class GLRFeatures:
         named = bank.band_class[np.arange(len(bank.band_class))[None, :], band]
         ok = np.isfinite(g_best)
         return np.where(ok, g_best, 0.0), np.where(ok, size_best, 0.0), named, ok
-
-    def episodes(self, observations: NDArray[Any]) -> NDArray[np.float32]:
-        """The features ``(n, steps, n_features)`` of whole episodes (as :meth:`step`)."""
-        obs = np.asarray(observations)
-        n, steps, _ = obs.shape
-        self.reset(np.arange(n), n)
-        out = np.empty((n, steps, self.n_features), dtype=np.float32)
-        for k in range(steps):
-            out[:, k] = self.step(obs[:, k])
-        return out

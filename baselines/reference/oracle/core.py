@@ -313,9 +313,10 @@ class GLRBankDetector(BatchDetector):
         self.pending = (A, K, rho, directions, profile)
         self._decide(obs, step)
 
-    def statistic(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(G, class)`` per row: the largest penalised GLR statistic over modes and onsets,
-        and the class of the best mode at its fitted size."""
+    def penalised(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(G, size, band)`` per row, mode and candidate onset ``(B, M, T)``: the penalised
+        GLR statistic (``-inf`` where the onset is not valid yet), the fitted size and the
+        index of the mode's band that holds it."""
         a, c = self.a, self.c
         valid = (c > 0) & (self.tau >= 0)[:, None, :]
         c_safe = np.where(valid, c, 1.0)
@@ -329,6 +330,12 @@ class GLRBankDetector(BatchDetector):
         gain = 2.0 * size * a - size * size * c
         samples = np.maximum(self.step[:, None] - self.tau + 1, 1)[:, None, :]
         g = np.where(valid, gain - self.free[None, :, None] * np.log(samples), -np.inf)
+        return g, size, nearest
+
+    def statistic(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(G, class)`` per row: the largest penalised GLR statistic over modes and onsets,
+        and the class of the best mode at its fitted size."""
+        g, _, nearest = self.penalised()
         flat = g.reshape(len(g), -1)
         best = np.argmax(flat, axis=1)
         value = flat[np.arange(len(g)), best]

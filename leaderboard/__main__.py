@@ -396,6 +396,16 @@ def cmd_ceiling(args: argparse.Namespace) -> int:
     """Run every privileged reference (the ceiling) on every env it supports, dev and test."""
     store = args.store or default_store_path()
     envs = _envs(args)
+    if args.only:
+        known = sorted({r.name for env_id in envs for r in references_for(env_id, privileged=True)})
+        unknown = [name for name in args.only if name not in known]
+        if unknown:
+            print(
+                f"error: --only {' '.join(unknown)}: not a privileged reference of "
+                f"{', '.join(envs)}; the registered ones are {', '.join(known) or 'none'}",
+                file=sys.stderr,
+            )
+            return EXIT_BAD_REQUEST
     submissions = [
         Submission(
             reference.spec,
@@ -407,6 +417,7 @@ def cmd_ceiling(args: argparse.Namespace) -> int:
         )
         for env_id in envs
         for reference in references_for(env_id, privileged=True)
+        if not args.only or reference.name in args.only
     ]
     if not submissions:
         print(
@@ -624,6 +635,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ceiling.add_argument(
         "--env", action="extend", nargs="+", default=None, metavar="ENV_ID", help=ENV_HELP
+    )
+    ceiling.add_argument(
+        "--only",
+        action="extend",
+        nargs="+",
+        default=None,
+        metavar="NAME",
+        help="run only these privileged references (default: every one)",
     )
     _add_common(ceiling)
     ceiling.set_defaults(func=cmd_ceiling)

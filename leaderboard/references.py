@@ -197,6 +197,17 @@ REFERENCES: tuple[Reference, ...] = (
         "fault modes (an estimate of the ceiling from below)",
         privileged=True,
     ),
+    # The learned reading of the oracle's privilege: mlp-ekf-glr's design, its bank on the true
+    # parameters in training and on the board (baselines/learned/privileged.py). The ceiling of
+    # an env is the privileged row best on its dev split (leaderboard.board.tables).
+    Reference(
+        "mlp-ekf-glr-privileged",
+        "baselines.learned.privileged:make_detector",
+        source="PRIVILEGED learned twin of mlp-ekf-glr: the same MLP, features and decision "
+        "layer, the ekf-glr bank on each episode's true parameters, in training as here "
+        "(an estimate of the ceiling from below)",
+        privileged=True,
+    ),
 )
 
 

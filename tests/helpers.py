@@ -22,19 +22,22 @@ def rollout(env: gym.Env, seed: int | None, n_steps: int, options=None, policy=N
     return np.array(observations), infos, np.array(rewards)
 
 
-def oracle_chunk_task(env_id: str, episode_steps: int, episodes: list):
-    """The ``leaderboard.records.ChunkTask`` of one chunk of the privileged oracle on
-    ``episodes`` (``(index, seed, scenario)`` each), as the evaluator builds it, for
-    ``leaderboard.evaluate.run_privileged_chunk``."""
+def oracle_chunk_task(
+    env_id: str, episode_steps: int, episodes: list, spec: str = "baselines.reference.oracle:oracle"
+):
+    """The ``leaderboard.records.ChunkTask`` of one chunk of a privileged reference (``spec``,
+    a module factory; default the oracle) on ``episodes`` (``(index, seed, scenario)`` each),
+    as the evaluator builds it, for ``leaderboard.evaluate.run_privileged_chunk``."""
     from leaderboard.records import PRIVILEGED_TIER, ChunkTask
 
+    module, factory = spec.split(":")
     return ChunkTask(
         env_id=env_id,
         episode_steps=episode_steps,
         kind="module",
-        spec_text="baselines.reference.oracle:oracle",
-        module="baselines.reference.oracle",
-        factory="oracle",
+        spec_text=spec,
+        module=module,
+        factory=factory,
         source="",
         blob=b"",
         submission_sha256="",

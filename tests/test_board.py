@@ -192,6 +192,37 @@ def test_the_ceiling_row_is_shown_per_env_and_class_and_never_ranked() -> None:
     assert "Ceiling: not computed" in render_markdown(runs[:1])
 
 
+def test_the_ceiling_is_the_privileged_row_best_on_dev_on_every_table() -> None:
+    # Two privileged rows: "weak" is better on this test split, "strong" on dev. The ceiling
+    # is chosen on dev (never by looking at the test split), on the dev and the test table.
+    dev, env = _plan("dev")
+    test, _ = _plan("test")
+    runs = [
+        fake_run("detector", dev, env, decisions(dev, 0.5)),
+        fake_run("strong", dev, env, decisions(dev, 0.9), tier=PRIVILEGED_TIER),
+        fake_run("weak", dev, env, decisions(dev, 0.7), tier=PRIVILEGED_TIER),
+        fake_run("detector", test, env, decisions(test, 0.5)),
+        fake_run("strong", test, env, decisions(test, 0.6), tier=PRIVILEGED_TIER),
+        fake_run(
+            "weak",
+            test,
+            env,
+            decisions(test, 0.9),
+            tier=PRIVILEGED_TIER,
+            finished_at="2026-01-02T00:00:00+00:00",  # newer: the old rule took it
+        ),
+    ]
+    tables, _ = build_tables(runs)
+    assert {(t.split, t.ceiling.name) for t in tables} == {("test", "strong"), ("dev", "strong")}
+    ranked = next(t for t in tables if t.ranked)
+    (note,) = [n for n in ranked.notes if n.startswith("privileged row weak")]
+    weak_test = next(r for r in runs if r["name"] == "weak" and r["split"] == "test")
+    assert f"scores {weak_test['aggregate']['macro']['isolation_score']:.3f}" in note
+    # Without a dev run of either, the newest privileged run is the ceiling, as before.
+    (alone,), _ = build_tables([runs[3], runs[4], runs[5]])
+    assert alone.ceiling.name == "weak"
+
+
 def test_a_row_that_beats_the_ceiling_is_named_under_the_table() -> None:
     # The ceiling is a privileged detector's result, an estimate from below: where a ranked
     # row beats it, overall or on a class, the board says so (and says nothing otherwise).

@@ -57,13 +57,14 @@ def labelled_steps(
 def decision_step(
     env: Any,
     env_id: str,
-    episode_scores: Callable[[NDArray[Any]], ArrayLike],
+    episode_scores: Callable[..., ArrayLike],
     config: Any,
-    dev_episodes: Callable[[str], DevEpisodes],
+    dev_episodes: Callable[[str], tuple[Any, ...]],
     *,
     persistences: Sequence[int],
     margins: Sequence[float],
     fixed_class_rule: str,
+    seeded: bool = False,
 ) -> dict[str, Any]:
     """The decision step of a ranked training script; returns the summary it writes to
     ``decision.json``.
@@ -77,18 +78,25 @@ def decision_step(
     rule on the grid ``persistences`` x ``margins`` for the isolation score on the dev split
     (``dev_episodes(env_id)``). Without (the reduced retraining tests): persistence 3 and
     ``fixed_class_rule``. ``env`` (the unwrapped env of ``env_id``) gives the scoring zone,
-    the class windows and the first possible onset (no alarm before it)."""
+    the class windows and the first possible onset (no alarm before it). ``seeded`` (a
+    privileged detector's training): ``episode_scores`` also takes the episodes' seeds, and
+    ``dev_episodes`` returns them fourth."""
     from fdi_gym.benchmark.calibration import calibration_observations
 
     first_onset = int(env.catalogue.onset_range[0])
     budget, calibration_episodes = config.budget, config.calibration_episodes
-    cal_obs, _ = calibration_observations(env_id, calibration_episodes, steps=config.n_steps)
-    cal_odds = fault_log_odds(episode_scores(cal_obs))
+    cal_obs, cal_seeds = calibration_observations(
+        env_id, calibration_episodes, steps=config.n_steps
+    )
+    cal_odds = fault_log_odds(
+        episode_scores(cal_obs, cal_seeds) if seeded else episode_scores(cal_obs)
+    )
     tuned: dict[str, Any]
     if config.dev:
-        dev_obs, dev_fc, dev_onset = dev_episodes(env_id)
+        dev = dev_episodes(env_id)
+        dev_obs, dev_fc, dev_onset = dev[:3]
         result = tune(
-            episode_scores(dev_obs),
+            episode_scores(dev_obs, dev[3]) if seeded else episode_scores(dev_obs),
             dev_fc,
             dev_onset,
             env.plant_spec.benchmark_zone,

@@ -30,11 +30,23 @@ WEIGHTS_FILE = "mlp.safetensors"
 DECISION_FILE = "decision.json"
 
 
-def weights_dir(env_id: str, front_end: str = "residual") -> Path:
+#: The committed weights of the privileged twin (:mod:`baselines.learned.privileged`).
+PRIVILEGED_WEIGHTS_ROOT = WEIGHTS_ROOT.with_name("weights_ekf_glr_privileged")
+
+
+def weights_dir(env_id: str, front_end: str = "residual", privileged: bool = False) -> Path:
     """The committed weight folder of ``env_id`` (a ranked env) and ``front_end`` (one of
-    :data:`~baselines.learned.features.FRONT_ENDS`); another raises ValueError."""
+    :data:`~baselines.learned.features.FRONT_ENDS`), or of the privileged twin (``residual+
+    ekf-glr`` only); another raises ValueError."""
     if front_end not in WEIGHTS_ROOTS:
         raise ValueError(f"front_end must be one of {FRONT_ENDS}, got {front_end!r}")
+    if privileged:
+        if front_end != "residual+ekf-glr":
+            raise ValueError(
+                f"a privileged detector reads the ekf-glr bank: front_end must be "
+                f"'residual+ekf-glr', got {front_end!r}"
+            )
+        return PRIVILEGED_WEIGHTS_ROOT / plant_of(env_id)
     return WEIGHTS_ROOTS[front_end] / plant_of(env_id)
 
 
@@ -95,20 +107,31 @@ class LearnedDetector(BatchDetector):
 
 
 def load_detector(
-    env_id: str, folder: str | Path | None = None, front_end: str = "residual"
+    env_id: str,
+    folder: str | Path | None = None,
+    front_end: str = "residual",
+    privileged: bool = False,
 ) -> LearnedDetector:
-    """The detector of the weights in ``folder`` (default: the committed ones of ``env_id`` and
-    ``front_end``); the weights' metadata names the front end they were trained on."""
+    """The detector of the weights in ``folder`` (default: the committed ones of ``env_id``,
+    ``front_end`` and ``privileged``); the weights' metadata names the front end they were
+    trained on, and whether the bank had the true parameters (then the caller hands them over:
+    :func:`baselines.learned.privileged.use_true_parameters`)."""
     import gymnasium as gym
 
     import fdi_gym  # noqa: F401  (registers the envs)
 
-    folder = weights_dir(env_id, front_end) if folder is None else Path(folder)
+    folder = weights_dir(env_id, front_end, privileged) if folder is None else Path(folder)
     tensors, metadata = load_weights(folder / WEIGHTS_FILE)
     trained_on = metadata.get("front_end", "residual")
     if trained_on != front_end:
         raise ValueError(
             f"{folder / WEIGHTS_FILE} was trained on the {trained_on!r} features, not {front_end!r}"
+        )
+    if bool(metadata.get("privileged", False)) != privileged:
+        what = "with" if privileged else "without"
+        raise ValueError(
+            f"{folder / WEIGHTS_FILE} was trained {'without' if privileged else 'with'} the true "
+            f"plant parameters; this detector runs {what} them"
         )
     if metadata.get("env_id") not in (None, env_id):
         raise ValueError(
@@ -133,11 +156,17 @@ def load_detector(
 
 
 def make_detector(
-    *, env_id: str, observation_space: Any, action_space: Any, front_end: str = "residual"
+    *,
+    env_id: str,
+    observation_space: Any,
+    action_space: Any,
+    front_end: str = "residual",
+    privileged: bool = False,
 ) -> LearnedDetector:
     """The leaderboard factory: the committed learned reference of ``env_id`` (and
-    ``front_end``)."""
-    detector = load_detector(env_id, front_end=front_end)
+    ``front_end``; ``privileged``: the twin of :mod:`baselines.learned.privileged`, whose
+    factory then hands its bank the true parameters)."""
+    detector = load_detector(env_id, front_end=front_end, privileged=privileged)
     shape = getattr(observation_space, "shape", None)
     if shape is None or len(shape) != 1 or shape[0] % detector.n_signals:
         raise ValueError(

@@ -49,6 +49,8 @@ from baselines.learned.model import (
     save_weights,
     standardise,
 )
+from baselines.learned.privileged import use_true_parameters
+from fdi_gym.benchmark.privileged import seeded_parameters
 
 #: The decision layer's tuning grid on dev (steps; log-odds above the calibrated threshold).
 PERSISTENCES = (1, 3, 10, 30)
@@ -77,11 +79,19 @@ class TrainConfig:
     minutes: float = 25.0
     front_end: str = "residual"
     margins: tuple[float, ...] = MARGINS
+    #: Train the privileged twin (:mod:`baselines.learned.privileged`): the bank of every
+    #: training, calibration and dev episode runs on its true parameters.
+    privileged: bool = False
 
     def __post_init__(self) -> None:
         plant_of(self.env_id)
         if self.front_end not in FRONT_ENDS:
             raise ValueError(f"front_end must be one of {FRONT_ENDS}, got {self.front_end!r}")
+        if self.privileged and self.front_end != "residual+ekf-glr":
+            raise ValueError(
+                "privileged training hands the ekf-glr bank the true parameters: front_end "
+                f"must be 'residual+ekf-glr', got {self.front_end!r}"
+            )
         if not self.margins or any(not m >= 0 for m in self.margins):
             raise ValueError(f"margins must be one or more numbers >= 0, got {self.margins!r}")
         counts = ("seed", "episodes_per_class", "epochs", "stride", "batch_size")
@@ -101,18 +111,22 @@ def training_samples(
 ) -> tuple[NDArray[np.float32], NDArray[np.int64], dict[str, Any]]:
     """``(features (n, F), labels (n,), info)`` of the ranked dataset (see the module
     docstring, steps 1-2)."""
-    from fdi_gym.datasets import generate
+    from fdi_gym.datasets import generate, plan
 
     env = _env(config.env_id)
     first_onset = int(env.catalogue.onset_range[0])
     windows = np.asarray(env.class_window_steps)
-    data = generate(
+    recipe, per_class, n_steps = (
         f"{plant_of(config.env_id)}_ranked",
-        config.seed,
-        episodes_per_scenario=config.episodes_per_class,
-        n_steps=config.n_steps,
-        progress=False,
+        config.episodes_per_class,
+        config.n_steps,
     )
+    data = generate(
+        recipe, config.seed, episodes_per_scenario=per_class, n_steps=n_steps, progress=False
+    )
+    seeds = None
+    if config.privileged:  # the dataset's episodes, their seeds (the parameters' only source)
+        seeds = plan(recipe, config.seed, episodes_per_scenario=per_class, n_steps=n_steps).seeds
     obs = data.arrays["observations"].astype(np.float32)  # as a detector receives them
     active = data.arrays["active_fault_class"]
     fault_class, onset = data.arrays["fault_class"], data.arrays["onset_step"]
@@ -120,6 +134,8 @@ def training_samples(
     xs, ys = [], []
     for start in range(0, len(obs), CHUNK):
         rows = slice(start, start + CHUNK)
+        if seeds is not None:  # the dataset's plant is the env's (a *_ranked recipe)
+            use_true_parameters(extractor, seeded_parameters(env.plant, seeds[rows]))
         feats = extractor.episodes(obs[rows])
         for i, e in enumerate(range(start, min(start + CHUNK, len(obs)))):
             c = fault_class[e]
@@ -198,20 +214,28 @@ def episode_logits(
     tensors: dict[str, NDArray[np.float32]],
     observations: NDArray[Any],
     front_end: str = "residual",
+    seeds: Any = None,
 ) -> NDArray[np.float32]:
-    """Logits ``(n, steps, n_classes)`` of whole episodes, as the detector computes them."""
+    """Logits ``(n, steps, n_classes)`` of whole episodes, as the detector computes them
+    (with ``seeds``, one per episode: the privileged twin's, its bank on the episodes' true
+    parameters)."""
     env = _env(env_id)
     extractor = make_extractor(env_id, int(env.catalogue.onset_range[0]), front_end)
     out = []
     for start in range(0, len(observations), CHUNK):
+        if seeds is not None:
+            batch = seeds[start : start + CHUNK]
+            use_true_parameters(extractor, seeded_parameters(env.plant, batch))
         feats = extractor.episodes(np.asarray(observations[start : start + CHUNK], np.float32))
         out.append(forward_numpy(tensors, standardise(feats, tensors["mean"], tensors["std"])))
     return np.concatenate(out)
 
 
-def dev_episodes(env_id: str) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.int64]]:
-    """``(observations, fault_class, onset_step)`` of the dev split, float32 as the evaluator
-    gives them (rows are independent, so the batch order does not matter)."""
+def dev_episodes(
+    env_id: str,
+) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """``(observations, fault_class, onset_step, seeds)`` of the dev split, float32 as the
+    evaluator gives them (rows are independent, so the batch order does not matter)."""
     from fdi_gym.benchmark.splits import plan_split
     from fdi_gym.datasets.shards import simulate_shard
 
@@ -233,7 +257,7 @@ def dev_episodes(env_id: str) -> tuple[NDArray[np.float32], NDArray[np.int64], N
     )
     fault_class = np.array([s.fault_class for s in scenarios], dtype=np.int64)
     onset = np.array([s.truth_onset_step for s in scenarios], dtype=np.int64)
-    return obs, fault_class, onset
+    return obs, fault_class, onset, np.asarray(plan.seeds, dtype=np.int64)
 
 
 def train(
@@ -241,7 +265,11 @@ def train(
 ) -> dict[str, Any]:
     """Run the whole training (module docstring) and write its files into ``out_dir``;
     returns the summary written to ``decision.json``."""
-    out = weights_dir(config.env_id, config.front_end) if out_dir is None else Path(out_dir)
+    out = (
+        weights_dir(config.env_id, config.front_end, config.privileged)
+        if out_dir is None
+        else Path(out_dir)
+    )
     out.mkdir(parents=True, exist_ok=True)
     env = _env(config.env_id)
     n_classes = len(env.catalogue.class_names)
@@ -253,12 +281,15 @@ def train(
     summary = decision_step(
         env,
         config.env_id,
-        lambda observations: episode_logits(config.env_id, tensors, observations, config.front_end),
+        lambda observations, seeds=None: episode_logits(
+            config.env_id, tensors, observations, config.front_end, seeds
+        ),
         config,
         dev_episodes,
         persistences=PERSISTENCES,
         margins=config.margins,
         fixed_class_rule="cumulative",
+        seeded=config.privileged,
     )
     laps("decision_s")
     wall = laps.total()
@@ -269,12 +300,16 @@ def train(
     }
     if config.front_end != "residual":  # the residual row's committed bytes stay as they are
         metadata["front_end"] = config.front_end
+    if config.privileged:
+        metadata["privileged"] = True
     save_weights(out / WEIGHTS_FILE, tensors, metadata)
     (out / DECISION_FILE).write_text(json.dumps(summary, indent=1) + "\n")
     args = {k: v for k, v in vars(config).items()}
     # Options at their defaults are left out, as before they existed.
     if config.front_end == "residual":
         del args["front_end"]
+    if not config.privileged:
+        del args["privileged"]
     if config.margins == MARGINS:
         del args["margins"]
     else:
@@ -350,6 +385,13 @@ def build_parser() -> argparse.ArgumentParser:
         f"(log-odds; default {' '.join(str(m) for m in MARGINS)})",
     )
     parser.add_argument(
+        "--privileged",
+        action="store_true",
+        help="train the privileged twin mlp-ekf-glr-privileged (the ceiling's learned row): "
+        "the bank of every episode runs on its true parameters (needs --front-end "
+        "residual+ekf-glr)",
+    )
+    parser.add_argument(
         "--out",
         type=Path,
         default=None,
@@ -375,6 +417,7 @@ def main(argv: list[str] | None = None) -> int:
             minutes=args.minutes,
             front_end=args.front_end,
             margins=tuple(args.margins),
+            privileged=args.privileged,
         )
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)

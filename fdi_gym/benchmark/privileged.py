@@ -9,10 +9,11 @@ import dataclasses
 from typing import Any
 
 import numpy as np
+from gymnasium.utils.seeding import np_random
 
 from fdi_gym.plants.base import Plant
 
-__all__ = ["ENV_PARAMETERS_KEY", "episode_parameters"]
+__all__ = ["ENV_PARAMETERS_KEY", "episode_parameters", "seeded_parameters"]
 
 #: Key of each row holding the env's parameter dataclass as configured (its nominal values).
 ENV_PARAMETERS_KEY = "env_parameters"
@@ -40,3 +41,15 @@ def episode_parameters(plant: Plant, parameters: np.ndarray) -> list[dict[str, A
         }
         for row in range(values.shape[1])
     ]
+
+
+def seeded_parameters(plant: Plant, seeds: Any) -> list[dict[str, Any]]:
+    """:func:`episode_parameters` of the episodes seeded ``seeds`` (one per row), without
+    simulating them: an episode's parameters are the first draw of its generator
+    (:meth:`fdi_gym.simulation.BatchSimulation.reset_rows`), whatever its scenario, so trusted
+    training code can give a privileged detector's training, calibration and dev episodes the
+    parameters the evaluator gives it (``tests/test_privileged_training.py`` checks they are
+    the simulation's)."""
+    rows = [plant.episode_parameters(np_random(int(seed))[0]) for seed in seeds]
+    values = np.stack(rows, axis=1) if rows else np.empty((len(plant.parameter_names), 0))
+    return episode_parameters(plant, values)

@@ -6,8 +6,8 @@ Per env, from the latest successful official run of each row name:
   (``fdi_gym.metrics.registry.RANKING_METRIC``), every score with its 95 % stratified bootstrap
   interval, ranks as intervals (rows the data cannot tell apart share a rank), and each row's
   paired difference to the next one;
-* **ceiling**: the privileged reference's run on the same episodes, per env and per fault
-  class, next to the rows (never ranked);
+* **ceiling**: the run on the same episodes of the privileged reference that scores best on
+  the env's dev split, per env and per fault class, next to the rows (never ranked);
 * **unranked**: dev runs and test runs on public seeds (a detector can recompute those
   episodes), with intervals but no rank.
 

@@ -329,6 +329,38 @@ def _beaten_ceiling(
     ]
 
 
+def _macro(run: dict[str, Any]) -> float:
+    """The run's ranking score (nan if it has none)."""
+    value = run["aggregate"]["macro"].get(RANKING_METRIC.name)
+    return float("nan") if value is None else float(value)
+
+
+def ceiling_names(
+    latest: Mapping[tuple[str, str, bool, bool, str], dict[str, Any]],
+) -> dict[str, str]:
+    """env id -> the privileged row that is the env's ceiling: the one that scores best on the
+    dev split (ties: the name first in order), so that the choice never looks at the test
+    split. ``latest``: the newest current official run per (env, split, public, privileged,
+    name)."""
+    best: dict[str, tuple[float, str]] = {}
+    for (env_id, split, _, privileged, name), run in sorted(latest.items()):
+        if not privileged or split != "dev":
+            continue
+        score = np.nan_to_num(_macro(run), nan=-np.inf)
+        if env_id not in best or score > best[env_id][0]:
+            best[env_id] = (score, name)
+    return {env_id: name for env_id, (_, name) in best.items()}
+
+
+def ceiling_run(privileged: list[dict[str, Any]], name: str | None) -> dict[str, Any] | None:
+    """A table's ceiling among its privileged runs: the run of the row chosen on dev
+    (:func:`ceiling_names`), else (no dev run of it) the newest privileged run."""
+    if not privileged:
+        return None
+    named = [r for r in privileged if r["name"] == name]
+    return max(named or privileged, key=lambda r: r["finished_at"])
+
+
 def build_tables(
     runs: list[dict[str, Any]], withdrawn: Mapping[str, str] | None = None
 ) -> tuple[list[Table], list[str]]:
@@ -353,6 +385,7 @@ def build_tables(
         public = bool(run["public"]) or run["split"] == "dev"
         latest[(run["env_id"], run["split"], public, _privileged(run), run["name"])] = run
     envs = list(fdi_gym.SPECS) + sorted({k[0] for k in latest} - set(fdi_gym.SPECS))
+    chosen = ceiling_names(latest)
     tables = []
     for env_id in envs:
         for split, public, ranked in (
@@ -370,8 +403,14 @@ def build_tables(
             rows = [r for r in group if r["seed_commitment"] == commitment]
             ordinary = [r for r in rows if not _privileged(r)]
             privileged = [r for r in rows if _privileged(r)]
-            ceiling = max(privileged, key=lambda r: r["finished_at"]) if privileged else None
+            ceiling = ceiling_run(privileged, chosen.get(env_id))
             table = _build_table(env_id, split, ranked, ordinary, ceiling, withdrawn)
+            table.notes += [
+                f"privileged row {r['name']} (not the ceiling: below "
+                f"{chosen.get(env_id)} on dev) scores {_macro(r):.3f}"
+                for r in privileged
+                if env_id in chosen and ceiling is not None and r["name"] != ceiling["name"]
+            ]
             if len(rows) < len(group):
                 table.notes.append(
                     f"{len(group) - len(rows)} run(s) on an earlier seed commitment not shown"

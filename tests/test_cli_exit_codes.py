@@ -111,3 +111,17 @@ def test_the_exit_codes_are_documented_in_the_help_and_the_readme() -> None:
         assert parser.epilog == cli.EXIT_CODES_HELP
     assert "4 (submit, references, ceiling)" in cli.EXIT_CODES_HELP
     assert "| 4 | a split skipped by design" in readme
+
+
+def test_ceiling_only_names_a_registered_privileged_reference(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``ceiling --only NAME`` runs one privileged row; a name that is not one is a bad request
+    (exit 2) that names the registered ones, and nothing is run or written."""
+    store = tmp_path / "store" / "runs.sqlite"
+    code = cli.main(["ceiling", "--store", str(store), "--env", ENV, "--only", "ekf-glr"])
+    assert code == cli.EXIT_BAD_REQUEST
+    err = capsys.readouterr().err
+    assert "--only ekf-glr: not a privileged reference of TwoTanks-Fault-v1" in err
+    assert "mlp-ekf-glr-privileged, oracle-privileged" in err
+    assert not store.exists()

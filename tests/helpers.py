@@ -47,3 +47,22 @@ def oracle_chunk_task(
         limits={},
         episodes=episodes,
     )
+
+
+def reduced_train_config(seed: int, front_end: str, privileged: bool = False):
+    """The reduced ``baselines.learned.train.TrainConfig`` of the bit-for-bit retraining tests:
+    the three tanks, 1 episode per class of 1200 steps, 1 epoch, 4 calibration episodes, no dev
+    tuning."""
+    from baselines.learned.train import TrainConfig
+
+    return TrainConfig(
+        "ThreeTanks-Fault-v0",
+        seed=seed,
+        episodes_per_class=1,
+        epochs=1,
+        calibration_episodes=4,
+        dev=False,
+        n_steps=1200,
+        front_end=front_end,
+        privileged=privileged,
+    )

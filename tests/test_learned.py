@@ -7,6 +7,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from helpers import reduced_train_config
 
 from baselines.learned import hybrid
 from baselines.learned import make_detector as residual_detector
@@ -22,16 +23,7 @@ FACTORIES = {"residual": residual_detector, hybrid.FRONT_END: hybrid.make_detect
 def test_reduced_retrain_is_bit_for_bit(tmp_path, front_end: str) -> None:
     """Two runs of a reduced configuration (1 episode per class, 1200 steps, 1 epoch, 4
     calibration episodes, no dev tuning) write byte-identical weights, rule and log."""
-    config = TrainConfig(
-        "ThreeTanks-Fault-v0",
-        seed=3,
-        episodes_per_class=1,
-        epochs=1,
-        calibration_episodes=4,
-        dev=False,
-        n_steps=1200,
-        front_end=front_end,
-    )
+    config = reduced_train_config(3, front_end)
     pytest.importorskip("torch")
     outputs = []
     for run in ("a", "b"):
@@ -43,16 +35,7 @@ def test_reduced_retrain_is_bit_for_bit(tmp_path, front_end: str) -> None:
             ]
         )
     assert outputs[0] == outputs[1]
-    other = TrainConfig(
-        "ThreeTanks-Fault-v0",
-        seed=4,
-        episodes_per_class=1,
-        epochs=1,
-        calibration_episodes=4,
-        dev=False,
-        n_steps=1200,
-        front_end=front_end,
-    )
+    other = reduced_train_config(4, front_end)
     train(other, tmp_path / "c", command="test")
     assert (tmp_path / "c" / WEIGHTS_FILE).read_bytes() != outputs[0][0]
 

@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.seeding import np_random
-from helpers import oracle_chunk_task
+from helpers import oracle_chunk_task, reduced_train_config
 
 from baselines.common.decision import DecisionRule, decide
 from baselines.learned import privileged
@@ -110,17 +110,7 @@ def test_reduced_privileged_retrain_is_bit_for_bit_and_uses_the_true_parameters(
     pytest.importorskip("torch")
 
     def run(folder: str, privileged_run: bool) -> list[bytes]:
-        config = TrainConfig(
-            "ThreeTanks-Fault-v0",
-            seed=3,
-            episodes_per_class=1,
-            epochs=1,
-            calibration_episodes=4,
-            dev=False,
-            n_steps=1200,
-            front_end=privileged.FRONT_END,
-            privileged=privileged_run,
-        )
+        config = reduced_train_config(3, privileged.FRONT_END, privileged_run)
         train(config, tmp_path / folder, command="test")
         return [
             (tmp_path / folder / name).read_bytes()

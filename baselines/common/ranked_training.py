@@ -21,9 +21,9 @@ from baselines.common.decision import (
     tune,
 )
 
-#: What a dev loader returns: ``(observations, fault_class, onset_step)`` of the dev split
-#: (:func:`baselines.learned.train.dev_episodes`).
-DevEpisodes = tuple[NDArray[Any], NDArray[np.int64], NDArray[np.int64]]
+#: What a dev loader returns: ``(observations, fault_class, onset_step, seeds)`` of the dev
+#: split (:func:`baselines.learned.train.dev_episodes`).
+DevEpisodes = tuple[NDArray[Any], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]
 
 
 def check_settings(config: Any, counts: Iterable[str]) -> None:
@@ -59,7 +59,7 @@ def decision_step(
     env_id: str,
     episode_scores: Callable[..., ArrayLike],
     config: Any,
-    dev_episodes: Callable[[str], tuple[Any, ...]],
+    dev_episodes: Callable[[str], DevEpisodes],
     *,
     persistences: Sequence[int],
     margins: Sequence[float],
@@ -79,8 +79,8 @@ def decision_step(
     (``dev_episodes(env_id)``). Without (the reduced retraining tests): persistence 3 and
     ``fixed_class_rule``. ``env`` (the unwrapped env of ``env_id``) gives the scoring zone,
     the class windows and the first possible onset (no alarm before it). ``seeded`` (a
-    privileged detector's training): ``episode_scores`` also takes the episodes' seeds, and
-    ``dev_episodes`` returns them fourth."""
+    privileged detector's training): ``episode_scores`` also takes the episodes' seeds (the
+    calibration episodes', and the fourth item of ``dev_episodes``)."""
     from fdi_gym.benchmark.calibration import calibration_observations
 
     first_onset = int(env.catalogue.onset_range[0])
@@ -93,10 +93,9 @@ def decision_step(
     )
     tuned: dict[str, Any]
     if config.dev:
-        dev = dev_episodes(env_id)
-        dev_obs, dev_fc, dev_onset = dev[:3]
+        dev_obs, dev_fc, dev_onset, dev_seeds = dev_episodes(env_id)
         result = tune(
-            episode_scores(dev_obs, dev[3]) if seeded else episode_scores(dev_obs),
+            episode_scores(dev_obs, dev_seeds) if seeded else episode_scores(dev_obs),
             dev_fc,
             dev_onset,
             env.plant_spec.benchmark_zone,

@@ -34,6 +34,16 @@ DECISION_FILE = "decision.json"
 PRIVILEGED_WEIGHTS_ROOT = WEIGHTS_ROOT.with_name("weights_ekf_glr_privileged")
 
 
+def check_privileged_front_end(front_end: str) -> None:
+    """A ValueError unless ``front_end`` is the one a privileged detector has: its true
+    parameters go to the ``ekf-glr`` bank (:mod:`baselines.learned.privileged`)."""
+    if front_end != "residual+ekf-glr":
+        raise ValueError(
+            f"a privileged detector hands the ekf-glr bank the true parameters: front_end "
+            f"must be 'residual+ekf-glr', got {front_end!r}"
+        )
+
+
 def weights_dir(env_id: str, front_end: str = "residual", privileged: bool = False) -> Path:
     """The committed weight folder of ``env_id`` (a ranked env) and ``front_end`` (one of
     :data:`~baselines.learned.features.FRONT_ENDS`), or of the privileged twin (``residual+
@@ -41,11 +51,7 @@ def weights_dir(env_id: str, front_end: str = "residual", privileged: bool = Fal
     if front_end not in WEIGHTS_ROOTS:
         raise ValueError(f"front_end must be one of {FRONT_ENDS}, got {front_end!r}")
     if privileged:
-        if front_end != "residual+ekf-glr":
-            raise ValueError(
-                f"a privileged detector reads the ekf-glr bank: front_end must be "
-                f"'residual+ekf-glr', got {front_end!r}"
-            )
+        check_privileged_front_end(front_end)
         return PRIVILEGED_WEIGHTS_ROOT / plant_of(env_id)
     return WEIGHTS_ROOTS[front_end] / plant_of(env_id)
 

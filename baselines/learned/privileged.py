@@ -32,6 +32,7 @@ from typing import Any, cast
 import numpy as np
 
 from baselines.learned.glr_features import GLRFeatures, _SilentBank
+from baselines.learned.hybrid import FRONT_END as HYBRID_FRONT_END
 
 # SUPPORTED_ENVS and TRAINING_LOGS are resolved by the module __getattr__ below.
 __all__ = [  # noqa: F822
@@ -44,7 +45,7 @@ __all__ = [  # noqa: F822
 ]
 
 #: The features of this row (those of ``mlp-ekf-glr``, the bank on the true parameters).
-FRONT_END = "residual+ekf-glr"
+FRONT_END = HYBRID_FRONT_END
 
 
 class TrueParameterBank(_SilentBank):

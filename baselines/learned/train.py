@@ -39,7 +39,12 @@ from numpy.typing import NDArray
 
 from baselines.common.ranked_training import check_settings, decision_step, labelled_steps
 from baselines.common.training_run import Laps, command_without_out, write_training_run
-from baselines.learned.detector import DECISION_FILE, WEIGHTS_FILE, weights_dir
+from baselines.learned.detector import (
+    DECISION_FILE,
+    WEIGHTS_FILE,
+    check_privileged_front_end,
+    weights_dir,
+)
 from baselines.learned.features import FRONT_ENDS, make_extractor, plant_of
 from baselines.learned.model import (
     HIDDEN,
@@ -87,11 +92,8 @@ class TrainConfig:
         plant_of(self.env_id)
         if self.front_end not in FRONT_ENDS:
             raise ValueError(f"front_end must be one of {FRONT_ENDS}, got {self.front_end!r}")
-        if self.privileged and self.front_end != "residual+ekf-glr":
-            raise ValueError(
-                "privileged training hands the ekf-glr bank the true parameters: front_end "
-                f"must be 'residual+ekf-glr', got {self.front_end!r}"
-            )
+        if self.privileged:
+            check_privileged_front_end(self.front_end)
         if not self.margins or any(not m >= 0 for m in self.margins):
             raise ValueError(f"margins must be one or more numbers >= 0, got {self.margins!r}")
         counts = ("seed", "episodes_per_class", "epochs", "stride", "batch_size")
@@ -111,22 +113,20 @@ def training_samples(
 ) -> tuple[NDArray[np.float32], NDArray[np.int64], dict[str, Any]]:
     """``(features (n, F), labels (n,), info)`` of the ranked dataset (see the module
     docstring, steps 1-2)."""
-    from fdi_gym.datasets import generate, plan
+    from fdi_gym.datasets import generate
 
     env = _env(config.env_id)
     first_onset = int(env.catalogue.onset_range[0])
     windows = np.asarray(env.class_window_steps)
-    recipe, per_class, n_steps = (
-        f"{plant_of(config.env_id)}_ranked",
-        config.episodes_per_class,
-        config.n_steps,
-    )
     data = generate(
-        recipe, config.seed, episodes_per_scenario=per_class, n_steps=n_steps, progress=False
+        f"{plant_of(config.env_id)}_ranked",
+        config.seed,
+        episodes_per_scenario=config.episodes_per_class,
+        n_steps=config.n_steps,
+        progress=False,
     )
-    seeds = None
-    if config.privileged:  # the dataset's episodes, their seeds (the parameters' only source)
-        seeds = plan(recipe, config.seed, episodes_per_scenario=per_class, n_steps=n_steps).seeds
+    # The episodes' seeds: the only source of their true parameters (privileged training).
+    seeds = data.arrays["episode_seed"] if config.privileged else None
     obs = data.arrays["observations"].astype(np.float32)  # as a detector receives them
     active = data.arrays["active_fault_class"]
     fault_class, onset = data.arrays["fault_class"], data.arrays["onset_step"]

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
-from fdi_gym.metrics import RANKING_METRIC, Metric
+from fdi_gym.metrics import RANKING_METRIC
 from fdi_gym.metrics.uncertainty import (
     BOOTSTRAP_RESAMPLES,
     CONFIDENCE,
@@ -18,6 +17,7 @@ from leaderboard.board.tables import (
     POINT_METRICS,
     Row,
     Table,
+    macro_value,
     pair_sum,
 )
 from leaderboard.records import SCORING_VERSION
@@ -60,10 +60,6 @@ def rank_text(row: Row, table: Table | None = None) -> str:
         return WITHDRAWN
     text = rank_range(row)
     return f"{text}, {NO_EVIDENCE}" if row.rank is not None and row.no_evidence else text
-
-
-def macro_value(run: dict[str, Any], metric: Metric) -> float | None:
-    return run["aggregate"]["macro"].get(metric.name)
 
 
 HEADERS = (

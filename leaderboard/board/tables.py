@@ -329,9 +329,14 @@ def _beaten_ceiling(
     ]
 
 
+def macro_value(run: dict[str, Any], metric: Metric) -> float | None:
+    """The run's macro summary of ``metric`` (None if it has none)."""
+    return run["aggregate"]["macro"].get(metric.name)
+
+
 def _macro(run: dict[str, Any]) -> float:
     """The run's ranking score (nan if it has none)."""
-    value = run["aggregate"]["macro"].get(RANKING_METRIC.name)
+    value = macro_value(run, RANKING_METRIC)
     return float("nan") if value is None else float(value)
 
 

@@ -277,3 +277,45 @@ def test_report_command_writes_its_files(tmp_path):
     assert (tmp_path / "dynamic_nn.md").read_text().index("## Headline") < (
         tmp_path / "dynamic_nn.md"
     ).read_text().index("## Model")
+
+
+def test_the_settled_density_attempt_starts_after_the_transient_it_measures(detector):
+    # The report's renewed attempts train the density unit on the steps after the model's
+    # start-up transient; the end found must be the rule's (the ensemble mean stays within
+    # one steady std of the steady level from there to the onset, and did not just before),
+    # and the unit trained there must be narrower than the committed one.
+    from baselines.dynamic_nn import data
+    from baselines.dynamic_nn.report import (
+        STEADY_REFERENCE_STEPS,
+        fault_free_density_residuals,
+        settled_density,
+    )
+    from baselines.dynamic_nn.train import STEADY_FROM
+
+    res = fault_free_density_residuals(detector.params)
+    attempt = settled_density(res)
+    start = attempt["record"]["settled_from_step"]
+    assert STEADY_FROM < start < data.ONSET_STEP
+    lo, hi = STEADY_REFERENCE_STEPS
+    mean, std = res[:, lo:hi].mean(), res[:, lo:hi].std()
+    ensemble = res.mean(axis=0)
+    assert np.all(np.abs(ensemble[start : data.ONSET_STEP] - mean) <= std)
+    assert abs(ensemble[start - 1] - mean) > std
+    low, high = attempt["shaper"].cutoffs
+    committed_low, committed_high = detector.shaper.cutoffs
+    assert high - low < committed_high - committed_low
+
+
+def test_the_narrowest_model_is_the_one_with_the_narrowest_settled_residual():
+    from safetensors.numpy import load_file
+
+    from baselines.dynamic_nn.report import MODEL_NAMES, narrowest_model
+
+    tensors = load_file(str(PAPER_WEIGHTS))
+    assert set(MODEL_NAMES) == {
+        k.removeprefix("model.") for k in tensors if k.startswith("model.")
+    } - {"initial"}
+    chosen, rows = narrowest_model(tensors)
+    assert [r["model"] for r in rows] == list(MODEL_NAMES)
+    assert chosen == min(rows, key=lambda r: r["std_v"])["model"]
+    assert all(r["std_v"] > 0 for r in rows)

@@ -240,3 +240,61 @@ def test_realistic_training_mode_uses_the_ranked_training_set(tmp_path):
     assert not (tmp_path / OBS_FILE).exists()
     det = NNARXDetector(tmp_path / MODEL_FILES["own"])
     assert det.variation == "realistic" and det.level_inputs == "own"
+
+
+def test_command_replay_is_the_plants_own_trajectory_under_both_hypotheses():
+    # The report's actuator bound rests on the replay: its faulty levels must be the true
+    # levels of the run (bit for bit: the same integrator on the same applied actuators), its
+    # fault-free levels must differ only from the onset on, and on a fault-free run's commands
+    # the two hypotheses before the onset are one trajectory.
+    from gymnasium.utils.seeding import np_random
+
+    from baselines.nnarx.report import (
+        PLANT_PARAMETERS,
+        command_replay,
+    )
+    from fdi_gym.envs import TwoTanksFaultEnv
+    from fdi_gym.faults.two_tanks import two_tanks_catalogue
+    from fdi_gym.plants.two_tanks import TwoTanksPlant
+    from fdi_gym.simulation import BatchSimulation
+
+    plant = TwoTanksPlant(PLANT_PARAMETERS)
+    catalogue = two_tanks_catalogue(plant)
+    names, seeds, n_steps = ["V3_stuck_at_0_t300", "P1_stuck_at_1_t500"], [4, 11], 900
+    sim = BatchSimulation(TwoTanksFaultEnv.plant_spec, len(names), plant, catalogue)
+    sim.reset_rows(
+        np.arange(len(names)),
+        [np_random(s)[0] for s in seeds],
+        [catalogue.scenario(n) for n in names],
+    )
+    obs = np.empty((len(names), n_steps, 8))
+    truth = np.empty((len(names), n_steps, 2))
+    for k in range(n_steps):
+        truth[:, k, 0] = sim.state_of("level1_m")
+        truth[:, k, 1] = sim.state_of("level2_m")
+        obs[:, k] = sim.tick().astype(np.float32)
+    for row, (actuator, value, onset) in enumerate([("V3", 0, 300), ("P1", 1, 500)]):
+        faulty, fault_free, one_step = command_replay(obs[row : row + 1], actuator, value, onset)
+        np.testing.assert_array_equal(faulty[0], truth[row])
+        np.testing.assert_array_equal(fault_free[0, : onset + 1], truth[row, : onset + 1])
+        assert np.abs(fault_free[0, onset + 1 :] - truth[row, onset + 1 :]).max() > 1e-3
+        np.testing.assert_array_equal(one_step[0, : onset + 1], truth[row, : onset + 1])
+
+
+def test_the_paper_test_on_a_perfect_residual():
+    from baselines.nnarx.report import (
+        FALSE_ALARM,
+        paper_test_firing,
+        paper_test_probability,
+        window_false_alarm,
+    )
+
+    # No shift: the test fires at its false-alarm rate, and within n steps as often as a
+    # fault-free residual does.
+    assert paper_test_firing(np.zeros(3)) == pytest.approx(np.full(3, FALSE_ALARM))
+    assert paper_test_probability(0.0, 5) == pytest.approx(window_false_alarm(5))
+    # A shift of m stds: symmetric in its sign, growing with its size and with the window.
+    fire = paper_test_firing(np.array([-1.5, 1.5, 3.0]))
+    assert fire[0] == pytest.approx(fire[1]) and fire[2] > fire[1] > FALSE_ALARM
+    assert paper_test_probability(1.5, 2) == pytest.approx(1 - (1 - fire[1]) ** 2)
+    assert paper_test_probability(1.5, 3) > paper_test_probability(1.5, 2)

@@ -39,7 +39,7 @@ from baselines.common.reporting import json_safe, wall_time_line
 from baselines.common.training_run import read_training_run
 from baselines.dynamic_nn import classifier, data
 from baselines.dynamic_nn import model as net
-from baselines.dynamic_nn.density import DensityShaper
+from baselines.dynamic_nn.density import DensityShaper, train_density
 from baselines.dynamic_nn.detector import (
     DEFAULT_MIN_EXCEED,
     MIN_EXCEED_ALL,
@@ -47,7 +47,14 @@ from baselines.dynamic_nn.detector import (
     WINDOW_STEPS,
     DynamicNNDetector,
 )
-from baselines.dynamic_nn.train import N_TRAIN, TRAINING_FILE, model_output_v
+from baselines.dynamic_nn.train import (
+    N_TRAIN,
+    STEADY_FROM,
+    TRAINING_FILE,
+    model_output_v,
+    residuals_v,
+)
+from baselines.dynamic_nn.train import Args as TrainArgs
 from fdi_gym.envs import DCMotorFaultEnv
 from fdi_gym.faults.dc_motor import PAPER_FAULTS
 from fdi_gym.metrics import concat_indices, episode_indices
@@ -205,6 +212,83 @@ def evaluate(
     return out
 
 
+#: The renewed attempt at the density constants: the steps whose fault-free residual gives the
+#: steady level (all before any onset) ...
+STEADY_REFERENCE_STEPS = (1000, ONSET)
+#: ... and the seed of the attempt's own sample draw (the training's is 0).
+ATTEMPT_SEED = 0
+#: The four models the paper-mode training fits (``training.json``), in its order.
+MODEL_NAMES = ("ars_open_loop", "bptt_open_loop", "ars_open_closed", "bptt_open_closed")
+
+
+def fault_free_density_residuals(params: np.ndarray) -> np.ndarray:
+    """Residuals (V) ``(21, T)`` of model ``params`` on the density-shaping runs (the
+    training's fault-free closed-loop runs, seeds ``data.DENSITY_SEEDS``)."""
+    seeds = data.fault_free_seeds("paper", "density", TrainArgs().n_density_runs)
+    return residuals_v(params, data.simulate(["nominal"] * len(seeds), seeds, variation="paper"))
+
+
+def settled_density(residuals: np.ndarray) -> dict[str, Any]:
+    """Density shaping (eqs. 19-22) trained on the settled part of fault-free ``residuals``
+    ``(n_runs, T)`` only, leaving out the model's start-up transient.
+
+    The committed unit is trained on steps ``STEADY_FROM`` .. 4999 of the density runs, and
+    the model's transient after the soft start lasts beyond ``STEADY_FROM`` (section 'Density
+    shaping'). The transient's end is measured, not chosen: the first step after which the
+    ensemble-mean residual stays within one steady-state residual std of its steady level
+    (steps :data:`STEADY_REFERENCE_STEPS`, before any onset) up to the onset. The unit is then
+    trained exactly as the committed one (same number of samples, learning rate and alpha,
+    its own generator seeded :data:`ATTEMPT_SEED`) on the steps from there on."""
+    settings = TrainArgs()
+    lo, hi = STEADY_REFERENCE_STEPS
+    steady_mean = float(np.mean(residuals[:, lo:hi]))
+    steady_std = float(np.std(residuals[:, lo:hi]))
+    ensemble = residuals.mean(axis=0)[STEADY_FROM:ONSET]
+    outside = np.flatnonzero(np.abs(ensemble - steady_mean) > steady_std)
+    settled_from = STEADY_FROM + (int(outside[-1]) + 1 if outside.size else 0)
+    kept = residuals[:, settled_from:]
+    shaper = train_density(
+        kept,
+        np.random.default_rng(ATTEMPT_SEED),
+        n_steps=settings.density_steps,
+        learning_rate=settings.density_learning_rate,
+        alpha=settings.alpha,
+    )
+    return {
+        "shaper": shaper,
+        "record": {
+            "settled_from_step": settled_from,
+            "committed_from_step": STEADY_FROM,
+            "steady_reference_steps": list(STEADY_REFERENCE_STEPS),
+            "steady_mean_v": steady_mean,
+            "steady_std_v": steady_std,
+            "n_runs": int(residuals.shape[0]),
+            "w_per_v": shaper.w,
+            "b": shaper.b,
+            "alpha": shaper.alpha,
+            "threshold": shaper.threshold,
+            "cutoffs_v": list(shaper.cutoffs),
+            "residual_std_v": float(np.std(kept)),
+            "residual_mean_v": float(np.mean(kept)),
+        },
+    }
+
+
+def narrowest_model(tensors: dict[str, np.ndarray]) -> tuple[str, list[dict[str, Any]]]:
+    """The second attempt's model: of the four trained models (``training.json``'s), the one
+    whose settled fault-free residual (density runs, steps :data:`STEADY_REFERENCE_STEPS`) is
+    narrowest. The density test thresholds a residual against its own fault-free density, so
+    a constant offset costs it nothing, while the closed-loop RMSE that picks the committed
+    model charges it; the spread is what sets the cut-offs. Returns the name and every
+    model's settled mean and std."""
+    lo, hi = STEADY_REFERENCE_STEPS
+    rows = []
+    for name in MODEL_NAMES:
+        r = fault_free_density_residuals(tensors[f"model.{name}"])[:, lo:hi]
+        rows.append({"model": name, "mean_v": float(r.mean()), "std_v": float(r.std())})
+    return min(rows, key=lambda row: row["std_v"])["model"], rows
+
+
 def exceed_of(detector: DynamicNNDetector, residuals: np.ndarray) -> np.ndarray:
     """Which residual samples are outside the cut-offs (the density-shaping test, eq. 22)."""
     return detector.shaper.exceeds(residuals)
@@ -286,9 +370,15 @@ def headline(
             }
         )
     verdicts = [v for r in out for v in r["verdicts"].values()] + [c["verdict"] for c in constants]
+    detection = [r["verdicts"][k] for r in out for k in ("r_td", "t_dt")]
+    detection += [c["verdict"] for c in constants]
     return {
         "rows": out,
         "density": constants,
+        # Over the r_td, t_dt and density cells only (not R): the renewed attempts' measure.
+        "detection_counts": {
+            v: detection.count(v) for v in ("reproduced", "explained", "not reproduced")
+        },
         "n_cells": len(verdicts),
         "counts": {v: verdicts.count(v) for v in ("reproduced", "explained", "not reproduced")},
         "nominal_r_fd": nominal["r_fd"],
@@ -524,6 +614,31 @@ def headline_lines(result: dict[str, Any]) -> list[str]:
         "density constants differ: see 'Density shaping' below.",
         "",
     ]
+    att = result["attempts"]
+    base = detection_counts(h)
+    lines += [
+        "The renewed attempts (section 'Renewed attempts', not the committed detector) move "
+        f"the counts over the {sum(base.values())} r_td, t_dt and density cells from "
+        f"{base['reproduced']} / {base['explained']} / {base['not reproduced']} (reproduced "
+        "/ explained / not reproduced) to "
+        + " and ".join(
+            f"{c['reproduced']} / {c['explained']} / {c['not reproduced']} ({label})"
+            for label, c in (
+                ("the settled residual", detection_counts(att["settled"]["headline"])),
+                ("the narrowest model", detection_counts(att["narrowest"]["headline"])),
+            )
+        )
+        + "; the narrowest model detects "
+        + (
+            ", ".join(
+                f"{r['scenario']} in {r['detected']} of {result['args']['n_seeds']} episodes"
+                for r in att["narrowest"]["table2"]
+                if r["scenario"] in ("f13", "f14", "f15")
+            )
+        )
+        + ".",
+        "",
+    ]
     return lines
 
 
@@ -696,6 +811,152 @@ def density_markdown(result: dict[str, Any]) -> list[str]:
             if fa["first_step"] is not None
             else "No alarm-on step at all."
         ),
+        "",
+    ]
+    return lines
+
+
+def detection_counts(h: dict[str, Any]) -> dict[str, int]:
+    """The verdict counts of a headline over its r_td, t_dt and density cells (not R), as the
+    JSON holds them."""
+    return h["detection_counts"]
+
+
+def settled_density_markdown(result: dict[str, Any]) -> list[str]:
+    """## The renewed attempts at the density constants and f13-f15, both ways."""
+    att = result["attempts"]
+    a1, a2 = att["settled"], att["narrowest"]
+    d = result["training"]["density"]
+    pd = result["paper_density"]
+    n_seeds = result["args"]["n_seeds"]
+    lo, hi = a1["steady_reference_steps"]
+    noise = result["noise"]["tachometer_noise_std_v"]
+    columns = (("committed", None), ("settled residual", a1), ("narrowest model", a2))
+    lines = [
+        "## Renewed attempts: the density constants and f13-f15",
+        "",
+        "Our cut-offs are wide because our residual is (section above), so f13-f15, whose "
+        "steady residual stays inside them, are never detected. Two attempts, each "
+        "leaving everything else as committed (the window rule, the evaluation runs):",
+        "",
+        "* **settled residual**: the committed model, and the density unit trained "
+        "only after the model's start-up transient, which the committed unit learns from "
+        f"step {a1['committed_from_step']} on. The transient's end is measured on the "
+        f"{a1['n_runs']} density runs: the first step after which their mean residual stays "
+        "within one steady-state std of its steady level (steps "
+        f"{lo}..{hi - 1}) up to the onset (`baselines.dynamic_nn.report.settled_density`);",
+        "* **narrowest model**: of the four models the training fits, the one whose "
+        "settled fault-free residual is narrowest, with the density unit on its own "
+        "settled residual the same way (`narrowest_model`). The density test thresholds "
+        "a residual against its own fault-free density, so an offset costs it nothing, "
+        "while the closed-loop RMSE that picks the committed model charges it. The "
+        "classifier is the committed one, fitted to the committed model's residuals, so "
+        "this attempt's R is not a result and is left out; detection only.",
+        "",
+        "Neither rule uses a fault run or a paper number.",
+        "",
+        "| model | settled residual mean (V) | settled residual std (V) |",
+        "|---|---|---|",
+    ]
+    for row in att["model_spreads"]:
+        mark = " (narrowest model)" if row["model"] == a2["model"] else ""
+        lines.append(f"| `{row['model']}`{mark} | {row['mean_v']:+.3f} | {row['std_v']:.3f} |")
+    lines += [
+        "",
+        "| quantity | committed | settled residual | narrowest model | patan2007 |",
+        "|---|---|---|---|---|",
+        f"| model | `{result['training']['selected_model']}` | `{a1['model']}` | "
+        f"`{a2['model']}` | - |",
+        f"| density trained from step | {a1['committed_from_step']} | "
+        f"{a1['settled_from_step']} | {a2['settled_from_step']} | - |",
+        f"| w (1/V) | {fmt(d['w_per_v'], 2)} | {fmt(a1['w_per_v'], 2)} | "
+        f"{fmt(a2['w_per_v'], 2)} | {pd['w']} |",
+        f"| threshold T_q (1/V) | {fmt(d['threshold'], 3)} | {fmt(a1['threshold'], 3)} | "
+        f"{fmt(a2['threshold'], 3)} | {pd['threshold']} |",
+        "| cut-offs x_l, x_r (V) | "
+        + " | ".join(
+            f"{fmt(q['cutoffs_v'][0], 4)}, {fmt(q['cutoffs_v'][1], 4)}" for q in (d, a1, a2)
+        )
+        + f" | {pd['x_l']}, {pd['x_r']} |",
+        "| residual std (V) | "
+        + " | ".join(fmt(q["residual_std_v"], 4) for q in (d, a1, a2))
+        + " | - |",
+        f"| fault-free r_fd | {fmt(result['nominal']['r_fd'], 4)} | "
+        f"{fmt(a1['nominal']['r_fd'], 4)} | {fmt(a2['nominal']['r_fd'], 4)} | - |",
+        "",
+        "| fault | detected: committed / settled / narrowest | r_td window start: committed "
+        "/ settled / narrowest | verdicts r_td, t_dt: committed | settled residual | narrowest "
+        "model |",
+        "|---|---|---|---|---|---|",
+    ]
+    changes: dict[str, dict[str, list[str]]] = {
+        "settled residual": {"gained": [], "lost": []},
+        "narrowest model": {"gained": [], "lost": []},
+    }
+    rows = zip(
+        result["table2"],
+        a1["table2"],
+        a2["table2"],
+        result["headline"]["rows"],
+        a1["headline"]["rows"],
+        a2["headline"]["rows"],
+        strict=True,
+    )
+    for r0, r1, r2, h0, h1, h2 in rows:
+        name = r0["scenario"]
+        lines.append(
+            f"| {name} | {r0['detected']} / {r1['detected']} / {r2['detected']} of {n_seeds} | "
+            f"{fmt(r0['r_td_window_start'], 4)} / {fmt(r1['r_td_window_start'], 4)} / "
+            f"{fmt(r2['r_td_window_start'], 4)} | "
+            + " | ".join(f"{h['verdicts']['r_td']}, {h['verdicts']['t_dt']}" for h in (h0, h1, h2))
+            + " |"
+        )
+        for label, r in (("settled residual", r1), ("narrowest model", r2)):
+            if r["detected"] > r0["detected"]:
+                changes[label]["gained"].append(name)
+            elif r["detected"] < r0["detected"]:
+                changes[label]["lost"].append(name)
+    counts = {label: detection_counts(q["headline"]) for label, q in columns[1:]}
+    counts["committed"] = detection_counts(result["headline"])
+    n_cells = sum(counts["committed"].values())
+    lines += ["", "What each attempt changed, against the committed detector:", ""]
+    for label, q in columns[1:]:
+        ch = changes[label]
+        fa = q["nominal"]["false_alarms"]
+        lines.append(
+            f"* {label}: |w| {fmt(abs(d['w_per_v']), 2)} -> {fmt(abs(q['w_per_v']), 2)} 1/V "
+            f"and T_q {fmt(d['threshold'], 3)} -> {fmt(q['threshold'], 3)} (the paper: "
+            f"{abs(pd['w'])} and {pd['threshold']}); "
+            + (
+                "; ".join(
+                    f"{word} episodes detected for {', '.join(names)}"
+                    for word, names in (("more", ch["gained"]), ("fewer", ch["lost"]))
+                    if names
+                )
+                or "no fault gained or lost a detected episode"
+            )
+            + f"; fault-free r_fd {fmt(result['nominal']['r_fd'], 4)} -> "
+            f"{fmt(q['nominal']['r_fd'], 4)}"
+            + (
+                f" (its alarm-on steps all in steps {fa['first_step']}..{fa['last_step']}, "
+                "the start-up transient the unit no longer learns)"
+                if fa["first_step"] is not None
+                else ""
+            )
+            + f". Verdicts over the {n_cells} r_td, t_dt and density cells (reproduced / "
+            f"explained / not reproduced): {counts['committed']['reproduced']} / "
+            f"{counts['committed']['explained']} / {counts['committed']['not reproduced']} "
+            f"committed, {counts[label]['reproduced']} / {counts[label]['explained']} / "
+            f"{counts[label]['not reproduced']} with it."
+        )
+    widest = min(a1["residual_std_v"], a2["residual_std_v"]) / noise
+    lines += [
+        "",
+        "Neither attempt brings the density constants near the paper's: the narrowest "
+        f"settled residual is still {widest:.1f} times the tachometer noise wide, and the "
+        "paper's cut-offs are narrower than our noise alone allows (section above). The "
+        "committed detector and its report above are unchanged; the board's "
+        "`dynamic-nn-patan2007` row uses its own realistic-mode weights either way.",
         "",
     ]
     return lines
@@ -976,6 +1237,7 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         headline_lines,
         model_markdown,
         density_markdown,
+        settled_density_markdown,
         decision_rule_markdown,
         table2_markdown,
         fault_signs_markdown,
@@ -1008,12 +1270,28 @@ def report(args: Args) -> dict[str, Any]:
     detector = DynamicNNDetector(weights, min_exceed=DEFAULT_MIN_EXCEED)
     literal = DynamicNNDetector(weights, min_exceed=MIN_EXCEED_ALL)
     tensors = load_file(str(weights))
+    # The renewed attempts (issue 23): the committed model with the density on its settled
+    # residual, and the narrowest model with the density on its own settled residual.
+    chosen, model_spreads = narrowest_model(tensors)
+    attempts: dict[str, dict[str, Any]] = {}
+    for key, model_name in (("settled", detector.model_name), ("narrowest", chosen)):
+        params = tensors[f"model.{model_name}"]
+        fit = settled_density(fault_free_density_residuals(params))
+        attempt_detector = DynamicNNDetector(weights, min_exceed=DEFAULT_MIN_EXCEED)
+        attempt_detector.params = params
+        attempt_detector.net = net.StepNet(params)
+        attempt_detector.shaper = fit["shaper"]
+        attempts[key] = {"model": model_name, "detector": attempt_detector, **fit}
     scenarios = ["nominal", *data.PAPER_SCENARIO_NAMES, *EXTRA_SCENARIOS]
     evaluated, evaluated_literal = {}, {}
+    evaluated_attempts: dict[str, dict[str, Any]] = {key: {} for key in attempts}
     for s in tqdm(scenarios, desc="scenarios"):
         runs = data.simulate_seeds(s, args.first_seed, args.n_seeds)
         evaluated[s] = evaluate(detector, s, args, runs)
         evaluated_literal[s] = evaluate(literal, s, args, runs)
+        if s == "nominal" or s in data.PAPER_SCENARIO_NAMES:
+            for key, attempt in attempts.items():
+                evaluated_attempts[key][s] = evaluate(attempt["detector"], s, args, runs)
     open_loop = data.simulate(["nominal"], [data.OPEN_LOOP_SEED], "open_loop", 2000)[0]
     nominal_runs = data.simulate_seeds("nominal", args.first_seed, args.n_seeds)
     steady = nominal_runs[:, ZONE.t_on :, data.CONTROL]
@@ -1071,6 +1349,21 @@ def report(args: Args) -> dict[str, Any]:
     result["headline"] = headline(
         result["table2"], result["nominal"], density, list(density["cutoffs_v"])
     )
+    result["attempts"] = {"model_spreads": model_spreads}
+    for key, attempt in attempts.items():
+        rows = [evaluated_attempts[key][s] for s in data.PAPER_SCENARIO_NAMES]
+        result["attempts"][key] = {
+            "model": attempt["model"],
+            **attempt["record"],
+            "nominal": evaluated_attempts[key]["nominal"],
+            "table2": rows,
+            "headline": headline(
+                rows,
+                evaluated_attempts[key]["nominal"],
+                attempt["record"],
+                list(attempt["record"]["cutoffs_v"]),
+            ),
+        }
     result = json_safe(result)
     figures(detector, tensors, out)
     text = json.dumps(result, indent=1) + "\n"

@@ -23,6 +23,7 @@ import math
 import time
 from dataclasses import dataclass, fields
 from pathlib import Path
+from statistics import NormalDist
 from typing import Any
 
 import matplotlib
@@ -54,6 +55,7 @@ from fdi_gym.faults.two_tanks import (
     two_tanks_catalogue,
 )
 from fdi_gym.metrics import episode_indices
+from fdi_gym.plants.two_tanks import ACTUATORS as ACTUATOR_NAMES
 from fdi_gym.plants.two_tanks import TwoTanksParameters, TwoTanksPlant
 from fdi_gym.simulation import BatchSimulation
 
@@ -94,6 +96,7 @@ PROVENANCE_WHITELIST = (
     r"\^2 / 2",
     r"sqrt\(1 \+ sum",
     r"1 - \(1 - P\)\^n",
+    r"1 - \(1 - p\)\^n",
     r"the n - 1 after",
     r"1 / P",
     r"k\.\.k\+1",
@@ -456,6 +459,7 @@ def analyse(args: Args) -> dict[str, Any]:
         for onset in PAPER_STUCK_ONSETS
     }
     sequential = sequential_test(scenarios)
+    actuator_info = actuator_information(obs, row_index, seeds)
     return {
         "args": {"n_seeds": args.n_seeds},
         "env_id": ENV_ID,
@@ -476,7 +480,8 @@ def analyse(args: Args) -> dict[str, Any]:
         "scenarios": scenarios,
         "class_names": list(catalogue.class_names),
         "sequential_test": sequential,
-        "headline": headline(scenarios, fault_free[MAIN.key], sequential["data"]),
+        "actuator_information": actuator_info,
+        "headline": headline(scenarios, fault_free[MAIN.key], sequential["data"], actuator_info),
         "oddities": oddities(scenarios, twin_crossings),
         "readings": {r.key: r.label for r in READINGS},
     }
@@ -588,6 +593,7 @@ def data_level(scenarios: dict[str, Any]) -> dict[str, Any]:
                         "detection_bound": detection_probability_bound(
                             info, window_false_alarm(paper)
                         ),
+                        "paper_test_probability": paper_test_probability(m, paper),
                     }
                 )
         best = max(c["detection_bound"] for c in cells)
@@ -597,12 +603,156 @@ def data_level(scenarios: dict[str, Any]) -> dict[str, Any]:
             "cells": cells,
             "information_per_step_nats": m**2 / 2.0,
             "best_detection_bound": best,
+            "best_paper_test_probability": max(c["paper_test_probability"] for c in cells),
             "best_cell_paper_s": best_cell["paper"],
             "joint_detection_bound": joint,
             "n_timed_cells": len(cells),
             "verdict": verdict(best, joint),
         }
     return out
+
+
+def command_replay(
+    samples: NDArray[np.floating], actuator: str, value: int, onset: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The true levels ``(B, T, 2)`` of fault runs ``samples`` ``(B, T, 8)`` under both
+    hypotheses, from the runs' own commands (command replay).
+
+    In paper mode the plant has no process noise and a known start, and the controller's
+    commands are in the observation. Given the readings up to step ``k - 1``, the commands up
+    to ``k - 1`` are therefore known, and so is the true level at ``k`` under either
+    hypothesis: the plant's integrator (:meth:`TwoTanksPlant.integrate`) from the start with
+    the commanded actuators (fault-free) or with ``actuator`` held at ``value`` from ``onset``
+    on (the fault). Returns ``(faulty, fault_free, one_step)``: the faulty levels, the
+    fault-free levels under the same commands, and the fault-free plant's one-step prediction
+    from the *true faulty* level of the previous step (what a perfect one-step predictor fed
+    the true levels would predict)."""
+    plant = TwoTanksPlant(PLANT_PARAMETERS)
+    x = np.asarray(samples, dtype=np.float64)
+    n_rows, n_steps = x.shape[0], x.shape[1]
+    physical = np.tile(np.array(list(plant.nominal_parameters().values())), (3 * n_rows, 1))
+    column = ACTUATOR_NAMES.index(actuator)
+    faulty = np.empty((n_rows, n_steps, 2))
+    fault_free = np.empty_like(faulty)
+    one_step = np.empty_like(faulty)
+    faulty[:, 0] = fault_free[:, 0] = one_step[:, 0] = PLANT_PARAMETERS.initial_level_m
+    for k in range(n_steps - 1):
+        commanded = x[:, k, 2:]
+        applied = commanded.copy()
+        if k >= onset:
+            applied[:, column] = float(value)
+        nxt = plant.integrate(
+            np.concatenate([faulty[:, k], fault_free[:, k], faulty[:, k]]),
+            np.concatenate([applied, commanded, commanded]),
+            physical,
+        )
+        faulty[:, k + 1], fault_free[:, k + 1], one_step[:, k + 1] = np.split(nxt, 3)
+    return faulty, fault_free, one_step
+
+
+_ERFC = np.frompyfunc(math.erfc, 1, 1)
+
+
+def paper_test_firing(shift_in_sigma: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Per-step firing probability of the paper's test (a two-sided threshold at P =
+    :data:`FALSE_ALARM` on a residual of the noise's std) when the residual's mean is shifted
+    by ``shift_in_sigma`` noise stds: ``Phi(m - z) + Phi(-m - z)``."""
+    z = NormalDist().inv_cdf(1.0 - FALSE_ALARM / 2.0)
+    m = np.asarray(shift_in_sigma, dtype=np.float64)
+    upper = np.asarray(_ERFC((z - m) / math.sqrt(2.0)), dtype=np.float64)
+    lower = np.asarray(_ERFC((z + m) / math.sqrt(2.0)), dtype=np.float64)
+    return 0.5 * (upper + lower)
+
+
+def actuator_information(
+    obs: NDArray[np.floating], row_index: dict[tuple[str, int], int], seeds: list[int]
+) -> dict[str, Any]:
+    """Per actuator scenario and NN: the information the fault puts into the readings within
+    the paper's time (timed cells) or over the benchmark zone (ND and FD cells), from
+    :func:`command_replay`, and the detection-probability bound it gives.
+
+    * **data**: the readings are the true level plus i.i.d. Gaussian noise, so given the
+      readings so far the fault shifts the next reading's mean by (faulty - fault-free level),
+      and the Kullback-Leibler divergence of the whole record is the mean over the runs of the
+      sum of ``|shift|^2 / (2 sigma^2)`` over both sensors (the chain rule). No test on the
+      data beats the bound it gives; sensor clipping can only lower it.
+    * **one-step**: the same with the shift a perfect one-step predictor sees (faulty level
+      minus the fault-free plant's one-step prediction from the previous true level): the
+      fault's effect within one sample, not its accumulation. A predictor fed noisy levels sees
+      less, so this is an optimistic figure for a one-step residual, not a bound on it.
+    """
+    out: dict[str, Any] = {}
+    for act in PAPER_STUCK_ACTUATORS:
+        for value, onset in ACTUATOR_COLUMNS:
+            name = f"{act}_stuck_at_{value}_t{onset}"
+            rows = [row_index[(name, s)] for s in seeds]
+            faulty, fault_free, one_step = command_replay(obs[rows], act, value, onset)
+            shifts = {
+                "data": (faulty - fault_free) / NOISE_STD_M,
+                "one_step": (faulty - one_step) / NOISE_STD_M,
+            }
+            per_step = {level: shift**2 / 2.0 for level, shift in shifts.items()}
+            # The paper's test on a perfect model's residual of each level, after the onset:
+            # the simulation residual (reading - fault-free replay) and the one-step one.
+            zone = slice(onset, ZONE.t_hor + 1)
+            firing = {
+                level: paper_test_firing(shift[:, zone]).mean(axis=(0, 1))
+                for level, shift in shifts.items()
+            }
+            # Mean over the runs of the information summed from the onset: index j holds
+            # steps onset .. onset + j, both sensors and each sensor alone.
+            cumulative = {
+                level: {
+                    "both": per_step[level][:, onset:].sum(axis=2).cumsum(axis=1).mean(axis=0),
+                    "own": [
+                        per_step[level][:, onset:, i].cumsum(axis=1).mean(axis=0) for i in (0, 1)
+                    ],
+                }
+                for level in per_step
+            }
+            replayed = obs[rows, :, :2] - faulty
+            cells: dict[str, Any] = {
+                "replay_reading_error_std_m": float(np.std(replayed)),
+                "replay_reading_error_mean_m": float(np.mean(replayed)),
+            }
+            paper = paper_time(name)
+            for nn in (1, 2):
+                entry = paper[nn]
+                if isinstance(entry, int):
+                    n = entry  # steps onset .. onset + n - 1 (the paper counts from 1)
+                    cell = {"steps": n, "window": "paper time"}
+                else:
+                    n = ZONE.t_hor + 1 - onset
+                    cell = {"steps": n, "window": "zone"}
+                for level in ("data", "one_step"):
+                    info = float(cumulative[level]["both"][n - 1])
+                    cell[f"{level}_information_nats"] = info
+                    cell[f"{level}_own_level_information_nats"] = float(
+                        cumulative[level]["own"][nn - 1][n - 1]
+                    )
+                    # Over the whole zone a per-step P alarms almost surely (alpha_n = 1 in
+                    # floats): a bound only within a paper time.
+                    cell[f"{level}_bound"] = (
+                        detection_probability_bound(info, window_false_alarm(n))
+                        if isinstance(entry, int)
+                        else math.nan
+                    )
+                    cell[f"{level}_perfect_firing_rate"] = float(firing[level][nn - 1])
+                cell["window_false_alarm"] = window_false_alarm(n)
+                cells[f"nn{nn}"] = cell
+            out[name] = cells
+    return out
+
+
+def paper_test_probability(size_sigma: float, n_steps: int) -> float:
+    """Probability that the paper's own test -- a per-step two-sided threshold at P =
+    :data:`FALSE_ALARM` -- fires within ``n_steps`` steps on a residual that knows the true
+    level (the reading's noise, shifted by a persistent bias of ``size_sigma`` noise stds):
+    ``1 - (1 - p)^n`` with ``p = Phi(m - z) + Phi(-m - z)``, ``z`` the threshold."""
+    gauss = NormalDist()
+    z = gauss.inv_cdf(1.0 - FALSE_ALARM / 2.0)
+    p = gauss.cdf(size_sigma - z) + gauss.cdf(-size_sigma - z)
+    return 1.0 - (1.0 - p) ** n_steps
 
 
 def sequential_test(scenarios: dict[str, Any]) -> dict[str, Any]:
@@ -671,7 +821,11 @@ ACTUATOR_TABLES = {"P1": 4, "V1": 5, "V3": 6, "V4": 7}
 
 
 def headline_cell(
-    paper: Any, nn_summary: dict[str, Any], fault_free_rate: float, data_bound: float | None
+    paper: Any,
+    nn_summary: dict[str, Any],
+    fault_free_rate: float,
+    data_bound: float | None,
+    actuator: bool = False,
 ) -> dict[str, Any]:
     """One paper cell against the detector's reading (NN summary of :func:`analyse`), with
     the verdict by the rules of :data:`PAPER_RESOLUTION_S` .. :data:`FD_SHARE`:
@@ -682,7 +836,9 @@ def headline_cell(
       the paper's time, so its single run is no reproducible target); else *not reproduced*;
     * a time, actuator fault: *reproduced* if the residual responds to the fault (post-onset
       firing rate above :data:`RESPONSE_FACTOR` times the fault-free rate) and the paper's time
-      lies inside the :data:`SPREAD_QUANTILES` of our seeds' first crossings + 1 s;
+      lies inside the :data:`SPREAD_QUANTILES` of our seeds' first crossings + 1 s; else
+      *explained* if the cell's data-level bound (command replay,
+      :func:`actuator_information`) is below :data:`RELIABLE_PROBABILITY`, as for a bias;
     * ND: *reproduced* if the residual does not respond (its crossings are those of a fault-free
       run);
     * FD: *reproduced* if the NN fired before the onset in at least :data:`FD_SHARE` of the
@@ -710,11 +866,12 @@ def headline_cell(
     median = nn_summary["first_crossing_median_s"]
     ours = median + OFFSET_S if not math.isnan(median) else math.nan
     cell.update(kind="time", ours_median_s=ours)
-    if data_bound is not None:  # a bias cell
+    if data_bound is not None:
         cell["data_bound"] = data_bound
+    if not actuator:  # a bias cell
         if not math.isnan(ours) and abs(ours - paper) <= PAPER_RESOLUTION_S:
             cell["verdict"] = "reproduced"
-        elif data_bound < RELIABLE_PROBABILITY:
+        elif data_bound is not None and data_bound < RELIABLE_PROBABILITY:
             cell["verdict"] = "explained"
         else:
             cell["verdict"] = "not reproduced"
@@ -727,12 +884,20 @@ def headline_cell(
     )
     cell.update(spread_s=[low, high])
     inside = bool(finite) and low <= paper <= high
-    cell["verdict"] = "reproduced" if responds and inside else "not reproduced"
+    if responds and inside:
+        cell["verdict"] = "reproduced"
+    elif data_bound is not None and data_bound < RELIABLE_PROBABILITY:
+        cell["verdict"] = "explained"
+    else:
+        cell["verdict"] = "not reproduced"
     return cell
 
 
 def headline(
-    scenarios: dict[str, Any], fault_free: dict[str, Any], data: dict[str, Any]
+    scenarios: dict[str, Any],
+    fault_free: dict[str, Any],
+    data: dict[str, Any],
+    actuator_info: dict[str, Any],
 ) -> dict[str, Any]:
     """The paper's Tables 2-7 row by row (a row of the paper's table: one onset of a bias, or
     one NN of an actuator), each cell with :func:`headline_cell`'s verdict, and the count of
@@ -744,14 +909,15 @@ def headline(
             cells = []
             for m in PAPER_BIAS_SIGMAS:
                 s = scenarios[f"level{tank}_bias_{m:g}sigma_t{onset}"]
-                bound = next(
+                data_cell = next(
                     (
-                        c["detection_bound"]
+                        c
                         for c in data[f"{m:g}sigma"]["cells"]
                         if c["tank"] == tank and c["onset"] == onset
                     ),
                     None,
                 )
+                bound = None if data_cell is None else data_cell["detection_bound"]
                 cells.append(
                     {
                         "column": f"{m:g} sigma",
@@ -760,6 +926,11 @@ def headline(
                             s["readings"][MAIN.key][f"nn{tank}"],
                             float(rates[tank - 1]),
                             bound,
+                        ),
+                        **(
+                            {}
+                            if data_cell is None
+                            else {"paper_test_probability": data_cell["paper_test_probability"]}
                         ),
                     }
                 )
@@ -776,7 +947,9 @@ def headline(
         for nn in (1, 2):
             cells = []
             for value, onset in ACTUATOR_COLUMNS:
-                s = scenarios[f"{act}_stuck_at_{value}_t{onset}"]
+                name = f"{act}_stuck_at_{value}_t{onset}"
+                s = scenarios[name]
+                info = actuator_info[name][f"nn{nn}"]
                 cells.append(
                     {
                         "column": f"at {value}, t{onset}",
@@ -784,8 +957,11 @@ def headline(
                             s["paper"][nn],
                             s["readings"][MAIN.key][f"nn{nn}"],
                             float(rates[nn - 1]),
-                            None,
+                            info["data_bound"] if info["window"] == "paper time" else None,
+                            actuator=True,
                         ),
+                        "perfect_simulation_rate": info["data_perfect_firing_rate"],
+                        "perfect_one_step_rate": info["one_step_perfect_firing_rate"],
                     }
                 )
             rows.append(
@@ -940,6 +1116,13 @@ def fmt(value: Any, digits: int = 0) -> str:
     return f"{value:.{digits}f}" if isinstance(value, float) else str(value)
 
 
+def bound_text(value: float | None) -> str:
+    """A detection-probability bound, '-' where there is none (a window over the zone)."""
+    if value is None or math.isnan(value):
+        return "-"
+    return f"{value:.3f}"
+
+
 def pct(value: float | None, digits: int = 1) -> str:
     return "-" if value is None or math.isnan(value) else f"{100 * value:.{digits}f} %"
 
@@ -994,18 +1177,34 @@ def bound_markdown(result: dict[str, Any]) -> list[str]:
         )
         + ".\n",
         "| bias | information per step (nats) | timed paper cells | best bound over the "
-        "cells | its paper time (s) | product of the cells' bounds | verdict |",
-        "|---|---|---|---|---|---|---|",
+        "cells | its paper time (s) | product of the cells' bounds | verdict | the "
+        "paper's per-step test, level known: best cell |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for size, q in seq["data"].items():
         lines.append(
             f"| {size.replace('sigma', ' sigma')} | {q['information_per_step_nats']:.3f}"
             f" | {q['n_timed_cells']} | {q['best_detection_bound']:.3f} | "
             f"{q['best_cell_paper_s']} | {q['joint_detection_bound']:.2e} | "
-            f"{q['verdict']} |"
+            f"{q['verdict']} | {q['best_paper_test_probability']:.3f} |"
         )
     lines += [
         "",
+        "**The paper's own test.** The bound holds for any test, including one that pools "
+        "the steps after the onset, which a per-step test does not. The last column is the "
+        "probability that the paper's detector, a per-step two-sided threshold at P = "
+        f"{pct(c['false_alarm'], 0)}, fires within the paper's time on a residual that "
+        "knows the true level (the reading's own noise, shifted by the bias from the onset "
+        "on): 1 - (1 - p)^n with p the per-step exceedance "
+        "(`baselines.nnarx.report.paper_test_probability`). It is what a perfect model "
+        "gives under the paper's definition, and it is below the bound: "
+        + "; ".join(
+            f"{size.replace('sigma', ' sigma')} {q['best_paper_test_probability']:.2f} "
+            f"against {q['best_detection_bound']:.2f}"
+            for size, q in seq["data"].items()
+            if q["best_detection_bound"] < 1.0
+        )
+        + ".\n",
         "**Residual level.** The information the fault puts into each reading's "
         "residual: the paired shift (fault run minus its fault-free twin, same seed and so "
         f"the same noise, in residual stds) over the first {c['shift_horizon']} steps after "
@@ -1075,12 +1274,25 @@ def verdict_words(cell: dict[str, Any]) -> str:
     v = cell["verdict"]
     if v == "explained":
         return f"explained (bound {cell['data_bound']:.2f})"
+    if v == "not reproduced" and "paper_test_probability" in cell:
+        return (
+            f"not reproduced (data bound {cell['data_bound']:.2f}; the paper's test with the "
+            f"level known {cell['paper_test_probability']:.2f})"
+        )
     if v == "not reproduced" and cell["kind"] == "time" and "spread_s" in cell:
+        perfect = (
+            f"a perfect model fires {pct(cell['perfect_one_step_rate'])} one-step, "
+            f"{pct(cell['perfect_simulation_rate'])} simulating"
+        )
         if not cell["responds"]:
-            return "not reproduced (no response)"
-        return "not reproduced (outside our spread)"
+            return f"not reproduced (no response; {perfect})"
+        return f"not reproduced (outside our spread; {perfect})"
     if v == "not reproduced" and cell["kind"] == "ND":
-        return "not reproduced (responds)"
+        return (
+            f"not reproduced (responds; a perfect model fires "
+            f"{pct(cell['perfect_one_step_rate'])} one-step, "
+            f"{pct(cell['perfect_simulation_rate'])} simulating)"
+        )
     return v
 
 
@@ -1117,7 +1329,10 @@ def headline_markdown(result: dict[str, Any]) -> list[str]:
         "otherwise **not reproduced**. An actuator time is reproduced when the residual "
         f"responds to the fault (post-onset firing rate above {hc['response_factor']:g} "
         "times its fault-free rate) and the paper's time lies inside our seeds' "
-        f"{100 * q[0]:.0f}-{100 * q[1]:.0f} % quantiles (shown in brackets). 'ND' is "
+        f"{100 * q[0]:.0f}-{100 * q[1]:.0f} % quantiles (shown in brackets), and "
+        "explained by the same data-level rule as a bias (its bound from the command "
+        "replay, section 'Blocked actuators: what the data allow'; both bounds are printed "
+        "beside a cell not reproduced). 'ND' is "
         "reproduced when the residual does not respond (the rate beside it), 'FD' when "
         f"the NN fired before the onset in at least {pct(hc['fd_share'], 0)} of the seeds.\n",
         "| paper table, row | columns | paper | ours | verdict |",
@@ -1529,6 +1744,121 @@ def actuator_tables_markdown(result: dict[str, Any]) -> list[str]:
     return lines
 
 
+def actuator_information_markdown(result: dict[str, Any]) -> list[str]:
+    """## Blocked actuators: what the data allow (command replay)."""
+    info, c = result["actuator_information"], result["constants"]
+    errors = [cells["replay_reading_error_std_m"] for cells in info.values()]
+    factor = c["headline"]["response_factor"]
+    lines = [
+        "## Blocked actuators: what the data allow (command replay)\n",
+        "In paper mode the plant has no process noise and a known start, and every command "
+        "the controller gives is in the observation. Given the readings so far, the true "
+        "level of the next step is therefore known under either hypothesis: the plant's "
+        "integrator run from the start with the commanded actuators (fault-free) or with "
+        "the blocked one held from the onset (the fault), on the fault run's own commands "
+        "(`baselines.nnarx.report.command_replay`). The replayed faulty levels match the "
+        "runs: the readings minus them have std "
+        f"{min(errors):.5f} to {max(errors):.5f} m over the scenarios (the noise: "
+        f"{result['plant']['level_noise_std_m']:g} m).\n",
+        "Three figures per cell, each of that NN's own level:\n",
+        "* **perfect simulation**: the paper's per-step test (two-sided, P = "
+        f"{pct(c['false_alarm'], 0)}) on the residual of a perfect simulator of the plant "
+        "(reading minus the fault-free replay): its mean firing rate from the onset to "
+        "t_hor;",
+        "* **perfect one-step**: the same test on the residual of a perfect one-step "
+        "predictor (reading minus the fault-free plant's step from the previous *true* "
+        "level; one fed noisy levels does worse): the fault's effect within one sample, "
+        "without its accumulation;",
+        "* **data bound**: the fault's Kullback-Leibler divergence over both sensors within "
+        "the paper's time (the mean over the seeds of the sum of shift^2 / (2 sigma^2), "
+        "the chain rule) through the bias section's inequality, with the false-alarm "
+        "probability alpha_n of a per-step test over that window. It bounds every "
+        "detector; where alpha_n is itself near one (long paper times) it says nothing.\n",
+        "| fault | NN | blocked at | onset (s) | paper (s) | our post-onset rate | perfect "
+        "one-step rate | perfect simulation rate | data information in the paper's time "
+        "(nats) | alpha_n | data bound | headline verdict |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    # The headline's actuator rows are NN1 then NN2 per actuator (keyed by position: the
+    # provenance test perturbs every number of the JSON, the NN's too).
+    actuator_rows = [row for row in result["headline"]["rows"] if row["onset"] is None]
+    verdicts = {
+        (row["fault"].split()[0], 1 + i % 2, cell["column"]): cell["verdict"]
+        for i, row in enumerate(actuator_rows)
+        for cell in row["cells"]
+    }
+    main = next(iter(result["readings"]))
+    v3: dict[str, list[float]] = {"ours": [], "one_step": [], "simulation": []}
+    p1_nn2: dict[str, list[float]] = {"ours": [], "one_step": [], "simulation": []}
+    for name, cells in info.items():
+        act, _, _, value, onset = name.split("_")
+        for nn in (1, 2):
+            q = cells[f"nn{nn}"]
+            paper = result["scenarios"][name]["paper"][str(nn)]
+            ours = result["scenarios"][name]["readings"][main][f"nn{nn}"]["post_onset_rate_mean"]
+            timed = q["window"] == "paper time"
+            lines.append(
+                f"| {act} | NN{nn} | {value} | {onset[1:]} | {paper} | {pct(ours)} | "
+                f"{pct(q['one_step_perfect_firing_rate'])} | "
+                f"{pct(q['data_perfect_firing_rate'])} | "
+                + (
+                    f"{q['data_information_nats']:.1f} | {q['window_false_alarm']:.3f} | "
+                    f"{bound_text(q['data_bound'])} | "
+                    if timed
+                    else "- | - | - | "
+                )
+                + f"{verdicts[(act, nn, f'at {value}, {onset}')]} |"
+            )
+            if act == "P1" and nn == 2:
+                p1_nn2["ours"].append(ours)
+                p1_nn2["one_step"].append(q["one_step_perfect_firing_rate"])
+                p1_nn2["simulation"].append(q["data_perfect_firing_rate"])
+            if act == "V3":
+                v3["ours"].append(ours)
+                v3["one_step"].append(q["one_step_perfect_firing_rate"])
+                v3["simulation"].append(q["data_perfect_firing_rate"])
+    rates = result["fault_free"][main]["nominal_firing_rate"]
+    limit = factor * max(rates)
+
+    def span(values: list[float]) -> str:
+        return f"{pct(min(values))} to {pct(max(values))}"
+
+    lines += [
+        "",
+        "On the V3 cells a perfect one-step model fires at "
+        f"{span(v3['one_step'])} after the onset and a perfect simulator at "
+        f"{span(v3['simulation'])}; our one-step reading fires at {span(v3['ours'])} "
+        f"(fault-free: {pct(min(rates))} to {pct(max(rates))}; the headline's 'responds' "
+        f"asks for {factor:g} times that, up to {pct(limit)}). A blocked V3 changes a "
+        "level by little per sample, so the difference only accumulates: a one-step "
+        "predictor, re-fed the measured levels each step, cannot show it however good its "
+        "model, while a simulation from the start would. Our free-running readings keep "
+        "the accumulation but drift from the plant by more than the fault moves it (their "
+        "fault-free residual std, thresholds section). So V3 is detectable on the data; a "
+        "detector that detects it needs a simulation model accurate over hundreds of "
+        "seconds, neither of our nets is one, and no one-step reading can be. The paper's "
+        "V3 times are the same for both blocking values (section below), as a crossing "
+        "that the fault does not cause would give.\n",
+        f"P1 and NN2 (the paper: ND): a perfect one-step model of tank 2 fires at "
+        f"{span(p1_nn2['one_step'])} after a P1 blockage (its fault-free rate: P), so the "
+        "paper's ND is what a one-step reading with an exact model gives; a perfect "
+        f"simulator fires at {span(p1_nn2['simulation'])}. Our NN2 fires at "
+        f"{span(p1_nn2['ours'])}. With the same inputs an exact one-step model would not "
+        "fire, so that response is our NN2's own model error in the region the blockage "
+        "drives the plant to, not a detection the paper missed.\n",
+    ]
+    one_step_blind_v3 = max(v3["one_step"]) <= limit
+    simulator_sees_p1 = min(p1_nn2["simulation"]) > limit
+    if one_step_blind_v3 and simulator_sees_p1:
+        lines.append(
+            "Together: with an exact model, the paper's ND for P1 on NN2 is what a one-step "
+            "reading gives (a simulator responds), and its V3 detections are what a "
+            "simulating reading gives (a one-step one does not). No single reading with an "
+            "exact model gives both.\n"
+        )
+    return lines
+
+
 def oddities_markdown(result: dict[str, Any]) -> list[str]:
     """## The paper's oddities: identical times for blocked at 0 and at 1."""
     lines: list[str] = []
@@ -1676,6 +2006,7 @@ def markdown(result: dict[str, Any], wall_s: float) -> str:
         bias_tables_markdown,
         bound_markdown,
         actuator_tables_markdown,
+        actuator_information_markdown,
         oddities_markdown,
         paper_scenarios_markdown,
         differences_markdown,

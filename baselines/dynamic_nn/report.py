@@ -282,7 +282,7 @@ def narrowest_model(tensors: dict[str, np.ndarray]) -> tuple[str, list[dict[str,
     model charges it; the spread is what sets the cut-offs. Returns the name and every
     model's settled mean and std."""
     lo, hi = STEADY_REFERENCE_STEPS
-    rows = []
+    rows: list[dict[str, Any]] = []
     for name in MODEL_NAMES:
         r = fault_free_density_residuals(tensors[f"model.{name}"])[:, lo:hi]
         rows.append({"model": name, "mean_v": float(r.mean()), "std_v": float(r.std())})
@@ -1349,10 +1349,11 @@ def report(args: Args) -> dict[str, Any]:
     result["headline"] = headline(
         result["table2"], result["nominal"], density, list(density["cutoffs_v"])
     )
-    result["attempts"] = {"model_spreads": model_spreads}
+    attempt_results: dict[str, Any] = {"model_spreads": model_spreads}
+    result["attempts"] = attempt_results
     for key, attempt in attempts.items():
         rows = [evaluated_attempts[key][s] for s in data.PAPER_SCENARIO_NAMES]
-        result["attempts"][key] = {
+        attempt_results[key] = {
             "model": attempt["model"],
             **attempt["record"],
             "nominal": evaluated_attempts[key]["nominal"],

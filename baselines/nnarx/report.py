@@ -738,6 +738,11 @@ def actuator_information(
                         else math.nan
                     )
                     cell[f"{level}_perfect_firing_rate"] = float(firing[level][nn - 1])
+                # How far the fault moves the NN's own level from the fault-free replay, on
+                # average over the steps from the onset to t_hor and the seeds (m).
+                cell["mean_level_shift_m"] = float(
+                    np.mean(np.abs(faulty - fault_free)[:, zone, nn - 1])
+                )
                 cell["window_false_alarm"] = window_false_alarm(n)
                 cells[f"nn{nn}"] = cell
             out[name] = cells
@@ -1767,8 +1772,8 @@ def actuator_information_markdown(result: dict[str, Any]) -> list[str]:
         "t_hor;",
         "* **perfect one-step**: the same test on the residual of a perfect one-step "
         "predictor (reading minus the fault-free plant's step from the previous *true* "
-        "level; one fed noisy levels does worse): the fault's effect within one sample, "
-        "without its accumulation;",
+        "level; one fed the noisy levels has a wider residual): the fault's effect within "
+        "one sample, without its accumulation;",
         "* **data bound**: the fault's Kullback-Leibler divergence over both sensors within "
         "the paper's time (the mean over the seeds of the sum of shift^2 / (2 sigma^2), "
         "the chain rule) through the bias section's inequality, with the false-alarm "
@@ -1788,7 +1793,7 @@ def actuator_information_markdown(result: dict[str, Any]) -> list[str]:
         for cell in row["cells"]
     }
     main = next(iter(result["readings"]))
-    v3: dict[str, list[float]] = {"ours": [], "one_step": [], "simulation": []}
+    v3: dict[str, list[float]] = {"ours": [], "one_step": [], "simulation": [], "shift_m": []}
     p1_nn2: dict[str, list[float]] = {"ours": [], "one_step": [], "simulation": []}
     for name, cells in info.items():
         act, _, _, value, onset = name.split("_")
@@ -1814,6 +1819,7 @@ def actuator_information_markdown(result: dict[str, Any]) -> list[str]:
                 p1_nn2["one_step"].append(q["one_step_perfect_firing_rate"])
                 p1_nn2["simulation"].append(q["data_perfect_firing_rate"])
             if act == "V3":
+                v3["shift_m"].append(q["mean_level_shift_m"])
                 v3["ours"].append(ours)
                 v3["one_step"].append(q["one_step_perfect_firing_rate"])
                 v3["simulation"].append(q["data_perfect_firing_rate"])
@@ -1821,7 +1827,15 @@ def actuator_information_markdown(result: dict[str, Any]) -> list[str]:
     limit = factor * max(rates)
 
     def span(values: list[float]) -> str:
-        return f"{pct(min(values))} to {pct(max(values))}"
+        low, high = pct(min(values)), pct(max(values))
+        return low if low == high else f"{low} to {high}"
+
+    free_run_std = [
+        result["fault_free"][key]["threshold_run_residual_std_m"]
+        for key in result["readings"]
+        if key.startswith("free_run")
+    ]
+    free_run_std_m = [float(v) for stds in free_run_std for v in stds]
 
     lines += [
         "",
@@ -1833,8 +1847,12 @@ def actuator_information_markdown(result: dict[str, Any]) -> list[str]:
         "level by little per sample, so the difference only accumulates: a one-step "
         "predictor, re-fed the measured levels each step, cannot show it however good its "
         "model, while a simulation from the start would. Our free-running readings keep "
-        "the accumulation but drift from the plant by more than the fault moves it (their "
-        "fault-free residual std, thresholds section). So V3 is detectable on the data; a "
+        "the accumulation but drift from the plant by more than the fault moves it: the "
+        "fault moves the NN's own level from the fault-free replay by "
+        f"{min(v3['shift_m']):.4f} to {max(v3['shift_m']):.4f} m on average after the onset, "
+        "while their fault-free residual std is "
+        f"{min(free_run_std_m):.4f} to {max(free_run_std_m):.4f} m (thresholds section). "
+        "So V3 is detectable on the data; a "
         "detector that detects it needs a simulation model accurate over hundreds of "
         "seconds, neither of our nets is one, and no one-step reading can be. The paper's "
         "V3 times are the same for both blocking values (section below), as a crossing "

@@ -1336,8 +1336,10 @@ def headline_markdown(result: dict[str, Any]) -> list[str]:
         "times its fault-free rate) and the paper's time lies inside our seeds' "
         f"{100 * q[0]:.0f}-{100 * q[1]:.0f} % quantiles (shown in brackets), and "
         "explained by the same data-level rule as a bias (its bound from the command "
-        "replay, section 'Blocked actuators: what the data allow'; both bounds are printed "
-        "beside a cell not reproduced). 'ND' is "
+        "replay, section 'Blocked actuators: what the data allow'). Beside an actuator "
+        "cell not reproduced: the firing rates of the paper's test with a perfect one-step "
+        "model and with a perfect simulator (same section); beside a bias cell not "
+        "reproduced: its data bound and the paper's test with the level known. 'ND' is "
         "reproduced when the residual does not respond (the rate beside it), 'FD' when "
         f"the NN fired before the onset in at least {pct(hc['fd_share'], 0)} of the seeds.\n",
         "| paper table, row | columns | paper | ours | verdict |",

@@ -285,14 +285,10 @@ def test_the_settled_density_attempt_starts_after_the_transient_it_measures(dete
     # one steady std of the steady level from there to the onset, and did not just before),
     # and the unit trained there must be narrower than the committed one.
     from baselines.dynamic_nn import data
-    from baselines.dynamic_nn.report import (
-        STEADY_REFERENCE_STEPS,
-        fault_free_density_residuals,
-        settled_density,
-    )
-    from baselines.dynamic_nn.train import STEADY_FROM
+    from baselines.dynamic_nn.report import STEADY_REFERENCE_STEPS, density_runs, settled_density
+    from baselines.dynamic_nn.train import STEADY_FROM, residuals_v
 
-    res = fault_free_density_residuals(detector.params)
+    res = residuals_v(detector.params, density_runs())
     attempt = settled_density(res)
     start = attempt["record"]["settled_from_step"]
     assert STEADY_FROM < start < data.ONSET_STEP
@@ -309,13 +305,13 @@ def test_the_settled_density_attempt_starts_after_the_transient_it_measures(dete
 def test_the_narrowest_model_is_the_one_with_the_narrowest_settled_residual():
     from safetensors.numpy import load_file
 
-    from baselines.dynamic_nn.report import MODEL_NAMES, narrowest_model
+    from baselines.dynamic_nn.report import MODEL_NAMES, density_runs, narrowest_model
 
     tensors = load_file(str(PAPER_WEIGHTS))
     assert set(MODEL_NAMES) == {
         k.removeprefix("model.") for k in tensors if k.startswith("model.")
     } - {"initial"}
-    chosen, rows = narrowest_model(tensors)
+    chosen, rows = narrowest_model(tensors, density_runs())
     assert [r["model"] for r in rows] == list(MODEL_NAMES)
     assert chosen == min(rows, key=lambda r: r["std_v"])["model"]
     assert all(r["std_v"] > 0 for r in rows)

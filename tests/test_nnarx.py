@@ -245,28 +245,12 @@ def test_realistic_training_mode_uses_the_ranked_training_set(tmp_path):
 def test_command_replay_is_the_plants_own_trajectory_under_both_hypotheses():
     # The report's actuator bound rests on the replay: its faulty levels must be the true
     # levels of the run (bit for bit: the same integrator on the same applied actuators), its
-    # fault-free levels must differ only from the onset on, and on a fault-free run's commands
-    # the two hypotheses before the onset are one trajectory.
-    from gymnasium.utils.seeding import np_random
+    # fault-free levels must differ only from the onset on (before it the hypotheses are one
+    # trajectory, and so is the one-step prediction).
+    from baselines.nnarx.report import command_replay, paper_simulation
 
-    from baselines.nnarx.report import (
-        PLANT_PARAMETERS,
-        command_replay,
-    )
-    from fdi_gym.envs import TwoTanksFaultEnv
-    from fdi_gym.faults.two_tanks import two_tanks_catalogue
-    from fdi_gym.plants.two_tanks import TwoTanksPlant
-    from fdi_gym.simulation import BatchSimulation
-
-    plant = TwoTanksPlant(PLANT_PARAMETERS)
-    catalogue = two_tanks_catalogue(plant)
     names, seeds, n_steps = ["V3_stuck_at_0_t300", "P1_stuck_at_1_t500"], [4, 11], 900
-    sim = BatchSimulation(TwoTanksFaultEnv.plant_spec, len(names), plant, catalogue)
-    sim.reset_rows(
-        np.arange(len(names)),
-        [np_random(s)[0] for s in seeds],
-        [catalogue.scenario(n) for n in names],
-    )
+    sim, _ = paper_simulation(names, seeds)
     obs = np.empty((len(names), n_steps, 8))
     truth = np.empty((len(names), n_steps, 2))
     for k in range(n_steps):

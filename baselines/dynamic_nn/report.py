@@ -221,11 +221,11 @@ ATTEMPT_SEED = 0
 MODEL_NAMES = ("ars_open_loop", "bptt_open_loop", "ars_open_closed", "bptt_open_closed")
 
 
-def fault_free_density_residuals(params: np.ndarray) -> np.ndarray:
-    """Residuals (V) ``(21, T)`` of model ``params`` on the density-shaping runs (the
-    training's fault-free closed-loop runs, seeds ``data.DENSITY_SEEDS``)."""
+def density_runs() -> np.ndarray:
+    """The density-shaping runs ``(21, T, 5)``: the training's fault-free closed-loop runs
+    (seeds ``data.DENSITY_SEEDS``), simulated once and shared by every model's residuals."""
     seeds = data.fault_free_seeds("paper", "density", TrainArgs().n_density_runs)
-    return residuals_v(params, data.simulate(["nominal"] * len(seeds), seeds, variation="paper"))
+    return data.simulate(["nominal"] * len(seeds), seeds, variation="paper")
 
 
 def settled_density(residuals: np.ndarray) -> dict[str, Any]:
@@ -274,9 +274,12 @@ def settled_density(residuals: np.ndarray) -> dict[str, Any]:
     }
 
 
-def narrowest_model(tensors: dict[str, np.ndarray]) -> tuple[str, list[dict[str, Any]]]:
+def narrowest_model(
+    tensors: dict[str, np.ndarray], runs: np.ndarray
+) -> tuple[str, list[dict[str, Any]]]:
     """The second attempt's model: of the four trained models (``training.json``'s), the one
-    whose settled fault-free residual (density runs, steps :data:`STEADY_REFERENCE_STEPS`) is
+    whose settled fault-free residual (on the density ``runs``, :func:`density_runs`, steps
+    :data:`STEADY_REFERENCE_STEPS`) is
     narrowest. The density test thresholds a residual against its own fault-free density, so
     a constant offset costs it nothing, while the closed-loop RMSE that picks the committed
     model charges it; the spread is what sets the cut-offs. Returns the name and every
@@ -284,7 +287,7 @@ def narrowest_model(tensors: dict[str, np.ndarray]) -> tuple[str, list[dict[str,
     lo, hi = STEADY_REFERENCE_STEPS
     rows: list[dict[str, Any]] = []
     for name in MODEL_NAMES:
-        r = fault_free_density_residuals(tensors[f"model.{name}"])[:, lo:hi]
+        r = residuals_v(tensors[f"model.{name}"], runs)[:, lo:hi]
         rows.append({"model": name, "mean_v": float(r.mean()), "std_v": float(r.std())})
     return min(rows, key=lambda row: row["std_v"])["model"], rows
 
@@ -1272,11 +1275,12 @@ def report(args: Args) -> dict[str, Any]:
     tensors = load_file(str(weights))
     # The renewed attempts (issue 23): the committed model with the density on its settled
     # residual, and the narrowest model with the density on its own settled residual.
-    chosen, model_spreads = narrowest_model(tensors)
+    fault_free_runs = density_runs()
+    chosen, model_spreads = narrowest_model(tensors, fault_free_runs)
     attempts: dict[str, dict[str, Any]] = {}
     for key, model_name in (("settled", detector.model_name), ("narrowest", chosen)):
         params = tensors[f"model.{model_name}"]
-        fit = settled_density(fault_free_density_residuals(params))
+        fit = settled_density(residuals_v(params, fault_free_runs))
         attempt_detector = DynamicNNDetector(weights, min_exceed=DEFAULT_MIN_EXCEED)
         attempt_detector.params = params
         attempt_detector.net = net.StepNet(params)

@@ -184,12 +184,10 @@ class Args:
 
 
 # -- simulation ------------------------------------------------------------------------------
-def simulate_scenarios(names: list[str], seeds: list[int], progress: bool = True):
-    """Observations ``(B, EPISODE_STEPS, 8)`` of the named scenarios, row ``i`` = what
-    ``env.reset(seed=seeds[i], options={"scenario": names[i]})`` then action 0 gives (the
-    batched simulation reproduces the single env bit for bit; the float32 cast is the env's), on
-    the paper-faithful plant (``TwoTanks-Fault-Paper-v1``: the reproduction runs in the paper's
-    setting)."""
+def paper_simulation(names: list[str], seeds: list[int]) -> tuple[BatchSimulation, Any]:
+    """A batched simulation of the paper-faithful plant, row ``i`` reset to scenario
+    ``names[i]`` from env seed ``seeds[i]`` (as ``env.reset(seed=..., options={"scenario":
+    ...})``), and its fault catalogue."""
     plant = TwoTanksPlant(PLANT_PARAMETERS)
     catalogue = two_tanks_catalogue(plant)
     sim = BatchSimulation(TwoTanksFaultEnv.plant_spec, len(names), plant, catalogue)
@@ -198,6 +196,16 @@ def simulate_scenarios(names: list[str], seeds: list[int], progress: bool = True
         [np_random(s)[0] for s in seeds],
         [catalogue.scenario(n) for n in names],
     )
+    return sim, catalogue
+
+
+def simulate_scenarios(names: list[str], seeds: list[int], progress: bool = True):
+    """Observations ``(B, EPISODE_STEPS, 8)`` of the named scenarios, row ``i`` = what
+    ``env.reset(seed=seeds[i], options={"scenario": names[i]})`` then action 0 gives (the
+    batched simulation reproduces the single env bit for bit; the float32 cast is the env's), on
+    the paper-faithful plant (``TwoTanks-Fault-Paper-v1``: the reproduction runs in the paper's
+    setting)."""
+    sim, catalogue = paper_simulation(names, seeds)
     out = np.empty((len(names), EPISODE_STEPS, 8))
     for k in tqdm(range(EPISODE_STEPS), desc="simulate", disable=not progress, mininterval=2):
         out[:, k] = sim.tick().astype(np.float32)
@@ -753,10 +761,8 @@ def paper_test_probability(size_sigma: float, n_steps: int) -> float:
     """Probability that the paper's own test -- a per-step two-sided threshold at P =
     :data:`FALSE_ALARM` -- fires within ``n_steps`` steps on a residual that knows the true
     level (the reading's noise, shifted by a persistent bias of ``size_sigma`` noise stds):
-    ``1 - (1 - p)^n`` with ``p = Phi(m - z) + Phi(-m - z)``, ``z`` the threshold."""
-    gauss = NormalDist()
-    z = gauss.inv_cdf(1.0 - FALSE_ALARM / 2.0)
-    p = gauss.cdf(size_sigma - z) + gauss.cdf(-size_sigma - z)
+    ``1 - (1 - p)^n`` with ``p`` the per-step firing probability (:func:`paper_test_firing`)."""
+    p = float(paper_test_firing(np.array([size_sigma]))[0])
     return 1.0 - (1.0 - p) ** n_steps
 
 
